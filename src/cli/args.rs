@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
+pub use super::calibrate::CalibrateCommand;
+
 /// Record and reprocess a nodding 2D laser + camera 3D scanning rig.
 #[derive(Debug, Parser)]
 #[command(name = "scanrig", version, about, propagate_version = true)]
@@ -155,28 +157,6 @@ pub struct RecoverArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
-}
-
-#[derive(Debug, Subcommand)]
-pub enum CalibrateCommand {
-    /// Camera intrinsics from checkerboard views.
-    Intrinsics(CalibrateArgs),
-    /// Rig→camera extrinsics from correspondences or a target.
-    Extrinsics(CalibrateArgs),
-    /// Scanner mechanics (dx, dz, servo gain/zero/lag) from planar surfaces.
-    Scanner(CalibrateArgs),
-}
-
-#[derive(Debug, Args)]
-pub struct CalibrateArgs {
-    /// Calibration file to write or update.
-    #[arg(short, long)]
-    pub output: Option<PathBuf>,
-    #[arg(long)]
-    pub json: bool,
-    /// Method-specific inputs (see the calibration guide).
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    pub rest: Vec<String>,
 }
 
 #[derive(Debug, Args)]

@@ -6,6 +6,7 @@
 //! (`recover`), 69 (`EX_UNAVAILABLE`) a command that is not built yet.
 
 mod args;
+mod calibrate;
 mod demo;
 mod info;
 mod record;
@@ -45,6 +46,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Recover(args) => recover::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Urg(command) => urg::run(&command),
+        Command::Calibrate(command) => calibrate::run(command),
         Command::Sim(args) => match &args.device {
             Some(args::SimDevice::Urg { tcp, profile }) => {
                 sim::run_urg(tcp.as_deref(), profile, args.json)
@@ -57,7 +59,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
     }
 }
 
-fn not_built(command: &str, issue: u32) -> ExitCode {
+pub(crate) fn not_built(command: &str, issue: u32) -> ExitCode {
     eprintln!(
         "scanrig {command} is not built yet (planned in issue {issue}); \
          `demo`, `info`, `recover`, `urg`, `sim` and `record` work today"

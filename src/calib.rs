@@ -1,1 +1,0 @@
-//! Estimating intrinsics, extrinsics and scanner mechanics. Built with the calibration issue.

@@ -1,0 +1,500 @@
+//! Nonlinear least squares for every estimator: Levenberg–Marquardt (the
+//! `levenberg-marquardt` crate, MINPACK's algorithm) inside iteratively reweighted least
+//! squares for robust losses, and the covariance of the estimate.
+//!
+//! An estimator describes its model as a [`Problem`] — parameters in, residuals out, an
+//! analytic Jacobian if it has one — and [`solve`] returns a [`Fit`]: the parameters, the
+//! residuals, the robust weight of every residual group, and the covariance
+//! σ̂²·(JᵀWJ)⁻¹ with σ̂² = Σ wᵢ rᵢ² / (n − p), the a-posteriori variance of unit weight that
+//! Bouguet's toolbox and OpenCV's `calibrateCameraExtended` also use. Its square roots are the
+//! standard deviations the calibration file reports.
+//!
+//! Robust losses act per *group* of residuals (a pixel's u and v together), so one bad
+//! correspondence is down-weighted as a whole, not one axis at a time.
+
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{DMatrix, DVector, Dyn, Owned};
+use rayon::prelude::*;
+
+/// A model to fit: parameters in, residuals out.
+pub trait Problem: Sync {
+    /// How many parameters the model has.
+    fn parameter_count(&self) -> usize;
+
+    /// The residuals at `params`, appended to `out` (which arrives empty). Every call must
+    /// produce the same number of residuals, a multiple of [`Problem::group_size`]; a value
+    /// that cannot be computed (a point behind the camera) should be a large finite residual,
+    /// not NaN.
+    fn residuals(&self, params: &[f64], out: &mut Vec<f64>);
+
+    /// Residuals per robust group (2 for an image point's u, v).
+    fn group_size(&self) -> usize {
+        1
+    }
+
+    /// The Jacobian (residuals × parameters) at `params`, if the model has it in closed form;
+    /// `None` (the default) differentiates numerically by central differences.
+    fn jacobian(&self, _params: &[f64]) -> Option<DMatrix<f64>> {
+        None
+    }
+
+    /// The step of the numerical derivative along parameter `index` at `value`.
+    fn derivative_step(&self, _index: usize, value: f64) -> f64 {
+        1e-6 * value.abs().max(1.0)
+    }
+}
+
+/// How residual groups are weighted (`scale` in the residuals' unit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Loss {
+    /// Plain least squares.
+    Squared,
+    /// Quadratic within `scale`, linear beyond: outliers count, but not squared.
+    Huber { scale: f64 },
+    /// Cauchy (Lorentzian): far outliers fade out almost completely.
+    Cauchy { scale: f64 },
+}
+
+impl Loss {
+    /// The IRLS weight of a group whose residual norm is `norm`.
+    pub fn weight(self, norm: f64) -> f64 {
+        match self {
+            Loss::Squared => 1.0,
+            Loss::Huber { scale } => {
+                if norm <= scale {
+                    1.0
+                } else {
+                    scale / norm
+                }
+            }
+            Loss::Cauchy { scale } => 1.0 / (1.0 + (norm / scale).powi(2)),
+        }
+    }
+}
+
+/// Options of [`solve`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveOptions {
+    pub loss: Loss,
+    /// Reweighting rounds at most (a robust loss only; plain least squares solves once).
+    pub max_reweights: usize,
+    /// Relative tolerance of the LM stopping tests (MINPACK's ftol = xtol).
+    pub tolerance: f64,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions {
+            loss: Loss::Squared,
+            max_reweights: 10,
+            tolerance: 1e-12,
+        }
+    }
+}
+
+/// Why a fit failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SolveError {
+    #[error("{residuals} residuals cannot determine {parameters} parameters")]
+    TooFewResiduals { residuals: usize, parameters: usize },
+    #[error("the residuals are not finite at the {at} parameters")]
+    NotFinite { at: &'static str },
+    #[error(
+        "the data do not determine parameter {parameter} (and those it trades off with): \
+         the normal matrix has condition number {condition:.3e}"
+    )]
+    Degenerate { parameter: usize, condition: f64 },
+    #[error("Levenberg–Marquardt failed: {0}")]
+    Failed(String),
+}
+
+/// A solved problem.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    pub params: Vec<f64>,
+    /// Unweighted residuals at `params`.
+    pub residuals: Vec<f64>,
+    /// Robust weight of each residual group (all 1 for [`Loss::Squared`]).
+    pub weights: Vec<f64>,
+    /// σ̂²·(JᵀWJ)⁻¹, parameters × parameters.
+    pub covariance: DMatrix<f64>,
+    /// σ̂: the a-posteriori standard deviation of a unit-weight residual.
+    pub sigma: f64,
+    /// Residual evaluations spent (Jacobian columns included).
+    pub evaluations: usize,
+}
+
+impl Fit {
+    /// One standard deviation per parameter.
+    pub fn std_dev(&self) -> Vec<f64> {
+        (0..self.params.len())
+            .map(|i| self.covariance[(i, i)].max(0.0).sqrt())
+            .collect()
+    }
+
+    /// The norm of each residual group (a pixel's reprojection error), unweighted.
+    pub fn group_norms(&self, group_size: usize) -> Vec<f64> {
+        self.residuals
+            .chunks(group_size.max(1))
+            .map(|g| g.iter().map(|r| r * r).sum::<f64>().sqrt())
+            .collect()
+    }
+}
+
+/// Fits `problem` from `start`.
+pub fn solve<P: Problem>(
+    problem: &P,
+    start: &[f64],
+    options: &SolveOptions,
+) -> Result<Fit, SolveError> {
+    let parameters = problem.parameter_count();
+    let group = problem.group_size().max(1);
+    let mut params = start.to_vec();
+    let first = evaluate(problem, &params);
+    if first.iter().any(|r| !r.is_finite()) {
+        return Err(SolveError::NotFinite { at: "starting" });
+    }
+    if first.len() < parameters || first.len() % group != 0 {
+        return Err(SolveError::TooFewResiduals {
+            residuals: first.len(),
+            parameters,
+        });
+    }
+    let mut weights = vec![1.0; first.len() / group];
+    let mut evaluations = 1;
+    let rounds = if options.loss == Loss::Squared {
+        1
+    } else {
+        options.max_reweights.max(1)
+    };
+    for _ in 0..rounds {
+        let weighted = Weighted {
+            problem,
+            weights: &weights,
+            group,
+            params: DVector::from_column_slice(&params),
+            evaluations: 0,
+        };
+        let (done, report) = LevenbergMarquardt::new()
+            .with_ftol(options.tolerance)
+            .with_xtol(options.tolerance)
+            .minimize(weighted);
+        evaluations += done.evaluations + report.number_of_evaluations;
+        if report.termination.was_usage_issue() {
+            return Err(SolveError::Failed(format!("{:?}", report.termination)));
+        }
+        let next: Vec<f64> = done.params.iter().copied().collect();
+        if next.iter().any(|p| !p.is_finite()) {
+            return Err(SolveError::NotFinite { at: "fitted" });
+        }
+        let residuals = evaluate(problem, &next);
+        if residuals.iter().any(|r| !r.is_finite()) {
+            return Err(SolveError::NotFinite { at: "fitted" });
+        }
+        let moved = next
+            .iter()
+            .zip(&params)
+            .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+            .fold(0.0, f64::max);
+        params = next;
+        weights = residuals
+            .chunks(group)
+            .map(|g| {
+                options
+                    .loss
+                    .weight(g.iter().map(|r| r * r).sum::<f64>().sqrt())
+            })
+            .collect();
+        if moved < 1e-10 {
+            break;
+        }
+    }
+    let residuals = evaluate(problem, &params);
+    let jacobian = weighted_jacobian(problem, &params, &weights, group);
+    evaluations += 2 * parameters + 1;
+    let (covariance, sigma) = covariance(&jacobian, &residuals, &weights, group)?;
+    Ok(Fit {
+        params,
+        residuals,
+        weights,
+        covariance,
+        sigma,
+        evaluations,
+    })
+}
+
+fn evaluate<P: Problem>(problem: &P, params: &[f64]) -> Vec<f64> {
+    let mut out = Vec::new();
+    problem.residuals(params, &mut out);
+    out
+}
+
+/// σ̂²·(JᵀWJ)⁻¹ from the weighted Jacobian √W·J, or the parameter the data leave free.
+fn covariance(
+    weighted_jacobian: &DMatrix<f64>,
+    residuals: &[f64],
+    weights: &[f64],
+    group: usize,
+) -> Result<(DMatrix<f64>, f64), SolveError> {
+    let (n, p) = weighted_jacobian.shape();
+    let normal = weighted_jacobian.transpose() * weighted_jacobian;
+    // Scale to unit diagonal first, so parameters in different units (px and radians) do
+    // not make a well-posed problem look ill-conditioned.
+    let scale: Vec<f64> = (0..p)
+        .map(|i| {
+            let d = normal[(i, i)];
+            if d > 0.0 { 1.0 / d.sqrt() } else { 0.0 }
+        })
+        .collect();
+    let scaled = DMatrix::from_fn(p, p, |i, j| normal[(i, j)] * scale[i] * scale[j]);
+    let svd = scaled.clone().svd(true, true);
+    let largest = svd.singular_values.max();
+    let (weakest, smallest) = svd
+        .singular_values
+        .iter()
+        .copied()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, 0.0));
+    let condition = largest / smallest.max(f64::MIN_POSITIVE);
+    if scale.contains(&0.0) || condition > 1e14 {
+        let parameter = match scale.iter().position(|&s| s == 0.0) {
+            Some(free) => free,
+            None => svd
+                .v_t
+                .as_ref()
+                .map_or(0, |v_t| v_t.row(weakest).transpose().iamax()),
+        };
+        return Err(SolveError::Degenerate {
+            parameter,
+            condition,
+        });
+    }
+    let inverse = svd
+        .pseudo_inverse(0.0)
+        .map_err(|e| SolveError::Failed(e.to_string()))?;
+    let weighted_sq: f64 = residuals
+        .chunks(group)
+        .zip(weights)
+        .map(|(g, w)| w * g.iter().map(|r| r * r).sum::<f64>())
+        .sum();
+    let dof = n.saturating_sub(p).max(1);
+    let sigma2 = weighted_sq / dof as f64;
+    let covariance = DMatrix::from_fn(p, p, |i, j| sigma2 * inverse[(i, j)] * scale[i] * scale[j]);
+    Ok((covariance, sigma2.sqrt()))
+}
+
+/// √W·J: the problem's Jacobian (analytic or by central differences, columns in parallel)
+/// with each row scaled by its group's √weight.
+fn weighted_jacobian<P: Problem>(
+    problem: &P,
+    params: &[f64],
+    weights: &[f64],
+    group: usize,
+) -> DMatrix<f64> {
+    let mut jacobian = problem
+        .jacobian(params)
+        .unwrap_or_else(|| numeric_jacobian(problem, params));
+    for (row, mut values) in jacobian.row_iter_mut().enumerate() {
+        let w = weights.get(row / group).copied().unwrap_or(1.0).sqrt();
+        values *= w;
+    }
+    jacobian
+}
+
+fn numeric_jacobian<P: Problem>(problem: &P, params: &[f64]) -> DMatrix<f64> {
+    let columns: Vec<Vec<f64>> = (0..params.len())
+        .into_par_iter()
+        .map(|i| {
+            let h = problem.derivative_step(i, params[i]);
+            let mut shifted = params.to_vec();
+            shifted[i] = params[i] + h;
+            let plus = evaluate(problem, &shifted);
+            shifted[i] = params[i] - h;
+            let minus = evaluate(problem, &shifted);
+            plus.iter()
+                .zip(&minus)
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect()
+        })
+        .collect();
+    let rows = columns.first().map_or(0, Vec::len);
+    DMatrix::from_fn(rows, params.len(), |r, c| columns[c][r])
+}
+
+/// The problem as the LM crate sees it: residuals scaled by √weight of their group.
+struct Weighted<'a, P> {
+    problem: &'a P,
+    weights: &'a [f64],
+    group: usize,
+    params: DVector<f64>,
+    evaluations: usize,
+}
+
+impl<P: Problem> LeastSquaresProblem<f64, Dyn, Dyn> for Weighted<'_, P> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.params.copy_from(x);
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.params.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let raw = evaluate(self.problem, self.params.as_slice());
+        if raw.iter().any(|r| !r.is_finite()) {
+            return None;
+        }
+        let weighted = raw.iter().enumerate().map(|(i, r)| {
+            r * self
+                .weights
+                .get(i / self.group)
+                .copied()
+                .unwrap_or(1.0)
+                .sqrt()
+        });
+        Some(DVector::from_iterator(raw.len(), weighted))
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let j = weighted_jacobian(
+            self.problem,
+            self.params.as_slice(),
+            self.weights,
+            self.group,
+        );
+        j.iter().all(|v| v.is_finite()).then_some(j)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// y = a·exp(b·x) sampled with known noise, plus optional gross outliers.
+    struct Exponential {
+        samples: Vec<(f64, f64)>,
+    }
+
+    impl Problem for Exponential {
+        fn parameter_count(&self) -> usize {
+            2
+        }
+        fn residuals(&self, p: &[f64], out: &mut Vec<f64>) {
+            out.extend(
+                self.samples
+                    .iter()
+                    .map(|(x, y)| p[0] * (p[1] * x).exp() - y),
+            );
+        }
+    }
+
+    fn samples(noise: &[f64]) -> Vec<(f64, f64)> {
+        noise
+            .iter()
+            .enumerate()
+            .map(|(i, e)| {
+                let x = i as f64 / 10.0;
+                (x, 2.0 * (0.5 * x).exp() + e)
+            })
+            .collect()
+    }
+
+    /// A deterministic ±σ pattern with mean 0 and RMS σ.
+    fn pattern(n: usize, sigma: f64) -> Vec<f64> {
+        (0..n)
+            .map(|i| if (i * 7 + 3) % 4 < 2 { sigma } else { -sigma })
+            .collect()
+    }
+
+    #[test]
+    fn fits_and_reports_the_standard_deviations_of_linear_theory() {
+        let problem = Exponential {
+            samples: samples(&pattern(40, 0.01)),
+        };
+        let fit = solve(&problem, &[1.0, 0.1], &SolveOptions::default()).expect("fits");
+        assert!((fit.params[0] - 2.0).abs() < 0.01, "{:?}", fit.params);
+        assert!((fit.params[1] - 0.5).abs() < 0.005, "{:?}", fit.params);
+        // σ̂ recovers the noise; the standard deviations are those of the linearised model.
+        assert!((fit.sigma - 0.01).abs() < 0.002, "σ̂ = {}", fit.sigma);
+        let sd = fit.std_dev();
+        assert!(sd[0] > 1e-4 && sd[0] < 0.02, "{sd:?}");
+        assert!(
+            (fit.params[0] - 2.0).abs() < 4.0 * sd[0],
+            "{:?} ± {sd:?}",
+            fit.params
+        );
+    }
+
+    #[test]
+    fn a_robust_loss_ignores_gross_outliers_that_ruin_plain_least_squares() {
+        let mut noise = pattern(40, 0.01);
+        noise[5] = 5.0;
+        noise[30] = -8.0;
+        let problem = Exponential {
+            samples: samples(&noise),
+        };
+        let plain = solve(&problem, &[1.0, 0.1], &SolveOptions::default()).expect("fits");
+        let robust = solve(
+            &problem,
+            &[1.0, 0.1],
+            &SolveOptions {
+                loss: Loss::Cauchy { scale: 0.03 },
+                ..SolveOptions::default()
+            },
+        )
+        .expect("fits");
+        assert!((plain.params[1] - 0.5).abs() > 0.01, "{:?}", plain.params);
+        assert!(
+            (robust.params[1] - 0.5).abs() < 0.005,
+            "{:?}",
+            robust.params
+        );
+        assert!(robust.weights[5] < 0.01 && robust.weights[30] < 0.01);
+    }
+
+    #[test]
+    fn a_parameter_the_data_cannot_see_is_named() {
+        /// The second parameter never enters the residuals.
+        struct Blind;
+        impl Problem for Blind {
+            fn parameter_count(&self) -> usize {
+                2
+            }
+            fn residuals(&self, p: &[f64], out: &mut Vec<f64>) {
+                out.extend([p[0] - 1.0, p[0] - 1.2, p[0] - 0.9]);
+            }
+        }
+        let e = solve(&Blind, &[0.0, 0.0], &SolveOptions::default()).expect_err("degenerate");
+        assert!(
+            matches!(e, SolveError::Degenerate { parameter: 1, .. }),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn too_few_residuals_and_non_finite_starts_are_errors() {
+        let one = Exponential {
+            samples: samples(&[0.0]),
+        };
+        assert!(matches!(
+            solve(&one, &[1.0, 0.1], &SolveOptions::default()),
+            Err(SolveError::TooFewResiduals {
+                residuals: 1,
+                parameters: 2
+            })
+        ));
+        let problem = Exponential {
+            samples: samples(&pattern(10, 0.01)),
+        };
+        assert!(matches!(
+            solve(&problem, &[f64::NAN, 0.1], &SolveOptions::default()),
+            Err(SolveError::NotFinite { .. })
+        ));
+    }
+}
