@@ -155,7 +155,7 @@ pub fn solve<P: Problem>(
     if first.iter().any(|r| !r.is_finite()) {
         return Err(SolveError::NotFinite { at: "starting" });
     }
-    if first.len() < parameters || first.len() % group != 0 {
+    if first.len() < parameters || !first.len().is_multiple_of(group) {
         return Err(SolveError::TooFewResiduals {
             residuals: first.len(),
             parameters,
