@@ -22,6 +22,7 @@ mod frame;
 #[cfg(feature = "gstreamer")]
 pub mod gstreamer;
 mod pixels;
+pub mod rgb;
 pub mod socket;
 #[cfg(feature = "v4l2")]
 pub mod v4l2;

@@ -76,6 +76,26 @@ impl<'a> SweepCloud<'a> {
     }
 }
 
+/// The colour written for a return the camera did not colour (occluded, outside the image,
+/// no frame): black, as CloudCompare and PCL show points without colour. A surface that
+/// really is pure black is written as [`LIFTED_BLACK`] so the two never mix.
+pub const NO_COLOUR: [u8; 3] = [0, 0, 0];
+/// What a truly black point becomes in files (see [`NO_COLOUR`]).
+pub const LIFTED_BLACK: [u8; 3] = [1, 1, 1];
+
+/// Fusion's per-cell colours (`None`: no colour) as the writers store them: `None` becomes
+/// [`NO_COLOUR`], a coloured pure black becomes [`LIFTED_BLACK`].
+pub fn stored_colours(colours: &[Option<[u8; 3]>]) -> Vec<[u8; 3]> {
+    colours
+        .iter()
+        .map(|c| match *c {
+            None => NO_COLOUR,
+            Some(NO_COLOUR) => LIFTED_BLACK,
+            Some(rgb) => rgb,
+        })
+        .collect()
+}
+
 /// One cell of a [`SweepCloud`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cell {
@@ -136,6 +156,12 @@ pub(crate) mod fixture {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cells_without_colour_are_black_and_true_black_is_lifted() {
+        let stored = stored_colours(&[None, Some([0, 0, 0]), Some([9, 8, 7])]);
+        assert_eq!(stored, [NO_COLOUR, LIFTED_BLACK, [9, 8, 7]]);
+    }
 
     #[test]
     fn arrays_that_do_not_fit_the_grid_are_refused_by_name() {

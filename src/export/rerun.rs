@@ -24,6 +24,7 @@ use std::path::PathBuf;
 
 use rerun::{RecordingStream, RecordingStreamBuilder};
 
+use super::cloud::NO_COLOUR;
 use super::{DepthView, ExportError, SweepCloud};
 use crate::msg::sensor_msgs::Image;
 use crate::rig::{CameraModel, RigToCamera};
@@ -65,6 +66,9 @@ impl std::fmt::Display for RerunTarget {
         }
     }
 }
+
+/// How the viewer draws returns without colour.
+const UNCOLOURED_GREY: [u8; 3] = [128, 128, 128];
 
 /// Entity paths; see the module docs.
 pub mod entity {
@@ -174,10 +178,19 @@ impl RerunExporter {
     }
 
     /// A sweep's returns in the rig frame, at the sweep's first ray; coloured when fused.
+    /// Returns without colour ([`NO_COLOUR`]) are drawn grey: black would vanish against the
+    /// viewer's dark background.
     pub fn log_sweep(&self, cloud: &SweepCloud) -> Result<(), ExportError> {
         let mut points = rerun::Points3D::new(cloud.returns().map(|c| c.point_m));
         if cloud.rgb().is_some() {
-            points = points.with_colors(cloud.returns().filter_map(|c| c.rgb));
+            points = points.with_colors(cloud.returns().filter_map(|c| c.rgb).map(|rgb| {
+                let [r, g, b] = if rgb == NO_COLOUR {
+                    UNCOLOURED_GREY
+                } else {
+                    rgb
+                };
+                rerun::Color::from_rgb(r, g, b)
+            }));
         }
         self.set_time(cloud.sweep().start_ns().unwrap_or_default());
         self.log(entity::POINTS, &points)

@@ -61,6 +61,9 @@ pub struct Sweep {
     pub complete: bool,
     /// The `/urg/scip` sequence number of each row's frame (provenance of every row).
     pub frame_sequences: Vec<u64>,
+    /// The tilt at each row's first ray (its `/tf` rig→laser entry); `None` where the servo
+    /// record does not give one.
+    pub scan_tilts_rad: Vec<Option<f64>>,
     /// Why cells are empty.
     pub counts: BeamCounts,
     /// Voxel-downsampled points, when [`SweepOptions::voxel_m`](super::SweepOptions) is set.
@@ -120,9 +123,12 @@ impl Inputs<'_> {
                 .map(|_| Vec::with_capacity(rows.len() * width)),
         };
         let mut counts = BeamCounts::default();
+        let mut scan_tilts_rad = Vec::with_capacity(rows.len());
         for &row in &rows {
             let scan = &self.scans[row];
-            cloud.scan_stamps_ns.push(beam_ns(row, &columns[0]));
+            let stamp_ns = beam_ns(row, &columns[0]);
+            cloud.scan_stamps_ns.push(stamp_ns);
+            scan_tilts_rad.push(self.record.at(stamp_ns).ok().map(|t| t.tilt_rad));
             let beams = self.filter.classify(&scan.ranges);
             for (j, (column, beam)) in columns.iter().zip(beams).enumerate() {
                 let t_ns = beam_ns(row, column);
@@ -144,6 +150,7 @@ impl Inputs<'_> {
             cloud,
             complete: span.complete,
             frame_sequences: rows.iter().map(|&i| self.scans[i].sequence).collect(),
+            scan_tilts_rad,
             counts,
             downsampled,
         })
@@ -271,6 +278,7 @@ mod tests {
             step0_ns: vec![20 * MS, 45 * MS],
             period_ns: vec![25.6 * MS as f64; 2],
             period_s: 0.0256,
+            train_residual_ns: vec![0.0; 2],
             clock: ClockSource::ReceiveTimes { delay_s: 0.0 },
         };
         let params = parameters();

@@ -177,6 +177,35 @@ impl Replay {
         &self.spans
     }
 
+    /// The servo record through the calibration's model: (host ns, tilt rad) per poll.
+    pub fn tilt_samples(&self) -> impl Iterator<Item = (i64, f64)> + '_ {
+        self.record.samples()
+    }
+
+    /// Every scan's step-0 stamp and what the scan-train fit moved it by (s), in time order.
+    pub fn scan_clock_residuals(&self) -> impl Iterator<Item = (i64, f64)> + '_ {
+        self.times
+            .step0_ns
+            .iter()
+            .zip(&self.times.train_residual_ns)
+            .map(|(&t, &r)| (t, r * 1e-9))
+    }
+
+    /// The sensor's parameters (PP) the scans were decoded with.
+    pub fn parameters(&self) -> &Parameters {
+        &self.parameters
+    }
+
+    /// The measured scan period, s.
+    pub fn period_s(&self) -> f64 {
+        self.times.period_s
+    }
+
+    /// How the scans were stamped.
+    pub fn clock(&self) -> ClockSource {
+        self.times.clock
+    }
+
     /// Builds sweep `index` (of [`Self::spans`]); `None` if out of range or without scans.
     /// Takes `&self` only: call it from as many threads as you like.
     pub fn build(&self, index: usize) -> Option<Sweep> {
@@ -331,6 +360,7 @@ fn sorted_by_time(scans: Vec<RecordedScan>, times: ScanTimes) -> (Vec<RecordedSc
     let times = ScanTimes {
         step0_ns: order.iter().map(|&i| times.step0_ns[i]).collect(),
         period_ns: order.iter().map(|&i| times.period_ns[i]).collect(),
+        train_residual_ns: order.iter().map(|&i| times.train_residual_ns[i]).collect(),
         ..times
     };
     (scans, times)

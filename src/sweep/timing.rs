@@ -38,6 +38,9 @@ pub struct ScanTimes {
     pub period_ns: Vec<f64>,
     /// The period over the recording (median of the local ones), s.
     pub period_s: f64,
+    /// Each scan's clock stamp minus its stamp on the fitted train, ns: what the mirror's
+    /// regularity corrected (the sensor's 1 ms ticks, transfer jitter without TM1).
+    pub train_residual_ns: Vec<f64>,
     pub clock: ClockSource,
 }
 
@@ -87,7 +90,13 @@ pub fn scan_times(
     };
     let (step0_ns, period_ns) = smooth_train(&raw_ns, half_window, nominal_ns, quantum_ns);
     let period_s = median(period_ns.clone()).unwrap_or(nominal_ns) * 1e-9;
+    let train_residual_ns = raw_ns
+        .iter()
+        .zip(&step0_ns)
+        .map(|(raw, fitted)| (raw - fitted) as f64)
+        .collect();
     Ok(ScanTimes {
+        train_residual_ns,
         step0_ns,
         period_ns,
         period_s,
