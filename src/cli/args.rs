@@ -39,34 +39,6 @@ pub enum Command {
     Urg(UrgCommand),
 }
 
-impl Command {
-    /// The subcommand's name as typed.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Command::Demo => "demo",
-            Command::Sim(_) => "sim",
-            Command::Record(_) => "record",
-            Command::Info(_) => "info",
-            Command::Recover(_) => "recover",
-            Command::Calibrate(_) => "calibrate",
-            Command::Process(_) => "process",
-            Command::Urg(_) => "urg",
-        }
-    }
-
-    /// The project issue that builds the subcommand.
-    pub fn issue(&self) -> u32 {
-        match self {
-            Command::Info(_) | Command::Recover(_) => 2,
-            Command::Urg(_) => 3,
-            Command::Sim(_) => 4,
-            Command::Record(_) => 5,
-            Command::Process(_) | Command::Demo => 6,
-            Command::Calibrate(_) => 7,
-        }
-    }
-}
-
 #[derive(Debug, Args)]
 pub struct SimArgs {
     /// Print the device paths (and, at exit, what each emulator sent) as JSON.
@@ -161,25 +133,37 @@ pub struct RecoverArgs {
 
 #[derive(Debug, Args)]
 pub struct ProcessArgs {
-    /// Raw recording(s): the parts of one recording.
+    /// Raw recording(s): the parts of one recording (OUT_0001.mcap OUT_0002.mcap …). Only read.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
+    /// Calibration file (TOML) the sweeps, colours and depth maps are computed with.
     #[arg(short, long)]
     pub calibration: PathBuf,
+    /// Output folder: processed.mcap, scan.rrd, ply/ (and pcd/, depth/). Existing results in it
+    /// are never overwritten.
     #[arg(short, long)]
     pub output: PathBuf,
-    #[arg(long)]
+    /// Only sweeps starting at least this many seconds after the first scan.
+    #[arg(long, value_name = "SECONDS")]
     pub start: Option<f64>,
-    #[arg(long)]
+    /// Only sweeps starting less than this many seconds after the first scan.
+    #[arg(long, value_name = "SECONDS")]
     pub end: Option<f64>,
+    /// Also write pcd/sweep_NNNN.pcd (PCD v0.7, organized, binary).
     #[arg(long)]
     pub pcd: bool,
+    /// Also write depth/sweep_NNNN.png (16-bit, millimetres, 0 unknown).
     #[arg(long)]
     pub depth_png: bool,
+    /// Also show the results live in a rerun viewer started from PATH.
     #[arg(long, conflicts_with = "connect")]
     pub spawn: bool,
+    /// Also stream the results to a running rerun viewer (HOST:PORT or a rerun+http:// URL).
     #[arg(long, value_name = "ADDR")]
     pub connect: Option<String>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Subcommand)]

@@ -9,6 +9,7 @@ mod args;
 mod calibrate;
 mod demo;
 mod info;
+mod process;
 mod record;
 mod recover;
 mod sim;
@@ -47,6 +48,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Record(args) => record::run(&args),
         Command::Urg(command) => urg::run(&command),
         Command::Calibrate(command) => calibrate::run(command),
+        Command::Process(args) => process::run(&args),
         Command::Sim(args) => match &args.device {
             Some(args::SimDevice::Urg { tcp, profile }) => {
                 sim::run_urg(tcp.as_deref(), profile, args.json)
@@ -55,7 +57,6 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             Some(args::SimDevice::Maestro) => sim::run_maestro(args.json),
             Some(args::SimDevice::Snapshot { out }) => sim::run_snapshot(&args, out),
         },
-        other => Ok(not_built(other.name(), other.issue())),
     }
 }
 

@@ -75,6 +75,15 @@ impl CameraModel {
         }
     }
 
+    /// The camera of the rectified image: the same K and size, no distortion (see
+    /// [`Self::projection_matrix`]).
+    pub fn rectified(&self) -> Self {
+        CameraModel {
+            distortion: [0.0; 5],
+            ..*self
+        }
+    }
+
     /// K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], row-major (no skew).
     pub fn k_matrix(&self) -> [[f64; 3]; 3] {
         [

@@ -1,0 +1,96 @@
+//! `scanrig process`: runs [`crate::pipeline::process`] and prints its report.
+
+use std::process::ExitCode;
+
+use crate::pipeline::process::{ProcessOptions, ProcessReport, process};
+
+use super::args::ProcessArgs;
+
+pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
+    let mut options = ProcessOptions::new(
+        args.inputs.clone(),
+        args.calibration.clone(),
+        args.output.clone(),
+    );
+    options.start_s = args.start;
+    options.end_s = args.end;
+    options.pcd = args.pcd;
+    options.depth_png = args.depth_png;
+    options.progress = !args.json;
+    set_live(&mut options, args)?;
+    let report = process(&options)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", summary(&report));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(feature = "rerun")]
+fn set_live(options: &mut ProcessOptions, args: &ProcessArgs) -> anyhow::Result<()> {
+    use crate::export::RerunTarget;
+    options.live = match (&args.connect, args.spawn) {
+        (Some(addr), _) => Some(RerunTarget::Connect(addr.clone())),
+        (None, true) => Some(RerunTarget::Spawn),
+        (None, false) => None,
+    };
+    Ok(())
+}
+
+#[cfg(not(feature = "rerun"))]
+fn set_live(_options: &mut ProcessOptions, args: &ProcessArgs) -> anyhow::Result<()> {
+    if args.spawn || args.connect.is_some() {
+        anyhow::bail!(
+            "--spawn/--connect need the rerun viewer support this build was made without \
+             (build with the default `rerun` feature)"
+        );
+    }
+    Ok(())
+}
+
+/// The human summary: what was made, how much, how fast, where.
+pub fn summary(report: &ProcessReport) -> String {
+    let mut out = String::new();
+    let mb = report.input_bytes as f64 / 1e6;
+    out += &format!(
+        "processed {} sweeps: {} points, {:.1} % coloured, {} camera frames used\n",
+        report.sweeps,
+        report.points,
+        100.0 * report.coloured_fraction(),
+        report.frames_used
+    );
+    out += &format!(
+        "  {:.2} s for {:.1} MB of raw input ({:.1} MB/s, {:.0} k points/s); scan period {:.3} ms\n",
+        report.elapsed_s,
+        mb,
+        mb / report.elapsed_s.max(1e-9),
+        report.points_per_s() / 1e3,
+        report.period_s * 1e3
+    );
+    let c = &report.counts;
+    out += &format!(
+        "  empty cells: {} error codes, {} out of range, {} veiling, {} without servo record, {} servo unsettled\n",
+        c.error_codes, c.out_of_range, c.veiling, c.outside_servo_record, c.servo_unsettled
+    );
+    out += &format!("  projection: {}\n", report.projection);
+    let o = &report.outputs;
+    out += &format!(
+        "  {}  (Foxglove, ros2 bag play, rosbags)\n",
+        o.processed.display()
+    );
+    if let Some(rrd) = &o.rrd {
+        out += &format!("  {}  (rerun {})\n", rrd.display(), rrd.display());
+    }
+    out += &format!(
+        "  {}/sweep_NNNN.ply  (CloudCompare, MeshLab, Open3D)\n",
+        o.ply.display()
+    );
+    if let Some(pcd) = &o.pcd {
+        out += &format!("  {}/sweep_NNNN.pcd  (PCL, Open3D)\n", pcd.display());
+    }
+    if let Some(depth) = &o.depth {
+        out += &format!("  {}/sweep_NNNN.png  (16-bit depth, mm)\n", depth.display());
+    }
+    out
+}

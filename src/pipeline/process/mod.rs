@@ -1,0 +1,297 @@
+//! `scanrig process`: a raw recording and a calibration into the processed outputs.
+//!
+//! The raw files are only read. The steps:
+//!
+//! 1. Hash the inputs and the calibration ([`provenance`]) — the processed file names both.
+//! 2. Prepare the replay ([`crate::sweep::Replay`]): decode `/urg/scip`, the clock, the
+//!    servo record, the sweep spans; keep the spans inside `--start`/`--end`.
+//! 3. Sweep by sweep — in parallel batches (rayon), written in order — rebuild the sweep,
+//!    fuse it with its camera frame, and write it into every output ([`outputs`]).
+//! 4. Finish the files and report what was made and how fast.
+//!
+//! `--start` and `--end` are seconds after the recording's first scan; a sweep is kept when
+//! its first ray lies in `[start, end)`.
+
+pub mod outputs;
+pub mod provenance;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::log::LogReader;
+use crate::rig::Calibration;
+use crate::sweep::{BeamCounts, ClockSource, Replay, SweepOptions};
+
+pub use outputs::{DepthMap, OutputPaths, ProcessedSweep};
+pub use provenance::{HashedFile, Provenance};
+
+/// What to process and how.
+#[derive(Debug, Clone)]
+pub struct ProcessOptions {
+    /// The parts of one recording.
+    pub inputs: Vec<PathBuf>,
+    pub calibration: PathBuf,
+    pub output_dir: PathBuf,
+    /// Seconds after the first scan.
+    pub start_s: Option<f64>,
+    pub end_s: Option<f64>,
+    pub pcd: bool,
+    pub depth_png: bool,
+    /// A live viewer besides `scan.rrd`.
+    #[cfg(feature = "rerun")]
+    pub live: Option<crate::export::RerunTarget>,
+    pub sweep: SweepOptions,
+    /// Draw a progress bar on stderr (when it is a terminal).
+    pub progress: bool,
+}
+
+impl ProcessOptions {
+    /// Defaults for everything but the files.
+    pub fn new(inputs: Vec<PathBuf>, calibration: PathBuf, output_dir: PathBuf) -> Self {
+        ProcessOptions {
+            inputs,
+            calibration,
+            output_dir,
+            start_s: None,
+            end_s: None,
+            pcd: false,
+            depth_png: false,
+            #[cfg(feature = "rerun")]
+            live: None,
+            sweep: SweepOptions::default(),
+            progress: false,
+        }
+    }
+}
+
+/// What `process` made.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ProcessReport {
+    pub outputs: OutputPaths,
+    pub sweeps: usize,
+    /// Returns written (cells with a point).
+    pub points: usize,
+    /// Returns that took a colour from the camera.
+    pub coloured: usize,
+    /// Why cells are empty, over all sweeps.
+    pub counts: BeamCounts,
+    /// Camera frames used (one per sweep that had one).
+    pub frames_used: usize,
+    pub period_s: f64,
+    pub clock: ClockSource,
+    pub projection: String,
+    pub calibration_sha256: String,
+    /// Bytes of raw input read.
+    pub input_bytes: u64,
+    /// Wall time of the whole job, s.
+    pub elapsed_s: f64,
+}
+
+impl ProcessReport {
+    /// The fraction of returns that were coloured.
+    pub fn coloured_fraction(&self) -> f64 {
+        self.coloured as f64 / self.points.max(1) as f64
+    }
+
+    /// Returns written per second of wall time.
+    pub fn points_per_s(&self) -> f64 {
+        self.points as f64 / self.elapsed_s.max(1e-9)
+    }
+}
+
+/// Why processing failed. Every variant names the file or the setting at fault.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ProcessError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Log(#[from] crate::log::LogError),
+    #[error(transparent)]
+    Sweep(#[from] crate::sweep::SweepError),
+    #[error("{0}")]
+    Calibration(#[from] crate::rig::Error),
+    #[error(transparent)]
+    Export(#[from] crate::export::ExportError),
+    #[error(
+        "{}: exists; process never overwrites results — choose another output folder or remove it",
+        path.display()
+    )]
+    OutputExists { path: PathBuf },
+    #[error("{}: is an input; the raw recording is never written", path.display())]
+    OutputIsInput { path: PathBuf },
+    #[error(
+        "--start {start_s:?} s / --end {end_s:?} s: no sweep starts in that range (the recording's sweeps start between {first_s:.1} s and {last_s:.1} s)"
+    )]
+    NoSweepsInRange {
+        start_s: Option<f64>,
+        end_s: Option<f64>,
+        first_s: f64,
+        last_s: f64,
+    },
+    #[error("{files}: no sweep in the recording", files = crate::sweep::Files(.0.clone()))]
+    NoSweeps(Vec<PathBuf>),
+}
+
+/// Runs the job; see the module docs.
+pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> {
+    let started = Instant::now();
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ProcessError::Io { path, source }
+    };
+    let paths = OutputPaths::new(&options.output_dir, options.pcd, options.depth_png);
+    refuse_inputs_as_outputs(&options.inputs, &paths)?;
+    let calibration_bytes =
+        std::fs::read(&options.calibration).map_err(io(&options.calibration))?;
+    let (calibration, calibration_sha256) = Calibration::load_with_sha256(&options.calibration)?;
+    let inputs = options
+        .inputs
+        .iter()
+        .map(|p| HashedFile::read(p).map_err(io(p)))
+        .collect::<Result<Vec<_>, _>>()?;
+
+    let reader = LogReader::open(&options.inputs)?;
+    let replay = Replay::prepare(&reader, &calibration, &options.sweep)?;
+    let selected = select_spans(&replay, options)?;
+
+    let image_camera = calibration.camera.rectified();
+    let projection = "pinhole + plumb_bob (camera model of the calibration)".to_string();
+    let provenance = Provenance {
+        inputs,
+        calibration: options.calibration.clone(),
+        calibration_sha256: calibration_sha256.clone(),
+        parameters: serde_json::json!({
+            "start_s": options.start_s,
+            "end_s": options.end_s,
+            "sweep": format!("{:?}", options.sweep),
+        }),
+        projection: projection.clone(),
+    };
+    std::fs::create_dir_all(&options.output_dir).map_err(io(&options.output_dir))?;
+    let mut outputs = outputs::Outputs::create(
+        paths,
+        &calibration,
+        &calibration_bytes,
+        image_camera,
+        &provenance,
+        #[cfg(feature = "rerun")]
+        options.live.clone(),
+    )?;
+
+    let bar = progress_bar(selected.len() as u64, options.progress);
+    let mut report_counts = BeamCounts::default();
+    let (mut sweeps, mut points, mut coloured, mut frames_used) = (0, 0, 0, 0);
+    let batch = (2 * rayon::current_num_threads()).max(1);
+    for indices in selected.chunks(batch) {
+        let built: Vec<ProcessedSweep> = indices
+            .par_iter()
+            .filter_map(|&i| replay.build(i))
+            .map(|sweep| ProcessedSweep {
+                sweep,
+                colours: None,
+                image: None,
+                depth: None,
+            })
+            .collect();
+        for processed in &built {
+            outputs.write_sweep(processed, &calibration.camera_from_rig)?;
+            sweeps += 1;
+            points += processed.sweep.counts.points;
+            coloured += processed.colours.as_ref().map_or(0, |c| {
+                c.iter()
+                    .zip(&processed.sweep.cloud.points_m)
+                    .filter(|(c, p)| p[0].is_finite() && **c != crate::export::cloud::NO_COLOUR)
+                    .count()
+            });
+            frames_used += usize::from(processed.image.is_some());
+            report_counts += processed.sweep.counts;
+        }
+        bar.inc(indices.len() as u64);
+    }
+    bar.finish_and_clear();
+    let tilts: Vec<(i64, f64)> = replay.tilt_samples().collect();
+    let residuals: Vec<(i64, f64)> = replay.scan_clock_residuals().collect();
+    outputs.write_series(&tilts, &residuals)?;
+    let outputs = outputs.finish()?;
+    Ok(ProcessReport {
+        outputs,
+        sweeps,
+        points,
+        coloured,
+        counts: report_counts,
+        frames_used,
+        period_s: replay.period_s(),
+        clock: replay.clock(),
+        projection,
+        calibration_sha256,
+        input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The indices of the sweeps whose first ray is inside the requested time range.
+fn select_spans(replay: &Replay, options: &ProcessOptions) -> Result<Vec<usize>, ProcessError> {
+    let spans = replay.spans();
+    let Some(t0_ns) = replay.scan_clock_residuals().next().map(|(t, _)| t) else {
+        return Err(ProcessError::NoSweeps(options.inputs.clone()));
+    };
+    let seconds = |ns: i64| (ns - t0_ns) as f64 * 1e-9;
+    let inside = |s: f64| {
+        options.start_s.is_none_or(|start| s >= start) && options.end_s.is_none_or(|end| s < end)
+    };
+    let selected: Vec<usize> = (0..spans.len())
+        .filter(|&i| inside(seconds(spans[i].start_ns)))
+        .collect();
+    if selected.is_empty() {
+        let (Some(first), Some(last)) = (spans.first(), spans.last()) else {
+            return Err(ProcessError::NoSweeps(options.inputs.clone()));
+        };
+        return Err(ProcessError::NoSweepsInRange {
+            start_s: options.start_s,
+            end_s: options.end_s,
+            first_s: seconds(first.start_ns),
+            last_s: seconds(last.start_ns),
+        });
+    }
+    Ok(selected)
+}
+
+/// The raw recording is never written: refuse outputs that are inputs.
+fn refuse_inputs_as_outputs(inputs: &[PathBuf], paths: &OutputPaths) -> Result<(), ProcessError> {
+    let canonical = |p: &Path| std::fs::canonicalize(p).ok();
+    let Some(processed) = paths
+        .processed
+        .parent()
+        .and_then(canonical)
+        .zip(paths.processed.file_name())
+        .map(|(dir, name)| dir.join(name))
+    else {
+        return Ok(());
+    };
+    match inputs
+        .iter()
+        .find(|p| canonical(p).as_ref() == Some(&processed))
+    {
+        Some(path) => Err(ProcessError::OutputIsInput { path: path.clone() }),
+        None => Ok(()),
+    }
+}
+
+fn progress_bar(len: u64, visible: bool) -> indicatif::ProgressBar {
+    if !visible {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} processing [{bar:30}] {pos}/{len} sweeps, {per_sec}, {eta} left",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
