@@ -26,7 +26,7 @@ use super::unwrap::{DeviceTime, UnwrapConfig};
 const NS_PER_MS: f64 = 1e6;
 
 /// Tuning shared by the online and offline estimators.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct FitConfig {
     /// TM1 samples kept per burst, those with the lowest round trip. Kept samples are weighted
     /// by their round trip anyway; the cut only bounds how much a burst of bad exchanges counts.

@@ -28,7 +28,7 @@ use super::unwrap::{DeviceTime, Unwrapper};
 const MAX_SEGMENTS: usize = 1024;
 
 /// Tuning of the offline smoother.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct OfflineConfig {
     /// What both estimators share.
     pub fit: FitConfig,

@@ -42,7 +42,7 @@ pub fn unwrap_near(raw_ms: u32, expected_ms: i64) -> i64 {
 }
 
 /// How far the device may disagree with the host before the unwrapper declares a reset.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct UnwrapConfig {
     /// Fixed part of the tolerance. It must cover the largest difference in observation delay
     /// between two consecutive observations: a scan is observed when its last byte arrives

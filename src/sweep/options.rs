@@ -8,7 +8,7 @@
 use crate::clock::OfflineConfig;
 
 /// Where the sweep boundaries come from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum SplitSource {
     /// `/rig/sweep` events when the recording has any, else the servo's reversals.
     #[default]
@@ -21,7 +21,7 @@ pub enum SplitSource {
 
 /// The URG's range noise model: σ = max(`floor_m`, `fraction` · ρ). The URG-04LX family is
 /// specified to ±10 mm up to 1 m and ±1 % of the range beyond.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RangeNoise {
     pub floor_m: f64,
     pub fraction: f64,
@@ -60,7 +60,7 @@ impl Default for RangeNoise {
 ///
 /// A thin object one beam wide is kept: it does not lie between its neighbours, which agree
 /// with each other. So is a point next to an error code, which cannot be judged.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct VeilFilter {
     /// Range noise the point must stand out by, in σ of [`SweepOptions::noise`].
     pub sigmas: f64,
@@ -79,7 +79,7 @@ impl Default for VeilFilter {
 
 /// Every choice replay makes; see the module docs. Build it with struct update syntax:
 /// `SweepOptions { voxel_m: Some(0.05), ..SweepOptions::default() }`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SweepOptions {
     /// Where sweep boundaries come from.
     pub split: SplitSource,

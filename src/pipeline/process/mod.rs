@@ -169,7 +169,7 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         parameters: serde_json::json!({
             "start_s": options.start_s,
             "end_s": options.end_s,
-            "sweep": format!("{:?}", options.sweep),
+            "sweep": options.sweep,
         }),
         projection: projection.clone(),
     };
