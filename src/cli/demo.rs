@@ -43,20 +43,38 @@ pub fn run() -> anyhow::Result<ExitCode> {
         "  ground-truth calibration: {}",
         report.calibration.display()
     );
+    print!("{}", super::process::summary(&report.processing));
+    let accuracy = &report.accuracy;
+    println!("accuracy against the virtual rig's ground truth:");
+    if let Some(g) = &accuracy.geometry {
+        println!(
+            "  points to true surfaces: RMS {:.1} mm, 95 % within {:.1} mm, max {:.1} mm ({} points); RMS/σ {:.2}",
+            g.rms_mm,
+            g.p95_mm,
+            g.max_mm,
+            g.samples,
+            accuracy.normalized_rms.unwrap_or(f64::NAN)
+        );
+    }
+    if let Some(d) = &accuracy.depth {
+        println!(
+            "  depth maps vs true depth: RMS {:.1} mm, 95 % within {:.1} mm ({} pixels)",
+            d.rms_mm, d.p95_mm, d.samples
+        );
+    }
+    let dir = report.dir.display();
     println!();
     println!("open it:");
+    println!(
+        "  rerun {dir}/scan.rrd                      (rerun 0.36: points, camera, depth, tilt, clock)"
+    );
+    println!(
+        "  Foxglove: open {dir}/processed.mcap  (layout tools/foxglove-layout.json), or raw.mcap"
+    );
+    println!("  CloudCompare {dir}/ply/sweep_0001.ply   (coloured points; pcd/ for PCL)");
     println!("  scanrig info {}", report.raw.display());
     println!(
-        "  Foxglove: open {} (3D panel: /tf, /urg/scan; plot /servo/joint_states)",
-        report.raw.display()
-    );
-    println!(
-        "  Python:   from rosbags.highlevel import AnyReader  # AnyReader([Path('{}')])",
-        report.raw.display()
-    );
-    println!();
-    println!(
-        "(processing into coloured clouds, depth maps, rerun and PLY arrives with `scanrig process`)"
+        "  Python:   from rosbags.highlevel import AnyReader  # AnyReader([Path('{dir}/processed.mcap')])"
     );
     Ok(ExitCode::SUCCESS)
 }

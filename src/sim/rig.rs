@@ -393,6 +393,11 @@ impl VirtualRig {
         &self.paths
     }
 
+    /// Host-base ns of the rig's start: scene time 0 (the target schedule runs from here).
+    pub fn epoch_host_ns(&self) -> i64 {
+        self.tilt.epoch_host_ns
+    }
+
     pub fn truth(&self) -> &TrueRig {
         &self.truth
     }

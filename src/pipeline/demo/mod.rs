@@ -2,13 +2,17 @@
 //!
 //! It starts the whole virtual rig in a private runtime folder (so it never disturbs a
 //! `scanrig sim` already running), records a few sweeps through the real recorder into
-//! `raw.mcap`, writes the rig's ground-truth calibration beside it, and reports what it made
-//! and how to open it.
+//! `raw.mcap`, writes the rig's ground-truth calibration beside it, processes the recording
+//! into the outputs of `scanrig process` in the same folder, and measures them against the
+//! ground truth ([`accuracy`]).
+
+pub mod accuracy;
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use crate::pipeline::inspect::{Inspection, inspect};
+use crate::pipeline::process::{self, ProcessOptions, ProcessReport};
 use crate::record::{self, RecordOptions, RecordingSummary};
 use crate::sim::rig::{RigSimConfig, VirtualRig};
 
@@ -20,6 +24,8 @@ pub struct DemoReport {
     pub calibration: PathBuf,
     pub recording: RecordingSummary,
     pub inspection: Inspection,
+    pub processing: ProcessReport,
+    pub accuracy: accuracy::Accuracy,
 }
 
 /// Why the demo failed.
@@ -38,6 +44,8 @@ pub enum DemoError {
     Log(#[from] crate::log::LogError),
     #[error("writing the ground-truth calibration: {0}")]
     Calibration(#[from] crate::rig::Error),
+    #[error("processing the recording: {0}")]
+    Process(#[from] process::ProcessError),
 }
 
 /// Sweeps the demo records (2 s each at the default 30°/s over 60°).
@@ -52,8 +60,27 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let raw = dir.join("raw.mcap");
     let calibration = dir.join("calibration.toml");
-    for old in [&raw, &calibration] {
+    let outputs = process::OutputPaths::new(dir, true, true);
+    // The demo owns these files: an earlier demo's are replaced (`process` itself never
+    // overwrites anything).
+    let old_files = [&raw, &calibration, &outputs.processed]
+        .into_iter()
+        .chain(outputs.rrd.as_ref());
+    for old in old_files {
         match std::fs::remove_file(old) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(old)(e)),
+            _ => {}
+        }
+    }
+    for old in [
+        Some(&outputs.ply),
+        outputs.pcd.as_ref(),
+        outputs.depth.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    {
+        match std::fs::remove_dir_all(old) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io(old)(e)),
             _ => {}
         }
@@ -62,10 +89,12 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
         .prefix("scanrig-demo-")
         .tempdir()
         .map_err(io(dir))?;
-    let rig = VirtualRig::start(RigSimConfig {
+    let rig_config = RigSimConfig {
         dir: runtime.path().to_path_buf(),
         ..RigSimConfig::default()
-    })?;
+    };
+    let scene = rig_config.scene.clone();
+    let rig = VirtualRig::start(rig_config)?;
     rig.truth().calibration().save(&calibration)?;
     let config = runtime.path().join("rig.toml");
     std::fs::write(&config, demo_config(rig.paths())).map_err(io(&config))?;
@@ -80,15 +109,26 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
         stop: None,
     };
     let recording = record::record(&options);
+    let epoch_host_ns = rig.epoch_host_ns();
+    let truth = rig.truth().calibration();
     rig.stop()?;
     let recording = recording?;
     let inspection = inspect(&raw)?;
+
+    let mut process_options =
+        ProcessOptions::new(vec![raw.clone()], calibration.clone(), dir.into());
+    process_options.pcd = true;
+    process_options.depth_png = true;
+    let processing = process::process(&process_options)?;
+    let accuracy = accuracy::measure(&processing.outputs.processed, &scene, epoch_host_ns, &truth)?;
     Ok(DemoReport {
         dir: dir.to_path_buf(),
         raw,
         calibration,
         recording,
         inspection,
+        processing,
+        accuracy,
     })
 }
 

@@ -1,0 +1,146 @@
+//! How close the demo's outputs are to the virtual rig's ground truth, read back from
+//! `processed.mcap` (so the check covers what a user gets, not an in-memory copy).
+//!
+//! * Geometry: every returned point's distance to the nearest scene surface, at the instant
+//!   of its sweep (the checkerboard moves), against the URG's range noise σ.
+//! * Depth maps: at known pixels of `/camera/depth`, the depth against the true scene depth
+//!   ray-cast from the true camera through the rectified pixel.
+
+use std::path::Path;
+
+use crate::export::pointcloud2::from_point_cloud2;
+use crate::geometry::vec3;
+use crate::log::LogReader;
+use crate::msg::sensor_msgs::{Image, PointCloud2};
+use crate::rig::Calibration;
+use crate::sim::scene::{Ray, Scene};
+use crate::sweep::RangeNoise;
+
+/// Points checked per sweep at most (evenly spread): enough for stable statistics in debug
+/// builds.
+const POINTS_PER_SWEEP: usize = 4000;
+/// Depth pixels checked per map at most.
+const PIXELS_PER_MAP: usize = 4000;
+
+/// Summary statistics of absolute errors, millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ErrorStats {
+    pub samples: usize,
+    pub rms_mm: f64,
+    pub p95_mm: f64,
+    pub max_mm: f64,
+}
+
+impl ErrorStats {
+    fn new(mut errors_m: Vec<f64>) -> Option<Self> {
+        if errors_m.is_empty() {
+            return None;
+        }
+        errors_m.sort_by(f64::total_cmp);
+        let n = errors_m.len();
+        let rms = (errors_m.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
+        Some(ErrorStats {
+            samples: n,
+            rms_mm: rms * 1e3,
+            p95_mm: errors_m[(n * 95 / 100).min(n - 1)] * 1e3,
+            max_mm: errors_m[n - 1] * 1e3,
+        })
+    }
+}
+
+/// The demo's accuracy against the ground truth.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Accuracy {
+    /// Point-to-surface distances of the sweeps' returns.
+    pub geometry: Option<ErrorStats>,
+    /// RMS of distance / range σ at each point (1 is what the sensor's noise explains).
+    pub normalized_rms: Option<f64>,
+    /// Depth-map pixels against the true depth.
+    pub depth: Option<ErrorStats>,
+}
+
+/// Measures `processed` (a `process` output) against `scene` as the rig ran it: scene time
+/// is host time minus `epoch_host_ns`; `truth` is the rig's true calibration.
+pub fn measure(
+    processed: &Path,
+    scene: &Scene,
+    epoch_host_ns: i64,
+    truth: &Calibration,
+) -> Result<Accuracy, crate::log::LogError> {
+    let reader = LogReader::open(&[processed])?;
+    let scene_at = |stamp_ns: i64| {
+        scene
+            .compile_at((stamp_ns - epoch_host_ns) as f64 * 1e-9)
+            .ok()
+    };
+    let noise = RangeNoise::URG_04LX;
+    let laser_origin = [truth.scanner.dx_m, 0.0, truth.scanner.dz_m];
+    let (mut distances, mut normalized) = (Vec::new(), Vec::new());
+    for (_, msg) in
+        reader.read_topic::<PointCloud2>(crate::pipeline::process::outputs::topics::POINTS)?
+    {
+        let Ok(cloud) = from_point_cloud2(&msg) else {
+            continue;
+        };
+        let Some(compiled) = scene_at(msg.header.stamp.as_nanos()) else {
+            continue;
+        };
+        let returns: Vec<[f64; 3]> = cloud
+            .points_m
+            .iter()
+            .filter(|p| p[0].is_finite())
+            .map(|p| p.map(f64::from))
+            .collect();
+        let stride = (returns.len() / POINTS_PER_SWEEP).max(1);
+        for p in returns.iter().step_by(stride) {
+            if let Some((_, d)) = compiled.closest_surface(*p) {
+                distances.push(d);
+                // The range is measured from the mirror, which sits within a few cm of this
+                // point's origin; σ depends on range only weakly, so this is close enough.
+                normalized.push(d / noise.sigma_m(vec3::distance(*p, laser_origin)));
+            }
+        }
+    }
+    let mut depth_errors = Vec::new();
+    let camera = truth.camera.rectified();
+    let rig_from_camera = truth.camera_from_rig.inverse();
+    let origin = rig_from_camera.apply([0.0; 3]);
+    for (_, msg) in reader.read_topic::<Image>(crate::pipeline::process::outputs::topics::DEPTH)? {
+        let Some(compiled) = scene_at(msg.header.stamp.as_nanos()) else {
+            continue;
+        };
+        let known: Vec<(usize, f32)> = msg
+            .data
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .enumerate()
+            .filter(|(_, d)| d.is_finite())
+            .collect();
+        let stride = (known.len() / PIXELS_PER_MAP).max(1);
+        let width = msg.width.max(1) as usize;
+        for &(i, depth_m) in known.iter().step_by(stride) {
+            let (u, v) = ((i % width) as f64, (i / width) as f64);
+            let ray_cam = [
+                (u - camera.cx) / camera.fx,
+                (v - camera.cy) / camera.fy,
+                1.0,
+            ];
+            let through = rig_from_camera.apply(ray_cam);
+            let Some((ray, _)) = Ray::between(origin, through) else {
+                continue;
+            };
+            if let Some(hit) = compiled.nearest_hit(&ray, 100.0) {
+                // Depth along the optical axis: the hit distance times the ray's cosine.
+                let cos = 1.0 / vec3::norm(ray_cam);
+                depth_errors.push((hit.distance_m * cos - f64::from(depth_m)).abs());
+            }
+        }
+    }
+    Ok(Accuracy {
+        normalized_rms: (!normalized.is_empty()).then(|| {
+            (normalized.iter().map(|x| x * x).sum::<f64>() / normalized.len() as f64).sqrt()
+        }),
+        geometry: ErrorStats::new(distances),
+        depth: ErrorStats::new(depth_errors),
+    })
+}
