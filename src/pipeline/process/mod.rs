@@ -83,6 +83,8 @@ pub struct ProcessReport {
     pub clock: ClockSource,
     pub projection: String,
     pub calibration_sha256: String,
+    /// Host-base ns of the recording's first scan: time 0 of `--start` / `--end`.
+    pub first_scan_ns: i64,
     /// Bytes of raw input read.
     pub input_bytes: u64,
     /// Wall time of the whole job, s.
@@ -158,7 +160,7 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
 
     let reader = LogReader::open(&options.inputs)?;
     let replay = Replay::prepare(&reader, &calibration, &options.sweep)?;
-    let selected = select_spans(&replay, options)?;
+    let (first_scan_ns, selected) = select_spans(&replay, options)?;
 
     let image_camera = calibration.camera.rectified();
     let projection = "pinhole + plumb_bob (camera model of the calibration)".to_string();
@@ -230,13 +232,17 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         clock: replay.clock(),
         projection,
         calibration_sha256,
+        first_scan_ns,
         input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
         elapsed_s: started.elapsed().as_secs_f64(),
     })
 }
 
 /// The indices of the sweeps whose first ray is inside the requested time range.
-fn select_spans(replay: &Replay, options: &ProcessOptions) -> Result<Vec<usize>, ProcessError> {
+fn select_spans(
+    replay: &Replay,
+    options: &ProcessOptions,
+) -> Result<(i64, Vec<usize>), ProcessError> {
     let spans = replay.spans();
     let Some(t0_ns) = replay.scan_clock_residuals().next().map(|(t, _)| t) else {
         return Err(ProcessError::NoSweeps(options.inputs.clone()));
@@ -259,7 +265,7 @@ fn select_spans(replay: &Replay, options: &ProcessOptions) -> Result<Vec<usize>,
             last_s: seconds(last.start_ns),
         });
     }
-    Ok(selected)
+    Ok((t0_ns, selected))
 }
 
 /// The raw recording is never written: refuse outputs that are inputs.

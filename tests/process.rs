@@ -1,0 +1,298 @@
+//! `scanrig process` end to end on a recording of the virtual rig: what it writes opens in
+//! independent tools (rosbags, mcap, Open3D, rerun), reprocessing with another calibration
+//! changes the results and their provenance, and bad requests fail cleanly without touching
+//! the raw recording.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use common::{python, run_python_tool, scanrig};
+use scanrig::rig::Calibration;
+use serde_json::Value;
+
+/// One demo run (record + process) shared by the tests of this binary.
+struct Demo {
+    _dir: tempfile::TempDir,
+    dir: PathBuf,
+    report: scanrig::pipeline::demo::DemoReport,
+}
+
+fn demo() -> &'static Demo {
+    static DEMO: OnceLock<Demo> = OnceLock::new();
+    DEMO.get_or_init(|| {
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let dir = tmp.path().join("demo");
+        let report = scanrig::pipeline::demo::run(&dir).expect("the demo runs");
+        Demo {
+            _dir: tmp,
+            dir,
+            report,
+        }
+    })
+}
+
+fn sha256(path: &Path) -> String {
+    scanrig::pipeline::process::HashedFile::read(path)
+        .expect("readable")
+        .sha256
+}
+
+fn summary(python: &Path, dir: &Path) -> Value {
+    let out = run_python_tool(python, "check_processed.py", &[dir]);
+    serde_json::from_str(&out).expect("check_processed.py prints JSON")
+}
+
+#[test]
+fn processed_outputs_open_in_independent_tools() {
+    let demo = demo();
+    let report = &demo.report.processing;
+    assert!(report.sweeps >= 4, "{report:?}");
+    let Some(python) = python() else { return };
+    let s = summary(&python, &demo.dir);
+    let topics = &s["topics"];
+    assert_eq!(
+        topics["/sweep/points"]["type"],
+        "sensor_msgs/msg/PointCloud2"
+    );
+    assert_eq!(topics["/sweep/points"]["count"], report.sweeps);
+    assert_eq!(topics["/tf_static"]["type"], "tf2_msgs/msg/TFMessage");
+    assert_eq!(
+        s["tf_static"][0],
+        serde_json::json!(["rig", "camera_optical"])
+    );
+    assert!(
+        s["tf"].as_u64().unwrap() > 50 * report.sweeps as u64,
+        "a /tf per scan"
+    );
+
+    // Every sweep: the returns numpy unpacks from the field table are the ones scanrig
+    // counted, and Open3D reads the same returns from the PLY and the full grid from the PCD.
+    let points = s["points"].as_array().unwrap();
+    let returns: u64 = points.iter().map(|p| p["returns"].as_u64().unwrap()).sum();
+    assert_eq!(returns, report.points as u64);
+    for p in points {
+        assert_eq!(p["frame_id"], "rig");
+        let names: Vec<&str> = p["fields"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f[0].as_str().unwrap())
+            .collect();
+        assert_eq!(&names[..3], ["x", "y", "z"]);
+        assert!(names.contains(&"ring") && names.contains(&"t"), "{names:?}");
+    }
+    let ply = s["ply"].as_object().unwrap();
+    let pcd = s["pcd"].as_object().unwrap();
+    assert_eq!(ply.len(), report.sweeps);
+    assert_eq!(pcd.len(), report.sweeps);
+    for (p, (name, file)) in points.iter().zip(ply) {
+        assert_eq!(file["points"], p["returns"], "{name}");
+    }
+    for (p, (name, file)) in points.iter().zip(pcd) {
+        let cells = p["height"].as_u64().unwrap() * p["width"].as_u64().unwrap();
+        assert_eq!(file["cells"].as_u64().unwrap(), cells, "{name}");
+        assert_eq!(file["returns"], p["returns"], "{name}");
+    }
+
+    // Provenance names the exact input and calibration by content.
+    let provenance = &s["provenance"];
+    assert_eq!(
+        provenance["calibration_sha256"].as_str().unwrap(),
+        sha256(&demo.report.calibration)
+    );
+    let inputs: Value = serde_json::from_str(provenance["inputs"].as_str().unwrap()).unwrap();
+    assert_eq!(
+        inputs[0]["sha256"].as_str().unwrap(),
+        sha256(&demo.report.raw)
+    );
+    assert_eq!(provenance["tool_version"], env!("CARGO_PKG_VERSION"));
+
+    // rerun's own CLI accepts the recording.
+    if let Some(rrd) = &report.outputs.rrd {
+        run_python_tool(&python, "check_rrd.py", &[rrd]);
+    }
+}
+
+#[test]
+fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
+    let demo = demo();
+    let work = tempfile::tempdir().expect("temp dir");
+    let mut other = Calibration::load(&demo.report.calibration).expect("truth");
+    other.scanner.dx_m += 0.02;
+    other.camera_from_rig.translation_m[0] += 0.05;
+    let other_path = work.path().join("other.toml");
+    other.save(&other_path).expect("saved");
+    let raw_before = sha256(&demo.report.raw);
+    let out_dir = work.path().join("again");
+    let out = scanrig(&[
+        "process",
+        demo.report.raw.to_str().unwrap(),
+        "-c",
+        other_path.to_str().unwrap(),
+        "-o",
+        out_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value = serde_json::from_slice(&out.stdout).expect("--json prints JSON");
+    assert_eq!(report["calibration_sha256"], sha256(&other_path));
+    assert_ne!(
+        report["calibration_sha256"],
+        demo.report.processing.calibration_sha256
+    );
+    assert_eq!(
+        sha256(&demo.report.raw),
+        raw_before,
+        "the raw file is never written"
+    );
+
+    // The same sweeps, moved by the new mechanics.
+    let first = |dir: &Path| {
+        let reader = scanrig::log::LogReader::open(&[dir.join("processed.mcap")]).unwrap();
+        let (_, msg) = reader
+            .read_topic::<scanrig::msg::sensor_msgs::PointCloud2>("/sweep/points")
+            .unwrap()
+            .into_iter()
+            .nth(1)
+            .expect("a second sweep");
+        scanrig::export::pointcloud2::from_point_cloud2(&msg).unwrap()
+    };
+    let (a, b) = (first(&demo.dir), first(&out_dir));
+    assert_eq!((a.height, a.width), (b.height, b.width));
+    let moved: Vec<f64> = a
+        .points_m
+        .iter()
+        .zip(&b.points_m)
+        .filter(|(p, q)| p[0].is_finite() && q[0].is_finite())
+        .map(|(p, q)| f64::from(q[0] - p[0]))
+        .collect();
+    let mean = moved.iter().sum::<f64>() / moved.len() as f64;
+    // dx moves points along the beam's laser-frame x; in the rig that is ≈ +x·cos φ.
+    assert!(
+        (0.015..0.021).contains(&mean),
+        "mean x shift {mean} for +20 mm dx"
+    );
+    if let Some(python) = python() {
+        let s = summary(&python, &out_dir);
+        assert_eq!(
+            s["provenance"]["calibration_sha256"].as_str().unwrap(),
+            sha256(&other_path)
+        );
+        assert_eq!(
+            s["provenance"]["calibration"].as_str().unwrap(),
+            other_path.to_str().unwrap()
+        );
+    }
+}
+
+#[test]
+fn bad_requests_fail_with_a_clear_message_and_leave_everything_in_place() {
+    let demo = demo();
+    let raw = demo.report.raw.to_str().unwrap();
+    let calibration = demo.report.calibration.to_str().unwrap();
+    let work = tempfile::tempdir().expect("temp dir");
+    let raw_before = sha256(&demo.report.raw);
+    let processed_before = sha256(&demo.report.processing.outputs.processed);
+
+    let fails = |args: &[&str], needle: &str| {
+        let out = scanrig(args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+    };
+    // Results already there are never overwritten.
+    fails(
+        &[
+            "process",
+            raw,
+            "-c",
+            calibration,
+            "-o",
+            demo.dir.to_str().unwrap(),
+        ],
+        "processed.mcap: exists",
+    );
+    // A missing calibration is named.
+    let missing = work.path().join("absent.toml");
+    fails(
+        &[
+            "process",
+            raw,
+            "-c",
+            missing.to_str().unwrap(),
+            "-o",
+            work.path().join("a").to_str().unwrap(),
+        ],
+        "absent.toml",
+    );
+    // A time range with no sweep says where the sweeps are.
+    fails(
+        &[
+            "process",
+            raw,
+            "-c",
+            calibration,
+            "-o",
+            work.path().join("b").to_str().unwrap(),
+            "--start",
+            "1000",
+        ],
+        "no sweep starts in that range",
+    );
+    // Not a recording.
+    fails(
+        &[
+            "process",
+            calibration,
+            "-c",
+            calibration,
+            "-o",
+            work.path().join("c").to_str().unwrap(),
+        ],
+        "calibration.toml",
+    );
+    assert_eq!(sha256(&demo.report.raw), raw_before);
+    assert_eq!(
+        sha256(&demo.report.processing.outputs.processed),
+        processed_before
+    );
+}
+
+#[test]
+fn a_time_range_keeps_only_the_sweeps_that_start_inside_it() {
+    let demo = demo();
+    let work = tempfile::tempdir().expect("temp dir");
+    let mut options = scanrig::pipeline::process::ProcessOptions::new(
+        vec![demo.report.raw.clone()],
+        demo.report.calibration.clone(),
+        work.path().join("range"),
+    );
+    options.start_s = Some(1.0);
+    options.end_s = Some(5.0);
+    let report = scanrig::pipeline::process::process(&options).expect("processes");
+    let all = demo.report.processing.sweeps;
+    assert!(
+        report.sweeps >= 1 && report.sweeps < all,
+        "{} of {all} sweeps",
+        report.sweeps
+    );
+    let reader = scanrig::log::LogReader::open(&[&report.outputs.processed]).unwrap();
+    let stamps: Vec<i64> = reader
+        .read_topic::<scanrig::msg::sensor_msgs::PointCloud2>("/sweep/points")
+        .unwrap()
+        .iter()
+        .map(|(_, m)| m.header.stamp.as_nanos())
+        .collect();
+    assert_eq!(stamps.len(), report.sweeps);
+    let first_scan_ns = report.first_scan_ns;
+    for t in stamps {
+        let s = (t - first_scan_ns) as f64 * 1e-9;
+        assert!((1.0..5.0).contains(&s), "a sweep starting at {s} s");
+    }
+}
