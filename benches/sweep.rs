@@ -4,12 +4,15 @@
 //! alone, each on all cores (rayon) and on one, in the same run.
 //! `cargo bench --bench sweep`; the last lines print the rayon / one-core ratios.
 
+#[path = "support/interleave.rs"]
+mod interleave;
 #[path = "../tests/sweep_support/mod.rs"]
 mod sweep_support;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use interleave::interleaved;
 use scanrig::log::LogReader;
 use scanrig::sweep::{Replay, SweepOptions, reconstruct};
 use sweep_support::{SessionConfig, record_session};
@@ -19,23 +22,6 @@ fn options(parallel: bool) -> SweepOptions {
         parallel,
         ..SweepOptions::default()
     }
-}
-
-/// Mean times of `a` and `b`, run alternately for about two seconds, so a machine busy with
-/// something else slows both alike and their ratio stays fair.
-fn interleaved(mut a: impl FnMut(), mut b: impl FnMut()) -> (Duration, Duration) {
-    let (mut time_a, mut time_b, mut runs) = (Duration::ZERO, Duration::ZERO, 0u32);
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_secs(2) || runs < 3 {
-        let t = Instant::now();
-        a();
-        time_a += t.elapsed();
-        let t = Instant::now();
-        b();
-        time_b += t.elapsed();
-        runs += 1;
-    }
-    (time_a / runs, time_b / runs)
 }
 
 fn replay(c: &mut Criterion) {
