@@ -5,10 +5,12 @@
 //! * [`solve`]: the nonlinear least-squares engine every method shares — Levenberg–Marquardt
 //!   (the `levenberg-marquardt` crate) with robust losses by iterative reweighting, and the
 //!   parameter covariance σ²·(JᵀWJ)⁻¹ that becomes the standard deviations in the file.
+//! * [`target`]: T_cam←rig from checkerboard poses seen by both sensors (point-to-plane).
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
 
 pub mod solve;
 pub mod stats;
+pub mod target;
 
 pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
