@@ -65,10 +65,14 @@ impl Error {
         .into()
     }
 
-    /// Places a field error inside the section `prefix`, so `fx` becomes `camera.fx`; the
-    /// validators of each type name their own fields and the caller says where they sit.
+    /// Places a field error inside the section `prefix`, so `fx` becomes `camera.fx` (and
+    /// an index `[2]` within `colors` becomes `colors[2]`); the validators of each type name
+    /// their own fields and the caller says where they sit.
     pub(crate) fn within(self, prefix: &str) -> Self {
-        self.rename_field(|field| format!("{prefix}.{field}"))
+        self.rename_field(|field| {
+            let separator = if field.starts_with('[') { "" } else { "." };
+            format!("{prefix}{separator}{field}")
+        })
     }
 
     /// Rewrites the field path of a field error, e.g. from the model's names to the names a

@@ -128,7 +128,9 @@ impl TrueRig {
             source,
         })?;
         let calibration = self.calibration();
-        calibration.save(&dir.join("calibration.toml"))?;
+        calibration
+            .save(&dir.join("calibration.toml"))
+            .map_err(RigSimError::Truth)?;
         let compiled = scene.compile_at(time_s)?;
         let camera = RigCamera::from_calibration(&calibration);
         let tilt = 40_f64.to_radians();
@@ -186,7 +188,7 @@ pub enum RigSimError {
     #[error("camera: {0}")]
     Camera(String),
     #[error("the calibration file of the truth: {0}")]
-    Truth(#[from] crate::rig::Error),
+    Truth(crate::rig::Error),
 }
 
 /// The true tilt of the servo shaft at a host-base time.

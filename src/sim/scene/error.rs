@@ -1,113 +1,10 @@
 //! [`SceneError`]: what is wrong with a scene, in which field, at which line, in which file.
 //!
 //! Scene files are written by hand; an error must point at the spot (`surface[3].box.size_m[1]`,
-//! line 42) so the user can fix it without reading the source.
+//! line 42) so the user can fix it without reading the source. It is the calibration file's
+//! error type ([`crate::rig::Error`]): both are hand-edited TOML with the same needs.
 
-use std::fmt;
-use std::path::{Path, PathBuf};
-
-/// An error reading, validating or writing a scene.
-#[derive(Debug)]
-pub struct SceneError {
-    file: Option<PathBuf>,
-    kind: SceneErrorKind,
-}
-
-/// What went wrong, with its details.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum SceneErrorKind {
-    /// Reading or writing the file failed.
-    #[error("{0}")]
-    Io(#[source] std::io::Error),
-    /// The text is not valid TOML (or not UTF-8).
-    #[error("{}{message}", line_prefix(*.line))]
-    Syntax {
-        line: Option<usize>,
-        message: String,
-    },
-    /// A field is missing, unknown, of the wrong type or has a nonsense value.
-    #[error("{}{field}: {message}", line_prefix(*.line))]
-    Field {
-        /// Dotted path from the document root, e.g. `surface[2].plane.normal`.
-        field: String,
-        message: String,
-        line: Option<usize>,
-    },
-    /// Serialising to TOML failed (not expected for a validated scene).
-    #[error("cannot write scene TOML: {0}")]
-    TomlWrite(#[source] toml::ser::Error),
-}
-
-fn line_prefix(line: Option<usize>) -> String {
-    line.map(|n| format!("line {n}: ")).unwrap_or_default()
-}
-
-impl SceneError {
-    /// A nonsense value in `field` (a path relative to the value being checked).
-    pub(crate) fn field(field: impl Into<String>, message: impl Into<String>) -> Self {
-        SceneErrorKind::Field {
-            field: field.into(),
-            message: message.into(),
-            line: None,
-        }
-        .into()
-    }
-
-    /// Places a field error under `prefix`: `size_m[1]` within `surface[3].box` becomes
-    /// `surface[3].box.size_m[1]`; indices join without a dot.
-    pub(crate) fn within(mut self, prefix: &str) -> Self {
-        if let SceneErrorKind::Field { field, .. } = &mut self.kind {
-            let sep = if field.starts_with('[') { "" } else { "." };
-            *field = format!("{prefix}{sep}{field}");
-        }
-        self
-    }
-
-    /// Records the file the text came from.
-    pub(crate) fn in_file(mut self, path: &Path) -> Self {
-        self.file.get_or_insert_with(|| path.to_path_buf());
-        self
-    }
-
-    pub fn kind(&self) -> &SceneErrorKind {
-        &self.kind
-    }
-
-    /// The file the error is about, when the scene came from disk.
-    pub fn file(&self) -> Option<&Path> {
-        self.file.as_deref()
-    }
-
-    /// The dotted path of the offending field, for errors about one field.
-    pub fn field_path(&self) -> Option<&str> {
-        match &self.kind {
-            SceneErrorKind::Field { field, .. } => Some(field),
-            _ => None,
-        }
-    }
-}
-
-impl From<SceneErrorKind> for SceneError {
-    fn from(kind: SceneErrorKind) -> Self {
-        SceneError { file: None, kind }
-    }
-}
-
-impl fmt::Display for SceneError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if let Some(file) = &self.file {
-            write!(f, "{}: ", file.display())?;
-        }
-        self.kind.fmt(f)
-    }
-}
-
-impl std::error::Error for SceneError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        std::error::Error::source(&self.kind)
-    }
-}
+pub use crate::rig::{Error as SceneError, ErrorKind as SceneErrorKind};
 
 /// Checks shared by the validators; each names the field it checks.
 pub(crate) mod check {
@@ -154,6 +51,8 @@ pub(crate) mod check {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use std::path::Path;
 
     #[test]
     fn display_puts_file_then_field() {

@@ -288,7 +288,7 @@ mod tests {
         let dir = tempfile::tempdir().expect("temp dir");
         let path = dir.path().join("scene.toml");
         let e = Scene::load(&path).expect_err("missing file");
-        assert_eq!(e.file(), Some(path.as_path()));
+        assert_eq!(e.path(), Some(path.as_path()));
         std::fs::write(
             &path,
             EXAMPLE.replacen("version = 1", "version = 1\nextra = 3", 1),
