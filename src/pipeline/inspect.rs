@@ -9,9 +9,6 @@ use crate::clock::{self, ClockSummary, OfflineConfig};
 use crate::log::{self, FileInfo, LogError, LogReader};
 use crate::msg::scanrig_msgs::ClockSample;
 
-/// The topic of the URG's TM1 exchanges.
-pub const CLOCK_TOPIC: &str = "/urg/clock";
-
 /// One file's report.
 #[derive(Debug, Clone, Serialize)]
 pub struct Inspection {
@@ -35,12 +32,12 @@ pub fn inspect(path: &Path) -> Result<Inspection, LogError> {
         .file
         .topics
         .iter()
-        .any(|t| t.topic == CLOCK_TOPIC && t.count > 0)
+        .any(|t| t.topic == log::topics::CLOCK && t.count > 0)
     {
         return Ok(inspection);
     }
     let samples: Vec<clock::ClockSample> = match LogReader::open(&[path])
-        .and_then(|reader| reader.read_topic::<ClockSample>(CLOCK_TOPIC))
+        .and_then(|reader| reader.read_topic::<ClockSample>(log::topics::CLOCK))
     {
         Ok(samples) => samples
             .iter()

@@ -13,7 +13,7 @@ use std::time::Duration;
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 
 use crate::camera::encode::Storage;
-use crate::log::{Channel, LogError, LogWriter, MessageTimes};
+use crate::log::{Channel, LogError, LogWriter, MessageTimes, topics};
 use crate::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoCommand, ServoState, SweepEvent};
 use crate::msg::sensor_msgs::{CompressedImage, Image, JointState, LaserScan};
 use crate::msg::tf2_msgs::TfMessage;
@@ -38,16 +38,16 @@ impl Item {
     /// The topic the item is written to (or the metadata record name).
     pub fn topic(&self) -> &str {
         match self {
-            Item::Scip(_) => "/urg/scip",
-            Item::Scan(_) => "/urg/scan",
-            Item::Clock(_) => "/urg/clock",
-            Item::ServoCommand(_) => "/servo/command",
-            Item::ServoState(_) => "/servo/state",
-            Item::Joints(_) => "/servo/joint_states",
-            Item::Tf(_) => "/tf",
-            Item::Sweep(_) => "/rig/sweep",
-            Item::Image(_) => "/camera/image_raw",
-            Item::CompressedImage(_) => "/camera/image_raw/compressed",
+            Item::Scip(_) => topics::SCIP,
+            Item::Scan(_) => topics::SCAN,
+            Item::Clock(_) => topics::CLOCK,
+            Item::ServoCommand(_) => topics::SERVO_COMMAND,
+            Item::ServoState(_) => topics::SERVO_STATE,
+            Item::Joints(_) => topics::JOINT_STATES,
+            Item::Tf(_) => topics::TF,
+            Item::Sweep(_) => topics::SWEEP,
+            Item::Image(_) => crate::camera::encode::TOPIC_RAW,
+            Item::CompressedImage(_) => crate::camera::encode::TOPIC_COMPRESSED,
             Item::Metadata(name, _) => name,
         }
     }
@@ -176,14 +176,14 @@ pub fn write_all(
     mut view: impl FnMut(&Item),
 ) -> Result<LogWriter, LogError> {
     let channels = Channels {
-        scip: writer.add_channel("/urg/scip")?,
-        scan: writer.add_channel("/urg/scan")?,
-        clock: writer.add_channel("/urg/clock")?,
-        servo_command: writer.add_channel("/servo/command")?,
-        servo_state: writer.add_channel("/servo/state")?,
-        joints: writer.add_channel("/servo/joint_states")?,
-        tf: writer.add_channel("/tf")?,
-        sweep: writer.add_channel("/rig/sweep")?,
+        scip: writer.add_channel(topics::SCIP)?,
+        scan: writer.add_channel(topics::SCAN)?,
+        clock: writer.add_channel(topics::CLOCK)?,
+        servo_command: writer.add_channel(topics::SERVO_COMMAND)?,
+        servo_state: writer.add_channel(topics::SERVO_STATE)?,
+        joints: writer.add_channel(topics::JOINT_STATES)?,
+        tf: writer.add_channel(topics::TF)?,
+        sweep: writer.add_channel(topics::SWEEP)?,
         image: match camera_storage {
             Some(Storage::Raw) => Some(writer.add_channel(Storage::Raw.topic())?),
             _ => None,

@@ -46,14 +46,7 @@ pub use timing::ClockSource;
 
 /// The topics replay reads.
 pub mod topics {
-    /// Raw SCIP replies (authoritative).
-    pub const SCIP: &str = "/urg/scip";
-    /// TM1 exchanges.
-    pub const CLOCK: &str = "/urg/clock";
-    /// Servo controller polls.
-    pub const SERVO_STATE: &str = "/servo/state";
-    /// Sweep start/end events.
-    pub const SWEEP: &str = "/rig/sweep";
+    pub use crate::log::topics::{CLOCK, SCIP, SERVO_STATE, SWEEP};
 }
 
 /// The files of a recording, for messages.
