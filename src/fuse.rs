@@ -1,1 +1,0 @@
-//! Colouring with an occlusion test, dense depth maps, rectified images. Built with the replay stage.
