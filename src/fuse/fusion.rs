@@ -52,6 +52,9 @@ pub struct Fusion {
     pub colours: Vec<Option<[u8; 3]>>,
     pub counts: ColourCounts,
     /// The meshed sweep's depth, aligned to the rectified image (raw for the paper model).
+    /// Pixels within the silhouette guard's radius of a nearer surface are NaN (see
+    /// [`OcclusionRule`]): the mesh there may be a surface hidden behind the nearer one's
+    /// unmeshed border.
     pub depth: DepthMap,
     /// Each return alone at its rounded pixel, same alignment.
     pub sparse_depth: DepthMap,
@@ -103,16 +106,17 @@ pub fn fuse_sweep(
     let silhouette_radius_px = match options.occlusion.silhouette_radius_px {
         Some(r) => r,
         None => {
-            let centre = projector.centre_in_rig_m();
             let spacing =
-                mesh::sample_spacing_px(&points, &vertices, rows, width, centre, &options.mesh);
+                mesh::sample_spacing_px(&points, &vertices, rows, width, projector, &options.mesh);
             spacing.ceil() as u32
         }
     };
     let images: Vec<&RgbImage> = frames.iter().map(|f| f.image).collect();
-    let (colours, counts) = {
+    let (colours, counts, depth) = {
         let occlusion = OcclusionTest::new(&depth, options.occlusion, silhouette_radius_px);
-        colour_cells(&points, width, &images, &choice, projector, &occlusion)
+        let (colours, counts) =
+            colour_cells(&points, width, &images, &choice, projector, &occlusion);
+        (colours, counts, occlusion.cleaned_depth())
     };
     Ok(Fusion {
         colours,

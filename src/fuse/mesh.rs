@@ -207,16 +207,17 @@ pub(crate) const MAX_SPACING_PX: f64 = 16.0;
 
 /// How far apart neighbouring returns on one surface land in the image: the 90th
 /// percentile of the pixel distance between grid neighbours (along a scan and across
-/// scans) whose 3D gap passes the edge rule; 1 px when there are none. The laser's angular
+/// scans) on the image whose 3D gap passes the edge rule; 1 px when there are none. The laser's angular
 /// spacing, seen from a camera close beside it, makes this nearly independent of range.
 pub(crate) fn sample_spacing_px(
     points: &[Option<Vec3>],
     vertices: &[Option<ScreenVertex>],
     rows: usize,
     width: usize,
-    centre: Vec3,
+    projector: &Projector,
     rule: &MeshRule,
 ) -> f64 {
+    let centre = projector.centre_in_rig_m();
     let mut gaps: Vec<f32> = (0..rows)
         .into_par_iter()
         .flat_map_iter(|r| {
@@ -227,6 +228,9 @@ pub(crate) fn sample_spacing_px(
                 [right, below].into_iter().flatten().filter_map(move |j| {
                     let (pa, pb) = (points[i]?, points[j]?);
                     let (va, vb) = (vertices[i]?, vertices[j]?);
+                    if !(projector.contains_pixel(va.pixel) && projector.contains_pixel(vb.pixel)) {
+                        return None;
+                    }
                     let near = vec3::distance(pa, centre).min(vec3::distance(pb, centre));
                     (vec3::distance(pa, pb) <= rule.max_edge_fraction * near).then(|| {
                         let du = va.pixel[0] - vb.pixel[0];

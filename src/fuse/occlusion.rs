@@ -136,6 +136,26 @@ impl<'a> OcclusionTest<'a> {
     }
 }
 
+impl OcclusionTest<'_> {
+    /// The depth map with every pixel that has a nearer surface (by more than the jump
+    /// fraction) within the guard's radius set to NaN: there the mesh may show a surface
+    /// that lies hidden behind the unmeshed border of a nearer one.
+    pub(crate) fn cleaned_depth(&self) -> DepthMap {
+        let jump = 1.0 - self.rule.silhouette_jump_fraction as f32;
+        let depth_m = self
+            .depth
+            .depth_m
+            .par_iter()
+            .zip(&self.nearest_around)
+            .map(|(&d, &nearest)| if nearest < d * jump { f32::NAN } else { d })
+            .collect();
+        DepthMap {
+            depth_m,
+            ..*self.depth
+        }
+    }
+}
+
 /// The minimum over the (2r+1)² square around each pixel, NaN read as +∞; separable (rows,
 /// then columns), rows in parallel.
 fn min_filter(map: &DepthMap, radius: usize) -> Vec<f32> {
