@@ -72,7 +72,9 @@ impl MeshRule {
         let longest = vec3::distance(a, b)
             .max(vec3::distance(b, c))
             .max(vec3::distance(c, a));
-        if !(longest <= self.max_edge_fraction * nearest) {
+        // Written so that NaN lengths (a degenerate input) are refused too.
+        let short_enough = longest <= self.max_edge_fraction * nearest;
+        if !short_enough {
             return false;
         }
         let normal = vec3::cross(vec3::sub(b, a), vec3::sub(c, a));

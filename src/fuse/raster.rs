@@ -28,13 +28,16 @@ const EDGE_SLACK: f64 = 1e-9;
 /// Draws one triangle; returns the pixels it wrote (covered, before the depth test).
 pub(crate) fn rasterize_triangle(buffer: &ZBuffer, [a, b, c]: [ScreenVertex; 3]) -> usize {
     let vertices = [a, b, c];
-    if vertices.iter().any(|v| {
-        !(v.depth_m.is_finite() && v.depth_m > 0.0) || !v.pixel.iter().all(|p| p.is_finite())
-    }) {
+    let usable = |v: &ScreenVertex| {
+        v.depth_m.is_finite() && v.depth_m > 0.0 && v.pixel.iter().all(|p| p.is_finite())
+    };
+    if !vertices.iter().all(usable) {
         return 0;
     }
     let double_area = edge(a.pixel, b.pixel, c.pixel);
-    if !(double_area.abs() > MIN_DOUBLE_AREA_PX2) {
+    // Written so that a NaN area (from far-off vertices) is refused too.
+    let has_area = double_area.abs() > MIN_DOUBLE_AREA_PX2;
+    if !has_area {
         return 0;
     }
     let (w, h) = (buffer.width() as f64, buffer.height() as f64);
