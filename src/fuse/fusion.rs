@@ -127,3 +127,35 @@ pub fn fuse_sweep(
         silhouette_radius_px,
     })
 }
+
+/// The dense depth map of `sweep` alone — the meshed returns, rasterised — without the
+/// silhouette cleaning [`fuse_sweep`] applies (which needs the guard radius); for depth
+/// without colour.
+pub fn dense_depth_map(
+    sweep: &OrganizedSweep,
+    projector: &Projector,
+    rule: &MeshRule,
+) -> Result<DepthMap, FuseError> {
+    rule.validate()?;
+    mesh::check_shape(sweep)?;
+    let points = mesh::points_f64(sweep);
+    let vertices = mesh::screen_vertices(&points, projector);
+    mesh::dense_depth(
+        &points,
+        &vertices,
+        sweep.rows(),
+        sweep.width,
+        projector,
+        rule,
+    )
+}
+
+/// The sparse depth map of `sweep`: each return at its rounded pixel, nearest wins.
+pub fn sparse_depth_map(
+    sweep: &OrganizedSweep,
+    projector: &Projector,
+) -> Result<DepthMap, FuseError> {
+    mesh::check_shape(sweep)?;
+    let points = mesh::points_f64(sweep);
+    mesh::sparse_depth(&mesh::screen_vertices(&points, projector), projector)
+}

@@ -2,7 +2,8 @@
 //! the camera, rectified images.
 //!
 //! * [`fuse_sweep`] → [`Fusion`]: per-cell colours and [`ColourCounts`], the dense and the
-//!   sparse [`DepthMap`], and the [`FrameChoice`] made under [`FuseOptions`].
+//!   sparse [`DepthMap`], and the [`FrameChoice`] made under [`FuseOptions`];
+//!   [`dense_depth_map`] and [`sparse_depth_map`] for depth without colour.
 //! * [`Projector`]: the full pinhole + plumb_bob [`crate::geometry::RigCamera`], or the
 //!   paper's eq. 4–5 model (no rectification; depth = forward distance x_rig).
 //! * [`choose_frames`] and [`FramePolicy`]: which frame colours which scan (pure, on stamps).
@@ -29,7 +30,7 @@ pub use colour::ColourCounts;
 pub use depth_map::DepthMap;
 pub use error::FuseError;
 pub use frames::{FrameChoice, FramePolicy, choose_frames, nearest_frame, sweep_middle_ns};
-pub use fusion::{FuseOptions, Fusion, TimedFrame, fuse_sweep};
+pub use fusion::{FuseOptions, Fusion, TimedFrame, dense_depth_map, fuse_sweep, sparse_depth_map};
 pub use mesh::MeshRule;
 pub use occlusion::OcclusionRule;
 pub use projector::{Projection, Projector, rectified_model};
