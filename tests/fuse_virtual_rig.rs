@@ -125,6 +125,46 @@ fn hidden_wall_points_stay_uncoloured_and_visible_points_take_their_surfaces_col
 }
 
 #[test]
+fn hidden_points_the_raw_image_sees_beyond_the_rectified_one_stay_uncoloured() {
+    // The panel at the right edge of the view: the band of wall it hides reaches the raw
+    // image's border, ~37 px of which lies beyond the rectified image (barrel distortion).
+    let (camera, mechanics) = nominal_rig();
+    let scene = scene_with_panel_at([PANEL_X_M, -0.65, -0.05]);
+    let b = Bench {
+        compiled: scene.compile_at(0.0).expect("scene"),
+        image: render(&scene, camera),
+        camera,
+    };
+    let sweep = laser_sweep(&b.compiled, &mechanics, TILTS_RAD, ROWS, None, 0);
+    let projector = Projector::Camera(camera);
+    let fusion = fuse(&sweep, &b.image, &projector);
+    let centre = camera.centre_in_rig_m();
+    let (mut beyond, mut beyond_coloured) = (0, 0);
+    for (i, p) in sweep.true_points.iter().enumerate() {
+        let Some(p) = *p else { continue };
+        let off_rectified = projector
+            .project_rectified(p)
+            .is_some_and(|q| !projector.contains_pixel(q.pixel));
+        if off_rectified
+            && camera.project_into_image(p).is_some()
+            && hidden_from(&b.compiled, centre, p)
+        {
+            beyond += 1;
+            beyond_coloured += usize::from(fusion.colours[i].is_some());
+        }
+    }
+    let s = score(&b, &sweep, &fusion);
+    println!("{beyond} hidden points beyond the rectified view, {beyond_coloured} coloured; {s:?}");
+    assert!(
+        beyond > 20,
+        "the scene must put hidden points there: {beyond}"
+    );
+    assert_eq!(beyond_coloured, 0);
+    assert_eq!(s.hidden_coloured, 0, "{s:?}");
+    assert!(s.visible_right as f64 >= 0.99 * s.visible as f64, "{s:?}");
+}
+
+#[test]
 fn a_noisy_laser_still_hides_the_occluded_band() {
     let (camera, mechanics) = nominal_rig();
     let b = bench(camera);

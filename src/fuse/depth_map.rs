@@ -31,6 +31,25 @@ impl DepthMap {
         d.is_finite().then_some(d)
     }
 
+    /// The `width` × `height` window starting `margin` px in from the top-left: the image
+    /// inside a canvas drawn with a margin on every side.
+    pub(crate) fn crop(&self, margin: u32, width: u32, height: u32) -> DepthMap {
+        let (m, w, canvas_w) = (margin as usize, width as usize, self.width as usize);
+        let depth_m = (0..height as usize)
+            .flat_map(|y| {
+                let start = (y + m) * canvas_w + m;
+                self.depth_m
+                    .get(start..start + w)
+                    .map_or_else(|| vec![f32::NAN; w], <[f32]>::to_vec)
+            })
+            .collect();
+        DepthMap {
+            width,
+            height,
+            depth_m,
+        }
+    }
+
     /// Pixels with a known depth.
     pub fn known_pixels(&self) -> usize {
         self.depth_m.iter().filter(|d| d.is_finite()).count()
@@ -128,6 +147,18 @@ mod tests {
         assert_eq!(map.get(0, 0), None);
         assert_eq!(map.get(3, 0), None);
         assert_eq!(map.known_pixels(), 1);
+    }
+
+    #[test]
+    fn cropping_takes_the_inner_window() {
+        let map = DepthMap {
+            width: 4,
+            height: 3,
+            depth_m: (0..12).map(|i| i as f32).collect(),
+        };
+        let inner = map.crop(1, 2, 1);
+        assert_eq!(inner.depth_m, vec![5.0, 6.0]);
+        assert_eq!(map.crop(0, 4, 3), map);
     }
 
     #[test]

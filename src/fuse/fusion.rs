@@ -101,7 +101,17 @@ pub fn fuse_sweep(
 
     let points = mesh::points_f64(sweep);
     let vertices = mesh::screen_vertices(&points, projector);
-    let depth = mesh::dense_depth(&points, &vertices, rows, width, projector, &options.mesh)?;
+    // Drawn with a margin so points the raw image sees beyond the rectified one are tested.
+    let margin = projector.raw_view_margin_px();
+    let canvas = mesh::dense_depth(
+        &points,
+        &vertices,
+        rows,
+        width,
+        projector,
+        &options.mesh,
+        margin,
+    )?;
     let sparse_depth = mesh::sparse_depth(&vertices, projector)?;
     let silhouette_radius_px = match options.occlusion.silhouette_radius_px {
         Some(r) => r,
@@ -113,10 +123,12 @@ pub fn fuse_sweep(
     };
     let images: Vec<&RgbImage> = frames.iter().map(|f| f.image).collect();
     let (colours, counts, depth) = {
-        let occlusion = OcclusionTest::new(&depth, options.occlusion, silhouette_radius_px);
+        let occlusion =
+            OcclusionTest::new(&canvas, margin, options.occlusion, silhouette_radius_px);
         let (colours, counts) =
             colour_cells(&points, width, &images, &choice, projector, &occlusion);
-        (colours, counts, occlusion.cleaned_depth())
+        let depth = occlusion.cleaned_depth(projector.width(), projector.height());
+        (colours, counts, depth)
     };
     Ok(Fusion {
         colours,
@@ -147,6 +159,7 @@ pub fn dense_depth_map(
         sweep.width,
         projector,
         rule,
+        0,
     )
 }
 

@@ -126,7 +126,9 @@ pub(crate) fn screen_vertices(
         .collect()
 }
 
-/// The dense depth map: the meshed sweep rasterised, rows of cells in parallel.
+/// The dense depth map: the meshed sweep rasterised, rows of cells in parallel, on a canvas
+/// `margin` px larger than the image on every side (pixel (u, v) at (u + margin, v +
+/// margin)).
 pub(crate) fn dense_depth(
     points: &[Option<Vec3>],
     vertices: &[Option<ScreenVertex>],
@@ -134,8 +136,22 @@ pub(crate) fn dense_depth(
     width: usize,
     projector: &Projector,
     rule: &MeshRule,
+    margin: u32,
 ) -> Result<DepthMap, FuseError> {
-    let buffer = ZBuffer::new(projector.width(), projector.height())?;
+    let grown = |size: u32| {
+        size.checked_add(2 * margin)
+            .ok_or(FuseError::ImageGeometry {
+                width: projector.width(),
+                height: projector.height(),
+                reason: "too large for the occlusion canvas",
+            })
+    };
+    let buffer = ZBuffer::new(grown(projector.width())?, grown(projector.height())?)?;
+    let shift = f64::from(margin);
+    let shifted = |v: ScreenVertex| ScreenVertex {
+        pixel: [v.pixel[0] + shift, v.pixel[1] + shift],
+        ..v
+    };
     let centre = projector.centre_in_rig_m();
     (0..rows.saturating_sub(1)).into_par_iter().for_each(|r| {
         for c in 0..width.saturating_sub(1) {
@@ -150,7 +166,7 @@ pub(crate) fn dense_depth(
                     continue;
                 };
                 if rule.accepts(centre, [pa, pb, pc]) {
-                    rasterize_triangle(&buffer, [va, vb, vc]);
+                    rasterize_triangle(&buffer, [va, vb, vc].map(shifted));
                 }
             }
         }

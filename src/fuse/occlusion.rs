@@ -89,7 +89,9 @@ impl OcclusionRule {
 /// The dense depth map prepared for occlusion tests.
 #[derive(Debug, Clone)]
 pub(crate) struct OcclusionTest<'a> {
+    /// The dense depth map on a canvas `margin` px wider than the image on every side.
     depth: &'a DepthMap,
+    margin: u32,
     /// The nearest depth within the guard's radius of each pixel (+∞ where none).
     nearest_around: Vec<f32>,
     rule: OcclusionRule,
@@ -103,9 +105,15 @@ pub(crate) enum Sight {
 }
 
 impl<'a> OcclusionTest<'a> {
-    pub(crate) fn new(depth: &'a DepthMap, rule: OcclusionRule, radius_px: u32) -> Self {
+    pub(crate) fn new(
+        depth: &'a DepthMap,
+        margin: u32,
+        rule: OcclusionRule,
+        radius_px: u32,
+    ) -> Self {
         OcclusionTest {
             depth,
+            margin,
             nearest_around: min_filter(depth, radius_px as usize),
             rule,
         }
@@ -114,7 +122,7 @@ impl<'a> OcclusionTest<'a> {
     /// Whether a point at depth `depth_m` whose pixel (in the depth map's image) is
     /// `pixel` is what the camera sees there.
     pub(crate) fn sight(&self, pixel: [f64; 2], depth_m: f64) -> Sight {
-        let [x, y] = pixel.map(|p| p.round());
+        let [x, y] = pixel.map(|p| (p + f64::from(self.margin)).round());
         if !(x >= 0.0 && y >= 0.0) {
             return Sight::Visible;
         }
@@ -140,7 +148,8 @@ impl OcclusionTest<'_> {
     /// The depth map with every pixel that has a nearer surface (by more than the jump
     /// fraction) within the guard's radius set to NaN: there the mesh may show a surface
     /// that lies hidden behind the unmeshed border of a nearer one.
-    pub(crate) fn cleaned_depth(&self) -> DepthMap {
+    /// Cropped to the `width` × `height` image.
+    pub(crate) fn cleaned_depth(&self, width: u32, height: u32) -> DepthMap {
         let jump = 1.0 - self.rule.silhouette_jump_fraction as f32;
         let depth_m = self
             .depth
@@ -153,6 +162,7 @@ impl OcclusionTest<'_> {
             depth_m,
             ..*self.depth
         }
+        .crop(self.margin, width, height)
     }
 }
 
@@ -211,7 +221,7 @@ mod tests {
     #[test]
     fn a_point_behind_the_surface_seen_is_occluded_within_range_scaled_tolerance() {
         let map = wall_with_panel();
-        let test = OcclusionTest::new(&map, OcclusionRule::default(), 0);
+        let test = OcclusionTest::new(&map, 0, OcclusionRule::default(), 0);
         assert_eq!(test.sight([2.0, 5.0], 3.0), Sight::Occluded);
         assert_eq!(test.sight([2.0, 5.0], 1.2), Sight::Visible);
         // 1.2 m + 2 cm + 3.6 cm: within tolerance.
@@ -224,7 +234,7 @@ mod tests {
     #[test]
     fn the_guard_occludes_points_beside_a_nearer_silhouette_only() {
         let map = wall_with_panel();
-        let guarded = OcclusionTest::new(&map, OcclusionRule::default(), 2);
+        let guarded = OcclusionTest::new(&map, 0, OcclusionRule::default(), 2);
         assert_eq!(
             guarded.sight([5.0, 5.0], 3.0),
             Sight::Occluded,
@@ -241,7 +251,7 @@ mod tests {
             height: 3,
             depth_m: vec![f32::NAN; 9],
         };
-        let test = OcclusionTest::new(&map, OcclusionRule::default(), 1);
+        let test = OcclusionTest::new(&map, 0, OcclusionRule::default(), 1);
         assert_eq!(test.sight([1.0, 1.0], 2.0), Sight::Visible);
     }
 

@@ -147,6 +147,42 @@ impl Projector {
         }
     }
 
+    /// How far (px) beyond the rectified image's edges the raw image sees: barrel distortion
+    /// packs a wider view into the raw frame, so raw-image corners hold points whose
+    /// rectified pixel lies outside the rectified image. The occlusion z-buffer is drawn
+    /// with this margin so those points are tested too. 0 for the paper model (one image).
+    pub fn raw_view_margin_px(&self) -> u32 {
+        let Projector::Camera(camera) = self else {
+            return 0;
+        };
+        let m = &camera.model;
+        let (w, h) = (f64::from(m.width), f64::from(m.height));
+        let border = (0..m.width)
+            .step_by(4)
+            .flat_map(|u| [[f64::from(u), -0.5], [f64::from(u), h - 0.5]])
+            .chain(
+                (0..m.height)
+                    .step_by(4)
+                    .flat_map(|v| [[-0.5, f64::from(v)], [w - 0.5, f64::from(v)]]),
+            )
+            .chain([[w - 0.5, h - 0.5]]);
+        let overshoot = border
+            .filter_map(|[u, v]| {
+                let [x, y] = m.undistort_normalized([(u - m.cx) / m.fx, (v - m.cy) / m.fy])?;
+                let [ru, rv] = [m.fx * x + m.cx, m.fy * y + m.cy];
+                Some(
+                    (-0.5 - ru)
+                        .max(ru - (w - 0.5))
+                        .max(-0.5 - rv)
+                        .max(rv - (h - 0.5)),
+                )
+            })
+            .fold(0.0f64, f64::max);
+        // A lens that sees past twice the image is not one this pipeline is for; cap the
+        // canvas rather than allocate without bound.
+        (overshoot.ceil() as u32).min(m.width.max(m.height))
+    }
+
     /// Whether (u, v) lies on the image, which spans −0.5 … size − 0.5.
     pub fn contains_pixel(&self, [u, v]: [f64; 2]) -> bool {
         let inside = |x: f64, size: u32| (-0.5..f64::from(size) - 0.5).contains(&x);
@@ -204,6 +240,10 @@ mod tests {
             "distortion moves it"
         );
         assert_eq!(projector.project_rectified([-1.0, 0.0, 0.0]), None);
+        // The nominal lens's barrel distortion shows ~10 % more than the rectified image.
+        let margin = projector.raw_view_margin_px();
+        assert!((20..80).contains(&margin), "{margin}");
+        assert_eq!(Projector::Camera(ideal).raw_view_margin_px(), 0);
     }
 
     #[test]
@@ -221,6 +261,7 @@ mod tests {
         assert_eq!(projector.project_rectified(p), Some(got));
         assert_eq!(projector.rectified_model(), None);
         assert!(projector.describe().contains("no rectification"));
+        assert_eq!(projector.raw_view_margin_px(), 0);
         assert_eq!(projector.project_raw([f64::NAN, 0.0, 0.0]), None);
     }
 

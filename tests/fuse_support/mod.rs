@@ -26,6 +26,11 @@ pub const PANEL_X_M: f64 = 1.0;
 
 /// Red wall, green floor, blue panel facing the rig.
 pub fn occluder_scene() -> Scene {
+    scene_with_panel_at([PANEL_X_M, 0.05, -0.05])
+}
+
+/// [`occluder_scene`] with the panel's centre at `panel_m`.
+pub fn scene_with_panel_at(panel_m: Vec3) -> Scene {
     let surface = |name: &str, shape| Surface {
         name: name.into(),
         reflectivity: 0.8,
@@ -52,7 +57,7 @@ pub fn occluder_scene() -> Scene {
             surface(
                 "panel",
                 Shape::Rectangle(Rectangle {
-                    pose: Pose::facing_rig([PANEL_X_M, 0.05, -0.05]),
+                    pose: Pose::facing_rig(panel_m),
                     size_m: [0.6, 0.4],
                     paint: Paint::Color(BLUE),
                 }),
