@@ -19,6 +19,17 @@ pub enum FuseError {
         expected_width: u32,
         expected_height: u32,
     },
+    /// An image given to a [`super::Rectifier`] is not the size of its camera model.
+    #[error(
+        "the raw image is {width}×{height} px but the camera model is \
+         {expected_width}×{expected_height} px"
+    )]
+    RawImageSize {
+        width: u32,
+        height: u32,
+        expected_width: u32,
+        expected_height: u32,
+    },
     /// The sweep's arrays disagree with its grid (rows × width).
     #[error(
         "sweep {sweep}: {field} holds {len} entries, but the grid is {rows} rows × {width} beams"
