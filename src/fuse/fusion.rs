@@ -12,7 +12,7 @@ use image::RgbImage;
 
 use super::FuseError;
 use super::colour::{ColourCounts, colour_cells};
-use super::depth_map::DepthMap;
+use super::depth_map::{DepthMap, pixel_count};
 use super::frames::{FrameChoice, FramePolicy, choose_frames};
 use super::mesh::{self, MeshRule};
 use super::occlusion::{OcclusionRule, OcclusionTest};
@@ -78,6 +78,7 @@ pub fn fuse_sweep(
 ) -> Result<Fusion, FuseError> {
     options.validate()?;
     mesh::check_shape(sweep)?;
+    pixel_count(projector.width(), projector.height())?;
     for (i, frame) in frames.iter().enumerate() {
         let (width, height) = frame.image.dimensions();
         if (width, height) != (projector.width(), projector.height()) {

@@ -139,7 +139,9 @@ pub(crate) fn dense_depth(
     margin: u32,
 ) -> Result<DepthMap, FuseError> {
     let grown = |size: u32| {
-        size.checked_add(2 * margin)
+        margin
+            .checked_mul(2)
+            .and_then(|m| size.checked_add(m))
             .ok_or(FuseError::ImageGeometry {
                 width: projector.width(),
                 height: projector.height(),
@@ -147,6 +149,7 @@ pub(crate) fn dense_depth(
             })
     };
     let buffer = ZBuffer::new(grown(projector.width())?, grown(projector.height())?)?;
+    let (canvas_w, canvas_h) = (buffer.width() as f64, buffer.height() as f64);
     let shift = f64::from(margin);
     let shifted = |v: ScreenVertex| ScreenVertex {
         pixel: [v.pixel[0] + shift, v.pixel[1] + shift],
@@ -165,7 +168,17 @@ pub(crate) fn dense_depth(
                 else {
                     continue;
                 };
-                if rule.accepts(centre, [pa, pb, pc]) {
+                // Off-canvas triangles are common (the URG sees 240°): skip them before
+                // the rule's square roots.
+                let on_canvas = |axis: usize, size: f64| {
+                    let low = va.pixel[axis].min(vb.pixel[axis]).min(vc.pixel[axis]) + shift;
+                    let high = va.pixel[axis].max(vb.pixel[axis]).max(vc.pixel[axis]) + shift;
+                    high >= -0.5 && low <= size - 0.5
+                };
+                if on_canvas(0, canvas_w)
+                    && on_canvas(1, canvas_h)
+                    && rule.accepts(centre, [pa, pb, pc])
+                {
                     rasterize_triangle(&buffer, [va, vb, vc].map(shifted));
                 }
             }

@@ -11,8 +11,20 @@
 //! * [`OcclusionRule`]: the z-buffer test's range-scaled tolerance and the silhouette guard.
 //! * [`Rectifier`]: the raw image remapped to the distortion-free camera with the same K.
 //!
+//! How a return gets its colour, in order: its row needs a frame near enough in time; it
+//! must project into the raw image; and the camera must see it — its depth may not exceed
+//! the dense mesh's z-buffer at its pixel by more than a range-scaled tolerance, and no pixel
+//! within about one laser sample spacing may hold a clearly nearer surface (the *silhouette
+//! guard*: the mesh stops at an occluder's outermost return, short of its true edge, and
+//! without the guard the wall behind that border strip shows through — a fifth of the hidden
+//! points of the test scene). The z-buffer is drawn on a canvas a margin wider than the
+//! rectified image, because the raw image's barrel distortion sees ~37 px beyond it on each
+//! side. Then the raw image is sampled bilinearly at the projection.
+//!
 //! Geometry comes from `geometry` and `rig`, sweeps from `sweep`; nothing here does I/O.
-//! Depth maps are metres along the optical axis, NaN unknown, row-major f32 (32FC1).
+//! Depth maps are metres along the optical axis, NaN unknown, row-major f32 (32FC1); the
+//! dense one leaves NaN where the mesh spans a discontinuity and within the guard's radius
+//! of a nearer silhouette.
 
 mod colour;
 mod depth_map;

@@ -167,38 +167,42 @@ impl OcclusionTest<'_> {
 }
 
 /// The minimum over the (2r+1)² square around each pixel, NaN read as +∞; separable (rows,
-/// then columns), rows in parallel.
+/// then columns), rows in parallel. Each pass takes the minimum of 2r + 1 shifted copies of
+/// whole rows, which the compiler vectorises.
 fn min_filter(map: &DepthMap, radius: usize) -> Vec<f32> {
     let (w, h) = (map.width as usize, map.height as usize);
-    let known = |d: f32| if d.is_nan() { f32::INFINITY } else { d };
-    if radius == 0 {
-        return map.depth_m.iter().map(|&d| known(d)).collect();
+    let known: Vec<f32> = map
+        .depth_m
+        .par_iter()
+        .map(|&d| if d.is_nan() { f32::INFINITY } else { d })
+        .collect();
+    if radius == 0 || w == 0 {
+        return known;
     }
-    let mut across = vec![f32::INFINITY; w * h];
+    let mut across = known.clone();
     across
-        .par_chunks_mut(w.max(1))
-        .zip(map.depth_m.par_chunks(w.max(1)))
+        .par_chunks_mut(w)
+        .zip(known.par_chunks(w))
         .for_each(|(out, row)| {
-            for (x, o) in out.iter_mut().enumerate() {
-                let window = &row[x.saturating_sub(radius)..(x + radius + 1).min(w)];
-                *o = window
-                    .iter()
-                    .map(|&d| known(d))
-                    .fold(f32::INFINITY, f32::min);
-            }
-        });
-    let mut result = vec![f32::INFINITY; w * h];
-    result
-        .par_chunks_mut(w.max(1))
-        .enumerate()
-        .for_each(|(y, out)| {
-            for ny in y.saturating_sub(radius)..(y + radius + 1).min(h) {
-                let row = &across[ny * w..(ny + 1) * w];
-                for (o, &d) in out.iter_mut().zip(row) {
+            for shift in 1..=radius.min(w - 1) {
+                let (left, right) = (&row[..w - shift], &row[shift..]);
+                for (o, &d) in out[shift..].iter_mut().zip(left) {
+                    *o = o.min(d);
+                }
+                for (o, &d) in out[..w - shift].iter_mut().zip(right) {
                     *o = o.min(d);
                 }
             }
         });
+    let mut result = vec![f32::INFINITY; w * h];
+    result.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        for ny in y.saturating_sub(radius)..(y + radius + 1).min(h) {
+            let row = &across[ny * w..(ny + 1) * w];
+            for (o, &d) in out.iter_mut().zip(row) {
+                *o = o.min(d);
+            }
+        }
+    });
     result
 }
 
@@ -242,6 +246,39 @@ mod tests {
         );
         assert_eq!(guarded.sight([6.0, 5.0], 3.0), Sight::Visible, "3 px away");
         assert_eq!(guarded.sight([1.0, 5.0], 1.2), Sight::Visible);
+    }
+
+    #[test]
+    fn the_min_filter_is_the_minimum_over_the_square() {
+        let depth_m: Vec<f32> = (0..35u32)
+            .map(|i| {
+                if i % 4 == 0 {
+                    f32::NAN
+                } else {
+                    ((i * 37) % 11) as f32
+                }
+            })
+            .collect();
+        let map = DepthMap {
+            width: 7,
+            height: 5,
+            depth_m,
+        };
+        let filtered = min_filter(&map, 2);
+        for y in 0..5usize {
+            for x in 0..7usize {
+                let mut want = f32::INFINITY;
+                for ny in y.saturating_sub(2)..(y + 3).min(5) {
+                    for nx in x.saturating_sub(2)..(x + 3).min(7) {
+                        let d = map.depth_m[ny * 7 + nx];
+                        if !d.is_nan() {
+                            want = want.min(d);
+                        }
+                    }
+                }
+                assert_eq!(filtered[y * 7 + x], want, "({x}, {y})");
+            }
+        }
     }
 
     #[test]

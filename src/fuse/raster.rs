@@ -52,19 +52,24 @@ pub(crate) fn rasterize_triangle(buffer: &ZBuffer, [a, b, c]: [ScreenVertex; 3])
         return 0;
     }
     let inverse_depth = vertices.map(|v| 1.0 / v.depth_m);
+    let inverse_area = 1.0 / double_area;
+    // Barycentrics are affine in the pixel: start each row at x0 and step by their x slopes.
+    let slope_a = (b.pixel[1] - c.pixel[1]) * inverse_area;
+    let slope_b = (c.pixel[1] - a.pixel[1]) * inverse_area;
     let mut written = 0;
     for y in y0 as usize..=y1 as usize {
+        let start = [x0, y as f64];
+        let mut wa = edge(b.pixel, c.pixel, start) * inverse_area;
+        let mut wb = edge(c.pixel, a.pixel, start) * inverse_area;
         for x in x0 as usize..=x1 as usize {
-            let p = [x as f64, y as f64];
-            let wa = edge(b.pixel, c.pixel, p) / double_area;
-            let wb = edge(c.pixel, a.pixel, p) / double_area;
             let wc = 1.0 - wa - wb;
-            if wa < -EDGE_SLACK || wb < -EDGE_SLACK || wc < -EDGE_SLACK {
-                continue;
+            if wa >= -EDGE_SLACK && wb >= -EDGE_SLACK && wc >= -EDGE_SLACK {
+                let inverse = wa * inverse_depth[0] + wb * inverse_depth[1] + wc * inverse_depth[2];
+                buffer.write_nearest(x, y, (1.0 / inverse) as f32);
+                written += 1;
             }
-            let inverse = wa * inverse_depth[0] + wb * inverse_depth[1] + wc * inverse_depth[2];
-            buffer.write_nearest(x, y, (1.0 / inverse) as f32);
-            written += 1;
+            wa += slope_a;
+            wb += slope_b;
         }
     }
     written
