@@ -120,10 +120,16 @@ impl<'a> OcclusionTest<'a> {
     }
 
     /// Whether a point at depth `depth_m` whose pixel (in the depth map's image) is
-    /// `pixel` is what the camera sees there.
+    /// `pixel` is what the camera sees there. Off the canvas nothing can be tested and the
+    /// point counts as visible; for a point on the raw image that cannot happen, as the
+    /// canvas's margin covers the raw view.
     pub(crate) fn sight(&self, pixel: [f64; 2], depth_m: f64) -> Sight {
         let [x, y] = pixel.map(|p| (p + f64::from(self.margin)).round());
-        if !(x >= 0.0 && y >= 0.0) {
+        let on_canvas = x >= 0.0
+            && y >= 0.0
+            && x < f64::from(self.depth.width)
+            && y < f64::from(self.depth.height);
+        if !on_canvas {
             return Sight::Visible;
         }
         let (x, y) = (x as u32, y as u32);
@@ -135,7 +141,6 @@ impl<'a> OcclusionTest<'a> {
         }
         let index = y as usize * self.depth.width as usize + x as usize;
         if let Some(&nearest) = self.nearest_around.get(index)
-            && x < self.depth.width
             && f64::from(nearest) < depth_m * (1.0 - self.rule.silhouette_jump_fraction)
         {
             return Sight::Occluded;
