@@ -83,12 +83,54 @@ fn processed_outputs_open_in_independent_tools() {
         assert_eq!(&names[..3], ["x", "y", "z"]);
         assert!(names.contains(&"ring") && names.contains(&"t"), "{names:?}");
     }
+    // Fused: colours where the camera saw the point (none black: black means "no colour"),
+    // one rectified image, its camera and a depth map per sweep.
+    let coloured: u64 = points.iter().map(|p| p["coloured"].as_u64().unwrap()).sum();
+    assert_eq!(coloured, report.colour.coloured as u64);
+    assert!(report.coloured_fraction() > 0.1, "{:?}", report.colour);
+    assert_eq!(report.frames_used, report.sweeps);
+    for topic in ["/camera/depth", "/camera/image_rect", "/camera/camera_info"] {
+        assert_eq!(topics[topic]["count"], report.sweeps, "{topic}");
+    }
+    for image in s["images"].as_array().unwrap() {
+        assert_eq!(image["encoding"], "rgb8");
+        assert_eq!(
+            (image["width"].as_u64(), image["height"].as_u64()),
+            (Some(752), Some(480))
+        );
+    }
+    for info in s["camera_info"].as_array().unwrap() {
+        assert!(
+            info["d"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|d| d.as_f64() == Some(0.0)),
+            "rectified: {info}"
+        );
+    }
+    // Every full sweep meshes into a dense map (a sweep cut by the recording's end may hold
+    // too few scans to mesh), all in the scene's depth range.
+    let maps = s["depth"].as_array().unwrap();
+    let dense = maps
+        .iter()
+        .filter(|d| d["known"].as_u64().unwrap() > 10_000)
+        .count();
+    assert!(dense + 1 >= maps.len(), "{maps:?}");
+    for depth in maps.iter().filter(|d| d["known"].as_u64().unwrap() > 0) {
+        let (lo, hi) = (
+            depth["min_m"].as_f64().unwrap(),
+            depth["max_m"].as_f64().unwrap(),
+        );
+        assert!(lo > 0.3 && hi < 15.0, "depth range {lo}..{hi} m");
+    }
     let ply = s["ply"].as_object().unwrap();
     let pcd = s["pcd"].as_object().unwrap();
     assert_eq!(ply.len(), report.sweeps);
     assert_eq!(pcd.len(), report.sweeps);
     for (p, (name, file)) in points.iter().zip(ply) {
         assert_eq!(file["points"], p["returns"], "{name}");
+        assert_eq!(file["colours"], true, "{name}");
     }
     for (p, (name, file)) in points.iter().zip(pcd) {
         let cells = p["height"].as_u64().unwrap() * p["width"].as_u64().unwrap();

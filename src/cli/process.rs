@@ -68,6 +68,11 @@ pub fn summary(report: &ProcessReport) -> String {
         report.points_per_s() / 1e3,
         report.period_s * 1e3
     );
+    let colour = &report.colour;
+    out += &format!(
+        "  colour: {} returns coloured, {} hidden from the camera, {} outside its image, {} without a frame near in time\n",
+        colour.coloured, colour.occluded, colour.outside_image, colour.no_frame
+    );
     let c = &report.counts;
     out += &format!(
         "  empty cells: {} error codes, {} out of range, {} veiling, {} without servo record, {} servo unsettled\n",

@@ -11,7 +11,7 @@ use crate::geometry::Vec3;
 
 /// What happened to the returns of a sweep; `coloured + occluded + outside_image + no_frame
 /// = points`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct ColourCounts {
     /// Cells that hold a return.
     pub points: usize,
@@ -25,14 +25,13 @@ pub struct ColourCounts {
     pub no_frame: usize,
 }
 
-impl ColourCounts {
-    fn add(mut self, other: ColourCounts) -> ColourCounts {
+impl std::ops::AddAssign for ColourCounts {
+    fn add_assign(&mut self, other: ColourCounts) {
         self.points += other.points;
         self.coloured += other.coloured;
         self.occluded += other.occluded;
         self.outside_image += other.outside_image;
         self.no_frame += other.no_frame;
-        self
     }
 }
 
@@ -69,7 +68,10 @@ pub(crate) fn colour_cells(
             }
             counts
         })
-        .reduce(ColourCounts::default, ColourCounts::add);
+        .reduce(ColourCounts::default, |mut a, b| {
+            a += b;
+            a
+        });
     (colours, counts)
 }
 

@@ -6,14 +6,16 @@
 //! * Depth maps: at known pixels of `/camera/depth`, the depth against the true scene depth
 //!   ray-cast from the true camera through the rectified pixel.
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use crate::export::pointcloud2::from_point_cloud2;
 use crate::geometry::vec3;
 use crate::log::LogReader;
 use crate::msg::sensor_msgs::{Image, PointCloud2};
+use crate::pipeline::process::outputs::topics;
 use crate::rig::Calibration;
-use crate::sim::scene::{Ray, Scene};
+use crate::sim::scene::{CompiledScene, Ray, Scene};
 use crate::sweep::RangeNoise;
 
 /// Points checked per sweep at most (evenly spread): enough for stable statistics in debug
@@ -59,8 +61,46 @@ pub struct Accuracy {
     pub depth: Option<ErrorStats>,
 }
 
+/// The scene as the rig ran it, compiled once per pose of the moving target.
+struct SceneClock<'a> {
+    scene: &'a Scene,
+    epoch_host_ns: i64,
+    compiled: HashMap<Option<usize>, Option<CompiledScene>>,
+}
+
+impl<'a> SceneClock<'a> {
+    fn new(scene: &'a Scene, epoch_host_ns: i64) -> Self {
+        SceneClock {
+            scene,
+            epoch_host_ns,
+            compiled: HashMap::new(),
+        }
+    }
+
+    fn scene_time_s(&self, host_ns: i64) -> f64 {
+        (host_ns - self.epoch_host_ns) as f64 * 1e-9
+    }
+
+    /// Which pose of the target holds at `host_ns` (`None`: none scheduled then).
+    fn pose_index(&self, host_ns: i64) -> Option<usize> {
+        let t = self.scene_time_s(host_ns);
+        self.scene.schedule.as_ref().and_then(|s| s.index_at(t))
+    }
+
+    fn at(&mut self, host_ns: i64) -> Option<&CompiledScene> {
+        let t = self.scene_time_s(host_ns);
+        let key = self.pose_index(host_ns);
+        self.compiled
+            .entry(key)
+            .or_insert_with(|| self.scene.compile_at(t).ok())
+            .as_ref()
+    }
+}
+
 /// Measures `processed` (a `process` output) against `scene` as the rig ran it: scene time
-/// is host time minus `epoch_host_ns`; `truth` is the rig's true calibration.
+/// is host time minus `epoch_host_ns`; `truth` is the rig's true calibration. Each point is
+/// judged against the scene at its own time; depth maps of sweeps during which the target
+/// moved are left out (their mesh mixes two scenes).
 pub fn measure(
     processed: &Path,
     scene: &Scene,
@@ -68,45 +108,59 @@ pub fn measure(
     truth: &Calibration,
 ) -> Result<Accuracy, crate::log::LogError> {
     let reader = LogReader::open(&[processed])?;
-    let scene_at = |stamp_ns: i64| {
-        scene
-            .compile_at((stamp_ns - epoch_host_ns) as f64 * 1e-9)
-            .ok()
-    };
+    let mut clock = SceneClock::new(scene, epoch_host_ns);
     let noise = RangeNoise::URG_04LX;
     let laser_origin = [truth.scanner.dx_m, 0.0, truth.scanner.dz_m];
     let (mut distances, mut normalized) = (Vec::new(), Vec::new());
-    for (_, msg) in
-        reader.read_topic::<PointCloud2>(crate::pipeline::process::outputs::topics::POINTS)?
-    {
+    // The target's pose index at each sweep's start and end, by stamp.
+    let mut still_sweeps = std::collections::HashSet::new();
+    for (_, msg) in reader.read_topic::<PointCloud2>(topics::POINTS)? {
         let Ok(cloud) = from_point_cloud2(&msg) else {
             continue;
         };
-        let Some(compiled) = scene_at(msg.header.stamp.as_nanos()) else {
-            continue;
-        };
-        let returns: Vec<[f64; 3]> = cloud
+        let stamp_ns = msg.header.stamp.as_nanos();
+        let times = cloud.time_s.clone().unwrap_or_default();
+        let last_ns = stamp_ns + (times.iter().copied().fold(0.0f32, f32::max) as f64 * 1e9) as i64;
+        if clock.pose_index(stamp_ns) == clock.pose_index(last_ns) {
+            still_sweeps.insert(stamp_ns);
+        }
+        let returns: Vec<(i64, [f64; 3])> = cloud
             .points_m
             .iter()
-            .filter(|p| p[0].is_finite())
-            .map(|p| p.map(f64::from))
+            .zip(times.iter().chain(std::iter::repeat(&0.0)))
+            .filter(|(p, _)| p[0].is_finite())
+            .map(|(p, &t)| (stamp_ns + (f64::from(t) * 1e9) as i64, p.map(f64::from)))
             .collect();
         let stride = (returns.len() / POINTS_PER_SWEEP).max(1);
-        for p in returns.iter().step_by(stride) {
-            if let Some((_, d)) = compiled.closest_surface(*p) {
+        for &(t_ns, p) in returns.iter().step_by(stride) {
+            let Some(compiled) = clock.at(t_ns) else {
+                continue;
+            };
+            if let Some((_, d)) = compiled.closest_surface(p) {
                 distances.push(d);
                 // The range is measured from the mirror, which sits within a few cm of this
                 // point's origin; σ depends on range only weakly, so this is close enough.
-                normalized.push(d / noise.sigma_m(vec3::distance(*p, laser_origin)));
+                normalized.push(d / noise.sigma_m(vec3::distance(p, laser_origin)));
             }
         }
     }
+    // Depth maps are stamped with their frame; a sweep's map is published with it, so pair
+    // them in order.
+    let sweep_stamps: Vec<i64> = reader
+        .read_topic::<PointCloud2>(topics::POINTS)?
+        .iter()
+        .map(|(_, m)| m.header.stamp.as_nanos())
+        .collect();
     let mut depth_errors = Vec::new();
     let camera = truth.camera.rectified();
     let rig_from_camera = truth.camera_from_rig.inverse();
     let origin = rig_from_camera.apply([0.0; 3]);
-    for (_, msg) in reader.read_topic::<Image>(crate::pipeline::process::outputs::topics::DEPTH)? {
-        let Some(compiled) = scene_at(msg.header.stamp.as_nanos()) else {
+    let depth_maps = reader.read_topic::<Image>(topics::DEPTH)?;
+    for ((_, msg), sweep_ns) in depth_maps.iter().zip(&sweep_stamps) {
+        if !still_sweeps.contains(sweep_ns) {
+            continue;
+        }
+        let Some(compiled) = clock.at(msg.header.stamp.as_nanos()) else {
             continue;
         };
         let known: Vec<(usize, f32)> = msg

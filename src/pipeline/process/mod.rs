@@ -12,6 +12,7 @@
 //! `--start` and `--end` are seconds after the recording's first scan; a sweep is kept when
 //! its first ray lies in `[start, end)`.
 
+pub mod frames;
 pub mod outputs;
 pub mod provenance;
 
@@ -20,12 +21,19 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use crate::camera::rgb::RecordedImage;
+use crate::export::cloud::stored_colours;
+use crate::fuse::{self, ColourCounts, FuseOptions, Projector, Rectifier, TimedFrame};
 use crate::log::LogReader;
 use crate::rig::Calibration;
-use crate::sweep::{BeamCounts, ClockSource, Replay, SweepOptions};
+use crate::sweep::{BeamCounts, ClockSource, Replay, Sweep, SweepOptions};
 
-pub use outputs::{DepthMap, OutputPaths, ProcessedSweep};
+pub use outputs::{OutputPaths, ProcessedSweep};
 pub use provenance::{HashedFile, Provenance};
+
+/// A sweep is coloured only from frames within this time of it: a still rig barely changes
+/// in a second, while a frame from minutes away (the camera stalled) could show anything.
+pub const DEFAULT_MAX_FRAME_GAP_NS: u64 = 1_000_000_000;
 
 /// What to process and how.
 #[derive(Debug, Clone)]
@@ -43,6 +51,7 @@ pub struct ProcessOptions {
     #[cfg(feature = "rerun")]
     pub live: Option<crate::export::RerunTarget>,
     pub sweep: SweepOptions,
+    pub fuse: FuseOptions,
     /// Draw a progress bar on stderr (when it is a terminal).
     pub progress: bool,
 }
@@ -61,6 +70,10 @@ impl ProcessOptions {
             #[cfg(feature = "rerun")]
             live: None,
             sweep: SweepOptions::default(),
+            fuse: FuseOptions {
+                max_frame_gap_ns: Some(DEFAULT_MAX_FRAME_GAP_NS),
+                ..FuseOptions::default()
+            },
             progress: false,
         }
     }
@@ -73,8 +86,8 @@ pub struct ProcessReport {
     pub sweeps: usize,
     /// Returns written (cells with a point).
     pub points: usize,
-    /// Returns that took a colour from the camera.
-    pub coloured: usize,
+    /// Returns that took a colour from the camera, and why the others did not.
+    pub colour: ColourCounts,
     /// Why cells are empty, over all sweeps.
     pub counts: BeamCounts,
     /// Camera frames used (one per sweep that had one).
@@ -94,7 +107,7 @@ pub struct ProcessReport {
 impl ProcessReport {
     /// The fraction of returns that were coloured.
     pub fn coloured_fraction(&self) -> f64 {
-        self.coloured as f64 / self.points.max(1) as f64
+        self.colour.coloured as f64 / self.points.max(1) as f64
     }
 
     /// Returns written per second of wall time.
@@ -138,6 +151,19 @@ pub enum ProcessError {
     },
     #[error("{files}: no sweep in the recording", files = crate::sweep::Files(.0.clone()))]
     NoSweeps(Vec<PathBuf>),
+    #[error("camera frame stamped {stamp_ns} ns on {topic}: {source}")]
+    Frame {
+        topic: &'static str,
+        stamp_ns: i64,
+        source: crate::camera::encode::EncodeError,
+    },
+    #[error("sweep {sweep}: {source}")]
+    Fuse {
+        sweep: u32,
+        source: crate::fuse::FuseError,
+    },
+    #[error("the calibration's camera: {0}")]
+    Camera(crate::fuse::FuseError),
 }
 
 /// Runs the job; see the module docs.
@@ -162,8 +188,15 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
     let replay = Replay::prepare(&reader, &calibration, &options.sweep)?;
     let (first_scan_ns, selected) = select_spans(&replay, options)?;
 
-    let image_camera = calibration.camera.rectified();
-    let projection = "pinhole + plumb_bob (camera model of the calibration)".to_string();
+    options.fuse.validate().map_err(ProcessError::Camera)?;
+    let projector = Projector::from_calibration(&calibration);
+    let rectifier = match &projector {
+        Projector::Camera(camera) => {
+            Some(Rectifier::new(&camera.model).map_err(ProcessError::Camera)?)
+        }
+        Projector::Paper { .. } => None,
+    };
+    let projection = projector.describe();
     let provenance = Provenance {
         inputs,
         calibration: options.calibration.clone(),
@@ -172,6 +205,7 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
             "start_s": options.start_s,
             "end_s": options.end_s,
             "sweep": options.sweep,
+            "fuse": format!("{:?}", options.fuse),
         }),
         projection: projection.clone(),
     };
@@ -180,41 +214,45 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         paths,
         &calibration,
         &calibration_bytes,
-        image_camera,
+        projector.rectified_model(),
         &provenance,
         #[cfg(feature = "rerun")]
         options.live.clone(),
     )?;
 
+    let spans: Vec<_> = selected.iter().map(|&i| replay.spans()[i]).collect();
+    let frames = frames::gather(
+        &reader,
+        &spans,
+        options.fuse.frame_policy,
+        options.fuse.max_frame_gap_ns,
+    )?;
+    let fusing = Fusing {
+        projector: &projector,
+        rectifier: rectifier.as_ref(),
+        options: &options.fuse,
+    };
+
     let bar = progress_bar(selected.len() as u64, options.progress);
     let mut report_counts = BeamCounts::default();
-    let (mut sweeps, mut points, mut coloured, mut frames_used) = (0, 0, 0, 0);
+    let mut colour = ColourCounts::default();
+    let (mut sweeps, mut points, mut frames_used) = (0, 0, 0);
     let batch = (2 * rayon::current_num_threads()).max(1);
-    for indices in selected.chunks(batch) {
-        let built: Vec<ProcessedSweep> = indices
+    let jobs: Vec<(usize, &frames::SweepFrames)> = selected.iter().copied().zip(&frames).collect();
+    for batch_jobs in jobs.chunks(batch) {
+        let built: Vec<(ProcessedSweep, ColourCounts)> = batch_jobs
             .par_iter()
-            .filter_map(|&i| replay.build(i))
-            .map(|sweep| ProcessedSweep {
-                sweep,
-                colours: None,
-                image: None,
-                depth: None,
-            })
-            .collect();
-        for processed in &built {
+            .filter_map(|&(i, frames)| replay.build(i).map(|sweep| fusing.fuse(sweep, frames)))
+            .collect::<Result<_, _>>()?;
+        for (processed, counts) in &built {
             outputs.write_sweep(processed, &calibration.camera_from_rig)?;
             sweeps += 1;
             points += processed.sweep.counts.points;
-            coloured += processed.colours.as_ref().map_or(0, |c| {
-                c.iter()
-                    .zip(&processed.sweep.cloud.points_m)
-                    .filter(|(c, p)| p[0].is_finite() && **c != crate::export::cloud::NO_COLOUR)
-                    .count()
-            });
+            colour += *counts;
             frames_used += usize::from(processed.image.is_some());
             report_counts += processed.sweep.counts;
         }
-        bar.inc(indices.len() as u64);
+        bar.inc(batch_jobs.len() as u64);
     }
     bar.finish_and_clear();
     let tilts: Vec<(i64, f64)> = replay.tilt_samples().collect();
@@ -225,7 +263,7 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         outputs,
         sweeps,
         points,
-        coloured,
+        colour,
         counts: report_counts,
         frames_used,
         period_s: replay.period_s(),
@@ -235,6 +273,81 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         first_scan_ns,
         input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
         elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// What every sweep is fused with.
+struct Fusing<'a> {
+    projector: &'a Projector,
+    /// `None` under the paper model, which has no distortion-free camera to rectify to.
+    rectifier: Option<&'a Rectifier>,
+    options: &'a FuseOptions,
+}
+
+impl Fusing<'_> {
+    /// Colours `sweep` from its frames and makes its depth map and output image (the frame
+    /// used at the sweep's middle, rectified).
+    fn fuse(
+        &self,
+        sweep: Sweep,
+        frames: &frames::SweepFrames,
+    ) -> Result<(ProcessedSweep, ColourCounts), ProcessError> {
+        let decoded: Vec<(i64, image::RgbImage)> = frames
+            .frames
+            .iter()
+            .map(|f| Ok((f.stamp_ns(), decode(f)?)))
+            .collect::<Result<_, ProcessError>>()?;
+        let timed: Vec<TimedFrame> = decoded
+            .iter()
+            .map(|(stamp_ns, image)| TimedFrame {
+                stamp_ns: *stamp_ns,
+                image,
+            })
+            .collect();
+        let fusion = fuse::fuse_sweep(&sweep.cloud, &timed, self.projector, self.options).map_err(
+            |source| ProcessError::Fuse {
+                sweep: sweep.cloud.index,
+                source,
+            },
+        )?;
+        let middle = fusion
+            .frames
+            .per_row
+            .get(sweep.cloud.rows() / 2)
+            .copied()
+            .flatten();
+        let image = match (middle, decoded.get(middle.unwrap_or(usize::MAX))) {
+            (Some(_), Some((stamp_ns, raw))) => Some((
+                *stamp_ns,
+                match self.rectifier {
+                    Some(r) => r.rectify(raw).map_err(|source| ProcessError::Fuse {
+                        sweep: sweep.cloud.index,
+                        source,
+                    })?,
+                    None => raw.clone(),
+                },
+            )),
+            _ => None,
+        };
+        let depth = image.as_ref().map(|_| fusion.depth);
+        let counts = fusion.counts;
+        Ok((
+            ProcessedSweep {
+                colours: Some(stored_colours(&fusion.colours)),
+                sweep,
+                image,
+                depth,
+            },
+            counts,
+        ))
+    }
+}
+
+fn decode(frame: &RecordedImage) -> Result<image::RgbImage, ProcessError> {
+    frame.to_rgb().map_err(|source| ProcessError::Frame {
+        topic: frame.topic(),
+        stamp_ns: frame.stamp_ns(),
+        source,
     })
 }
 

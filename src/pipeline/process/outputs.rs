@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::export::{self, DepthView, SweepCloud, camera_info, depth_png, pcd, ply, tf};
+use crate::fuse::DepthMap;
 use crate::log::{Channel, LogWriter, MessageTimes, WriterOptions, metadata};
 use crate::msg::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use crate::msg::std_msgs::Header;
@@ -59,15 +60,6 @@ impl OutputPaths {
     }
 }
 
-/// A depth map aligned to the rectified image.
-#[derive(Debug, Clone)]
-pub struct DepthMap {
-    pub width: u32,
-    pub height: u32,
-    /// Metres along the optical axis, row-major, NaN unknown.
-    pub depth_m: Vec<f32>,
-}
-
 /// One sweep and what fusion made of it, ready to write.
 #[derive(Debug)]
 pub struct ProcessedSweep {
@@ -90,8 +82,9 @@ pub struct Outputs {
     camera_info: Channel<CameraInfo>,
     tf_static: Channel<TfMessage>,
     tf: Channel<TfMessage>,
-    /// The camera model `image` and `depth` follow (rectified: no distortion).
-    image_camera: CameraModel,
+    /// The camera model `image` and `depth` follow (rectified: no distortion); `None` under
+    /// the paper model, which has no pinhole to describe them.
+    image_camera: Option<CameraModel>,
     mechanics: ScannerMechanics,
     #[cfg(feature = "rerun")]
     rerun: Vec<export::RerunExporter>,
@@ -105,7 +98,7 @@ impl Outputs {
         paths: OutputPaths,
         calibration: &Calibration,
         calibration_bytes: &[u8],
-        image_camera: CameraModel,
+        image_camera: Option<CameraModel>,
         provenance: &Provenance,
         #[cfg(feature = "rerun")] live: Option<export::RerunTarget>,
     ) -> Result<Self, ProcessError> {
@@ -138,7 +131,9 @@ impl Outputs {
             let mut exporters = Vec::with_capacity(targets.len());
             for target in targets {
                 let exporter = export::RerunExporter::open(target)?;
-                exporter.log_camera(&image_camera, &calibration.camera_from_rig)?;
+                if let Some(camera) = &image_camera {
+                    exporter.log_camera(camera, &calibration.camera_from_rig)?;
+                }
                 exporters.push(exporter);
             }
             exporters
@@ -192,9 +187,11 @@ impl Outputs {
             pcd::write_pcd(&dir.join(format!("{name}.pcd")), &cloud)?;
         }
         if let Some((stamp_ns, rgb)) = &processed.image {
-            let info = camera_info::camera_info(&self.image_camera, *stamp_ns);
-            self.writer
-                .write(self.camera_info, times(*stamp_ns), &info)?;
+            if let Some(camera) = &self.image_camera {
+                let info = camera_info::camera_info(camera, *stamp_ns);
+                self.writer
+                    .write(self.camera_info, times(*stamp_ns), &info)?;
+            }
             let image = rgb_message(*stamp_ns, rgb);
             self.writer.write(self.image, times(*stamp_ns), &image)?;
             #[cfg(feature = "rerun")]

@@ -1,0 +1,68 @@
+//! The camera frames each sweep needs, gathered in one pass over the recording.
+//!
+//! Frames are large and a recording holds thousands, so they are neither all kept nor read
+//! twice: while the image topics stream by, each selected sweep keeps the recorded messages
+//! it may use — under [`FramePolicy::SweepMiddle`] only the one nearest its middle so far,
+//! under [`FramePolicy::PerScan`] every frame within its time span (widened by the allowed
+//! gap). They stay compressed until the sweep is fused.
+
+use crate::camera::encode::{TOPIC_COMPRESSED, TOPIC_RAW};
+use crate::camera::rgb::RecordedImage;
+use crate::fuse::FramePolicy;
+use crate::log::{Filter, LogError, LogReader};
+use crate::sweep::SweepSpan;
+
+/// The frames kept for one sweep, in recorded order.
+#[derive(Debug, Clone, Default)]
+pub struct SweepFrames {
+    pub frames: Vec<RecordedImage>,
+}
+
+/// Frames recorded on either image topic, for the `spans`.
+pub fn gather(
+    reader: &LogReader,
+    spans: &[SweepSpan],
+    policy: FramePolicy,
+    max_gap_ns: Option<u64>,
+) -> Result<Vec<SweepFrames>, LogError> {
+    let mut kept = vec![SweepFrames::default(); spans.len()];
+    let gap_ns = max_gap_ns.map_or(i64::MAX / 4, |g| g.min(i64::MAX as u64 / 4) as i64);
+    let middles: Vec<i64> = spans.iter().map(middle_ns).collect();
+    for message in reader.messages(&Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED])) {
+        let message = message?;
+        let image = if message.topic() == TOPIC_RAW {
+            RecordedImage::Raw(message.decode()?)
+        } else {
+            RecordedImage::Compressed(message.decode()?)
+        };
+        let stamp_ns = image.stamp_ns();
+        for (i, span) in spans.iter().enumerate() {
+            let slot = &mut kept[i].frames;
+            match policy {
+                FramePolicy::SweepMiddle => {
+                    let distance = |t: i64| (t - middles[i]).unsigned_abs();
+                    let nearer = slot
+                        .first()
+                        .is_none_or(|best| distance(stamp_ns) < distance(best.stamp_ns()));
+                    if nearer && distance(stamp_ns) <= gap_ns as u64 {
+                        *slot = vec![image.clone()];
+                    }
+                }
+                FramePolicy::PerScan => {
+                    let end_ns = span.end_ns.unwrap_or(i64::MAX / 2);
+                    if stamp_ns >= span.start_ns - gap_ns && stamp_ns <= end_ns + gap_ns {
+                        slot.push(image.clone());
+                    }
+                }
+            }
+        }
+    }
+    Ok(kept)
+}
+
+/// The middle of a span; an open span (the recording ended inside it) counts from its start.
+fn middle_ns(span: &SweepSpan) -> i64 {
+    span.end_ns.map_or(span.start_ns, |end| {
+        span.start_ns + (end - span.start_ns) / 2
+    })
+}
