@@ -7,8 +7,19 @@
 //!   parameter covariance σ²·(JᵀWJ)⁻¹ that becomes the standard deviations in the file.
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
 
+pub mod dlt;
+pub mod extrinsics;
+pub mod pairs;
+pub mod paper_fit;
+pub mod pnp;
 pub mod solve;
 pub mod stats;
 
 pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
+
+pub use dlt::{ProjectionFit, ProjectionStdDev, fit_projection};
+pub use extrinsics::{ExtrinsicsError, FitQuality};
+pub use pairs::{Correspondence, PairsError, read_pairs, write_pairs};
+pub use paper_fit::{PaperFit, fit_paper_model, rig_to_paper_mm};
+pub use pnp::{PnpOptions, PoseFit, solve_pnp};
