@@ -104,3 +104,27 @@ pub(crate) const COLLINEAR_RATIO: f64 = 1e-3;
 pub(crate) fn rotation_from_vector(w: [f64; 3]) -> nalgebra::Matrix3<f64> {
     nalgebra::Rotation3::new(nalgebra::Vector3::from(w)).into_inner()
 }
+
+/// A small deterministic generator (SplitMix64) for RANSAC's samples.
+pub(crate) struct SplitMix(pub(crate) u64);
+
+impl SplitMix {
+    pub(crate) fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// `k` distinct indices below `n` (partial Fisher–Yates).
+    pub(crate) fn sample(&mut self, n: usize, k: usize) -> Vec<usize> {
+        let mut all: Vec<usize> = (0..n).collect();
+        for i in 0..k.min(n) {
+            let j = i + (self.next() % (n - i) as u64) as usize;
+            all.swap(i, j);
+        }
+        all.truncate(k.min(n));
+        all
+    }
+}

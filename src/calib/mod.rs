@@ -7,6 +7,7 @@
 //!   parameter covariance σ²·(JᵀWJ)⁻¹ that becomes the standard deviations in the file.
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
 
+pub mod box_corners;
 pub mod dlt;
 pub mod extrinsics;
 pub mod pairs;
@@ -18,6 +19,10 @@ pub mod stats;
 pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
 
+pub use box_corners::{
+    CornerError, CornerOptions, CornerSeed, ExtractedCorner, FittedPlane, extract_corner,
+    sweep_points,
+};
 pub use dlt::{ProjectionFit, ProjectionStdDev, fit_projection};
 pub use extrinsics::{ExtrinsicsError, FitQuality};
 pub use pairs::{Correspondence, PairsError, read_pairs, write_pairs};

@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use super::dlt::{linear_projection, null_vector, to_transform};
 use super::extrinsics::{
-    COLLINEAR_RATIO, ExtrinsicsError, FitQuality, PLANAR_RATIO, leave_one_out,
+    COLLINEAR_RATIO, ExtrinsicsError, FitQuality, PLANAR_RATIO, SplitMix, leave_one_out,
     rotation_from_vector, spread,
 };
 use super::pairs::Correspondence;
@@ -376,30 +376,6 @@ impl Problem for PoseProblem {
                 None => out.extend([UNPROJECTABLE_PX, UNPROJECTABLE_PX]),
             }
         }
-    }
-}
-
-/// A small deterministic generator (SplitMix64) for RANSAC's samples.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// `k` distinct indices below `n` (partial Fisher–Yates).
-    fn sample(&mut self, n: usize, k: usize) -> Vec<usize> {
-        let mut all: Vec<usize> = (0..n).collect();
-        for i in 0..k.min(n) {
-            let j = i + (self.next() % (n - i) as u64) as usize;
-            all.swap(i, j);
-        }
-        all.truncate(k.min(n));
-        all
     }
 }
 

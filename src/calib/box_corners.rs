@@ -1,0 +1,510 @@
+//! Box corners from laser sweeps as the meeting point of three fitted planes, so users pick
+//! corners in the image only, never in the point cloud.
+//!
+//! A corner is found near a [`CornerSeed`] — in practice the sight line of a clicked pixel
+//! through the current (or nominal) calibration, which passes within centimetres of the true
+//! corner even when the extrinsics are off by a degree:
+//!
+//! 1. The patch: every laser point within [`CornerOptions::patch_radius_m`] of the seed.
+//! 2. Planes in the patch by sequential RANSAC (the URG's range noise, ≈ 1 % of range, is
+//!    far too large for local normals), each refined by least squares on its inliers.
+//! 3. Exclusive re-assignment: a point within the inlier band of two planes (the strip along
+//!    an edge) is dropped from both, and each plane is refitted on the points only it
+//!    explains — otherwise the strip of a perpendicular face biases the fit towards it.
+//! 4. Every triple of mutually near-orthogonal planes is intersected; a triple counts only
+//!    when each of its planes has points near the intersection (it is a corner *of the
+//!    box*, not where extended planes happen to meet), and the one nearest the seed wins.
+//!
+//! The corner's covariance comes from the planes': each plane's offset at the corner has the
+//! variance σ²·(1/n + aᵀ(n·S)⁻¹a) of a least-squares plane evaluated at in-plane offset a from
+//! its centroid (S the in-plane scatter), and the three offsets map to the point through the
+//! inverse of the normals' matrix.
+
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+
+use super::extrinsics::SplitMix;
+use crate::sweep::OrganizedSweep;
+
+/// Where to look for a corner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CornerSeed {
+    /// A sight line (rig frame): the corner lies near `origin + s·direction`, s > 0.
+    Ray {
+        origin_m: [f64; 3],
+        direction: [f64; 3],
+    },
+    /// A rough position (rig frame).
+    Point([f64; 3]),
+}
+
+impl CornerSeed {
+    /// The sight line of a raw-image pixel through `camera` (intrinsics and T_cam←rig).
+    pub fn from_pixel(camera: &crate::geometry::RigCamera, pixel: [f64; 2]) -> Option<Self> {
+        let m = &camera.model;
+        let n = m.undistort_normalized([(pixel[0] - m.cx) / m.fx, (pixel[1] - m.cy) / m.fy])?;
+        let rig_from_cam = camera.camera_from_rig.inverse();
+        let origin_m = rig_from_cam.translation_m;
+        let far = rig_from_cam.apply([n[0], n[1], 1.0]);
+        let d = [
+            far[0] - origin_m[0],
+            far[1] - origin_m[1],
+            far[2] - origin_m[2],
+        ];
+        let norm = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        (norm > 0.0).then(|| CornerSeed::Ray {
+            origin_m,
+            direction: d.map(|x| x / norm),
+        })
+    }
+
+    /// Distance of `p` from the seed (perpendicular to a ray; behind its origin, to the
+    /// origin).
+    pub fn distance_m(&self, p: [f64; 3]) -> f64 {
+        match *self {
+            CornerSeed::Point(q) => (Vector3::from(p) - Vector3::from(q)).norm(),
+            CornerSeed::Ray {
+                origin_m,
+                direction,
+            } => {
+                let d = Vector3::from(p) - Vector3::from(origin_m);
+                let along = d.dot(&Vector3::from(direction));
+                if along <= 0.0 {
+                    d.norm()
+                } else {
+                    (d - along * Vector3::from(direction)).norm()
+                }
+            }
+        }
+    }
+}
+
+/// Options of [`extract_corner`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CornerOptions {
+    /// Points this close to the seed form the patch, m: large enough for a good share of
+    /// each face of a 0.3–0.6 m box, small enough to keep other objects out.
+    pub patch_radius_m: f64,
+    /// The laser's range noise: σ = max(floor, fraction · range). The inlier band is
+    /// `inlier_sigmas` of it at the patch's median range.
+    pub noise_floor_m: f64,
+    pub noise_fraction: f64,
+    pub inlier_sigmas: f64,
+    /// The fewest inliers a plane needs.
+    pub min_plane_points: usize,
+    /// Planes looked for per patch at most.
+    pub max_planes: usize,
+    /// RANSAC hypotheses per plane.
+    pub ransac_iterations: usize,
+    /// How far from 90° two faces of a corner may be, degrees.
+    pub orthogonality_tolerance_deg: f64,
+    /// How far the corner may be from the seed, m.
+    pub max_seed_distance_m: f64,
+    /// Random stream of RANSAC.
+    pub seed: u64,
+}
+
+impl Default for CornerOptions {
+    fn default() -> Self {
+        CornerOptions {
+            patch_radius_m: 0.25,
+            noise_floor_m: 0.010,
+            noise_fraction: 0.010,
+            inlier_sigmas: 2.5,
+            min_plane_points: 25,
+            max_planes: 6,
+            ransac_iterations: 300,
+            orthogonality_tolerance_deg: 20.0,
+            max_seed_distance_m: 0.15,
+            seed: 0xc0_27e5,
+        }
+    }
+}
+
+/// A plane fitted to laser points: n·p = offset, |n| = 1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FittedPlane {
+    pub normal: [f64; 3],
+    pub offset_m: f64,
+    pub centroid_m: [f64; 3],
+    /// Inliers it was fitted to.
+    pub points: usize,
+    /// RMS point-to-plane distance of the inliers, m.
+    pub rms_m: f64,
+    /// In-plane axes and the points' variance along them (m²), for the offset's variance.
+    axes: [[f64; 3]; 2],
+    spread_m2: [f64; 2],
+}
+
+impl FittedPlane {
+    /// Signed distance of `p`, m.
+    pub fn distance_m(&self, p: [f64; 3]) -> f64 {
+        Vector3::from(self.normal).dot(&Vector3::from(p)) - self.offset_m
+    }
+
+    /// Variance (m²) of the fitted plane's position along its normal at `q`.
+    fn variance_at_m2(&self, q: [f64; 3]) -> f64 {
+        let d = Vector3::from(q) - Vector3::from(self.centroid_m);
+        let n = self.points.max(1) as f64;
+        let lever: f64 = self
+            .axes
+            .iter()
+            .zip(self.spread_m2)
+            .map(|(a, s)| d.dot(&Vector3::from(*a)).powi(2) / s.max(1e-12))
+            .sum();
+        self.rms_m.powi(2) * (1.0 + lever) / n
+    }
+}
+
+/// A corner found in the laser points.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExtractedCorner {
+    /// Rig frame, m.
+    pub position_m: [f64; 3],
+    /// Covariance of `position_m`, m².
+    pub covariance_m2: [[f64; 3]; 3],
+    /// The three faces meeting there.
+    pub planes: [FittedPlane; 3],
+    /// Distance from the seed, m.
+    pub seed_distance_m: f64,
+}
+
+impl ExtractedCorner {
+    /// √trace of the covariance: the corner's 3D position uncertainty, m.
+    pub fn std_dev_m(&self) -> f64 {
+        (0..3)
+            .map(|i| self.covariance_m2[i][i])
+            .sum::<f64>()
+            .max(0.0)
+            .sqrt()
+    }
+}
+
+/// Why no corner was found near a seed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CornerError {
+    #[error("only {found} laser points within {radius_m} m of the seed (need {needed})")]
+    TooFewPoints {
+        found: usize,
+        needed: usize,
+        radius_m: f64,
+    },
+    #[error("{planes} plane(s) near the seed; a corner needs three faces")]
+    TooFewPlanes { planes: usize },
+    #[error(
+        "{planes} planes near the seed, but no three of them are mutually orthogonal and meet \
+         within {max_m} m of it where all three have points"
+    )]
+    NoCorner { planes: usize, max_m: f64 },
+}
+
+/// Every return of `sweeps`, pooled (rig frame, m): planes fitted to several sweeps of a still
+/// scene average their noise down.
+pub fn sweep_points(sweeps: &[&OrganizedSweep]) -> Vec<[f64; 3]> {
+    sweeps
+        .iter()
+        .flat_map(|s| s.points_m.iter())
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .map(|p| p.map(f64::from))
+        .collect()
+}
+
+/// Finds the box corner nearest `seed` in `points` (see the module docs).
+pub fn extract_corner(
+    points: &[[f64; 3]],
+    seed: &CornerSeed,
+    options: &CornerOptions,
+) -> Result<ExtractedCorner, CornerError> {
+    let patch: Vec<[f64; 3]> = points
+        .iter()
+        .copied()
+        .filter(|&p| seed.distance_m(p) <= options.patch_radius_m)
+        .collect();
+    let needed = 3 * options.min_plane_points;
+    if patch.len() < needed {
+        return Err(CornerError::TooFewPoints {
+            found: patch.len(),
+            needed,
+            radius_m: options.patch_radius_m,
+        });
+    }
+    let mut ranges: Vec<f64> = patch.iter().map(|p| Vector3::from(*p).norm()).collect();
+    ranges.sort_by(f64::total_cmp);
+    let range = ranges[ranges.len() / 2];
+    let band = options.inlier_sigmas * options.noise_floor_m.max(options.noise_fraction * range);
+    let planes = segment(&patch, band, options);
+    if planes.len() < 3 {
+        return Err(CornerError::TooFewPlanes {
+            planes: planes.len(),
+        });
+    }
+    let max_dot = options.orthogonality_tolerance_deg.to_radians().sin();
+    let reach = 4.0 * band;
+    let mut best: Option<ExtractedCorner> = None;
+    for i in 0..planes.len() {
+        for j in i + 1..planes.len() {
+            for k in j + 1..planes.len() {
+                let (a, b, c) = (&planes[i], &planes[j], &planes[k]);
+                let orthogonal = [(a, b), (a, c), (b, c)].iter().all(|(p, q)| {
+                    Vector3::from(p.plane.normal)
+                        .dot(&Vector3::from(q.plane.normal))
+                        .abs()
+                        < max_dot
+                });
+                if !orthogonal {
+                    continue;
+                }
+                let Some(corner) = intersect([a.plane, b.plane, c.plane]) else {
+                    continue;
+                };
+                let distance = seed.distance_m(corner.position_m);
+                let supported = [a, b, c].iter().all(|s| {
+                    s.members.iter().any(|&m| {
+                        (Vector3::from(patch[m]) - Vector3::from(corner.position_m)).norm() < reach
+                    })
+                });
+                if distance <= options.max_seed_distance_m
+                    && supported
+                    && best.is_none_or(|b| distance < b.seed_distance_m)
+                {
+                    best = Some(ExtractedCorner {
+                        seed_distance_m: distance,
+                        ..corner
+                    });
+                }
+            }
+        }
+    }
+    best.ok_or(CornerError::NoCorner {
+        planes: planes.len(),
+        max_m: options.max_seed_distance_m,
+    })
+}
+
+/// A plane and the patch points only it explains.
+struct Segment {
+    plane: FittedPlane,
+    members: Vec<usize>,
+}
+
+/// Sequential RANSAC, then exclusive re-assignment and refits.
+fn segment(patch: &[[f64; 3]], band: f64, options: &CornerOptions) -> Vec<Segment> {
+    let mut rng = SplitMix(options.seed);
+    let mut free: Vec<usize> = (0..patch.len()).collect();
+    let mut planes: Vec<FittedPlane> = Vec::new();
+    // Sample points must span a triangle large against the noise, else the normal is noise.
+    let min_area = (1.5 * band).powi(2);
+    while planes.len() < options.max_planes && free.len() >= options.min_plane_points {
+        // MSAC: the hypothesis with the least truncated squared distance, which prefers the
+        // true face over a tilted plane that also grazes its neighbours' edge strips.
+        let mut best: Option<(f64, [f64; 4])> = None;
+        for _ in 0..options.ransac_iterations {
+            let s = rng.sample(free.len(), 3);
+            let [p, q, r] = [s[0], s[1], s[2]].map(|i| Vector3::from(patch[free[i]]));
+            let n = (q - p).cross(&(r - p));
+            if n.norm() < min_area {
+                continue;
+            }
+            let n = n.normalize();
+            let d = n.dot(&p);
+            let cost: f64 = free
+                .iter()
+                .map(|&i| {
+                    (n.dot(&Vector3::from(patch[i])) - d)
+                        .powi(2)
+                        .min(band * band)
+                })
+                .sum();
+            if best.is_none_or(|(c, _)| cost < c) {
+                best = Some((cost, [n[0], n[1], n[2], d]));
+            }
+        }
+        let Some((_, [nx, ny, nz, d])) = best else {
+            break;
+        };
+        let mut plane = (Vector3::new(nx, ny, nz), d);
+        let mut fitted = None;
+        for _ in 0..5 {
+            let weights: Vec<(usize, f64)> = free
+                .iter()
+                .filter_map(|&i| {
+                    let r = (plane.0.dot(&Vector3::from(patch[i])) - plane.1) / band;
+                    (r.abs() < 1.0).then(|| (i, (1.0 - r * r).powi(2)))
+                })
+                .collect();
+            match fit_weighted_plane(patch, &weights) {
+                Some(f) => {
+                    plane = (Vector3::from(f.normal), f.offset_m);
+                    fitted = Some(f);
+                }
+                None => break,
+            }
+        }
+        let Some(fitted) = fitted else {
+            break;
+        };
+        let members: Vec<usize> = free
+            .iter()
+            .copied()
+            .filter(|&i| fitted.distance_m(patch[i]).abs() < band)
+            .collect();
+        if members.len() < options.min_plane_points {
+            break;
+        }
+        let mut taken = vec![false; patch.len()];
+        for &i in &members {
+            taken[i] = true;
+        }
+        free.retain(|&i| !taken[i]);
+        planes.push(fitted);
+    }
+    // Exclusive assignment and refit, twice (the second pass uses the unbiased planes).
+    let mut segments = Vec::new();
+    for _ in 0..2 {
+        let mut members: Vec<Vec<usize>> = vec![Vec::new(); planes.len()];
+        for (i, p) in patch.iter().enumerate() {
+            let near: Vec<usize> = (0..planes.len())
+                .filter(|&k| planes[k].distance_m(*p).abs() < band)
+                .collect();
+            if let [only] = near[..] {
+                members[only].push(i);
+            }
+        }
+        segments = planes
+            .iter()
+            .zip(members)
+            .filter_map(|(_, m)| {
+                (m.len() >= options.min_plane_points)
+                    .then(|| fit_plane(patch, &m).map(|plane| Segment { plane, members: m }))
+                    .flatten()
+            })
+            .collect();
+        planes = segments.iter().map(|s| s.plane).collect();
+    }
+    segments
+}
+
+/// Least-squares plane (PCA) through `patch[members]`.
+fn fit_plane(patch: &[[f64; 3]], members: &[usize]) -> Option<FittedPlane> {
+    let weights: Vec<(usize, f64)> = members.iter().map(|&i| (i, 1.0)).collect();
+    fit_weighted_plane(patch, &weights)
+}
+
+/// Weighted least-squares plane (weighted PCA) through `patch` points `(index, weight)`.
+fn fit_weighted_plane(patch: &[[f64; 3]], weights: &[(usize, f64)]) -> Option<FittedPlane> {
+    let total: f64 = weights.iter().map(|w| w.1).sum();
+    if weights.len() < 3 || !(total > 0.0) {
+        return None;
+    }
+    let c = weights.iter().fold(Vector3::zeros(), |a, &(i, w)| {
+        a + w * Vector3::from(patch[i])
+    }) / total;
+    let mut scatter = Matrix3::zeros();
+    for &(i, w) in weights {
+        let d = Vector3::from(patch[i]) - c;
+        scatter += w * d * d.transpose();
+    }
+    scatter /= total;
+    let eigen = SymmetricEigen::new(scatter);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
+    let col = |k: usize| -> Vector3<f64> { eigen.eigenvectors.column(order[k]).into_owned() };
+    let normal = col(0);
+    let offset = normal.dot(&c);
+    let rms = eigen.eigenvalues[order[0]].max(0.0).sqrt();
+    let [a1, a2] = [col(2), col(1)];
+    let ok = normal.iter().all(|v| v.is_finite()) && offset.is_finite();
+    ok.then(|| FittedPlane {
+        normal: [normal[0], normal[1], normal[2]],
+        offset_m: offset,
+        centroid_m: [c[0], c[1], c[2]],
+        points: weights.len(),
+        rms_m: rms,
+        axes: [[a1[0], a1[1], a1[2]], [a2[0], a2[1], a2[2]]],
+        spread_m2: [eigen.eigenvalues[order[2]], eigen.eigenvalues[order[1]]],
+    })
+}
+
+/// The meeting point of three planes and its covariance.
+fn intersect(planes: [FittedPlane; 3]) -> Option<ExtractedCorner> {
+    let n = Matrix3::from_rows(&planes.map(|p| Vector3::from(p.normal).transpose()));
+    let inverse = n.try_inverse()?;
+    let d = Vector3::from(planes.map(|p| p.offset_m));
+    let x = inverse * d;
+    if !x.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let position_m = [x[0], x[1], x[2]];
+    let variances = Vector3::from(planes.map(|p| p.variance_at_m2(position_m)));
+    let cov = inverse * Matrix3::from_diagonal(&variances) * inverse.transpose();
+    Some(ExtractedCorner {
+        position_m,
+        covariance_m2: std::array::from_fn(|i| std::array::from_fn(|j| cov[(i, j)])),
+        planes,
+        seed_distance_m: 0.0,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Points on three faces of an axis-aligned box corner at `c` (faces x = c.x facing −x,
+    /// y = c.y facing −y, and the top z = c.z), on a grid, with a deterministic ripple as
+    /// noise, plus a far wall behind.
+    fn corner_cloud(c: [f64; 3]) -> Vec<[f64; 3]> {
+        let mut pts = Vec::new();
+        let ripple = |i: i32, j: i32| 0.004 * (f64::from(i * 7 + j * 13) * 0.37).sin();
+        for i in 0..30 {
+            for j in 0..30 {
+                let (a, b) = (f64::from(i) * 0.01, f64::from(j) * 0.01);
+                pts.push([c[0] + ripple(i, j), c[1] + a, c[2] - b]);
+                pts.push([c[0] + a, c[1] + ripple(j, i), c[2] - b]);
+                pts.push([c[0] + a, c[1] + b, c[2] + ripple(i + 1, j)]);
+                pts.push([c[0] + 1.5, c[1] - 0.3 + a, c[2] - b]);
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn finds_the_meeting_point_of_three_faces() {
+        let c = [2.0, -0.2, -0.3];
+        let seed = CornerSeed::Ray {
+            origin_m: [0.0, 0.0, 0.1],
+            direction: {
+                let d = Vector3::new(2.02, -0.19, -0.41).normalize();
+                [d[0], d[1], d[2]]
+            },
+        };
+        let corner =
+            extract_corner(&corner_cloud(c), &seed, &CornerOptions::default()).expect("corner");
+        let err = (Vector3::from(corner.position_m) - Vector3::from(c)).norm();
+        assert!(err < 2e-3, "{:?} vs {c:?}", corner.position_m);
+        assert!(corner.std_dev_m() > 0.0 && corner.std_dev_m() < 0.01);
+    }
+
+    #[test]
+    fn two_faces_are_not_a_corner() {
+        let c = [2.0, -0.2, -0.3];
+        let pts: Vec<[f64; 3]> = corner_cloud(c)
+            .into_iter()
+            .filter(|p| p[2] < c[2] - 0.02)
+            .collect();
+        let e = extract_corner(&pts, &CornerSeed::Point(c), &CornerOptions::default())
+            .expect_err("no top face");
+        assert!(
+            matches!(
+                e,
+                CornerError::TooFewPlanes { .. } | CornerError::NoCorner { .. }
+            ),
+            "{e}"
+        );
+        let e = extract_corner(&[], &CornerSeed::Point(c), &CornerOptions::default())
+            .expect_err("empty");
+        assert!(
+            matches!(e, CornerError::TooFewPoints { found: 0, .. }),
+            "{e}"
+        );
+    }
+}
