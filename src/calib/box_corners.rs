@@ -11,9 +11,18 @@
 //! 3. Exclusive re-assignment: a point within the inlier band of two planes (the strip along
 //!    an edge) is dropped from both, and each plane is refitted on the points only it
 //!    explains — otherwise the strip of a perpendicular face biases the fit towards it.
-//! 4. Every triple of mutually near-orthogonal planes is intersected; a triple counts only
-//!    when each of its planes has points near the intersection (it is a corner *of the
-//!    box*, not where extended planes happen to meet), and the one nearest the seed wins.
+//! 4. Every triple of mutually near-orthogonal planes is squared up (refitted with exactly
+//!    orthogonal normals by LM, [`super::solve`]) and intersected; a triple counts only when
+//!    each of its planes has points near the intersection (it is a corner *of the box*, not
+//!    where extended planes happen to meet), and the one nearest the seed wins.
+//! 5. Failing that, two orthogonal faces and the end of one of them along their edge
+//!    ([`CornerKind::TwoPlanesAndEnd`]): with the laser and camera both near the boxes' top
+//!    height, the side of a box turned by 15–20° is nearly edge-on to the laser, so most of a
+//!    scene's corners show only a front face plus the top (or the floor).
+//!
+//! The sight line also gates the result: a corner more than
+//! [`CornerOptions::max_seed_angle_deg`] off it is not the one clicked (a box's back corner
+//! lines up with its front one within a few centimetres in the image).
 //!
 //! The corner's covariance comes from the planes': each plane's offset at the corner has the
 //! variance σ²·(1/n + aᵀ(n·S)⁻¹a) of a least-squares plane evaluated at in-plane offset a from
@@ -81,7 +90,10 @@ impl CornerSeed {
 /// Options of [`extract_corner`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CornerOptions {
-    /// Points this close to the seed form the patch, m: large enough for a good share of
+    /// Laser points this close to a seed ray place the patch along it, m: wider than the
+    /// sight line's error with a nominal calibration (≈ 1° and 1 cm: 5 cm at 2.5 m).
+    pub anchor_radius_m: f64,
+    /// Points this close to the anchor form the patch, m: large enough for a good share of
     /// each face of a 0.3–0.6 m box, small enough to keep other objects out.
     pub patch_radius_m: f64,
     /// The laser's range noise: σ = max(floor, fraction · range). The inlier band is
@@ -97,8 +109,12 @@ pub struct CornerOptions {
     pub ransac_iterations: usize,
     /// How far from 90° two faces of a corner may be, degrees.
     pub orthogonality_tolerance_deg: f64,
-    /// How far the corner may be from the seed, m.
+    /// How far the corner may be from the seed, m; for a ray, also at most
+    /// `max_seed_angle_deg` off it as seen from its origin — about 15 px at f ≈ 600 px, above
+    /// a nominal calibration's error, below the distance between a box's front and back
+    /// corners that line up in the image.
     pub max_seed_distance_m: f64,
+    pub max_seed_angle_deg: f64,
     /// Random stream of RANSAC.
     pub seed: u64,
 }
@@ -106,15 +122,17 @@ pub struct CornerOptions {
 impl Default for CornerOptions {
     fn default() -> Self {
         CornerOptions {
+            anchor_radius_m: 0.08,
             patch_radius_m: 0.25,
             noise_floor_m: 0.010,
             noise_fraction: 0.010,
             inlier_sigmas: 2.5,
             min_plane_points: 25,
             max_planes: 6,
-            ransac_iterations: 300,
+            ransac_iterations: 200,
             orthogonality_tolerance_deg: 20.0,
             max_seed_distance_m: 0.15,
+            max_seed_angle_deg: 1.5,
             seed: 0xc0_27e5,
         }
     }
@@ -155,15 +173,29 @@ impl FittedPlane {
     }
 }
 
+/// How a corner was located.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CornerKind {
+    /// Three mutually orthogonal faces meet there.
+    ThreePlanes,
+    /// Only two faces are seen (the third is edge-on to the laser, as the side of a box
+    /// facing the rig often is): the corner is on their edge line, where the face that
+    /// ends there ends — the outermost of its returns along the edge. Many scan rows cross
+    /// that boundary at random phases, so the outermost return lies within a small fraction
+    /// of the beam spacing of it.
+    TwoPlanesAndEnd,
+}
+
 /// A corner found in the laser points.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ExtractedCorner {
     /// Rig frame, m.
     pub position_m: [f64; 3],
     /// Covariance of `position_m`, m².
     pub covariance_m2: [[f64; 3]; 3],
-    /// The three faces meeting there.
-    pub planes: [FittedPlane; 3],
+    pub kind: CornerKind,
+    /// The faces meeting there (three, or two for [`CornerKind::TwoPlanesAndEnd`]).
+    pub planes: Vec<FittedPlane>,
     /// Distance from the seed, m.
     pub seed_distance_m: f64,
 }
@@ -189,13 +221,40 @@ pub enum CornerError {
         needed: usize,
         radius_m: f64,
     },
-    #[error("{planes} plane(s) near the seed; a corner needs three faces")]
+    #[error("{planes} plane(s) near the seed; a corner needs two or three faces")]
     TooFewPlanes { planes: usize },
     #[error(
         "{planes} planes near the seed, but no three of them are mutually orthogonal and meet \
          within {max_m} m of it where all three have points"
     )]
     NoCorner { planes: usize, max_m: f64 },
+}
+
+/// Where along the seed the corner is: for a ray, the nearest laser points within
+/// `anchor_radius_m` of it (their 2nd percentile along the ray, so a stray return in front
+/// does not decide) — the first surface the sight line meets, not what lies behind it.
+fn anchor(points: &[[f64; 3]], seed: &CornerSeed, options: &CornerOptions) -> Option<Vector3<f64>> {
+    match *seed {
+        CornerSeed::Point(p) => Some(Vector3::from(p)),
+        CornerSeed::Ray {
+            origin_m,
+            direction,
+        } => {
+            let (o, d) = (Vector3::from(origin_m), Vector3::from(direction));
+            let mut along: Vec<f64> = points
+                .iter()
+                .filter(|&&p| seed.distance_m(p) <= options.anchor_radius_m)
+                .map(|&p| (Vector3::from(p) - o).dot(&d))
+                .filter(|&s| s > 0.0)
+                .collect();
+            if along.is_empty() {
+                return None;
+            }
+            along.sort_by(f64::total_cmp);
+            let s = along[along.len() / 50];
+            Some(o + s * d)
+        }
+    }
 }
 
 /// Every return of `sweeps`, pooled (rig frame, m): planes fitted to several sweeps of a still
@@ -215,10 +274,17 @@ pub fn extract_corner(
     seed: &CornerSeed,
     options: &CornerOptions,
 ) -> Result<ExtractedCorner, CornerError> {
+    let Some(anchor) = anchor(points, seed, options) else {
+        return Err(CornerError::TooFewPoints {
+            found: 0,
+            needed: 3 * options.min_plane_points,
+            radius_m: options.anchor_radius_m,
+        });
+    };
     let patch: Vec<[f64; 3]> = points
         .iter()
         .copied()
-        .filter(|&p| seed.distance_m(p) <= options.patch_radius_m)
+        .filter(|&p| (Vector3::from(p) - anchor).norm() <= options.patch_radius_m)
         .collect();
     let needed = 3 * options.min_plane_points;
     if patch.len() < needed {
@@ -233,7 +299,16 @@ pub fn extract_corner(
     let range = ranges[ranges.len() / 2];
     let band = options.inlier_sigmas * options.noise_floor_m.max(options.noise_fraction * range);
     let planes = segment(&patch, band, options);
-    if planes.len() < 3 {
+    for s in &planes {
+        tracing::debug!(
+            normal = ?s.plane.normal,
+            offset_m = s.plane.offset_m,
+            points = s.members.len(),
+            rms_m = s.plane.rms_m,
+            "plane near the corner seed"
+        );
+    }
+    if planes.len() < 2 {
         return Err(CornerError::TooFewPlanes {
             planes: planes.len(),
         });
@@ -254,7 +329,10 @@ pub fn extract_corner(
                 if !orthogonal {
                     continue;
                 }
-                let Some(corner) = intersect([a.plane, b.plane, c.plane]) else {
+                let Some(squared) = square_up(&patch, &[a, b, c]) else {
+                    continue;
+                };
+                let Some(corner) = intersect([squared[0], squared[1], squared[2]]) else {
                     continue;
                 };
                 let distance = seed.distance_m(corner.position_m);
@@ -263,9 +341,9 @@ pub fn extract_corner(
                         (Vector3::from(patch[m]) - Vector3::from(corner.position_m)).norm() < reach
                     })
                 });
-                if distance <= options.max_seed_distance_m
+                if seed_allows(seed, corner.position_m, distance, options)
                     && supported
-                    && best.is_none_or(|b| distance < b.seed_distance_m)
+                    && best.as_ref().is_none_or(|b| distance < b.seed_distance_m)
                 {
                     best = Some(ExtractedCorner {
                         seed_distance_m: distance,
@@ -275,10 +353,112 @@ pub fn extract_corner(
             }
         }
     }
+    if let Some(best) = best {
+        return Ok(best);
+    }
+    // Two faces and where one of them ends.
+    let anchor_distance = |p: [f64; 3]| (Vector3::from(p) - anchor).norm();
+    for i in 0..planes.len() {
+        for j in i + 1..planes.len() {
+            let (sa, sb) = (&planes[i], &planes[j]);
+            if Vector3::from(sa.plane.normal)
+                .dot(&Vector3::from(sb.plane.normal))
+                .abs()
+                >= max_dot
+            {
+                continue;
+            }
+            let Some(squared) = square_up(&patch, &[sa, sb]) else {
+                continue;
+            };
+            let a = &Segment {
+                plane: squared[0],
+                members: sa.members.clone(),
+            };
+            let b = &Segment {
+                plane: squared[1],
+                members: sb.members.clone(),
+            };
+            let (na, nb) = (Vector3::from(a.plane.normal), Vector3::from(b.plane.normal));
+            let e = na.cross(&nb).normalize();
+            // The point of the edge line nearest the anchor: solve n_a·x = d_a, n_b·x = d_b,
+            // e·x = e·anchor.
+            let m = Matrix3::from_rows(&[na.transpose(), nb.transpose(), e.transpose()]);
+            let Some(inverse) = m.try_inverse() else {
+                continue;
+            };
+            let foot = inverse * Vector3::new(a.plane.offset_m, b.plane.offset_m, e.dot(&anchor));
+            let mut ends = Vec::new();
+            for s in [a, b] {
+                let mut along: Vec<f64> = s
+                    .members
+                    .iter()
+                    .map(|&k| (Vector3::from(patch[k]) - foot).dot(&e))
+                    .collect();
+                if along.len() < options.min_plane_points {
+                    continue;
+                }
+                along.sort_by(f64::total_cmp);
+                // The end on the anchor's side (the anchor is at 0 along the edge); the third
+                // outermost return, so that one stray point does not decide.
+                let end = if along[along.len() / 2] < 0.0 {
+                    along[along.len() - 3]
+                } else {
+                    along[2]
+                };
+                let at = foot + end * e;
+                // A face that reaches the patch's rim (the floor) does not end here.
+                if anchor_distance([at[0], at[1], at[2]]) < options.patch_radius_m - 0.03 {
+                    ends.push(end);
+                }
+            }
+            if ends.is_empty() {
+                continue;
+            }
+            let end = ends.iter().sum::<f64>() / ends.len() as f64;
+            let x = foot + end * e;
+            let position_m = [x[0], x[1], x[2]];
+            let distance = seed.distance_m(position_m);
+            if !seed_allows(seed, position_m, distance, options)
+                || best.as_ref().is_some_and(|b| distance >= b.seed_distance_m)
+            {
+                continue;
+            }
+            // Across the edge: the two planes' offsets; along it: a fraction of the beam
+            // spacing (0.35° at the corner's range), a conservative allowance for the
+            // outermost return's inset and mixed returns.
+            let range = x.norm();
+            let along_sd = 0.3 * range * 0.352_f64.to_radians();
+            let va = a.plane.variance_at_m2(position_m);
+            let vb = b.plane.variance_at_m2(position_m);
+            let cov = inverse
+                * Matrix3::from_diagonal(&Vector3::new(va, vb, along_sd.powi(2)))
+                * inverse.transpose();
+            best = Some(ExtractedCorner {
+                position_m,
+                covariance_m2: std::array::from_fn(|r| std::array::from_fn(|c| cov[(r, c)])),
+                kind: CornerKind::TwoPlanesAndEnd,
+                planes: vec![a.plane, b.plane],
+                seed_distance_m: distance,
+            });
+        }
+    }
     best.ok_or(CornerError::NoCorner {
         planes: planes.len(),
         max_m: options.max_seed_distance_m,
     })
+}
+
+/// Whether a corner `distance` from the seed is near enough to it.
+fn seed_allows(seed: &CornerSeed, p: [f64; 3], distance: f64, options: &CornerOptions) -> bool {
+    let angle_ok = match *seed {
+        CornerSeed::Point(_) => true,
+        CornerSeed::Ray { origin_m, .. } => {
+            let range = (Vector3::from(p) - Vector3::from(origin_m)).norm();
+            distance <= range * options.max_seed_angle_deg.to_radians().tan()
+        }
+    };
+    angle_ok && distance <= options.max_seed_distance_m
 }
 
 /// A plane and the patch points only it explains.
@@ -358,15 +538,21 @@ fn segment(patch: &[[f64; 3]], band: f64, options: &CornerOptions) -> Vec<Segmen
         free.retain(|&i| !taken[i]);
         planes.push(fitted);
     }
-    // Exclusive assignment and refit, twice (the second pass uses the unbiased planes).
+    // Exclusive assignment and refit. A point within the wide band of two planes (an edge
+    // strip) belongs to neither; a point belongs to a plane within its own 3·rms (so a face
+    // seen at grazing incidence, whose noise along its normal is small, sheds the mixed
+    // returns beyond its far edge that the wide band let in).
     let mut segments = Vec::new();
-    for _ in 0..2 {
+    let mut own_band: Vec<f64> = vec![band; planes.len()];
+    for _ in 0..4 {
         let mut members: Vec<Vec<usize>> = vec![Vec::new(); planes.len()];
         for (i, p) in patch.iter().enumerate() {
             let near: Vec<usize> = (0..planes.len())
                 .filter(|&k| planes[k].distance_m(*p).abs() < band)
                 .collect();
-            if let [only] = near[..] {
+            if let [only] = near[..]
+                && planes[only].distance_m(*p).abs() < own_band[only]
+            {
                 members[only].push(i);
             }
         }
@@ -380,6 +566,10 @@ fn segment(patch: &[[f64; 3]], band: f64, options: &CornerOptions) -> Vec<Segmen
             })
             .collect();
         planes = segments.iter().map(|s| s.plane).collect();
+        own_band = planes
+            .iter()
+            .map(|p| (3.0 * p.rms_m).clamp(0.003, band))
+            .collect();
     }
     segments
 }
@@ -425,6 +615,100 @@ fn fit_weighted_plane(patch: &[[f64; 3]], weights: &[(usize, f64)]) -> Option<Fi
     })
 }
 
+/// The faces of a box meet at right angles: refits `faces` as planes with exactly orthogonal
+/// normals (one shared rotation, an offset each) by Levenberg–Marquardt over their members'
+/// point-to-plane distances, each face's scaled by its own RMS and under a Cauchy loss. A
+/// face seen obliquely (noisy, and trimmed unevenly where it meets the next) then borrows
+/// its orientation from the well-seen one — the floor, a box top.
+fn square_up(patch: &[[f64; 3]], faces: &[&Segment]) -> Option<Vec<FittedPlane>> {
+    let n0: Vec<Vector3<f64>> = faces
+        .iter()
+        .map(|f| Vector3::from(f.plane.normal))
+        .collect();
+    // Gram–Schmidt, keeping each normal's sign.
+    let mut basis: Vec<Vector3<f64>> = Vec::new();
+    for n in &n0 {
+        let mut v = *n;
+        for b in &basis {
+            v -= v.dot(b) * b;
+        }
+        basis.push(v.try_normalize(1e-9)?);
+    }
+    let problem = SquareUp {
+        faces: faces
+            .iter()
+            .map(|f| {
+                (
+                    f.members.iter().map(|&m| patch[m]).collect::<Vec<_>>(),
+                    f.plane.rms_m.max(1e-4),
+                )
+            })
+            .collect(),
+        basis: basis.clone(),
+    };
+    let mut start = vec![0.0; 3];
+    start.extend(
+        faces
+            .iter()
+            .zip(&basis)
+            .map(|(f, b)| b.dot(&Vector3::from(f.plane.centroid_m))),
+    );
+    let options = super::SolveOptions {
+        loss: super::Loss::Cauchy { scale: 2.0 },
+        ..super::SolveOptions::default()
+    };
+    let fit = super::solve(&problem, &start, &options).ok()?;
+    let rotation =
+        super::extrinsics::rotation_from_vector([fit.params[0], fit.params[1], fit.params[2]]);
+    faces
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let n = rotation * basis[k];
+            let d = fit.params[3 + k];
+            let refit = fit_plane(patch, &f.members)?;
+            let rms = (f
+                .members
+                .iter()
+                .map(|&m| (n.dot(&Vector3::from(patch[m])) - d).powi(2))
+                .sum::<f64>()
+                / f.members.len().max(1) as f64)
+                .sqrt();
+            Some(FittedPlane {
+                normal: [n[0], n[1], n[2]],
+                offset_m: d,
+                rms_m: rms,
+                ..refit
+            })
+        })
+        .collect()
+}
+
+/// Orthogonal planes: a rotation vector (applied to `basis`) and one offset per face.
+struct SquareUp {
+    /// Each face's points and their RMS (the residuals' scale).
+    faces: Vec<(Vec<[f64; 3]>, f64)>,
+    basis: Vec<Vector3<f64>>,
+}
+
+impl super::Problem for SquareUp {
+    fn parameter_count(&self) -> usize {
+        3 + self.faces.len()
+    }
+
+    fn residuals(&self, q: &[f64], out: &mut Vec<f64>) {
+        let r = super::extrinsics::rotation_from_vector([q[0], q[1], q[2]]);
+        for (k, (points, rms)) in self.faces.iter().enumerate() {
+            let n = r * self.basis[k];
+            out.extend(
+                points
+                    .iter()
+                    .map(|p| (n.dot(&Vector3::from(*p)) - q[3 + k]) / rms),
+            );
+        }
+    }
+}
+
 /// The meeting point of three planes and its covariance.
 fn intersect(planes: [FittedPlane; 3]) -> Option<ExtractedCorner> {
     let n = Matrix3::from_rows(&planes.map(|p| Vector3::from(p.normal).transpose()));
@@ -440,7 +724,8 @@ fn intersect(planes: [FittedPlane; 3]) -> Option<ExtractedCorner> {
     Some(ExtractedCorner {
         position_m,
         covariance_m2: std::array::from_fn(|i| std::array::from_fn(|j| cov[(i, j)])),
-        planes,
+        kind: CornerKind::ThreePlanes,
+        planes: planes.to_vec(),
         seed_distance_m: 0.0,
     })
 }
@@ -485,18 +770,33 @@ mod tests {
     }
 
     #[test]
-    fn two_faces_are_not_a_corner() {
+    fn two_faces_meet_where_one_ends() {
+        let c = [2.0, -0.2, -0.3];
+        // Without the top face: the corner is where the two side faces end, at their top.
+        let pts: Vec<[f64; 3]> = corner_cloud(c)
+            .into_iter()
+            .filter(|p| p[2] < c[2] - 0.006)
+            .collect();
+        let corner =
+            extract_corner(&pts, &CornerSeed::Point(c), &CornerOptions::default()).expect("two");
+        assert_eq!(corner.kind, CornerKind::TwoPlanesAndEnd, "{corner:?}");
+        let err = (Vector3::from(corner.position_m) - Vector3::from(c)).norm();
+        assert!(err < 0.015, "{:?}", corner.position_m);
+    }
+
+    #[test]
+    fn one_face_is_not_a_corner() {
         let c = [2.0, -0.2, -0.3];
         let pts: Vec<[f64; 3]> = corner_cloud(c)
             .into_iter()
-            .filter(|p| p[2] < c[2] - 0.02)
+            .filter(|p| (p[0] - c[0]).abs() < 0.01)
             .collect();
         let e = extract_corner(&pts, &CornerSeed::Point(c), &CornerOptions::default())
-            .expect_err("no top face");
+            .expect_err("one face");
         assert!(
             matches!(
                 e,
-                CornerError::TooFewPlanes { .. } | CornerError::NoCorner { .. }
+                CornerError::TooFewPlanes { .. } | CornerError::TooFewPoints { .. }
             ),
             "{e}"
         );

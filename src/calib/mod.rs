@@ -20,8 +20,8 @@ pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
 
 pub use box_corners::{
-    CornerError, CornerOptions, CornerSeed, ExtractedCorner, FittedPlane, extract_corner,
-    sweep_points,
+    CornerError, CornerKind, CornerOptions, CornerSeed, ExtractedCorner, FittedPlane,
+    extract_corner, sweep_points,
 };
 pub use dlt::{ProjectionFit, ProjectionStdDev, fit_projection};
 pub use extrinsics::{ExtrinsicsError, FitQuality};
