@@ -109,7 +109,10 @@ fn paper_model_standard_deviations_are_honest_over_50_seeds() {
 
 /// The true rig and the default scene's box corners both sensors see: (true position, true
 /// raw-image pixel).
-fn scene_corners() -> (TrueRig, Vec<([f64; 3], [f64; 2])>) {
+/// (true rig-frame position, true raw-image pixel) of each corner.
+type SceneCorners = Vec<([f64; 3], [f64; 2])>;
+
+fn scene_corners() -> (TrueRig, SceneCorners) {
     let truth = TrueRig::default();
     let scene = Scene::calibration_area().compile_at(0.0).expect("scene");
     let camera = RigCamera::from_calibration(&truth.calibration());
@@ -364,8 +367,8 @@ fn pnp_standard_deviations_are_consistent_with_the_errors_over_50_seeds() {
             .collect();
         let fit = solve_pnp(&pairs, &truth.camera, &PnpOptions::default()).expect("pnp");
         let dr = rotation_error_vector_deg(&fit.camera_from_rig, &truth.camera_from_rig);
-        for k in 0..3 {
-            z.push(dr[k] / fit.rotation_std_deg[k]);
+        for (k, dr) in dr.iter().enumerate() {
+            z.push(dr / fit.rotation_std_deg[k]);
             let dt = fit.camera_from_rig.translation_m[k] - truth.camera_from_rig.translation_m[k];
             z.push(dt / fit.translation_std_m[k]);
         }

@@ -583,7 +583,7 @@ fn fit_plane(patch: &[[f64; 3]], members: &[usize]) -> Option<FittedPlane> {
 /// Weighted least-squares plane (weighted PCA) through `patch` points `(index, weight)`.
 fn fit_weighted_plane(patch: &[[f64; 3]], weights: &[(usize, f64)]) -> Option<FittedPlane> {
     let total: f64 = weights.iter().map(|w| w.1).sum();
-    if weights.len() < 3 || !(total > 0.0) {
+    if weights.len() < 3 || total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let c = weights.iter().fold(Vector3::zeros(), |a, &(i, w)| {

@@ -160,7 +160,7 @@ impl Axis {
         let svd = a.svd(true, true);
         let s = &svd.singular_values;
         let (max, min) = (s.max(), s.min());
-        if !(min > 1e-9 * max) {
+        if min.partial_cmp(&(1e-9 * max)) != Some(std::cmp::Ordering::Greater) {
             return Err(ExtrinsicsError::Degenerate {
                 model: MODEL,
                 reason: "the points do not vary enough in offset and depth to separate the \

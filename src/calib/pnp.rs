@@ -109,7 +109,7 @@ pub fn solve_pnp(
     }
     let points: Vec<[f64; 3]> = pairs.iter().map(|p| p.point_m).collect();
     let [s1, s2, s3] = spread(&points);
-    if !(s2 >= COLLINEAR_RATIO * s1) {
+    if s2.is_nan() || s2 < COLLINEAR_RATIO * s1 {
         return Err(ExtrinsicsError::Degenerate {
             model: MODEL,
             reason: "the 3D points lie on one line, which leaves the rotation about it free".into(),
