@@ -36,7 +36,7 @@ pub enum PairsError {
     },
     #[error("{file}: no header line; the first line must name the columns, e.g. `x,y,z,u,v`")]
     NoHeader { file: String },
-    #[error("{file}:{line}: the header has no column `{column}` (it needs x, y, z, u, v)")]
+    #[error("{file}:{line}: the header has no column `{column}`")]
     MissingColumn {
         file: String,
         line: usize,
@@ -72,6 +72,33 @@ const COLUMNS: [&str; 5] = ["x", "y", "z", "u", "v"];
 
 /// Parses pairs CSV `text`; `file` is the name errors use.
 pub fn parse_pairs(text: &str, file: &str) -> Result<Vec<Correspondence>, PairsError> {
+    Ok(parse_columns(text, file, &COLUMNS)?
+        .into_iter()
+        .map(|[x, y, z, u, v]| Correspondence {
+            point_m: [x, y, z],
+            pixel: [u, v],
+        })
+        .collect())
+}
+
+/// Parses a clicked-pixels CSV (header with `u` and `v`, same rules as pairs): the box
+/// corners a user picked in a camera frame.
+pub fn parse_pixels(text: &str, file: &str) -> Result<Vec<[f64; 2]>, PairsError> {
+    parse_columns(text, file, &["u", "v"])
+}
+
+/// Reads a clicked-pixels CSV file (see [`parse_pixels`]).
+pub fn read_pixels(path: &Path) -> Result<Vec<[f64; 2]>, PairsError> {
+    let (text, file) = read_text(path)?;
+    parse_pixels(&text, &file)
+}
+
+/// The named numeric `columns` of every data row of a CSV with a header.
+fn parse_columns<const N: usize>(
+    text: &str,
+    file: &str,
+    columns: &[&'static str; N],
+) -> Result<Vec<[f64; N]>, PairsError> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -93,8 +120,8 @@ pub fn parse_pairs(text: &str, file: &str) -> Result<Vec<Correspondence>, PairsE
             });
         }
     }
-    let mut index = [0usize; 5];
-    for (slot, column) in index.iter_mut().zip(COLUMNS) {
+    let mut index = [0usize; N];
+    for (slot, &column) in index.iter_mut().zip(columns) {
         *slot = names.iter().position(|(_, n)| n == column).ok_or_else(|| {
             PairsError::MissingColumn {
                 file: file.into(),
@@ -103,7 +130,7 @@ pub fn parse_pairs(text: &str, file: &str) -> Result<Vec<Correspondence>, PairsE
             }
         })?;
     }
-    let mut pairs = Vec::new();
+    let mut rows = Vec::new();
     for (line, text) in lines {
         let row: Vec<(usize, &str)> = fields(text).collect();
         if row.len() != names.len() {
@@ -114,8 +141,8 @@ pub fn parse_pairs(text: &str, file: &str) -> Result<Vec<Correspondence>, PairsE
                 expected: names.len(),
             });
         }
-        let mut values = [0.0; 5];
-        for ((value, &at), name) in values.iter_mut().zip(&index).zip(COLUMNS) {
+        let mut values = [0.0; N];
+        for ((value, &at), &name) in values.iter_mut().zip(&index).zip(columns) {
             let (column, field) = row[at];
             let trimmed = field.trim();
             *value = trimmed
@@ -130,27 +157,28 @@ pub fn parse_pairs(text: &str, file: &str) -> Result<Vec<Correspondence>, PairsE
                     text: trimmed.to_string(),
                 })?;
         }
-        let [x, y, z, u, v] = values;
-        pairs.push(Correspondence {
-            point_m: [x, y, z],
-            pixel: [u, v],
-        });
+        rows.push(values);
     }
-    Ok(pairs)
+    Ok(rows)
 }
 
-/// Reads a pairs CSV file (see the module docs).
-pub fn read_pairs(path: &Path) -> Result<Vec<Correspondence>, PairsError> {
+fn read_text(path: &Path) -> Result<(String, String), PairsError> {
     let bytes = std::fs::read(path).map_err(|source| PairsError::Io {
         path: path.into(),
         source,
     })?;
     let file = path.display().to_string();
-    let text = std::str::from_utf8(&bytes).map_err(|e| PairsError::NotText {
+    let text = String::from_utf8(bytes).map_err(|e| PairsError::NotText {
         file: file.clone(),
-        offset: e.valid_up_to(),
+        offset: e.utf8_error().valid_up_to(),
     })?;
-    parse_pairs(text, &file)
+    Ok((text, file))
+}
+
+/// Reads a pairs CSV file (see the module docs).
+pub fn read_pairs(path: &Path) -> Result<Vec<Correspondence>, PairsError> {
+    let (text, file) = read_text(path)?;
+    parse_pairs(&text, &file)
 }
 
 /// The CSV text of `pairs` (header `x,y,z,u,v`; metres to 0.1 mm-free precision, pixels to
@@ -199,6 +227,20 @@ mod tests {
     }
 
     #[test]
+    fn reads_clicked_pixels() {
+        let text = "# frame 12\nu,v\n10,20\n\n# a second one\n30.5,40\n";
+        assert_eq!(
+            parse_pixels(text, "c.csv").expect("valid"),
+            vec![[10.0, 20.0], [30.5, 40.0]]
+        );
+        let e = parse_pixels("# x\nu,v\n1,zz\n", "c.csv").expect_err("bad");
+        assert_eq!(
+            e.to_string(),
+            "c.csv:3:3: `v` must be a finite number, got \"zz\""
+        );
+    }
+
+    #[test]
     fn round_trips_through_format() {
         let pairs = vec![Correspondence {
             point_m: [1.25, -0.5, 0.125],
@@ -215,10 +257,7 @@ mod tests {
             "p.csv:3:5: `z` must be a finite number, got \"abc\""
         );
         let e = parse_pairs("x,y,z,u\n", "p.csv").expect_err("no v");
-        assert_eq!(
-            e.to_string(),
-            "p.csv:1: the header has no column `v` (it needs x, y, z, u, v)"
-        );
+        assert_eq!(e.to_string(), "p.csv:1: the header has no column `v`");
         let e = parse_pairs("x,y,z,u,v\n1,2,3,4\n", "p.csv").expect_err("short");
         assert!(e.to_string().starts_with("p.csv:2: 4 fields"), "{e}");
         let e = parse_pairs("1,2,3,4,5\n", "p.csv").expect_err("no header");

@@ -275,7 +275,7 @@ fn corner_pairs(
     let Some(corners_path) = &args.corners else {
         bail!("--mcap needs --corners PIXELS.csv (the clicked box corners)");
     };
-    let pixels = read_pixels(corners_path)?;
+    let pixels = calib::pairs::read_pixels(corners_path)?;
     inputs.push(InputFile::from_path(corners_path)?);
     for path in &args.mcap {
         inputs.push(InputFile::from_path(path)?);
@@ -337,29 +337,6 @@ fn corner_pairs(
         calib::write_pairs(path, &pairs)?;
     }
     Ok(pairs)
-}
-
-/// Reads a `u,v` CSV (the pairs reader's rules: header, `#` comments).
-fn read_pixels(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    // Reuse the pairs reader by giving every row a dummy point.
-    let mut lines = text
-        .lines()
-        .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let Some(header) = lines.next() else {
-        bail!("{}: no header line (u,v)", path.display());
-    };
-    let mut padded = format!("{header},x,y,z\n");
-    for l in text.lines().skip_while(|l| *l != header).skip(1) {
-        if l.trim().is_empty() || l.trim_start().starts_with('#') {
-            padded.push('\n');
-        } else {
-            padded += &format!("{l},0,0,0\n");
-        }
-    }
-    let pairs = calib::pairs::parse_pairs(&padded, &path.display().to_string())?;
-    Ok(pairs.into_iter().map(|p| p.pixel).collect())
 }
 
 fn estimation(
