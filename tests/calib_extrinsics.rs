@@ -3,6 +3,8 @@
 //! T_cam←rig, the honesty of the reported standard deviations over many seeds, bad input, and
 //! the CLI end to end.
 
+mod sweep_support;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -19,6 +21,9 @@ use scanrig::sim::rig::TrueRig;
 use scanrig::sim::rng::Rng;
 use scanrig::sim::scene::Scene;
 use scanrig::sweep::OrganizedSweep;
+
+/// `calibrate extrinsics --mcap --corners`' default RANSAC threshold.
+const EXTRACTED_INLIER_PX: f64 = 4.0;
 
 fn paper() -> PaperModel {
     PaperModel {
@@ -262,7 +267,13 @@ fn pnp_on_box_corners_from_plane_intersections_beats_the_paper() {
         .map(|&(p, _, pixel)| Correspondence { point_m: p, pixel })
         .collect();
     with_pixel_noise(&mut pairs, 3, 0.3);
-    let fit = solve_pnp(&pairs, &truth.camera, &PnpOptions::default()).expect("pnp");
+    // The CLI's threshold for extracted corners (a corner at the wrong depth on the same
+    // sight line can be within OpenCV's 8 px of a slightly bent pose).
+    let options = PnpOptions {
+        inlier_px: EXTRACTED_INLIER_PX,
+        ..PnpOptions::default()
+    };
+    let fit = solve_pnp(&pairs, &truth.camera, &options).expect("pnp");
     let rot_err = rotation_error_deg(&fit.camera_from_rig, &truth.camera_from_rig);
     let trans_err = translation_error_m(&fit.camera_from_rig, &truth.camera_from_rig);
     let paper = fit_paper_model(&pairs).expect("paper model");
@@ -664,4 +675,103 @@ fn cli_bad_pairs_files_are_clear_errors() {
     // Missing input selection is a usage error.
     let out = scanrig(&["calibrate", "extrinsics", "-o", out_path.to_str().unwrap()]);
     assert!(!out.status.success());
+}
+
+#[test]
+fn cli_finds_the_clicked_corners_in_a_recording() {
+    // A real session through the recorder on the virtual rig, with a slow calibration sweep.
+    let session = sweep_support::record_session(&sweep_support::SessionConfig {
+        ideal: false,
+        seconds: 13.0,
+        poll_hz: 100.0,
+        sweep: Some(
+            "mode = \"nodding\"\nstart_deg = -28.0\nend_deg = 6.0\nspeed_deg_per_s = 6.0\n\
+             step_deg = 2.0\nsettle_s = 0.2\nscans_per_step = 4"
+                .into(),
+        ),
+    });
+    let dir = session.dir.path();
+    let truth = session.truth.clone();
+    // Before calibrating the extrinsics: mechanics known (from `calibrate scanner`), the
+    // intrinsics known, T_cam<-rig nominal.
+    let before = Calibration {
+        camera_from_rig: Calibration::nominal().camera_from_rig,
+        ..session.calibration(false)
+    };
+    let before_path = dir.join("before.toml");
+    before.save(&before_path).expect("save");
+    let (_, corners) = scene_corners();
+    let mut clicks = String::from("# clicked in frame 0\nu,v\n");
+    let mut rng = Rng::seed_from(5);
+    for (_, [u, v]) in &corners {
+        clicks += &format!(
+            "{:.2},{:.2}\n",
+            u + 0.3 * rng.normal(),
+            v + 0.3 * rng.normal()
+        );
+    }
+    let clicks_path = dir.join("clicks.csv");
+    std::fs::write(&clicks_path, clicks).expect("write");
+    let out_path = dir.join("calibration.toml");
+    let used = dir.join("used_pairs.csv");
+    let out = scanrig(&[
+        "calibrate",
+        "extrinsics",
+        "--mcap",
+        session.path.to_str().unwrap(),
+        "--corners",
+        clicks_path.to_str().unwrap(),
+        "--calibration",
+        before_path.to_str().unwrap(),
+        "--intrinsics",
+        before_path.to_str().unwrap(),
+        "--write-pairs",
+        used.to_str().unwrap(),
+        "-o",
+        out_path.to_str().unwrap(),
+        "--json",
+    ]);
+    eprintln!("{}", String::from_utf8_lossy(&out.stderr));
+    for p in calib::read_pairs(&used).unwrap_or_default() {
+        let nearest = corners
+            .iter()
+            .map(|(t, _)| 1000.0 * (Vector3::from(*t) - Vector3::from(p.point_m)).norm())
+            .fold(f64::INFINITY, f64::min);
+        let reprojected = RigCamera::from_calibration(&truth.calibration()).project(p.point_m);
+        eprintln!(
+            "pair {:?}: nearest true corner {nearest:.1} mm, true reprojection {reprojected:?}",
+            p.pixel
+        );
+    }
+    let json = json_of(&out);
+    let written = Calibration::load(&out_path).expect("written");
+    let rot = rotation_error_deg(&written.camera_from_rig, &truth.camera_from_rig);
+    let trans = translation_error_m(&written.camera_from_rig, &truth.camera_from_rig);
+    let pairs = calib::read_pairs(&used).expect("pairs written");
+    eprintln!(
+        "--mcap --corners: {} pairs from {} clicks, {} inliers, mean {:.2} px, loo {:.2} px; \
+         rotation off {rot:.3}°, translation off {:.1} mm",
+        pairs.len(),
+        corners.len(),
+        num(&json, "inliers"),
+        num(&json, "mean_px"),
+        num(&json, "loo_mean_px"),
+        1000.0 * trans
+    );
+    eprintln!(
+        "reported σ: rotation {} deg, translation {} m",
+        json["rotation_std_dev_deg"], json["translation_std_dev_m"]
+    );
+    // A live recording (real time, so not bit-reproducible) and only the corners that show
+    // two or three faces to the laser: about 10 pairs, so the pose is known to a degree or
+    // so (the ray-cast test above measures the accuracy; this one the flow).
+    assert!(pairs.len() >= 8, "{} pairs", pairs.len());
+    assert!(num(&json, "inliers") >= 7.0, "{json}");
+    assert!(num(&json, "mean_px") < 2.5, "{json}");
+    assert!(rot < 3.0 && trans < 0.1, "{rot}° {trans} m");
+    let inputs = &written.estimation[&Section::CameraFromRig].inputs;
+    assert!(
+        inputs.iter().any(|i| i.file == "session.mcap"),
+        "{inputs:?}"
+    );
 }

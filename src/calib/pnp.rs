@@ -48,6 +48,10 @@ pub struct PnpOptions {
     pub loss: Loss,
     /// RANSAC's random stream, so runs are reproducible.
     pub seed: u64,
+    /// After the fit, drop the pair whose leave-one-out error is worst if it exceeds both
+    /// 3× the median leave-one-out error and half the inlier threshold, and refit (repeated
+    /// while one does, keeping at least 8 pairs).
+    pub loo_rejection: bool,
 }
 
 impl Default for PnpOptions {
@@ -61,6 +65,7 @@ impl Default for PnpOptions {
             confidence: 0.99,
             loss: Loss::Huber { scale: 2.0 },
             seed: 0x5ca9_41c5,
+            loo_rejection: true,
         }
     }
 }
@@ -75,7 +80,8 @@ pub struct PoseFit {
     pub translation_std_m: [f64; 3],
     /// Covariance of (ω₁..₃ [rad], t₁..₃ [m]).
     pub covariance: [[f64; 6]; 6],
-    /// Which input pairs RANSAC kept (the others are not in `quality`).
+    /// Which input pairs were kept by RANSAC and the leave-one-out check (the others are not
+    /// in `quality`).
     pub inliers: Vec<bool>,
     /// Huber weight of each inlier (input order among inliers).
     pub weights: Vec<f64>,
@@ -141,46 +147,83 @@ pub fn solve_pnp(
             general_pose(&pts, &img)
         }
     };
-    let errors = |r: &Matrix3<f64>, t: &Vector3<f64>| -> Vec<f64> {
-        pairs
+    // A linear pose from a handful of noisy points is rough (DLT spends 11 unknowns on 6
+    // degrees of freedom); a few LM steps through the full model on the same points make
+    // it a rigid pose that fits them, which is what the hypothesis should be scored as.
+    let refine = |sample: &[usize]| -> Option<(Matrix3<f64>, Vector3<f64>)> {
+        let (r0, t0) = linear(sample)?;
+        let problem = PoseProblem {
+            pairs: sample.iter().map(|&i| pairs[i]).collect(),
+            camera: *camera,
+            r0,
+        };
+        let start = [0.0, 0.0, 0.0, t0[0], t0[1], t0[2]];
+        let quick = SolveOptions {
+            tolerance: 1e-8,
+            ..SolveOptions::default()
+        };
+        match solve(&problem, &start, &quick) {
+            Ok(fit) => Some(problem.pose(&fit.params)),
+            Err(_) => Some((r0, t0)),
+        }
+    };
+    let score = |r: &Matrix3<f64>, t: &Vector3<f64>| -> (usize, f64, Vec<bool>) {
+        let e: Vec<f64> = pairs
             .iter()
             .map(|p| reprojection_px(camera, r, t, p))
-            .collect()
+            .collect();
+        let inliers: Vec<bool> = e.iter().map(|&x| x < options.inlier_px).collect();
+        let count = inliers.iter().filter(|&&b| b).count();
+        let cost: f64 = e.iter().map(|&x| x.min(options.inlier_px).powi(2)).sum();
+        (count, cost, inliers)
     };
-    // RANSAC.
+    // RANSAC, with a local optimisation (refit on the inliers, rescore) at every new best.
     let sample_size = if planar { 4 } else { 6 };
     let mut rng = SplitMix(options.seed);
-    let mut best: Option<(usize, f64, Vec<bool>)> = None;
+    type Best = (usize, f64, Vec<bool>, Matrix3<f64>, Vector3<f64>);
+    let mut best: Option<Best> = None;
+    // MSAC: the least truncated squared error, not the most inliers, so a pose bent to take
+    // in a wrong pair at the threshold's edge loses to the one that fits the rest tightly.
+    let better = |best: &Option<Best>, _count: usize, cost: f64| {
+        best.as_ref().is_none_or(|(_, k, ..)| cost < *k)
+    };
     let mut needed = options.max_iterations.max(1);
     let mut iteration = 0;
     while iteration < needed {
         iteration += 1;
         let sample = rng.sample(pairs.len(), sample_size);
-        let Some((r, t)) = linear(&sample) else {
+        let Some((r, t)) = refine(&sample) else {
             continue;
         };
-        let e = errors(&r, &t);
-        let inliers: Vec<bool> = e.iter().map(|&x| x < options.inlier_px).collect();
-        let count = inliers.iter().filter(|&&b| b).count();
-        let cost: f64 = e.iter().map(|&x| x.min(options.inlier_px).powi(2)).sum();
-        if best
-            .as_ref()
-            .is_none_or(|(c, k, _)| count > *c || (count == *c && cost < *k))
-        {
-            let ratio = count as f64 / pairs.len() as f64;
-            let all_inlier = ratio.powi(sample_size as i32);
-            if all_inlier >= 1.0 - 1e-12 {
-                needed = iteration;
-            } else if all_inlier > 0.0 {
-                let k = (1.0 - options.confidence).ln() / (1.0 - all_inlier).ln();
-                needed = needed.min(k.ceil().max(1.0) as usize);
+        let (count, cost, inliers) = score(&r, &t);
+        if !better(&best, count, cost) {
+            continue;
+        }
+        best = Some((count, cost, inliers.clone(), r, t));
+        if count > sample_size {
+            let kept: Vec<usize> = (0..pairs.len()).filter(|&i| inliers[i]).collect();
+            if let Some((r, t)) = refine(&kept) {
+                let (count, cost, inliers) = score(&r, &t);
+                if better(&best, count, cost) {
+                    best = Some((count, cost, inliers, r, t));
+                }
             }
-            best = Some((count, cost, inliers));
+        }
+        let count = best.as_ref().map_or(0, |b| b.0);
+        let all_inlier = (count as f64 / pairs.len() as f64).powi(sample_size as i32);
+        // At least a quarter of the budget: a pose bent to take in a wrong pair can claim
+        // nearly all pairs, and the adaptive count would stop before the right one is drawn.
+        let floor = (options.max_iterations / 4).max(1);
+        if all_inlier >= 1.0 - 1e-12 {
+            needed = needed.min(iteration.max(floor));
+        } else if all_inlier > 0.0 {
+            let k = (1.0 - options.confidence).ln() / (1.0 - all_inlier).ln();
+            needed = needed.min((k.ceil() as usize).max(floor));
         }
     }
     let min_inliers = sample_size.max(PNP_MIN_POINTS.min(pairs.len()));
-    let inliers = match best {
-        Some((count, _, inliers)) if count >= min_inliers => inliers,
+    let (inliers, r0, t0) = match best {
+        Some((count, _, inliers, r, t)) if count >= min_inliers => (inliers, r, t),
         other => {
             return Err(ExtrinsicsError::NoConsensus {
                 model: MODEL,
@@ -190,37 +233,54 @@ pub fn solve_pnp(
             });
         }
     };
-    let kept: Vec<usize> = (0..pairs.len()).filter(|&i| inliers[i]).collect();
-    let (r0, t0) = linear(&kept).ok_or_else(|| ExtrinsicsError::Degenerate {
-        model: MODEL,
-        reason: "the inliers do not determine a pose".into(),
-    })?;
-    let problem = PoseProblem {
-        pairs: kept.iter().map(|&i| pairs[i]).collect(),
-        camera: *camera,
-        r0,
-    };
     let solve_options = SolveOptions {
         loss: options.loss,
         ..SolveOptions::default()
     };
-    let start = [0.0, 0.0, 0.0, t0[0], t0[1], t0[2]];
-    let fit = solve(&problem, &start, &solve_options).map_err(|source| ExtrinsicsError::Solve {
-        model: MODEL,
-        source,
-    })?;
-    let errors_px = fit.group_norms(2);
-    let loo = leave_one_out(problem.pairs.len(), |i| {
-        let mut rest = problem.pairs.clone();
-        let held = rest.remove(i);
-        let sub = PoseProblem {
-            pairs: rest,
-            ..problem.clone()
+    let (mut inliers, mut r0, mut t0) = (inliers, r0, t0);
+    let (problem, fit, errors_px, loo) = loop {
+        let kept: Vec<usize> = (0..pairs.len()).filter(|&i| inliers[i]).collect();
+        let problem = PoseProblem {
+            pairs: kept.iter().map(|&i| pairs[i]).collect(),
+            camera: *camera,
+            r0,
         };
-        let f = solve(&sub, &fit.params, &solve_options).ok()?;
-        let (r, t) = problem.pose(&f.params);
-        Some(reprojection_px(camera, &r, &t, &held))
-    });
+        let start = [0.0, 0.0, 0.0, t0[0], t0[1], t0[2]];
+        let fit =
+            solve(&problem, &start, &solve_options).map_err(|source| ExtrinsicsError::Solve {
+                model: MODEL,
+                source,
+            })?;
+        let errors_px = fit.group_norms(2);
+        let loo = leave_one_out(problem.pairs.len(), |i| {
+            let mut rest = problem.pairs.clone();
+            let held = rest.remove(i);
+            let sub = PoseProblem {
+                pairs: rest,
+                ..problem.clone()
+            };
+            let f = solve(&sub, &fit.params, &solve_options).ok()?;
+            let (r, t) = problem.pose(&f.params);
+            Some(reprojection_px(camera, &r, &t, &held))
+        });
+        // A pair the others predict far worse than they predict each other is wrong even
+        // if it is within the RANSAC threshold of a pose bent to fit it.
+        let mut sorted = loo.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[sorted.len() / 2];
+        let worst = (0..loo.len()).max_by(|&a, &b| loo[a].total_cmp(&loo[b]));
+        match worst {
+            Some(w)
+                if options.loo_rejection
+                    && kept.len() > 8
+                    && loo[w] > (3.0 * median).max(0.5 * options.inlier_px) =>
+            {
+                inliers[kept[w]] = false;
+                (r0, t0) = problem.pose(&fit.params);
+            }
+            _ => break (problem, fit, errors_px, loo),
+        }
+    };
     let (r, t) = problem.pose(&fit.params);
     let sd = fit.std_dev();
     Ok(PoseFit {

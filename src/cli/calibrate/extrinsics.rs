@@ -60,9 +60,11 @@ pub struct ExtrinsicsArgs {
     /// distortion) and writes its K into [camera] too.
     #[arg(long, value_name = "FILE")]
     pub intrinsics: Option<PathBuf>,
-    /// RANSAC inlier threshold, px.
-    #[arg(long, default_value_t = 8.0, value_name = "PX")]
-    pub inlier_px: f64,
+    /// RANSAC inlier threshold, px [default: 8 with --pairs (OpenCV's, for hand-picked
+    /// pairs), 4 with --mcap (extracted corners are better than that, and a corner of
+    /// another box on the same sight line can be within 8 px of a slightly bent pose)].
+    #[arg(long, value_name = "PX")]
+    pub inlier_px: Option<f64>,
     /// Huber scale of the refinement, px (0: plain least squares).
     #[arg(long, default_value_t = 2.0, value_name = "PX")]
     pub huber_px: f64,
@@ -149,14 +151,19 @@ pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
         }
         (ExtrinsicsModel::Pinhole, Some(camera)) => {
             let options = PnpOptions {
-                inlier_px: args.inlier_px,
+                inlier_px: args
+                    .inlier_px
+                    .unwrap_or(if args.pairs.is_some() { 8.0 } else { 4.0 }),
                 loss,
                 ..PnpOptions::default()
             };
             let fit = calib::solve_pnp(&pairs, &camera, &options)?;
             let mut notes = format!("intrinsics from {}", intrinsics_name(args));
             if !fit.outliers().is_empty() {
-                notes += &format!("; RANSAC rejected pairs {:?}", fit.outliers());
+                notes += &format!(
+                    "; rejected pairs (RANSAC or leave-one-out) {:?}",
+                    fit.outliers()
+                );
             }
             let estimation = estimation(
                 "pnp-ransac+lm",
