@@ -548,7 +548,10 @@ fn cli_pinhole_with_intrinsics_writes_camera_from_rig_and_json() {
     assert!(
         est.std_dev.contains_key("rotation_x_deg") && est.std_dev.contains_key("translation_z_m")
     );
-    // The human summary.
+    // The human summary, and the overlay on a camera frame.
+    let frame = dir.path().join("frame.png");
+    image::RgbImage::new(752, 480).save(&frame).expect("frame");
+    let overlay = dir.path().join("overlay");
     let out = scanrig(&[
         "calibrate",
         "extrinsics",
@@ -558,7 +561,17 @@ fn cli_pinhole_with_intrinsics_writes_camera_from_rig_and_json() {
         out_path.to_str().unwrap(),
         "-o",
         out_path.to_str().unwrap(),
+        "--overlay",
+        overlay.to_str().unwrap(),
+        "--image",
+        frame.to_str().unwrap(),
     ]);
+    let drawn = image::open(overlay.join("extrinsics_overlay.png"))
+        .expect("overlay")
+        .to_rgb8();
+    assert!(
+        drawn.pixels().any(|p| p.0 == [0, 255, 0]) && drawn.pixels().any(|p| p.0 == [255, 0, 0])
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success() && text.contains("leave-one-out") && text.contains("PnP"),

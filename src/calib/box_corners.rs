@@ -12,7 +12,7 @@
 //!    an edge) is dropped from both, and each plane is refitted on the points only it
 //!    explains — otherwise the strip of a perpendicular face biases the fit towards it.
 //! 4. Every triple of mutually near-orthogonal planes is squared up (refitted with exactly
-//!    orthogonal normals by LM, [`super::solve`]) and intersected; a triple counts only when
+//!    orthogonal normals by LM, [`super::solve()`]) and intersected; a triple counts only when
 //!    each of its planes has points near the intersection (it is a corner *of the box*, not
 //!    where extended planes happen to meet), and the one nearest the seed wins.
 //! 5. Failing that, two orthogonal faces and the end of one of them along their edge

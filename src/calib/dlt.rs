@@ -51,7 +51,7 @@ pub struct ProjectionFit {
     /// P = K·[R | t], scaled so ‖P₃,₁..₃‖ = 1 (the third row gives depth in metres).
     pub projection: [[f64; 4]; 3],
     pub std_dev: ProjectionStdDev,
-    /// Covariance of (fx, fy, cx, cy, skew, ω₁..₃ [rad], t₁..₃ [m]).
+    /// Covariance of (fx, fy, cx, cy, skew, ω₁..₃ in rad, t₁..₃ in m).
     pub covariance: DMatrix<f64>,
     /// Huber weight of each point (1 = fully trusted).
     pub weights: Vec<f64>,

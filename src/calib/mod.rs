@@ -6,6 +6,20 @@
 //!   (the `levenberg-marquardt` crate) with robust losses by iterative reweighting, and the
 //!   parameter covariance σ²·(JᵀWJ)⁻¹ that becomes the standard deviations in the file.
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
+//!
+//! Extrinsics from point correspondences ([`Correspondence`]: rig-frame point ↔ raw-image
+//! pixel, read by [`read_pairs`]):
+//!
+//! * [`fit_paper_model`]: the paper's translation-only eq. 4–5, per axis, as published.
+//! * [`solve_pnp`]: T_cam←rig with known intrinsics (DLT/homography start in RANSAC, robust
+//!   LM through the full lens model).
+//! * [`fit_projection`]: a full 3×4 projection when the intrinsics are unknown (DLT + LM, no
+//!   distortion), decomposed into K, R, t.
+//! * [`extract_corner`]: a box corner in laser sweeps as the meeting point of fitted planes
+//!   near a clicked pixel's sight line, so users never pick 3D points by hand.
+//!
+//! Each fit reports per-point errors, their leave-one-out counterpart ([`FitQuality`]) and
+//! the parameters' standard deviations.
 
 pub mod box_corners;
 pub mod dlt;

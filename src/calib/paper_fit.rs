@@ -13,7 +13,7 @@
 //!
 //! The start is linear: multiplying out, u·z = c3·z + c2·x + (c2·c1 − c3·c4) + c4·u is linear
 //! in (c3, c2, c2·c1 − c3·c4, c4), solved by least squares and mapped back. Levenberg–Marquardt
-//! ([`super::solve`]) then minimises the pixel residuals themselves — the linear form weights
+//! ([`super::solve()`]) then minimises the pixel residuals themselves — the linear form weights
 //! points by their depth and has the noisy u on both sides — and gives each coefficient's
 //! covariance. The model has no rotation and no distortion, which is why it cannot do better
 //! than a few pixels on a real lens; [`super::pnp`] is the full model.

@@ -9,7 +9,7 @@
 //!    samples) decomposed into R, t. DLT rather than EPnP because it is short, has no
 //!    special cases besides the plane, and RANSAC plus LM remove its bias; the samples are
 //!    scored by their reprojection error in raw pixels through the full model.
-//! 3. Levenberg–Marquardt ([`super::solve`]) on the inliers over a rotation vector (applied
+//! 3. Levenberg–Marquardt ([`super::solve()`]) on the inliers over a rotation vector (applied
 //!    to the start rotation) and the translation, projecting through the full model with
 //!    distortion, with a Huber loss so that a mis-clicked pair that slipped through is
 //!    down-weighted rather than trusted.
@@ -78,7 +78,7 @@ pub struct PoseFit {
     pub rotation_std_deg: [f64; 3],
     /// One standard deviation of t, metres.
     pub translation_std_m: [f64; 3],
-    /// Covariance of (ω₁..₃ [rad], t₁..₃ [m]).
+    /// Covariance of (ω₁..₃ in rad, t₁..₃ in m).
     pub covariance: [[f64; 6]; 6],
     /// Which input pairs were kept by RANSAC and the leave-one-out check (the others are not
     /// in `quality`).
