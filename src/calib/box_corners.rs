@@ -228,6 +228,11 @@ pub enum CornerError {
          within {max_m} m of it where all three have points"
     )]
     NoCorner { planes: usize, max_m: f64 },
+    #[error(
+        "the sweeps disagree on this corner by {spread_m:.3} m (more than {max_m} m): \
+         something moved, or the planes there are not well seen"
+    )]
+    Inconsistent { spread_m: f64, max_m: f64 },
 }
 
 /// Where along the seed the corner is: for a ray, the nearest laser points within
@@ -266,6 +271,43 @@ pub fn sweep_points(sweeps: &[&OrganizedSweep]) -> Vec<[f64; 3]> {
         .filter(|p| p.iter().all(|v| v.is_finite()))
         .map(|p| p.map(f64::from))
         .collect()
+}
+
+/// How far apart the corners found in single sweeps may be for [`extract_corner_verified`]
+/// to trust the pooled one, m. Generous: in a live recording of the virtual rig, replayed
+/// with its true calibration, rising and falling sweeps put the same corner 2.5–3.5 cm
+/// apart (a tilt/timing offset between sweep directions), and pooling averages that out.
+pub const MAX_SWEEP_SPREAD_M: f64 = 0.05;
+
+/// [`extract_corner`] on the pooled points of all `sweeps`, verified sweep by sweep: where
+/// two or more sweeps give the corner on their own, they must agree within
+/// [`MAX_SWEEP_SPREAD_M`], so a corner whose planes are not really seen (or a box that
+/// moved) is rejected instead of entering the fit.
+pub fn extract_corner_verified(
+    sweeps: &[Vec<[f64; 3]>],
+    seed: &CornerSeed,
+    options: &CornerOptions,
+) -> Result<ExtractedCorner, CornerError> {
+    let pooled: Vec<[f64; 3]> = sweeps.iter().flatten().copied().collect();
+    let corner = extract_corner(&pooled, seed, options)?;
+    if sweeps.len() >= 2 {
+        let singles: Vec<Vector3<f64>> = sweeps
+            .iter()
+            .filter_map(|s| extract_corner(s, seed, options).ok())
+            .map(|c| Vector3::from(c.position_m))
+            .collect();
+        let spread_m = singles
+            .iter()
+            .flat_map(|a| singles.iter().map(move |b| (a - b).norm()))
+            .fold(0.0, f64::max);
+        if spread_m > MAX_SWEEP_SPREAD_M {
+            return Err(CornerError::Inconsistent {
+                spread_m,
+                max_m: MAX_SWEEP_SPREAD_M,
+            });
+        }
+    }
+    Ok(corner)
 }
 
 /// Finds the box corner nearest `seed` in `points` (see the module docs).

@@ -35,7 +35,7 @@ pub use stats::residual_stats;
 
 pub use box_corners::{
     CornerError, CornerKind, CornerOptions, CornerSeed, ExtractedCorner, FittedPlane,
-    extract_corner, sweep_points,
+    MAX_SWEEP_SPREAD_M, extract_corner, extract_corner_verified, sweep_points,
 };
 pub use dlt::{ProjectionFit, ProjectionStdDev, fit_projection};
 pub use extrinsics::{ExtrinsicsError, FitQuality};

@@ -86,8 +86,10 @@ Inputs:
                               corner), fits planes by RANSAC to the laser points of all sweeps
                               within 0.25 m of that line, and takes the meeting point of three
                               mutually orthogonal planes that all reach it. A click with no
-                              such corner nearby is reported and skipped; the PnP RANSAC then
-                              rejects any pair that disagrees with the rest. --write-pairs
+                              such corner nearby, or one the sweeps found one by one disagree
+                              on by more than 2.5 cm, is reported and skipped; the PnP RANSAC
+                              and a leave-one-out check then reject any pair that disagrees
+                              with the rest. --write-pairs
                               saves what was used, to inspect or to re-run with --pairs.
 
 Models:
@@ -300,8 +302,8 @@ fn corner_pairs(
     )?;
     let clouds: Vec<&crate::sweep::OrganizedSweep> =
         reconstruction.sweeps.iter().map(|s| &s.cloud).collect();
-    let points = calib::sweep_points(&clouds);
-    if points.is_empty() {
+    let per_sweep: Vec<Vec<[f64; 3]>> = clouds.iter().map(|c| calib::sweep_points(&[*c])).collect();
+    if per_sweep.iter().all(Vec::is_empty) {
         bail!("the recording has no laser points in any sweep");
     }
     let camera = RigCamera::from_calibration(&calibration);
@@ -312,7 +314,7 @@ fn corner_pairs(
             eprintln!("corner {i} at {pixel:?}: outside the lens model, skipped");
             continue;
         };
-        match calib::extract_corner(&points, &seed, &options) {
+        match calib::extract_corner_verified(&per_sweep, &seed, &options) {
             Ok(corner) => {
                 let duplicate = pairs.iter().position(|p| {
                     let d: f64 = (0..3)
