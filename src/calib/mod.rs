@@ -7,10 +7,40 @@
 //!   parameter covariance σ²·(JᵀWJ)⁻¹ that becomes the standard deviations in the file.
 //! * [`target`]: T_cam←rig from checkerboard poses seen by both sensors (point-to-plane).
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
+//!
+//! Extrinsics from point correspondences ([`Correspondence`]: rig-frame point ↔ raw-image
+//! pixel, read by [`read_pairs`]):
+//!
+//! * [`fit_paper_model`]: the paper's translation-only eq. 4–5, per axis, as published.
+//! * [`solve_pnp`]: T_cam←rig with known intrinsics (DLT/homography start in RANSAC, robust
+//!   LM through the full lens model).
+//! * [`fit_projection`]: a full 3×4 projection when the intrinsics are unknown (DLT + LM, no
+//!   distortion), decomposed into K, R, t.
+//! * [`extract_corner`]: a box corner in laser sweeps as the meeting point of fitted planes
+//!   near a clicked pixel's sight line, so users never pick 3D points by hand.
+//!
+//! Each fit reports per-point errors, their leave-one-out counterpart ([`FitQuality`]) and
+//! the parameters' standard deviations.
 
+pub mod box_corners;
+pub mod dlt;
+pub mod extrinsics;
+pub mod pairs;
+pub mod paper_fit;
+pub mod pnp;
 pub mod solve;
 pub mod stats;
 pub mod target;
 
 pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
+
+pub use box_corners::{
+    CornerError, CornerKind, CornerOptions, CornerSeed, ExtractedCorner, FittedPlane,
+    MAX_SWEEP_SPREAD_M, extract_corner, extract_corner_verified, sweep_points,
+};
+pub use dlt::{ProjectionFit, ProjectionStdDev, fit_projection};
+pub use extrinsics::{ExtrinsicsError, FitQuality};
+pub use pairs::{Correspondence, PairsError, read_pairs, write_pairs};
+pub use paper_fit::{PaperFit, fit_paper_model, rig_to_paper_mm};
+pub use pnp::{PnpOptions, PoseFit, solve_pnp};
