@@ -7,8 +7,10 @@
 //!   parameter covariance σ²·(JᵀWJ)⁻¹ that becomes the standard deviations in the file.
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
 
+pub mod chessboard;
 pub mod solve;
 pub mod stats;
 
+pub use chessboard::{BoardSize, detect_board};
 pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
