@@ -4,10 +4,14 @@
 
 mod common;
 
+use common::{python, run_python_tool};
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use scanrig::calib::{BoardSize, detect_board};
+use scanrig::calib::{
+    Board, BoardSize, CalibError, IntrinsicsOptions, View, calibrate_intrinsics, detect_board,
+};
 use scanrig::camera::PixelEncoding;
 use scanrig::geometry::RigCamera;
 use scanrig::rig::CameraModel;
@@ -92,20 +96,6 @@ fn views() -> &'static [Rendered] {
             })
             .collect()
     })
-}
-
-/// View `i` alone (for debugging the detector).
-fn views_subset(i: usize) -> Rendered {
-    let dir = PathBuf::from("/tmp/intr/views");
-    let img = image::open(dir.join(format!("view_{i:02}.png")))
-        .unwrap()
-        .to_luma8();
-    Rendered {
-        width: img.width(),
-        height: img.height(),
-        gray: img.into_raw(),
-        truth_px: vec![],
-    }
 }
 
 fn save_png(view: &Rendered, path: &Path) {
@@ -224,10 +214,142 @@ fn the_detector_finds_every_grid_in_order_within_a_tenth_of_a_pixel() {
     assert!(max < 0.5, "max {max} px");
 }
 
+const SQUARE_M: f64 = 0.06;
+
+fn board() -> Board {
+    Board {
+        size: BOARD,
+        square_m: SQUARE_M,
+    }
+}
+
+/// Our detections of every view, in order (all must be found).
+fn detections() -> &'static [Vec<[f64; 2]>] {
+    static DETECTED: OnceLock<Vec<Vec<[f64; 2]>>> = OnceLock::new();
+    DETECTED.get_or_init(|| {
+        views()
+            .iter()
+            .enumerate()
+            .map(|(i, v)| detect_board(&gray(v), BOARD).unwrap_or_else(|| panic!("view {i}")))
+            .collect()
+    })
+}
+
+/// Focal (relative, %) and principal-point (px) errors against the truth.
+fn errors_vs_truth(fx: f64, fy: f64, cx: f64, cy: f64) -> (f64, f64) {
+    let truth = true_camera().model;
+    let focal = ((fx - truth.fx) / truth.fx)
+        .abs()
+        .max(((fy - truth.fy) / truth.fy).abs())
+        * 100.0;
+    let pp = (cx - truth.cx).hypot(cy - truth.cy);
+    (focal, pp)
+}
+
 #[test]
-#[ignore]
-fn debug_one_view() {
-    let i: usize = std::env::var("VIEW").unwrap().parse().unwrap();
-    let v = &views_subset(i);
-    eprintln!("{:?}", detect_board(&gray(v), BOARD).map(|c| c.len()));
+fn intrinsics_from_20_rendered_views_match_the_truth_and_opencv() {
+    let detected = detections();
+    let (floor_rms, _) = detection_error(detected);
+    let calib_views: Vec<View> = views()
+        .iter()
+        .zip(detected)
+        .enumerate()
+        .map(|(i, (v, corners))| View {
+            name: format!("view_{i:02}.png"),
+            image_size: [v.width, v.height],
+            corners_px: corners.clone(),
+        })
+        .collect();
+    let result = calibrate_intrinsics(&calib_views, board(), &IntrinsicsOptions::default())
+        .expect("calibrates");
+    let c = result.camera;
+    let truth = true_camera().model;
+    let (focal_pct, pp_px) = errors_vs_truth(c.fx, c.fy, c.cx, c.cy);
+    eprintln!(
+        "scanrig: fx {:.3} fy {:.3} cx {:.3} cy {:.3} (truth {} {} {} {}) k {:?} (truth {:?})",
+        c.fx,
+        c.fy,
+        c.cx,
+        c.cy,
+        truth.fx,
+        truth.fy,
+        truth.cx,
+        truth.cy,
+        c.distortion,
+        truth.distortion
+    );
+    eprintln!(
+        "scanrig: focal error {focal_pct:.4} %, principal point error {pp_px:.3} px, RMS {:.4} px \
+         vs noise floor {floor_rms:.4} px; σ fx {:.3} cx {:.3} cy {:.3}; views used {}",
+        result.rms_px,
+        result.std_dev.fx,
+        result.std_dev.cx,
+        result.std_dev.cy,
+        result.used_views().count()
+    );
+    assert!(focal_pct < 0.2, "focal length off by {focal_pct} %");
+    assert!(pp_px < 0.5, "principal point off by {pp_px} px");
+    assert!(
+        (result.rms_px - floor_rms).abs() < 0.1 * floor_rms,
+        "RMS {} px vs noise floor {floor_rms} px",
+        result.rms_px
+    );
+    assert_eq!(result.used_views().count(), 20);
+    // The truth lies within 3σ of the estimate (the σ are honest).
+    for (name, e, t, sd) in [
+        ("fx", c.fx, truth.fx, result.std_dev.fx),
+        ("fy", c.fy, truth.fy, result.std_dev.fy),
+        ("cx", c.cx, truth.cx, result.std_dev.cx),
+        ("cy", c.cy, truth.cy, result.std_dev.cy),
+    ] {
+        assert!((e - t).abs() < 3.0 * sd, "{name} {e} ± {sd}, truth {t}");
+    }
+
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let paths = write_views(dir.path());
+    let case = dir.path().join("case.json");
+    std::fs::write(
+        &case,
+        serde_json::to_vec(&serde_json::json!({
+            "images": paths, "cols": BOARD.cols, "rows": BOARD.rows, "square_m": SQUARE_M,
+        }))
+        .expect("json"),
+    )
+    .expect("case");
+    let out = run_python_tool(&python, "opencv_calibrate.py", &[&case]);
+    let cv: serde_json::Value = serde_json::from_str(&out).expect("OpenCV's JSON");
+    let get = |k: &str| cv[k].as_f64().expect(k);
+    let (cv_focal, cv_pp) = errors_vs_truth(get("fx"), get("fy"), get("cx"), get("cy"));
+    eprintln!(
+        "OpenCV: fx {:.3} fy {:.3} cx {:.3} cy {:.3}; focal error {cv_focal:.4} %, principal \
+         point error {cv_pp:.3} px, RMS {:.4} px, {} views",
+        get("fx"),
+        get("fy"),
+        get("cx"),
+        get("cy"),
+        get("rms_px"),
+        cv["found"].as_array().map_or(0, Vec::len)
+    );
+    assert!(
+        focal_pct <= cv_focal && pp_px <= cv_pp,
+        "scanrig ({focal_pct} %, {pp_px} px) is worse than OpenCV ({cv_focal} %, {cv_pp} px)"
+    );
+}
+
+#[test]
+fn too_few_views_is_a_clear_error() {
+    let detected = detections();
+    let few: Vec<View> = detected[..2]
+        .iter()
+        .map(|c| View {
+            name: "v".into(),
+            image_size: [752, 480],
+            corners_px: c.clone(),
+        })
+        .collect();
+    let e =
+        calibrate_intrinsics(&few, board(), &IntrinsicsOptions::default()).expect_err("two views");
+    assert!(matches!(e, CalibError::TooFewViews { found: 2, .. }), "{e}");
+    assert!(e.to_string().contains("at least 3"), "{e}");
 }
