@@ -8,12 +8,14 @@
 //! * [`detect_board`] ([`chessboard`]): the inner-corner grid of a checkerboard, sub-pixel.
 //! * [`calibrate_intrinsics`] ([`intrinsics`], with [`zhang`]'s closed form): camera
 //!   intrinsics and their standard deviations from checkerboard [`View`]s.
+//! * [`select_views`] ([`views`]): which frames of a recording to calibrate from.
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
 
 pub mod chessboard;
 pub mod intrinsics;
 pub mod solve;
 pub mod stats;
+pub mod views;
 pub mod zhang;
 
 pub use chessboard::{BoardSize, detect_board};
@@ -23,3 +25,4 @@ pub use intrinsics::{
 };
 pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
+pub use views::{FrameDetection, SelectOptions, board_sharpness, select_views};
