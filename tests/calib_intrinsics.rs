@@ -353,3 +353,161 @@ fn too_few_views_is_a_clear_error() {
     assert!(matches!(e, CalibError::TooFewViews { found: 2, .. }), "{e}");
     assert!(e.to_string().contains("at least 3"), "{e}");
 }
+
+fn run_cli(args: &[&str]) -> (bool, String, String) {
+    let out = common::scanrig(args);
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn intrinsics_args<'a>(images: &'a str, output: &'a str) -> Vec<&'a str> {
+    vec![
+        "calibrate",
+        "intrinsics",
+        "--images",
+        images,
+        "--board",
+        "8x6",
+        "--square",
+        "0.06",
+        "-o",
+        output,
+    ]
+}
+
+#[test]
+fn cli_calibrates_a_folder_of_rendered_pngs_and_updates_the_file() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let images = dir.path().join("images");
+    std::fs::create_dir(&images).expect("mkdir");
+    let paths = write_views(&images);
+    let output = dir.path().join("calibration.toml");
+    // An existing file: its other sections must survive.
+    let mut existing = scanrig::rig::Calibration::nominal();
+    existing.scanner.dx_m = 0.0935;
+    existing.camera.time_offset_s = 0.012;
+    existing.save(&output).expect("save");
+    let overlay = dir.path().join("overlay");
+    let (images_s, output_s, overlay_s) = (
+        images.to_str().expect("utf-8"),
+        output.to_str().expect("utf-8"),
+        overlay.to_str().expect("utf-8"),
+    );
+    let mut args = intrinsics_args(images_s, output_s);
+    args.extend(["--json", "--overlay", overlay_s]);
+    let (ok, stdout, stderr) = run_cli(&args);
+    assert!(ok, "{stderr}");
+    let report: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
+    let truth = true_camera().model;
+    let f = |k: &str| {
+        report[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{k} in {report}"))
+    };
+    assert!((f("fx") - truth.fx).abs() < 0.002 * truth.fx, "{report}");
+    assert!((f("cy") - truth.cy).abs() < 0.5, "{report}");
+    assert_eq!(report["distortion"].as_array().map(Vec::len), Some(5));
+    for k in ["mean_px", "rms_px", "max_px"] {
+        assert!(f(k) > 0.0 && f(k) < 0.3, "{k}: {report}");
+    }
+    for p in ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"] {
+        let sd = report["std_dev"][p].as_f64().unwrap_or(-1.0);
+        assert!(sd > 0.0 && sd.is_finite(), "std_dev.{p}: {report}");
+    }
+    assert_eq!(report["views_used"], 20);
+    assert_eq!(report["views"].as_array().map(Vec::len), Some(20));
+    assert!(report["views"][0]["rms_px"].as_f64().is_some());
+
+    let saved = scanrig::rig::Calibration::load(&output).expect("load");
+    assert_eq!(saved.camera.fx, f("fx"));
+    assert_eq!(
+        saved.camera.distortion[0],
+        report["distortion"][0].as_f64().unwrap()
+    );
+    assert_eq!(
+        saved.camera.time_offset_s, 0.012,
+        "the clock offset is not the board's"
+    );
+    assert_eq!(saved.scanner.dx_m, 0.0935, "other sections are kept");
+    let est = &saved.estimation[&scanrig::rig::Section::Camera];
+    assert_eq!(est.method, "zhang+lm");
+    assert_eq!(est.residuals.unit, "px");
+    assert!((est.residuals.rms - f("rms_px")).abs() < 1e-9);
+    assert_eq!(est.inputs.len(), 20);
+    let first = std::fs::read(&paths[0]).expect("image");
+    assert_eq!(est.inputs[0].sha256, scanrig::rig::sha256_hex(&first));
+    assert!(est.std_dev["fx"] > 0.0);
+    assert!(overlay.join("view_00_overlay.png").is_file());
+
+    // The human summary is the default (on a few views, to keep the test quick).
+    let few = dir.path().join("few");
+    std::fs::create_dir(&few).expect("mkdir");
+    for i in [0, 3, 7, 11, 16] {
+        save_png(&views()[i], &few.join(format!("v{i}.png")));
+    }
+    let (ok, stdout, stderr) = run_cli(&intrinsics_args(few.to_str().expect("utf-8"), output_s));
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("fx") && stdout.contains("RMS"), "{stdout}");
+}
+
+#[test]
+fn cli_errors_no_board_mismatched_sizes_too_few_views() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let output = dir.path().join("c.toml");
+    let output_s = output.to_str().expect("utf-8");
+
+    let blank = dir.path().join("blank");
+    std::fs::create_dir(&blank).unwrap();
+    for i in 0..3 {
+        image::GrayImage::from_pixel(752, 480, image::Luma([128]))
+            .save(blank.join(format!("b{i}.png")))
+            .unwrap();
+    }
+    let (ok, _, stderr) = run_cli(&intrinsics_args(blank.to_str().unwrap(), output_s));
+    assert!(!ok);
+    assert!(stderr.contains("no 8x6 checkerboard"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+
+    let mixed = dir.path().join("mixed");
+    std::fs::create_dir(&mixed).unwrap();
+    save_png(&views()[0], &mixed.join("a.png"));
+    image::GrayImage::from_pixel(640, 480, image::Luma([128]))
+        .save(mixed.join("b.png"))
+        .unwrap();
+    let (ok, _, stderr) = run_cli(&intrinsics_args(mixed.to_str().unwrap(), output_s));
+    assert!(!ok);
+    assert!(
+        stderr.contains("a.png is 752x480, b.png is 640x480"),
+        "{stderr}"
+    );
+
+    let two = dir.path().join("two");
+    std::fs::create_dir(&two).unwrap();
+    save_png(&views()[0], &two.join("a.png"));
+    save_png(&views()[5], &two.join("b.png"));
+    let (ok, _, stderr) = run_cli(&intrinsics_args(two.to_str().unwrap(), output_s));
+    assert!(!ok);
+    assert!(
+        stderr.contains("2 usable checkerboard views, at least 3"),
+        "{stderr}"
+    );
+    assert!(!output.exists(), "nothing is written on failure");
+
+    let (ok, _, stderr) = run_cli(&[
+        "calibrate",
+        "intrinsics",
+        "--images",
+        "x",
+        "--board",
+        "8",
+        "--square",
+        "0.06",
+        "-o",
+        output_s,
+    ]);
+    assert!(!ok);
+    assert!(stderr.contains("COLSxROWS"), "{stderr}");
+}

@@ -20,7 +20,7 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 
 use super::chessboard::BoardSize;
 use super::solve::{Loss, Problem, SolveError, SolveOptions, solve};
@@ -534,18 +534,74 @@ impl Problem for Reprojection<'_> {
         let k = &params[..INTRINSICS];
         for (v, observed) in self.views.iter().enumerate() {
             let pose = &params[INTRINSICS + PER_VIEW * v..INTRINSICS + PER_VIEW * (v + 1)];
-            let r = Rotation3::new(Vector3::new(pose[0], pose[1], pose[2]));
-            for (p, o) in self.object.iter().zip(observed.iter()) {
-                match project_with(k, &r, [pose[3], pose[4], pose[5]], *p) {
-                    Some(uv) => out.extend([uv[0] - o[0], uv[1] - o[1]]),
-                    None => out.extend([BEHIND_PX, BEHIND_PX]),
-                }
-            }
+            view_residuals(k, pose, self.object, observed, out);
         }
     }
 
     fn group_size(&self) -> usize {
         2
+    }
+
+    /// Central differences exploiting the structure: a view's pose moves only that view's
+    /// residuals, so its columns cost one view's projections, not every view's (≈ 9× fewer
+    /// projections than differentiating the whole problem for 20 views).
+    fn jacobian(&self, params: &[f64]) -> Option<DMatrix<f64>> {
+        let rows = 2 * self.object.len() * self.views.len();
+        let mut j = DMatrix::<f64>::zeros(rows, params.len());
+        let per_view = 2 * self.object.len();
+        let mut plus = Vec::with_capacity(rows);
+        let mut minus = Vec::with_capacity(rows);
+        let mut shifted = params.to_vec();
+        for c in 0..INTRINSICS {
+            let h = self.derivative_step(c, params[c]);
+            shifted[c] = params[c] + h;
+            plus.clear();
+            self.residuals(&shifted, &mut plus);
+            shifted[c] = params[c] - h;
+            minus.clear();
+            self.residuals(&shifted, &mut minus);
+            shifted[c] = params[c];
+            for (r, (a, b)) in plus.iter().zip(&minus).enumerate() {
+                j[(r, c)] = (a - b) / (2.0 * h);
+            }
+        }
+        let k = &params[..INTRINSICS];
+        for (v, observed) in self.views.iter().enumerate() {
+            let at = INTRINSICS + PER_VIEW * v;
+            let mut pose: [f64; PER_VIEW] = std::array::from_fn(|i| params[at + i]);
+            for d in 0..PER_VIEW {
+                let h = self.derivative_step(at + d, pose[d]);
+                let base = pose[d];
+                pose[d] = base + h;
+                plus.clear();
+                view_residuals(k, &pose, self.object, observed, &mut plus);
+                pose[d] = base - h;
+                minus.clear();
+                view_residuals(k, &pose, self.object, observed, &mut minus);
+                pose[d] = base;
+                for (r, (a, b)) in plus.iter().zip(&minus).enumerate() {
+                    j[(v * per_view + r, at + d)] = (a - b) / (2.0 * h);
+                }
+            }
+        }
+        Some(j)
+    }
+}
+
+/// One view's residuals (u, v per corner) under intrinsics `k` and `pose`.
+fn view_residuals(
+    k: &[f64],
+    pose: &[f64],
+    object: &[[f64; 2]],
+    observed: &[[f64; 2]],
+    out: &mut Vec<f64>,
+) {
+    let r = Rotation3::new(Vector3::new(pose[0], pose[1], pose[2]));
+    for (p, o) in object.iter().zip(observed) {
+        match project_with(k, &r, [pose[3], pose[4], pose[5]], *p) {
+            Some(uv) => out.extend([uv[0] - o[0], uv[1] - o[1]]),
+            None => out.extend([BEHIND_PX, BEHIND_PX]),
+        }
     }
 }
 
