@@ -511,3 +511,93 @@ fn cli_errors_no_board_mismatched_sizes_too_few_views() {
     assert!(!ok);
     assert!(stderr.contains("COLSxROWS"), "{stderr}");
 }
+
+/// A recording of the board walked through the 20 poses: 4 still frames at 5 Hz per pose,
+/// one frame in motion between poses (the next pose's image, shifted as if still moving).
+fn write_recording(path: &Path) {
+    use scanrig::log::{LogWriter, MessageTimes, WriterOptions};
+    use scanrig::msg::sensor_msgs::Image;
+    let writer = LogWriter::create(path, WriterOptions::default()).expect("writer");
+    let channel = writer
+        .add_channel::<Image>("/camera/image_raw")
+        .expect("channel");
+    let mut t_ns = common::T0_NS;
+    let mut put = |gray: &[u8], w: u32, h: u32| {
+        let msg = Image {
+            header: common::header(0, "camera_optical"),
+            height: h,
+            width: w,
+            encoding: "mono8".into(),
+            is_bigendian: 0,
+            step: w,
+            data: gray.to_vec(),
+        };
+        writer
+            .write(
+                channel,
+                MessageTimes {
+                    log_time_ns: t_ns,
+                    publish_time_ns: t_ns,
+                },
+                &msg,
+            )
+            .expect("write");
+        t_ns += 200_000_000;
+    };
+    for (i, v) in views().iter().enumerate() {
+        for _ in 0..4 {
+            put(&v.gray, v.width, v.height);
+        }
+        if let Some(next) = views().get(i + 1) {
+            // Still moving: the next pose 6 px to the left of where it will stop.
+            let w = next.width as usize;
+            let shifted: Vec<u8> = next
+                .gray
+                .chunks(w)
+                .flat_map(|row| {
+                    row[6..]
+                        .iter()
+                        .chain(&row[..6])
+                        .copied()
+                        .collect::<Vec<_>>()
+                })
+                .collect();
+            put(&shifted, next.width, next.height);
+        }
+    }
+    writer.finish().expect("finish");
+}
+
+#[test]
+fn cli_picks_one_frame_per_still_pose_from_a_recording() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mcap = dir.path().join("board.mcap");
+    write_recording(&mcap);
+    let output = dir.path().join("c.toml");
+    let (ok, stdout, stderr) = run_cli(&[
+        "calibrate",
+        "intrinsics",
+        "--mcap",
+        mcap.to_str().expect("utf-8"),
+        "--board",
+        "8x6",
+        "--square",
+        "0.06",
+        "-o",
+        output.to_str().expect("utf-8"),
+        "--json",
+    ]);
+    assert!(ok, "{stderr}");
+    let report: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
+    assert_eq!(report["views_used"], 20, "{report}");
+    let truth = true_camera().model;
+    let fx = report["fx"].as_f64().expect("fx");
+    assert!((fx - truth.fx).abs() < 0.002 * truth.fx, "{report}");
+    let saved = scanrig::rig::Calibration::load(&output).expect("load");
+    let est = &saved.estimation[&scanrig::rig::Section::Camera];
+    assert_eq!(est.inputs.len(), 1);
+    assert_eq!(
+        est.inputs[0].sha256,
+        scanrig::rig::sha256_hex(&std::fs::read(&mcap).expect("mcap"))
+    );
+}
