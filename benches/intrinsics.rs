@@ -76,6 +76,15 @@ fn render_views(dir: &Path) -> Vec<PathBuf> {
 
 /// Decode + detect + calibrate, as `scanrig calibrate intrinsics --images` does.
 fn scanrig_calibrate(paths: &[PathBuf]) -> f64 {
+    let views = scanrig_detect(paths);
+    calibrate_intrinsics(&views, BOARD, &IntrinsicsOptions::default())
+        .expect("calibrates")
+        .camera
+        .fx
+}
+
+/// Decode + detect.
+fn scanrig_detect(paths: &[PathBuf]) -> Vec<View> {
     let views: Vec<View> = paths
         .par_iter()
         .filter_map(|p| {
@@ -89,10 +98,7 @@ fn scanrig_calibrate(paths: &[PathBuf]) -> f64 {
         })
         .collect();
     assert_eq!(views.len(), paths.len(), "a board was missed");
-    calibrate_intrinsics(&views, BOARD, &IntrinsicsOptions::default())
-        .expect("calibrates")
-        .camera
-        .fx
+    views
 }
 
 fn best_of(n: usize, mut f: impl FnMut()) -> Duration {
@@ -120,6 +126,13 @@ fn intrinsics(c: &mut Criterion) {
     group.bench_function("scanrig_one_thread", |b| {
         b.iter(|| one_thread.install(|| scanrig_calibrate(&paths)))
     });
+    let views = scanrig_detect(&paths);
+    group.bench_function("calibration_only_one_thread", |b| {
+        b.iter(|| {
+            one_thread
+                .install(|| calibrate_intrinsics(&views, BOARD, &IntrinsicsOptions::default()))
+        })
+    });
     group.finish();
 
     let rayon_s = best_of(5, || {
@@ -130,6 +143,25 @@ fn intrinsics(c: &mut Criterion) {
         one_thread.install(|| scanrig_calibrate(&paths));
     })
     .as_secs_f64();
+    let detect_s = best_of(5, || {
+        one_thread.install(|| scanrig_detect(&paths));
+    })
+    .as_secs_f64();
+    let views = scanrig_detect(&paths);
+    let result =
+        calibrate_intrinsics(&views, BOARD, &IntrinsicsOptions::default()).expect("calibrates");
+    println!("refinement: {} residual evaluations", result.evaluations);
+    let solve_s = best_of(5, || {
+        one_thread
+            .install(|| calibrate_intrinsics(&views, BOARD, &IntrinsicsOptions::default()))
+            .expect("calibrates");
+    })
+    .as_secs_f64();
+    println!(
+        "scanrig one thread: decode + detection {:.1} ms, calibration {:.1} ms",
+        detect_s * 1e3,
+        solve_s * 1e3
+    );
     let Some(python) = std::env::var_os("SCANRIG_PYTHON") else {
         println!("SKIPPED OpenCV comparison: set SCANRIG_PYTHON to a Python with opencv-python");
         return;

@@ -512,8 +512,12 @@ fn cli_errors_no_board_mismatched_sizes_too_few_views() {
     assert!(stderr.contains("COLSxROWS"), "{stderr}");
 }
 
-/// A recording of the board walked through the 20 poses: 4 still frames at 5 Hz per pose,
-/// one frame in motion between poses (the next pose's image, shifted as if still moving).
+/// Poses in the recording test (fewer than 20 keeps the debug-built CLI quick).
+const RECORDED_POSES: usize = 10;
+
+/// A recording of the board walked through the first [`RECORDED_POSES`] poses: 4 still
+/// frames at 5 Hz per pose, one frame in motion between poses (the next pose's image,
+/// shifted as if still moving).
 fn write_recording(path: &Path) {
     use scanrig::log::{LogWriter, MessageTimes, WriterOptions};
     use scanrig::msg::sensor_msgs::Image;
@@ -544,11 +548,12 @@ fn write_recording(path: &Path) {
             .expect("write");
         t_ns += 200_000_000;
     };
-    for (i, v) in views().iter().enumerate() {
+    let poses = &views()[..RECORDED_POSES];
+    for (i, v) in poses.iter().enumerate() {
         for _ in 0..4 {
             put(&v.gray, v.width, v.height);
         }
-        if let Some(next) = views().get(i + 1) {
+        if let Some(next) = poses.get(i + 1) {
             // Still moving: the next pose 6 px to the left of where it will stop.
             let w = next.width as usize;
             let shifted: Vec<u8> = next
@@ -589,7 +594,7 @@ fn cli_picks_one_frame_per_still_pose_from_a_recording() {
     ]);
     assert!(ok, "{stderr}");
     let report: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
-    assert_eq!(report["views_used"], 20, "{report}");
+    assert_eq!(report["views_used"], RECORDED_POSES, "{report}");
     let truth = true_camera().model;
     let fx = report["fx"].as_f64().expect("fx");
     assert!((fx - truth.fx).abs() < 0.002 * truth.fx, "{report}");

@@ -191,6 +191,8 @@ pub struct IntrinsicsResult {
     pub sigma_px: f64,
     /// The closed-form start (Zhang, no distortion), for the record.
     pub zhang: CameraModel,
+    /// Residual evaluations the refinement spent (its cost), over all rejection rounds.
+    pub evaluations: usize,
 }
 
 impl IntrinsicsResult {
@@ -274,6 +276,7 @@ pub fn calibrate_intrinsics(
     let mut poses = start.poses.clone();
     let mut fit_result;
     let mut round = 0;
+    let mut evaluations = 0;
     loop {
         let chosen: Vec<usize> = (0..views.len()).filter(|&i| used[i]).collect();
         let problem = Reprojection {
@@ -287,15 +290,7 @@ pub fn calibrate_intrinsics(
         for &i in &chosen {
             x0.extend_from_slice(&poses[i]);
         }
-        let fit = solve(
-            &problem,
-            &x0,
-            &SolveOptions {
-                loss: options.loss,
-                ..SolveOptions::default()
-            },
-        )
-        .map_err(|e| match e {
+        let fit = fit_robustly(&problem, &x0, options.loss).map_err(|e| match e {
             SolveError::Degenerate { parameter, .. } => CalibError::Degenerate(format!(
                 "the views do not determine {} (tilt the board more between views, and \
                      show it in every part of the image)",
@@ -303,6 +298,7 @@ pub fn calibrate_intrinsics(
             )),
             other => CalibError::Solve(other),
         })?;
+        evaluations += fit.evaluations;
         intrinsics.copy_from_slice(&fit.params[..INTRINSICS]);
         for (slot, &i) in chosen.iter().enumerate() {
             let at = INTRINSICS + PER_VIEW * slot;
@@ -389,6 +385,37 @@ pub fn calibrate_intrinsics(
         errors_px,
         sigma_px: fit.sigma,
         zhang: camera_model(&start.intrinsics, [width, height]),
+        evaluations,
+    })
+}
+
+/// Plain least squares first; the robust loss only when some corner's error reaches its
+/// scale. With good data every robust weight is 1 and the reweighted solve would repeat the
+/// plain one at the full cost of a second Levenberg–Marquardt run.
+fn fit_robustly(
+    problem: &Reprojection<'_>,
+    x0: &[f64],
+    loss: Loss,
+) -> Result<super::Fit, SolveError> {
+    let plain = solve(problem, x0, &SolveOptions::default())?;
+    let scale = match loss {
+        Loss::Squared => return Ok(plain),
+        Loss::Huber { scale } | Loss::Cauchy { scale } => scale,
+    };
+    if plain.group_norms(2).iter().all(|&n| n < scale) {
+        return Ok(plain);
+    }
+    let robust = solve(
+        problem,
+        &plain.params,
+        &SolveOptions {
+            loss,
+            ..SolveOptions::default()
+        },
+    )?;
+    Ok(super::Fit {
+        evaluations: robust.evaluations + plain.evaluations,
+        ..robust
     })
 }
 
