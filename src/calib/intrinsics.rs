@@ -484,20 +484,61 @@ fn closed_form(views: &[View], object: &[[f64; 2]], [w, h]: [u32; 2]) -> Result<
         let rv = r.scaled_axis();
         poses.push([rv[0], rv[1], rv[2], t[0], t[1], t[2]]);
     }
-    Ok(Start {
-        intrinsics: [
-            k[(0, 0)],
-            k[(1, 1)],
-            k[(0, 2)],
-            k[(1, 2)],
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        poses,
-    })
+    let mut intrinsics = [
+        k[(0, 0)],
+        k[(1, 1)],
+        k[(0, 2)],
+        k[(1, 2)],
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    let [k1, k2] = radial_start(&intrinsics, &poses, views, object);
+    intrinsics[4] = k1;
+    intrinsics[5] = k2;
+    Ok(Start { intrinsics, poses })
+}
+
+/// Zhang's linear estimate of k1, k2 (his §3.3) given the distortion-free fit: each
+/// corner's offset from its ideal projection is (ideal − principal point)·(k1·r² + k2·r⁴).
+/// A start near the answer saves Levenberg–Marquardt iterations, each a QR of the whole
+/// Jacobian. Zero when the system is singular.
+fn radial_start(
+    k: &[f64; INTRINSICS],
+    poses: &[[f64; PER_VIEW]],
+    views: &[View],
+    object: &[[f64; 2]],
+) -> [f64; 2] {
+    let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (pose, view) in poses.iter().zip(views) {
+        let r = Rotation3::new(Vector3::new(pose[0], pose[1], pose[2]));
+        for (p, o) in object.iter().zip(&view.corners_px) {
+            let c = r * Vector3::new(p[0], p[1], 0.0) + Vector3::new(pose[3], pose[4], pose[5]);
+            if c[2] <= 1e-9 {
+                continue;
+            }
+            let (x, y) = (c[0] / c[2], c[1] / c[2]);
+            let r2 = x * x + y * y;
+            for (d, offset) in [
+                (k[0] * x, o[0] - (k[0] * x + k[2])),
+                (k[1] * y, o[1] - (k[1] * y + k[3])),
+            ] {
+                let (g1, g2) = (d * r2, d * r2 * r2);
+                a11 += g1 * g1;
+                a12 += g1 * g2;
+                a22 += g2 * g2;
+                b1 += g1 * offset;
+                b2 += g2 * offset;
+            }
+        }
+    }
+    let det = a11 * a22 - a12 * a12;
+    if det.is_nan() || det.abs() <= 1e-12 * (a11 * a22).abs() {
+        return [0.0, 0.0];
+    }
+    [(a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det]
 }
 
 /// Refuses views whose board planes are all within `min_deg` of each other.
