@@ -202,110 +202,158 @@ fn detect_all(grays: Vec<(String, GrayImage)>, board: BoardSize) -> Vec<Looked> 
         .collect()
 }
 
+/// Frames decoded and searched at a time: memory holds one batch of images, not the
+/// recording.
+const BATCH: usize = 32;
+
+/// What is kept of a recording's frame after the board was looked for in it.
+struct Seen {
+    log_time_ns: u64,
+    name: String,
+    detection: FrameDetection,
+}
+
 /// Frames of a recording's camera topic at least `frame_step_s` apart, the board looked
-/// for in each, then one per still pose ([`calib::select_views`]). Frames without a board
-/// are not kept (only counted, under one name).
+/// for in each (a batch at a time, in parallel), then one per still pose
+/// ([`calib::select_views`]); a second pass decodes the chosen frames again for the
+/// overlays. Frames without a board are only counted.
 fn from_recording(file: &Path, args: &IntrinsicsArgs) -> anyhow::Result<Vec<Looked>> {
     let reader = LogReader::open(&[file]).with_context(|| format!("opening {}", file.display()))?;
+    let filter = Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED]);
     let step_ns = (args.frame_step_s.max(0.0) * 1e9) as u64;
     let mut last: Option<u64> = None;
-    let mut picked: Vec<LoggedMessage> = Vec::new();
-    for message in reader.messages(&Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED])) {
+    let mut t0: Option<u64> = None;
+    let mut batch: Vec<LoggedMessage> = Vec::with_capacity(BATCH);
+    let mut seen: Vec<Seen> = Vec::new();
+    let mut size: Option<(String, [u32; 2])> = None;
+    for message in reader.messages(&filter) {
         let message = message.with_context(|| format!("reading {}", file.display()))?;
         let t = message.log_time_ns;
-        if last.is_some_and(|l| t < l + step_ns) {
+        if last.is_some_and(|l| t < l.saturating_add(step_ns)) {
             continue;
         }
         last = Some(t);
-        picked.push(message);
+        t0.get_or_insert(t);
+        batch.push(message);
+        if batch.len() == BATCH {
+            look_at_batch(
+                file,
+                &mut batch,
+                t0.unwrap_or(t),
+                args.board,
+                &mut seen,
+                &mut size,
+            )?;
+        }
     }
-    if picked.is_empty() {
+    look_at_batch(
+        file,
+        &mut batch,
+        t0.unwrap_or(0),
+        args.board,
+        &mut seen,
+        &mut size,
+    )?;
+    if seen.is_empty() {
         bail!(
             "{} has no messages on {TOPIC_RAW} or {TOPIC_COMPRESSED}",
             file.display()
         );
     }
-    use rayon::prelude::*;
-    let t0 = picked.first().map_or(0, |p| p.log_time_ns);
-    let decoded: Vec<anyhow::Result<Looked>> = picked
-        .into_par_iter()
-        .map(|message| {
-            let name = format!("t{:.3}s", (message.log_time_ns - t0) as f64 * 1e-9);
-            let gray =
-                decode_frame(&message).with_context(|| format!("{} at {name}", file.display()))?;
-            let corners = calib::detect_board(&gray, args.board);
-            Ok(Looked {
-                name,
-                gray,
-                corners,
-            })
-        })
-        .collect();
-    let mut frames = Vec::with_capacity(decoded.len());
-    let mut size: Option<(String, [u32; 2])> = None;
-    for d in decoded {
-        let Looked {
-            name,
-            gray,
-            corners,
-        } = d?;
-        let this = [gray.width(), gray.height()];
-        match &size {
-            Some((first, s)) if *s != this => {
-                return Err(CalibError::MismatchedImageSizes {
-                    first: first.clone(),
-                    first_size: *s,
-                    other: name,
-                    other_size: this,
-                }
-                .into());
-            }
-            None => size = Some((name.clone(), this)),
-            _ => {}
-        }
-        frames.push((name, gray, corners));
-    }
-    let detections: Vec<FrameDetection> = frames
-        .iter()
-        .map(|(_, gray, corners)| FrameDetection {
-            sharpness: corners
-                .as_ref()
-                .map_or(0.0, |c| calib::board_sharpness(gray, c)),
-            corners_px: corners.clone(),
-        })
-        .collect();
-    let image_size = size.map_or([0, 0], |s| s.1);
+    let detections: Vec<FrameDetection> = seen.iter().map(|s| s.detection.clone()).collect();
     let chosen = calib::select_views(
         &detections,
         args.board,
-        image_size,
+        size.map_or([0, 0], |s| s.1),
         &SelectOptions {
             max_views: args.max_views.max(1),
             ..SelectOptions::default()
         },
     );
-    let total = frames.len();
-    let mut looked: Vec<Looked> = frames
-        .into_iter()
-        .enumerate()
-        .filter(|(i, _)| chosen.contains(i))
-        .map(|(_, (name, gray, corners))| Looked {
-            name,
-            gray,
-            corners,
-        })
-        .collect();
-    if looked.is_empty() {
-        // Keep the count honest in the "no board" message.
-        looked = (0..total)
-            .map(|i| Looked {
-                name: format!("frame {i}"),
+    if chosen.is_empty() {
+        // Nothing usable: say how many frames were looked at.
+        return Ok(seen
+            .into_iter()
+            .map(|s| Looked {
+                name: s.name,
                 gray: GrayImage::new(1, 1),
                 corners: None,
             })
-            .collect();
+            .collect());
+    }
+    let wanted: std::collections::BTreeMap<u64, usize> =
+        chosen.iter().map(|&i| (seen[i].log_time_ns, i)).collect();
+    let mut looked = Vec::with_capacity(chosen.len());
+    for message in reader.messages(&filter) {
+        let message = message.with_context(|| format!("reading {}", file.display()))?;
+        let Some(&i) = wanted.get(&message.log_time_ns) else {
+            continue;
+        };
+        if looked.iter().any(|l: &Looked| l.name == seen[i].name) {
+            continue;
+        }
+        let gray = decode_frame(&message)
+            .with_context(|| format!("{} at {}", file.display(), seen[i].name))?;
+        looked.push(Looked {
+            name: seen[i].name.clone(),
+            gray,
+            corners: seen[i].detection.corners_px.clone(),
+        });
     }
     Ok(looked)
+}
+
+/// Decodes `batch` (emptied) in parallel, looks for the board in each frame and appends
+/// what was seen; every frame must have the size of the first.
+fn look_at_batch(
+    file: &Path,
+    batch: &mut Vec<LoggedMessage>,
+    t0: u64,
+    board: BoardSize,
+    seen: &mut Vec<Seen>,
+    size: &mut Option<(String, [u32; 2])>,
+) -> anyhow::Result<()> {
+    use rayon::prelude::*;
+    let results: Vec<anyhow::Result<(Seen, [u32; 2])>> = std::mem::take(batch)
+        .into_par_iter()
+        .map(|message| {
+            let t = message.log_time_ns;
+            let name = format!("t{:.3}s", t.saturating_sub(t0) as f64 * 1e-9);
+            let gray =
+                decode_frame(&message).with_context(|| format!("{} at {name}", file.display()))?;
+            let corners = calib::detect_board(&gray, board);
+            let detection = FrameDetection {
+                sharpness: corners
+                    .as_ref()
+                    .map_or(0.0, |c| calib::board_sharpness(&gray, c)),
+                corners_px: corners,
+            };
+            let seen = Seen {
+                log_time_ns: t,
+                name,
+                detection,
+            };
+            Ok((seen, [gray.width(), gray.height()]))
+        })
+        .collect();
+    for r in results {
+        let (s, this) = r?;
+        match size {
+            Some((first, first_size)) if *first_size != this => {
+                return Err(CalibError::MismatchedImageSizes {
+                    first: first.clone(),
+                    first_size: *first_size,
+                    other: s.name,
+                    other_size: this,
+                }
+                .into());
+            }
+            Some(_) => {}
+            None => *size = Some((s.name.clone(), this)),
+        }
+        seen.push(s);
+    }
+    Ok(())
 }
 
 /// One stored frame as grey pixels.
