@@ -869,7 +869,7 @@ mod tests {
         // z = (estimate − truth)/σ over seeds should have unit RMS.
         let noise = 0.2;
         let mut z2 = [0.0; 4];
-        let seeds = 12;
+        let seeds = 20;
         for seed in 1..=seeds {
             let r =
                 calibrate_intrinsics(&views(noise, seed), board(), &IntrinsicsOptions::default())
@@ -890,9 +890,12 @@ mod tests {
             assert!((r.sigma_px - noise).abs() < 0.03, "σ̂ {}", r.sigma_px);
         }
         let z_rms: Vec<f64> = z2.iter().map(|v| v.sqrt()).collect();
-        // χ² with 12 samples: the RMS of z lies within 0.5..1.5 with high probability.
+        eprintln!("RMS of (estimate − truth)/σ over {seeds} seeds, fx fy cx cy: {z_rms:.2?}");
+        // χ² with 20 samples: the RMS of z lies within 0.6..1.6 with high probability (40
+        // seeds gave 1.21 1.22 0.99 1.00: the linearised σ of the focal lengths is ~20 %
+        // optimistic at 8 views with 0.2 px noise).
         assert!(
-            z_rms.iter().all(|z| (0.45..1.6).contains(z)),
+            z_rms.iter().all(|z| (0.6..1.6).contains(z)),
             "z RMS {z_rms:?}"
         );
     }
