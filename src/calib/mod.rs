@@ -6,6 +6,10 @@
 //!   (the `levenberg-marquardt` crate) with robust losses by iterative reweighting, and the
 //!   parameter covariance σ²·(JᵀWJ)⁻¹ that becomes the standard deviations in the file.
 //! * [`target`]: T_cam←rig from checkerboard poses seen by both sensors (point-to-plane).
+//! * [`detect_board`] ([`chessboard`]): the inner-corner grid of a checkerboard, sub-pixel.
+//! * [`calibrate_intrinsics`] ([`intrinsics`], with [`zhang`]'s closed form): camera
+//!   intrinsics and their standard deviations from checkerboard [`View`]s.
+//! * [`select_views`] ([`views`]): which frames of a recording to calibrate from.
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
 //!
 //! Extrinsics from point correspondences ([`Correspondence`]: rig-frame point ↔ raw-image
@@ -23,15 +27,24 @@
 //! the parameters' standard deviations.
 
 pub mod box_corners;
+pub mod chessboard;
 pub mod dlt;
 pub mod extrinsics;
+pub mod intrinsics;
 pub mod pairs;
 pub mod paper_fit;
 pub mod pnp;
 pub mod solve;
 pub mod stats;
 pub mod target;
+pub mod views;
+pub mod zhang;
 
+pub use chessboard::{BoardSize, detect_board};
+pub use intrinsics::{
+    Board, CalibError, IntrinsicsOptions, IntrinsicsResult, IntrinsicsStdDev, View, ViewResult,
+    calibrate_intrinsics,
+};
 pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
 
@@ -44,3 +57,4 @@ pub use extrinsics::{ExtrinsicsError, FitQuality};
 pub use pairs::{Correspondence, PairsError, read_pairs, write_pairs};
 pub use paper_fit::{PaperFit, fit_paper_model, rig_to_paper_mm};
 pub use pnp::{PnpOptions, PoseFit, solve_pnp};
+pub use views::{FrameDetection, SelectOptions, board_sharpness, select_views};
