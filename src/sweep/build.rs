@@ -67,6 +67,31 @@ pub struct Sweep {
     pub downsampled: Option<Vec<[f32; 3]>>,
 }
 
+/// One beam with a usable range, before any servo model: what a scanner calibration re-maps
+/// through candidate mechanics (the tilt is left to the caller, who knows which model to try).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawBeam {
+    /// Its cell in the sweep's grid: `row * width + column` of [`OrganizedSweep`].
+    pub cell: usize,
+    /// Range, m.
+    pub range_m: f64,
+    /// Beam angle θ in the scan plane (the centre of its cluster).
+    pub angle_rad: f64,
+    /// Host-base ns the beam was fired.
+    pub time_ns: i64,
+}
+
+/// The beams of one sweep with a usable range, and the shape of its grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawSweep {
+    /// Beams per scan (the grid's width).
+    pub width: usize,
+    /// Scans (the grid's height).
+    pub rows: usize,
+    /// In cell order.
+    pub beams: Vec<RawBeam>,
+}
+
 /// Everything a sweep is built from, shared by all sweeps of a recording.
 pub(crate) struct Inputs<'a> {
     pub scans: &'a [RecordedScan],
@@ -146,6 +171,39 @@ impl Inputs<'_> {
             frame_sequences: rows.iter().map(|&i| self.scans[i].sequence).collect(),
             counts,
             downsampled,
+        })
+    }
+
+    /// The beams of sweep `span` that have a usable range (the filters' verdict), with their
+    /// cells, angles and times; `None` if it has no scans.
+    pub fn raw_beams(&self, span: &SweepSpan) -> Option<RawSweep> {
+        let step0 = &self.times.step0_ns;
+        let lo = step0.partition_point(|&t| t < span.start_ns);
+        let hi = span
+            .end_ns
+            .map_or(step0.len(), |end| step0.partition_point(|&t| t < end));
+        let columns = self.columns(self.scans.get(lo).filter(|_| lo < hi)?);
+        let mut beams = Vec::new();
+        for (r, row) in (lo..hi).enumerate() {
+            let period_ns = self.times.period_ns[row];
+            let classified = self.filter.classify(&self.scans[row].ranges);
+            for (j, (column, beam)) in columns.iter().zip(classified).enumerate() {
+                if let Beam::Range(range_m) = beam {
+                    beams.push(RawBeam {
+                        cell: r * columns.len() + j,
+                        range_m,
+                        angle_rad: column.angle_rad,
+                        time_ns: self.times.step0_ns[row]
+                            + (column.steps_after_step0 * period_ns / f64::from(self.angles.ares))
+                                .round() as i64,
+                    });
+                }
+            }
+        }
+        Some(RawSweep {
+            width: columns.len(),
+            rows: hi - lo,
+            beams,
         })
     }
 

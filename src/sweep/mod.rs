@@ -37,7 +37,7 @@ pub mod voxel;
 use std::fmt;
 use std::path::PathBuf;
 
-pub use build::{BeamCounts, Sweep};
+pub use build::{BeamCounts, RawBeam, RawSweep, Sweep};
 pub use cloud::OrganizedSweep;
 pub use options::{RangeNoise, SplitSource, SweepOptions, VeilFilter};
 pub use replay::{Reconstruction, Replay, clock_sample, reconstruct};

@@ -18,7 +18,7 @@ use crate::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
 use crate::rig::{Calibration, ScannerMechanics};
 use crate::urg::scip::Parameters;
 
-use super::build::{BeamCounts, Inputs, Sweep};
+use super::build::{BeamCounts, Inputs, RawSweep, Sweep};
 use super::filter::RangeFilter;
 use super::frames::{RecordedScan, decode_frames};
 use super::options::{SplitSource, SweepOptions};
@@ -180,7 +180,22 @@ impl Replay {
     /// Builds sweep `index` (of [`Self::spans`]); `None` if out of range or without scans.
     /// Takes `&self` only: call it from as many threads as you like.
     pub fn build(&self, index: usize) -> Option<Sweep> {
-        let inputs = Inputs {
+        self.inputs().build(self.spans.get(index)?)
+    }
+
+    /// The beams of sweep `index` with a usable range, before the servo model (see
+    /// [`RawBeam`](super::RawBeam)): for re-mapping them through other mechanics without replaying again.
+    pub fn raw_beams(&self, index: usize) -> Option<RawSweep> {
+        self.inputs().raw_beams(self.spans.get(index)?)
+    }
+
+    /// The servo record the tilts come from (its polled pulses: [`TiltRecord::samples`]).
+    pub fn tilt_record(&self) -> &TiltRecord {
+        &self.record
+    }
+
+    fn inputs(&self) -> Inputs<'_> {
+        Inputs {
             scans: &self.scans,
             times: &self.times,
             record: &self.record,
@@ -192,8 +207,7 @@ impl Replay {
             filter: &self.filter,
             max_tilt_uncertainty_rad: self.options.max_tilt_uncertainty_rad,
             voxel_m: self.options.voxel_m,
-        };
-        inputs.build(self.spans.get(index)?)
+        }
     }
 
     /// Builds every sweep (on all cores with [`SweepOptions::parallel`]) and reports.

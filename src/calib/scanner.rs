@@ -1,0 +1,1431 @@
+//! Scanner mechanics — the lever arm (dx, dz) and the servo model (gain, zero, lag) — from
+//! the planarity of the surfaces the sweeps see.
+//!
+//! Wrong mechanics bend and tear flat surfaces: a wrong gain curves the floor, a wrong lever
+//! arm shifts the scan plane differently at every tilt, a wrong lag tilts the sweeps going up
+//! one way and those going down the other, so the same wall seen twice no longer coincides.
+//! [`calibrate_scanner`] therefore
+//!
+//! 1. replays each recording once ([`Replay::prepare`]) and keeps every beam before the servo
+//!    model ([`RawBeam`]: range, beam angle, time) and the polled servo pulses;
+//! 2. maps the beams through the current mechanics into organized sweeps and segments their
+//!    large planes ([`super::planes`]); the segments of all sweeps and recordings are merged
+//!    into the scene's planes (the scene is still, so one wall is one plane in every sweep);
+//! 3. fits the mechanics and the planes (nuisance parameters) together by point-to-plane
+//!    Levenberg–Marquardt over the re-mapped beams ([`super::solve`], Huber loss, residuals in
+//!    units of the range noise σ(ρ)), then segments again with the fitted mechanics and fits
+//!    once more, so the segmentation is not held back by the nominal start.
+//!
+//! The servo model fitted is the rig's, φ = gain·(pulse(t − lag) − 1500 µs) + zero, plus a
+//! deadband term: a hobby servo ignores pulse changes within its deadband, so while it moves
+//! its shaft trails the command by a constant pulse offset h against the direction of motion
+//! (φ −= gain·h·sign(motion)). Lag shifts the angle in proportion to the speed, the deadband
+//! by a constant per direction: sweeps at two speeds tell them apart. At one speed they are
+//! the same effect; the deadband is then left out (the lag absorbs it, lag + h/speed) and an
+//! [`ObservabilityWarning`] says so. The deadband is reported, not stored: the calibration
+//! file's servo model has no such term.
+//!
+//! Servo zero is a rotation of the whole point cloud about the tilt axis, which planes alone
+//! cannot see: it needs a reference. With [`ScannerOptions::floor_level`] the floor (the
+//! lowest large horizontal plane) is taken as level — its normal fixed along z — and zero is
+//! estimated against it; a rig standing tilted on a level floor then puts its own tilt into
+//! zero. Without it zero keeps its start value and a warning says so.
+//!
+//! Whatever else the data cannot constrain is named: a parameter the solver finds
+//! degenerate ([`SolveError::Degenerate`]) is held at its start value with a warning, and one
+//! whose standard deviation exceeds [`ScannerOptions::weak`] is flagged.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+
+use super::planes::{Plane, PlaneOptions, away_from_others, fit_plane, segment_planes};
+use super::solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
+use super::stats::residual_stats;
+use crate::log::LogReader;
+use crate::rig::{
+    CENTRE_PULSE_US, Calibration, Estimation, InputFile, Residuals, ScannerMechanics, rfc3339_utc,
+};
+use crate::sweep::{OrganizedSweep, RangeNoise, RawBeam, Replay, SweepError, SweepOptions};
+
+/// The method name in `[estimation.scanner]`.
+pub const METHOD: &str = "plane-lm";
+
+/// A parameter of the fitted servo and lever-arm model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MechanicsParameter {
+    Dx,
+    Dz,
+    ServoGain,
+    ServoZero,
+    ServoLag,
+    /// The servo's deadband offset h (µs): not part of the calibration file.
+    ServoDeadband,
+}
+
+impl MechanicsParameter {
+    pub const ALL: [MechanicsParameter; 6] = [
+        MechanicsParameter::Dx,
+        MechanicsParameter::Dz,
+        MechanicsParameter::ServoGain,
+        MechanicsParameter::ServoZero,
+        MechanicsParameter::ServoLag,
+        MechanicsParameter::ServoDeadband,
+    ];
+
+    /// The name in the calibration file and the JSON output (with its unit).
+    pub fn name(self) -> &'static str {
+        match self {
+            MechanicsParameter::Dx => "dx_m",
+            MechanicsParameter::Dz => "dz_m",
+            MechanicsParameter::ServoGain => "servo_gain_rad_per_us",
+            MechanicsParameter::ServoZero => "servo_zero_rad",
+            MechanicsParameter::ServoLag => "servo_lag_s",
+            MechanicsParameter::ServoDeadband => "servo_deadband_us",
+        }
+    }
+}
+
+impl std::fmt::Display for MechanicsParameter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Why a parameter is not (well) determined.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WarningKind {
+    /// Left at its start value by choice (no reference given).
+    NotEstimated,
+    /// Indistinguishable from another parameter on this data.
+    Inseparable,
+    /// The solver found it undetermined; left at its start value.
+    Unobservable,
+    /// Estimated, but with a standard deviation above [`ScannerOptions::weak`].
+    Weak,
+}
+
+/// Something the data could not tell.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ObservabilityWarning {
+    pub parameter: MechanicsParameter,
+    pub kind: WarningKind,
+    pub message: String,
+}
+
+impl std::fmt::Display for ObservabilityWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.parameter, self.message)
+    }
+}
+
+/// Standard deviations above which an estimate is flagged [`WarningKind::Weak`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WeakLimits {
+    pub dx_m: f64,
+    pub dz_m: f64,
+    /// Relative to the gain.
+    pub gain_fraction: f64,
+    pub zero_rad: f64,
+    pub lag_s: f64,
+    pub deadband_us: f64,
+}
+
+impl Default for WeakLimits {
+    /// A third of what a calibration is expected to reach (3 mm, 0.5 %, 0.2°, 5 ms), so a
+    /// flagged parameter is one whose 3σ exceeds that.
+    fn default() -> Self {
+        WeakLimits {
+            dx_m: 0.001,
+            dz_m: 0.001,
+            gain_fraction: 0.0017,
+            zero_rad: 0.067_f64.to_radians(),
+            lag_s: 0.0017,
+            deadband_us: 1.0,
+        }
+    }
+}
+
+/// Options of [`calibrate_scanner`].
+#[derive(Debug, Clone)]
+pub struct ScannerOptions {
+    /// Take the floor (the lowest large horizontal plane) as level and estimate the servo
+    /// zero against it. Off: zero keeps its start value.
+    pub floor_level: bool,
+    /// Replay options (servo channel, range filters, noise model).
+    pub sweep: SweepOptions,
+    /// Plane segmentation.
+    pub planes: PlaneOptions,
+    /// Neighbouring beams of one scan averaged into one point of the fit (see the module
+    /// docs): the noise averages out, the geometry does not change.
+    pub block_beams: usize,
+    /// Cells this close (in rows and columns) to another segment are left out of the fit
+    /// (see [`away_from_others`]).
+    pub border_cells: usize,
+    /// Points (averaged runs) per plane segment of one sweep at most (an even subsample).
+    pub max_points_per_segment: usize,
+    /// Huber loss scale, in units of the range noise σ(ρ).
+    pub huber_sigmas: f64,
+    /// Segment-and-fit rounds (the first segments with the start mechanics).
+    pub rounds: usize,
+    /// Sweeps whose speeds differ by less than this factor count as one speed (lag and
+    /// deadband not separable).
+    pub min_speed_ratio: f64,
+    /// Segments of different sweeps are one plane when their normals differ by less than
+    /// this, their distances from the tilt axis by less than `merge_offset_m` (a wrong lag
+    /// turns a sweep about the axis, which keeps the distance; a wrong gain does not) and
+    /// their extents overlap.
+    pub merge_angle_rad: f64,
+    pub merge_offset_m: f64,
+    /// Standard deviations above which a warning is given.
+    pub weak: WeakLimits,
+}
+
+impl Default for ScannerOptions {
+    fn default() -> Self {
+        ScannerOptions {
+            floor_level: false,
+            sweep: SweepOptions::default(),
+            planes: PlaneOptions::default(),
+            block_beams: 12,
+            border_cells: 3,
+            max_points_per_segment: 300,
+            huber_sigmas: 2.0,
+            rounds: 2,
+            min_speed_ratio: 1.3,
+            merge_angle_rad: 6_f64.to_radians(),
+            merge_offset_m: 0.08,
+            weak: WeakLimits::default(),
+        }
+    }
+}
+
+/// A plane of the scene as fitted with the mechanics.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FittedPlane {
+    /// n·p = offset in the rig frame, |n| = 1.
+    pub normal: [f64; 3],
+    pub offset_m: f64,
+    /// Beams of it in the fit.
+    pub beams: usize,
+    /// RMS point-to-plane distance, m.
+    pub rms_m: f64,
+    /// The floor held level (normal along −z).
+    pub level_floor: bool,
+}
+
+/// The result of [`calibrate_scanner`].
+#[derive(Debug, Clone)]
+pub struct ScannerFit {
+    /// The estimate; parameters not estimated keep their start values.
+    pub mechanics: ScannerMechanics,
+    /// The servo's deadband offset h in µs (0 when not estimated).
+    pub deadband_us: f64,
+    /// The parameters estimated, in [`MechanicsParameter::ALL`] order.
+    pub estimated: Vec<MechanicsParameter>,
+    /// One standard deviation of each estimated parameter, by [`MechanicsParameter::name`].
+    pub std_dev: BTreeMap<String, f64>,
+    /// Point-to-plane distances of the fit's points (runs of up to
+    /// [`ScannerOptions::block_beams`] beams averaged), m.
+    pub residuals: Residuals,
+    /// The same among the beams the robust loss kept at full weight, m.
+    pub inlier_rms_m: f64,
+    pub planes: Vec<FittedPlane>,
+    /// The nodding speeds seen (median per recording), °/s of the fitted gain; 0 for a
+    /// recording that stands still while it scans (step mode).
+    pub speeds_deg_per_s: Vec<f64>,
+    /// Sweeps used.
+    pub sweeps: usize,
+    /// Beams in the final fit.
+    pub beams: usize,
+    /// Points they were averaged into (runs of neighbouring beams of one scan).
+    pub points: usize,
+    pub warnings: Vec<ObservabilityWarning>,
+}
+
+impl ScannerFit {
+    /// The `[estimation.scanner]` table: this fit from `inputs`, dated now.
+    pub fn estimation(&self, inputs: Vec<InputFile>) -> Estimation {
+        let mut notes = format!(
+            "{} beams on {} planes from {} sweeps; nodding speeds {:?} deg/s; deadband {:.2} us",
+            self.beams,
+            self.planes.len(),
+            self.sweeps,
+            self.speeds_deg_per_s
+                .iter()
+                .map(|s| (s * 10.0).round() / 10.0)
+                .collect::<Vec<_>>(),
+            self.deadband_us,
+        );
+        for w in &self.warnings {
+            notes.push_str("; ");
+            notes.push_str(&w.to_string());
+        }
+        Estimation {
+            method: METHOD.into(),
+            date: rfc3339_utc(std::time::SystemTime::now()),
+            notes,
+            inputs,
+            residuals: self.residuals.clone(),
+            std_dev: self.std_dev.clone(),
+        }
+    }
+}
+
+/// Why the mechanics cannot be estimated.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ScannerError {
+    #[error("no recording given")]
+    NoRecordings,
+    #[error(transparent)]
+    Sweep(#[from] SweepError),
+    #[error("the start mechanics: {0}")]
+    Start(crate::rig::Error),
+    #[error(
+        "{files}: no sweep with usable beams where the servo was moving steadily or standing still"
+    )]
+    NoBeams { files: String },
+    #[error(
+        "{files}: no plane of at least {min_points} points found in any sweep: the scene needs \
+         large flat surfaces (floor, walls)"
+    )]
+    NoPlanes { files: String, min_points: usize },
+    #[error(
+        "{files}: the floor is to be taken as level, but no large horizontal plane below the \
+         scanner was found"
+    )]
+    NoFloor { files: String },
+    #[error("the fit failed: {0}")]
+    Solve(SolveError),
+}
+
+impl From<SolveError> for ScannerError {
+    fn from(e: SolveError) -> Self {
+        ScannerError::Solve(e)
+    }
+}
+
+/// Lags the fit may try, s: beyond these the model is clamped (a lag outside them is not a
+/// servo's, and the servo record around every beam is checked to cover them).
+const LAG_RANGE_S: (f64, f64) = (-0.05, 0.15);
+/// Polls further apart are not interpolated across.
+const MAX_POLL_GAP_S: f64 = 0.1;
+/// Below this the command counts as standing still, µs/s.
+const STILL_US_PER_S: f64 = 0.5;
+/// A beam counts as taken at steady speed when the command's speed just before it and
+/// around it are both within this fraction of the sweep's typical speed, in the same
+/// direction: near reversals the deadband and the lag's transient do not follow the model.
+const STEADY_FRACTION: f64 = 0.8;
+/// Windows the command's speed is measured over, s (the Maestro changes its output in 10 ms
+/// steps, so a single poll interval is too noisy).
+const SPEED_WINDOW_S: f64 = 0.05;
+const BEFORE_WINDOW_S: f64 = 0.25;
+/// Segments merge only if their boxes overlap once widened by this (box tops of similar
+/// height stand apart).
+const MERGE_MARGIN_M: f64 = 0.1;
+/// A merged plane needs at least this many beams to be fitted.
+const MIN_PLANE_BEAMS: usize = 30;
+
+/// Estimates the scanner mechanics from `recordings` (each a separate recording of a still
+/// scene), starting from `start`. See the module docs.
+pub fn calibrate_scanner(
+    recordings: &[LogReader],
+    start: &ScannerMechanics,
+    options: &ScannerOptions,
+) -> Result<ScannerFit, ScannerError> {
+    if recordings.is_empty() {
+        return Err(ScannerError::NoRecordings);
+    }
+    start.validate().map_err(ScannerError::Start)?;
+    let files = recordings
+        .iter()
+        .flat_map(|r| r.paths())
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
+    let calibration = Calibration {
+        scanner: *start,
+        ..Calibration::nominal()
+    };
+    let mut data = Vec::new();
+    let clock = std::time::Instant::now();
+    for reader in recordings {
+        let replay = Replay::prepare(reader, &calibration, &options.sweep)?;
+        data.push(Recording::from_replay(
+            &replay,
+            start.servo_lag_s,
+            options.sweep.noise,
+        ));
+    }
+    tracing::debug!("replayed in {:.1} s", clock.elapsed().as_secs_f64());
+    fit_recordings(&data, start, options, &files)
+}
+
+/// The polled command pulses of one recording, on seconds since its first poll.
+#[derive(Debug, Clone)]
+struct Track {
+    epoch_ns: i64,
+    t_s: Vec<f64>,
+    /// NaN while the pulses were off.
+    pulse_us: Vec<f64>,
+}
+
+impl Track {
+    fn new(samples: impl Iterator<Item = (i64, f64)>) -> Track {
+        let samples: Vec<(i64, f64)> = samples.collect();
+        let epoch_ns = samples.first().map_or(0, |s| s.0);
+        Track {
+            epoch_ns,
+            t_s: samples
+                .iter()
+                .map(|s| (s.0 - epoch_ns) as f64 * 1e-9)
+                .collect(),
+            pulse_us: samples.iter().map(|s| s.1).collect(),
+        }
+    }
+
+    fn seconds(&self, t_ns: i64) -> f64 {
+        (t_ns - self.epoch_ns) as f64 * 1e-9
+    }
+
+    /// The interpolated pulse at `t`; `None` outside the record, across a gap or while off.
+    fn pulse(&self, t: f64) -> Option<f64> {
+        let after = self.t_s.partition_point(|&s| s <= t);
+        let i = after.checked_sub(1)?;
+        let (t0, t1) = (self.t_s[i], *self.t_s.get(after)?);
+        let (p0, p1) = (self.pulse_us[i], self.pulse_us[after]);
+        if t1 - t0 > MAX_POLL_GAP_S || p0.is_nan() || p1.is_nan() {
+            return None;
+        }
+        Some(p0 + (t - t0) / (t1 - t0) * (p1 - p0))
+    }
+
+    /// Whether the pulse is defined all the way from `a` to `b`.
+    fn covers(&self, a: f64, b: f64) -> bool {
+        let lo = self.t_s.partition_point(|&s| s <= a);
+        let hi = self.t_s.partition_point(|&s| s < b);
+        if lo == 0 || hi >= self.t_s.len() {
+            return false;
+        }
+        (lo - 1..=hi).all(|i| {
+            !self.pulse_us[i].is_nan()
+                && (i == lo - 1 || self.t_s[i] - self.t_s[i - 1] <= MAX_POLL_GAP_S)
+        })
+    }
+
+    /// The command's mean speed from `a` to `b`, µs/s.
+    fn speed(&self, a: f64, b: f64) -> Option<f64> {
+        Some((self.pulse(b)? - self.pulse(a)?) / (b - a))
+    }
+
+    /// The direction the command last moved in before `t` (within two seconds), for a
+    /// servo standing still: its deadband left the shaft short of the command that way.
+    fn last_direction(&self, t: f64) -> f64 {
+        let Some(now) = self.pulse(t) else {
+            return 0.0;
+        };
+        let end = self.t_s.partition_point(|&s| s <= t);
+        for i in (0..end).rev() {
+            if t - self.t_s[i] > 2.0 || self.pulse_us[i].is_nan() {
+                break;
+            }
+            let d = now - self.pulse_us[i];
+            if d.abs() > 0.5 {
+                return d.signum();
+            }
+        }
+        0.0
+    }
+}
+
+/// A beam as the fit uses it.
+#[derive(Debug, Clone, Copy)]
+struct Beam {
+    cell: usize,
+    /// ρ cos θ and ρ sin θ: the return in the scan plane.
+    along_m: f64,
+    across_m: f64,
+    sigma_m: f64,
+    /// Seconds on its recording's [`Track`].
+    t_s: f64,
+    /// The motion's sign (deadband offset against it); 0 with no motion on record.
+    direction: f64,
+    /// The command's speed around the beam, µs/s (signed).
+    speed_us_per_s: f64,
+    /// Taken at steady speed or standing still: fit it. (Others only help segmentation.)
+    usable: bool,
+}
+
+#[derive(Debug, Clone)]
+struct SweepBeams {
+    width: usize,
+    rows: usize,
+    beams: Vec<Beam>,
+    /// Median |speed| of its usable moving beams, µs/s (0 if none).
+    speed_us_per_s: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Recording {
+    track: Track,
+    sweeps: Vec<SweepBeams>,
+}
+
+impl Recording {
+    fn from_replay(replay: &Replay, start_lag_s: f64, noise: RangeNoise) -> Recording {
+        let track = Track::new(replay.tilt_record().samples());
+        let sweeps = (0..replay.spans().len())
+            .filter_map(|i| replay.raw_beams(i))
+            .map(|raw| sweep_beams(&track, &raw, start_lag_s, noise))
+            .filter(|s| !s.beams.is_empty())
+            .collect();
+        Recording { track, sweeps }
+    }
+}
+
+/// The beams of `raw` whose servo record covers every lag the fit may try, classified.
+fn sweep_beams(
+    track: &Track,
+    raw: &crate::sweep::RawSweep,
+    start_lag_s: f64,
+    noise: RangeNoise,
+) -> SweepBeams {
+    let lag0 = start_lag_s.clamp(LAG_RANGE_S.0, LAG_RANGE_S.1);
+    let mut beams: Vec<Beam> = raw
+        .beams
+        .iter()
+        .filter_map(|b: &RawBeam| {
+            let t = track.seconds(b.time_ns);
+            if !track.covers(
+                t - LAG_RANGE_S.1 - BEFORE_WINDOW_S,
+                t - LAG_RANGE_S.0 + 0.05,
+            ) {
+                return None;
+            }
+            let tau = t - lag0;
+            let speed = track.speed(tau - SPEED_WINDOW_S, tau + SPEED_WINDOW_S)?;
+            let (sin, cos) = b.angle_rad.sin_cos();
+            Some(Beam {
+                cell: b.cell,
+                along_m: b.range_m * cos,
+                across_m: b.range_m * sin,
+                sigma_m: noise.sigma_m(b.range_m).max(1e-4),
+                t_s: t,
+                direction: if speed.abs() < STILL_US_PER_S {
+                    track.last_direction(tau)
+                } else {
+                    speed.signum()
+                },
+                speed_us_per_s: speed,
+                usable: false,
+            })
+        })
+        .collect();
+    let mut moving: Vec<f64> = beams
+        .iter()
+        .map(|b| b.speed_us_per_s.abs())
+        .filter(|&s| s >= STILL_US_PER_S)
+        .collect();
+    let typical = median(&mut moving).unwrap_or(0.0);
+    let mut steady: Vec<f64> = Vec::new();
+    for beam in &mut beams {
+        let tau = beam.t_s - lag0;
+        let Some(before) = track.speed(tau - BEFORE_WINDOW_S, tau) else {
+            continue;
+        };
+        let now = beam.speed_us_per_s;
+        let still = now.abs() < STILL_US_PER_S && before.abs() < STILL_US_PER_S;
+        let steady_motion = typical > 0.0
+            && now.signum() == before.signum()
+            && now.abs() >= STEADY_FRACTION * typical
+            && before.abs() >= STEADY_FRACTION * typical;
+        beam.usable = still || steady_motion;
+        if steady_motion {
+            steady.push(now.abs());
+        }
+    }
+    SweepBeams {
+        width: raw.width,
+        rows: raw.rows,
+        beams,
+        speed_us_per_s: median(&mut steady).unwrap_or(0.0),
+    }
+}
+
+fn median(values: &mut [f64]) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    Some(values[values.len() / 2])
+}
+
+/// The full mechanics vector the model uses: dx, dz, gain, zero, lag, deadband (the order of
+/// [`MechanicsParameter::ALL`]).
+type Mechanics = [f64; 6];
+
+fn mechanics_vector(m: &ScannerMechanics, deadband_us: f64) -> Mechanics {
+    [
+        m.dx_m,
+        m.dz_m,
+        m.servo_gain_rad_per_us,
+        m.servo_zero_rad,
+        m.servo_lag_s,
+        deadband_us,
+    ]
+}
+
+/// The tilt of `beam` under `m`, with the command pulse's offset from centre (∂φ/∂gain);
+/// `None` where the servo record has no pulse.
+fn tilt(m: &Mechanics, track: &Track, beam: &Beam) -> Option<(f64, f64)> {
+    let lag = m[4].clamp(LAG_RANGE_S.0, LAG_RANGE_S.1);
+    let pulse = track.pulse(beam.t_s - lag)?;
+    let offset_us = pulse - CENTRE_PULSE_US - beam.direction * m[5];
+    Some((m[2] * offset_us + m[3], offset_us))
+}
+
+/// The rig-frame point of `beam` at tilt `phi` (DESIGN.md "Frames and geometry").
+fn point(m: &Mechanics, beam: &Beam, phi: f64) -> Vector3<f64> {
+    let (s, c) = phi.sin_cos();
+    let reach = beam.along_m + m[0];
+    Vector3::new(c * reach - s * m[1], beam.across_m, s * reach + c * m[1])
+}
+
+/// One sweep's beams through `m` as an organized cloud, for segmentation.
+fn cloud(m: &Mechanics, track: &Track, sweep: &SweepBeams) -> OrganizedSweep {
+    let cells = sweep.rows * sweep.width;
+    let mut points_m = vec![[f32::NAN; 3]; cells];
+    for beam in &sweep.beams {
+        if let (Some((phi, _)), Some(cell)) = (tilt(m, track, beam), points_m.get_mut(beam.cell)) {
+            let p = point(m, beam, phi);
+            *cell = [p.x as f32, p.y as f32, p.z as f32];
+        }
+    }
+    OrganizedSweep {
+        index: 0,
+        width: sweep.width,
+        first_step: 0,
+        scan_stamps_ns: vec![0; sweep.rows],
+        points_m,
+        time_s: vec![0.0; cells],
+        intensity: None,
+    }
+}
+
+/// A point of the fit: a run of neighbouring beams of one scan on one plane, averaged.
+///
+/// Within one scan the tilt is the same for every beam (up to the few hundred µs between
+/// them), and for a fixed tilt the point is linear in the return's scan-plane coordinates, so
+/// the mean of the coordinates maps to the mean of the points — exactly the point-to-plane
+/// information of the run, with its noise averaged. The fit then handles a few tens of
+/// thousands of points instead of every beam.
+#[derive(Debug, Clone, Copy)]
+struct Observation {
+    recording: usize,
+    beam: Beam,
+    /// Beams averaged.
+    count: usize,
+}
+
+/// A plane of the scene: the segments of all sweeps that are one surface.
+#[derive(Debug, Clone)]
+struct Cluster {
+    plane: Plane,
+    /// The union of its segments' boxes, m.
+    bounds_m: [[f64; 3]; 2],
+    members: Vec<Observation>,
+}
+
+/// Whether two boxes overlap once each is widened by `margin_m`.
+fn overlap(a: &[[f64; 3]; 2], b: &[[f64; 3]; 2], margin_m: f64) -> bool {
+    (0..3).all(|i| a[0][i] - margin_m <= b[1][i] && b[0][i] - margin_m <= a[1][i])
+}
+
+/// The usable beams of `cells` (a segment, ascending) averaged in runs of at most `block`
+/// consecutive columns of one scan, then thinned evenly to at most `max` points.
+fn observations(
+    recording: usize,
+    sweep: &SweepBeams,
+    by_cell: &[usize],
+    cells: &[usize],
+    block: usize,
+    max: usize,
+) -> Vec<Observation> {
+    let block = block.max(1);
+    let width = sweep.width.max(1);
+    let mut out: Vec<Observation> = Vec::new();
+    let mut run: Vec<Beam> = Vec::new();
+    let mut run_key = None;
+    let flush = |run: &mut Vec<Beam>, out: &mut Vec<Observation>| {
+        if run.is_empty() {
+            return;
+        }
+        let k = run.len() as f64;
+        let mut mean = run[0];
+        mean.along_m = run.iter().map(|b| b.along_m).sum::<f64>() / k;
+        mean.across_m = run.iter().map(|b| b.across_m).sum::<f64>() / k;
+        mean.t_s = run.iter().map(|b| b.t_s).sum::<f64>() / k;
+        mean.sigma_m = run
+            .iter()
+            .map(|b| b.sigma_m * b.sigma_m)
+            .sum::<f64>()
+            .sqrt()
+            / k;
+        out.push(Observation {
+            recording,
+            beam: mean,
+            count: run.len(),
+        });
+        run.clear();
+    };
+    for &cell in cells {
+        let Some(beam) = by_cell
+            .get(cell)
+            .and_then(|&i| sweep.beams.get(i))
+            .filter(|b| b.usable)
+        else {
+            continue;
+        };
+        let key = (cell / width, (cell % width) / block, beam.direction as i8);
+        if run_key != Some(key) {
+            flush(&mut run, &mut out);
+            run_key = Some(key);
+        }
+        run.push(*beam);
+    }
+    flush(&mut run, &mut out);
+    let stride = out.len().div_ceil(max.max(1)).max(1);
+    out.into_iter().step_by(stride).collect()
+}
+
+/// Segments every sweep under `m` and merges the segments into the scene's planes; each
+/// plane is refitted from all its points. Planes with too few beams are dropped.
+fn segment(data: &[Recording], m: &Mechanics, options: &ScannerOptions) -> Vec<Cluster> {
+    use rayon::prelude::*;
+    let jobs: Vec<(usize, usize)> = data
+        .iter()
+        .enumerate()
+        .flat_map(|(r, rec)| (0..rec.sweeps.len()).map(move |s| (r, s)))
+        .collect();
+    type Found = (Plane, [[f64; 3]; 2], Vec<Observation>);
+    let segmented: Vec<Vec<Found>> = jobs
+        .par_iter()
+        .map(|&(r, s)| {
+            let rec = &data[r];
+            let sweep = &rec.sweeps[s];
+            let organized = cloud(m, &rec.track, sweep);
+            let mut by_cell = vec![usize::MAX; sweep.rows * sweep.width];
+            for (i, beam) in sweep.beams.iter().enumerate() {
+                if let Some(slot) = by_cell.get_mut(beam.cell) {
+                    *slot = i;
+                }
+            }
+            let segments = segment_planes(&organized, &options.planes);
+            for seg in &segments {
+                tracing::trace!(
+                    "recording {r} sweep {s}: plane {:?} {:.3} m, {} cells, rms {:.4}",
+                    seg.plane.normal,
+                    seg.plane.offset_m,
+                    seg.cells.len(),
+                    seg.rms_m
+                );
+            }
+            let inside = away_from_others(&segments, sweep.width, sweep.rows, options.border_cells);
+            segments
+                .into_iter()
+                .zip(inside)
+                .map(|(segment, inner)| {
+                    let members = observations(
+                        r,
+                        sweep,
+                        &by_cell,
+                        &inner,
+                        options.block_beams,
+                        options.max_points_per_segment,
+                    );
+                    tracing::trace!(
+                        "recording {r} sweep {s}: {:.3} m: {} cells, {} inside, {} points",
+                        segment.plane.offset_m,
+                        segment.cells.len(),
+                        inner.len(),
+                        members.len()
+                    );
+                    (segment.plane, segment.bounds_m, members)
+                })
+                .collect()
+        })
+        .collect();
+    let mut clusters: Vec<Cluster> = Vec::new();
+    for (plane, bounds_m, members) in segmented.into_iter().flatten() {
+        let same = clusters.iter_mut().find(|c| {
+            c.plane.angle_to(&plane) < options.merge_angle_rad
+                && (c.plane.offset_m - plane.offset_m).abs() < options.merge_offset_m
+                && overlap(&c.bounds_m, &bounds_m, MERGE_MARGIN_M)
+        });
+        match same {
+            Some(cluster) => {
+                cluster.members.extend(members);
+                for i in 0..3 {
+                    cluster.bounds_m[0][i] = cluster.bounds_m[0][i].min(bounds_m[0][i]);
+                    cluster.bounds_m[1][i] = cluster.bounds_m[1][i].max(bounds_m[1][i]);
+                }
+            }
+            None => clusters.push(Cluster {
+                plane,
+                bounds_m,
+                members,
+            }),
+        }
+    }
+    clusters
+        .into_iter()
+        .filter(|c| c.members.iter().map(|o| o.count).sum::<usize>() >= MIN_PLANE_BEAMS)
+        .filter_map(|mut c| {
+            let points: Vec<[f64; 3]> = c
+                .members
+                .iter()
+                .filter_map(|o| observation_point(data, m, o))
+                .map(Into::into)
+                .collect();
+            c.plane = fit_plane(&points)?.0;
+            Some(c)
+        })
+        .collect()
+}
+
+fn observation_point(data: &[Recording], m: &Mechanics, o: &Observation) -> Option<Vector3<f64>> {
+    let track = &data.get(o.recording)?.track;
+    let (phi, _) = tilt(m, track, &o.beam)?;
+    Some(point(m, &o.beam, phi))
+}
+
+/// The floor among `clusters`: the lowest large plane whose normal is within 15° of
+/// vertical, below the scanner.
+fn find_floor(data: &[Recording], m: &Mechanics, clusters: &[Cluster]) -> Option<usize> {
+    let horizontal: Vec<(usize, f64, usize)> = clusters
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.plane.normal[2].abs() > 15_f64.to_radians().cos())
+        .filter_map(|(i, c)| {
+            let zs: Vec<f64> = c
+                .members
+                .iter()
+                .filter_map(|o| observation_point(data, m, o))
+                .map(|p| p.z)
+                .collect();
+            let mean = zs.iter().sum::<f64>() / zs.len().max(1) as f64;
+            (mean < -0.1).then_some((i, mean, c.members.len()))
+        })
+        .collect();
+    let largest = horizontal.iter().map(|h| h.2).max()?;
+    horizontal
+        .iter()
+        .filter(|h| h.2 * 10 >= largest * 3)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|h| h.0)
+}
+
+/// The point-to-plane problem in the mechanics alone: for any candidate mechanics every
+/// plane (a nuisance parameter) is at its weighted least-squares best — in closed form, the
+/// smallest eigenvector of the points' weighted scatter, or for the level floor the mean
+/// height — and the residuals are the points' distances from those planes in units of their
+/// noise. This is variable projection (Golub & Pereyra): the same minimum and the same
+/// mechanics covariance as fitting the planes' parameters alongside, with a six-column
+/// Jacobian instead of one with three columns more per plane.
+struct PlaneProblem<'a> {
+    data: &'a [Recording],
+    clusters: &'a [Cluster],
+    floor: Option<usize>,
+    free: Vec<MechanicsParameter>,
+    fixed: Mechanics,
+}
+
+impl PlaneProblem<'_> {
+    fn mechanics(&self, params: &[f64]) -> Mechanics {
+        let mut m = self.fixed;
+        for (value, p) in params.iter().zip(&self.free) {
+            m[*p as usize] = *value;
+        }
+        m
+    }
+
+    /// Each cluster's points under `m`, with their weights 1/σ².
+    fn points(&self, m: &Mechanics, cluster: &Cluster) -> Vec<(Vector3<f64>, f64)> {
+        cluster
+            .members
+            .iter()
+            .map(|o| {
+                let track = &self.data[o.recording].track;
+                // Covered by construction (see `sweep_beams`); `tilt` clamps the lag into
+                // the covered range, so the fallback is never taken.
+                let (phi, _) = tilt(m, track, &o.beam).unwrap_or((m[3], 0.0));
+                (
+                    point(m, &o.beam, phi),
+                    1.0 / (o.beam.sigma_m * o.beam.sigma_m),
+                )
+            })
+            .collect()
+    }
+
+    /// The best plane (unit normal oriented like the cluster's, offset) of weighted points.
+    fn best_plane(&self, k: usize, points: &[(Vector3<f64>, f64)]) -> (Vector3<f64>, f64) {
+        let total: f64 = points
+            .iter()
+            .map(|(_, w)| w)
+            .sum::<f64>()
+            .max(f64::MIN_POSITIVE);
+        if self.floor == Some(k) {
+            let normal = Vector3::new(0.0, 0.0, -1.0);
+            let offset = points.iter().map(|(p, w)| -p.z * w).sum::<f64>() / total;
+            return (normal, offset);
+        }
+        let centroid = points
+            .iter()
+            .fold(Vector3::zeros(), |acc, (p, w)| acc + p * *w)
+            / total;
+        let scatter = points
+            .iter()
+            .fold(nalgebra::Matrix3::zeros(), |acc, (p, w)| {
+                let d = p - centroid;
+                acc + d * d.transpose() * *w
+            });
+        let eigen = nalgebra::SymmetricEigen::new(scatter);
+        let smallest = eigen.eigenvalues.imin();
+        let mut normal: Vector3<f64> = eigen.eigenvectors.column(smallest).into_owned();
+        // A consistent orientation: the residuals' signs must not flip between evaluations.
+        if normal.dot(&Vector3::from(self.clusters[k].plane.normal)) < 0.0 {
+            normal = -normal;
+        }
+        (normal, normal.dot(&centroid))
+    }
+
+    /// Every cluster's best plane under `params`.
+    fn planes(&self, params: &[f64]) -> Vec<(Vector3<f64>, f64)> {
+        let m = self.mechanics(params);
+        self.clusters
+            .iter()
+            .enumerate()
+            .map(|(k, c)| self.best_plane(k, &self.points(&m, c)))
+            .collect()
+    }
+}
+
+impl Problem for PlaneProblem<'_> {
+    fn parameter_count(&self) -> usize {
+        self.free.len()
+    }
+
+    fn residuals(&self, params: &[f64], out: &mut Vec<f64>) {
+        let m = self.mechanics(params);
+        for (k, cluster) in self.clusters.iter().enumerate() {
+            let points = self.points(&m, cluster);
+            let (normal, offset) = self.best_plane(k, &points);
+            out.extend(
+                points
+                    .iter()
+                    .map(|(p, w)| (normal.dot(p) - offset) * w.sqrt()),
+            );
+        }
+    }
+
+    fn derivative_step(&self, index: usize, value: f64) -> f64 {
+        match self.free.get(index) {
+            // The gain is ~0.0017 rad/µs: the default absolute step would be 0.06 % of it.
+            Some(MechanicsParameter::ServoGain) => 1e-6 * value.abs().max(1e-4),
+            _ => 1e-6 * value.abs().max(1.0),
+        }
+    }
+}
+
+/// One round's fit.
+struct RoundFit {
+    m: Mechanics,
+    fit: Fit,
+    free: Vec<MechanicsParameter>,
+    unobservable: Vec<MechanicsParameter>,
+    /// Each cluster's plane at the fit.
+    planes: Vec<(Vector3<f64>, f64)>,
+}
+
+/// Fits `free` (the planes eliminated) from `m`; a mechanics parameter the solver finds
+/// undetermined is held fixed and the fit repeated.
+fn fit_round(
+    data: &[Recording],
+    m: &Mechanics,
+    mut free: Vec<MechanicsParameter>,
+    clusters: &[Cluster],
+    floor: Option<usize>,
+    options: &ScannerOptions,
+) -> Result<RoundFit, ScannerError> {
+    let solve_options = SolveOptions {
+        loss: Loss::Huber {
+            scale: options.huber_sigmas,
+        },
+        max_reweights: 3,
+        tolerance: 1e-10,
+    };
+    let mut unobservable = Vec::new();
+    loop {
+        let problem = PlaneProblem {
+            data,
+            clusters,
+            floor,
+            free: free.clone(),
+            fixed: *m,
+        };
+        let start: Vec<f64> = free.iter().map(|p| m[*p as usize]).collect();
+        match solve(&problem, &start, &solve_options) {
+            Ok(fit) => {
+                return Ok(RoundFit {
+                    m: problem.mechanics(&fit.params),
+                    planes: problem.planes(&fit.params),
+                    fit,
+                    free,
+                    unobservable,
+                });
+            }
+            Err(SolveError::Degenerate { parameter, .. }) if parameter < free.len() => {
+                unobservable.push(free.remove(parameter));
+                if free.is_empty() {
+                    return Err(ScannerError::Solve(SolveError::Degenerate {
+                        parameter,
+                        condition: f64::INFINITY,
+                    }));
+                }
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+/// Segments, fits, and reports; `data` holds every recording's beams.
+fn fit_recordings(
+    data: &[Recording],
+    start: &ScannerMechanics,
+    options: &ScannerOptions,
+    files: &str,
+) -> Result<ScannerFit, ScannerError> {
+    let usable = data
+        .iter()
+        .flat_map(|r| &r.sweeps)
+        .flat_map(|s| &s.beams)
+        .filter(|b| b.usable)
+        .count();
+    if usable == 0 {
+        return Err(ScannerError::NoBeams {
+            files: files.into(),
+        });
+    }
+    let mut warnings = Vec::new();
+    let mut free = vec![
+        MechanicsParameter::Dx,
+        MechanicsParameter::Dz,
+        MechanicsParameter::ServoGain,
+    ];
+    if options.floor_level {
+        free.push(MechanicsParameter::ServoZero);
+    } else {
+        warnings.push(ObservabilityWarning {
+            parameter: MechanicsParameter::ServoZero,
+            kind: WarningKind::NotEstimated,
+            message: "kept at its start value: planes alone cannot see it (it turns the whole \
+                      cloud about the tilt axis, like a tilt of the rig); take the floor as \
+                      level (--floor-level) to estimate it"
+                .into(),
+        });
+    }
+    let mut speeds: Vec<f64> = data
+        .iter()
+        .flat_map(|r| &r.sweeps)
+        .map(|s| s.speed_us_per_s)
+        .filter(|&s| s > 0.0)
+        .collect();
+    speeds.sort_by(f64::total_cmp);
+    let gain0 = start.servo_gain_rad_per_us.abs();
+    match (speeds.first(), speeds.last()) {
+        (None, _) | (_, None) => {
+            for parameter in [
+                MechanicsParameter::ServoLag,
+                MechanicsParameter::ServoDeadband,
+            ] {
+                warnings.push(ObservabilityWarning {
+                    parameter,
+                    kind: WarningKind::NotEstimated,
+                    message: "the servo never moved steadily while the laser scanned (step \
+                              mode?): lag and deadband cannot be seen; kept at the start value"
+                        .into(),
+                });
+            }
+        }
+        (Some(&slow), Some(&fast)) if fast < options.min_speed_ratio * slow => {
+            free.push(MechanicsParameter::ServoLag);
+            warnings.push(ObservabilityWarning {
+                parameter: MechanicsParameter::ServoLag,
+                kind: WarningKind::Inseparable,
+                message: format!(
+                    "all sweeps run at one speed ({:.1} deg/s): lag and deadband hysteresis \
+                     are not separable (the lag shifts the angle in proportion to the speed, \
+                     the deadband by a constant per direction); the deadband is left out and \
+                     this lag includes it (lag + deadband/speed); record sweeps at two speeds",
+                    (slow * gain0).to_degrees()
+                ),
+            });
+            warnings.push(ObservabilityWarning {
+                parameter: MechanicsParameter::ServoDeadband,
+                kind: WarningKind::Inseparable,
+                message: "not estimated: inseparable from the lag at one sweep speed".into(),
+            });
+        }
+        _ => free.extend([
+            MechanicsParameter::ServoLag,
+            MechanicsParameter::ServoDeadband,
+        ]),
+    }
+
+    let mut m = mechanics_vector(start, 0.0);
+    let mut last: Option<(RoundFit, Vec<Cluster>, Option<usize>)> = None;
+    for _ in 0..options.rounds.max(1) {
+        let clock = std::time::Instant::now();
+        let clusters = segment(data, &m, options);
+        tracing::debug!("segmented in {:.1} s", clock.elapsed().as_secs_f64());
+        if clusters.is_empty() {
+            return Err(ScannerError::NoPlanes {
+                files: files.into(),
+                min_points: options.planes.min_points,
+            });
+        }
+        let floor = if options.floor_level {
+            Some(
+                find_floor(data, &m, &clusters).ok_or_else(|| ScannerError::NoFloor {
+                    files: files.into(),
+                })?,
+            )
+        } else {
+            None
+        };
+        for (k, c) in clusters.iter().enumerate() {
+            tracing::debug!(
+                "plane {k}: normal {:?} offset {:.3} m, {} beams{}",
+                c.plane.normal,
+                c.plane.offset_m,
+                c.members.len(),
+                if floor == Some(k) {
+                    " (level floor)"
+                } else {
+                    ""
+                }
+            );
+        }
+        let round = fit_round(data, &m, free.clone(), &clusters, floor, options)?;
+        tracing::debug!(
+            "round: mechanics {:?}, sigma {:.3}, {:.1} s, {} evaluations",
+            round.m,
+            round.fit.sigma,
+            clock.elapsed().as_secs_f64(),
+            round.fit.evaluations
+        );
+        m = round.m;
+        last = Some((round, clusters, floor));
+    }
+    let Some((round, clusters, floor)) = last else {
+        return Err(ScannerError::NoPlanes {
+            files: files.into(),
+            min_points: options.planes.min_points,
+        });
+    };
+    for parameter in &round.unobservable {
+        warnings.push(ObservabilityWarning {
+            parameter: *parameter,
+            kind: WarningKind::Unobservable,
+            message: "the scene does not constrain it (the fit is degenerate in it, e.g. too \
+                      few planes of different orientation); kept at its start value"
+                .into(),
+        });
+    }
+    Ok(report(data, options, round, &clusters, floor, warnings))
+}
+
+fn report(
+    data: &[Recording],
+    options: &ScannerOptions,
+    round: RoundFit,
+    clusters: &[Cluster],
+    floor: Option<usize>,
+    mut warnings: Vec<ObservabilityWarning>,
+) -> ScannerFit {
+    let m = round.m;
+    let sd = round.fit.std_dev();
+    let mut std_dev = BTreeMap::new();
+    for (i, parameter) in round.free.iter().enumerate() {
+        let sigma = sd[i];
+        std_dev.insert(parameter.name().to_string(), sigma);
+        let limits = &options.weak;
+        let limit = match parameter {
+            MechanicsParameter::Dx => limits.dx_m,
+            MechanicsParameter::Dz => limits.dz_m,
+            MechanicsParameter::ServoGain => limits.gain_fraction * m[2].abs(),
+            MechanicsParameter::ServoZero => limits.zero_rad,
+            MechanicsParameter::ServoLag => limits.lag_s,
+            MechanicsParameter::ServoDeadband => limits.deadband_us,
+        };
+        if sigma > limit {
+            warnings.push(ObservabilityWarning {
+                parameter: *parameter,
+                kind: WarningKind::Weak,
+                message: format!(
+                    "weakly constrained: standard deviation {sigma:.3e} exceeds {limit:.3e}; \
+                     more planes of different orientation, or more sweeps, would pin it down"
+                ),
+            });
+        }
+    }
+    // The residuals come cluster by cluster, member by member (see `PlaneProblem`).
+    let order: Vec<(usize, f64)> = clusters
+        .iter()
+        .enumerate()
+        .flat_map(|(k, c)| c.members.iter().map(move |o| (k, o.beam.sigma_m)))
+        .collect();
+    let metres: Vec<f64> = round
+        .fit
+        .residuals
+        .iter()
+        .zip(&order)
+        .map(|(r, (_, sigma))| r * sigma)
+        .collect();
+    let inliers: Vec<f64> = metres
+        .iter()
+        .zip(&round.fit.weights)
+        .filter(|(_, w)| **w >= 1.0)
+        .map(|(r, _)| *r)
+        .collect();
+    let planes = round
+        .planes
+        .iter()
+        .enumerate()
+        .map(|(k, (normal, offset))| {
+            let own: Vec<f64> = metres
+                .iter()
+                .zip(&order)
+                .filter(|(_, (plane, _))| *plane == k)
+                .map(|(r, _)| *r)
+                .collect();
+            FittedPlane {
+                normal: (*normal).into(),
+                offset_m: *offset,
+                beams: clusters[k].members.iter().map(|o| o.count).sum(),
+                rms_m: residual_stats(&own, "m").rms,
+                level_floor: floor == Some(k),
+            }
+        })
+        .collect();
+    let mut speeds_deg: Vec<f64> = data
+        .iter()
+        .map(|r| {
+            let mut s: Vec<f64> = r
+                .sweeps
+                .iter()
+                .map(|s| s.speed_us_per_s)
+                .filter(|&s| s > 0.0)
+                .collect();
+            median(&mut s).map_or(0.0, |s| (s * m[2].abs()).to_degrees())
+        })
+        .collect();
+    speeds_deg
+        .iter_mut()
+        .for_each(|s| *s = (*s * 100.0).round() / 100.0);
+    let mechanics = ScannerMechanics {
+        dx_m: m[0],
+        dz_m: m[1],
+        servo_gain_rad_per_us: m[2],
+        servo_zero_rad: m[3],
+        servo_lag_s: m[4].max(0.0),
+    };
+    ScannerFit {
+        mechanics,
+        deadband_us: m[5],
+        estimated: MechanicsParameter::ALL
+            .into_iter()
+            .filter(|p| round.free.contains(p))
+            .collect(),
+        std_dev,
+        residuals: residual_stats(&metres, "m"),
+        inlier_rms_m: residual_stats(&inliers, "m").rms,
+        planes,
+        speeds_deg_per_s: speeds_deg,
+        sweeps: data.iter().map(|r| r.sweeps.len()).sum(),
+        beams: clusters
+            .iter()
+            .flat_map(|c| &c.members)
+            .map(|o| o.count)
+            .sum(),
+        points: metres.len(),
+        warnings,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sweep::RawSweep;
+
+    /// Planes of a synthetic room (n·p = d): floor, back wall, side walls, a slanted panel.
+    fn room() -> Vec<Plane> {
+        let n = |v: [f64; 3]| Vector3::from(v).normalize().into();
+        vec![
+            Plane {
+                normal: [0.0, 0.0, -1.0],
+                offset_m: 0.6,
+            },
+            Plane {
+                normal: [1.0, 0.0, 0.0],
+                offset_m: 3.6,
+            },
+            Plane {
+                normal: [0.0, 1.0, 0.0],
+                offset_m: 2.2,
+            },
+            Plane {
+                normal: [0.0, -1.0, 0.0],
+                offset_m: 2.2,
+            },
+            Plane {
+                normal: n([0.8, 0.6, 0.1]),
+                offset_m: 1.8,
+            },
+        ]
+    }
+
+    fn truth() -> (ScannerMechanics, f64) {
+        (
+            ScannerMechanics {
+                dx_m: 0.0935,
+                dz_m: 0.0182,
+                servo_zero_rad: 0.6_f64.to_radians(),
+                servo_gain_rad_per_us: 0.0017,
+                servo_lag_s: 0.020,
+            },
+            3.0,
+        )
+    }
+
+    /// A recording of `planes` nodding ±300 µs at `speed_us_per_s` through `truth` (with
+    /// deadband `h_us`), ranges with a deterministic ±`noise_m` pattern.
+    fn synthetic(
+        planes: &[Plane],
+        speed_us_per_s: f64,
+        truth: &ScannerMechanics,
+        h_us: f64,
+        noise_m: f64,
+        seconds: f64,
+    ) -> Recording {
+        let amplitude = 300.0;
+        let half_period = 2.0 * amplitude / speed_us_per_s;
+        let command = |t: f64| {
+            let phase = (t / half_period).rem_euclid(2.0);
+            let tri = if phase < 1.0 { phase } else { 2.0 - phase };
+            CENTRE_PULSE_US - amplitude + 2.0 * amplitude * tri
+        };
+        let direction = |t: f64| {
+            if (t / half_period).rem_euclid(2.0) < 1.0 {
+                1.0
+            } else {
+                -1.0
+            }
+        };
+        let track = Track::new(
+            (0..=(seconds * 100.0) as i64).map(|k| (k * 10_000_000, command(k as f64 * 0.01))),
+        );
+        let width = 120;
+        let mut sweeps = Vec::new();
+        let mut scan_t = 0.3;
+        let mut counter = 0u64;
+        let mut sweep_index = -1i64;
+        let mut raw: Option<RawSweep> = None;
+        while scan_t < seconds - 0.3 {
+            let index = (scan_t / half_period).floor() as i64;
+            if index != sweep_index {
+                if let Some(done) = raw.take() {
+                    sweeps.push(sweep_beams(&track, &done, 0.0, RangeNoise::default()));
+                }
+                sweep_index = index;
+                raw = Some(RawSweep {
+                    width,
+                    rows: 0,
+                    beams: Vec::new(),
+                });
+            }
+            let Some(current) = raw.as_mut() else { break };
+            let row = current.rows;
+            current.rows += 1;
+            for j in 0..width {
+                let theta = (-115.0 + 230.0 * j as f64 / width as f64).to_radians();
+                let t = scan_t + 0.025 * j as f64 / width as f64 * 0.66;
+                let tau = t - truth.servo_lag_s;
+                let phi = truth.tilt_rad(command(tau) - direction(tau) * h_us);
+                let pose = crate::geometry::LaserPose::new(truth, phi);
+                let (o, d) = (
+                    Vector3::from(pose.origin_m()),
+                    Vector3::from(pose.beam_direction(theta)),
+                );
+                let hit = planes
+                    .iter()
+                    .filter_map(|pl| {
+                        let n = Vector3::from(pl.normal);
+                        let along = n.dot(&d);
+                        let range = (pl.offset_m - n.dot(&o)) / along;
+                        (along.abs() > 1e-6 && range > 0.1).then_some(range)
+                    })
+                    .min_by(f64::total_cmp);
+                let Some(range) = hit.filter(|r| *r < 5.0) else {
+                    continue;
+                };
+                counter += 1;
+                let wiggle = noise_m * ((counter * 7919 % 13) as f64 / 6.0 - 1.0);
+                current.beams.push(RawBeam {
+                    cell: row * width + j,
+                    range_m: range + wiggle,
+                    angle_rad: theta,
+                    time_ns: (t * 1e9).round() as i64,
+                });
+            }
+            scan_t += 0.025;
+        }
+        if let Some(done) = raw {
+            sweeps.push(sweep_beams(&track, &done, 0.0, RangeNoise::default()));
+        }
+        Recording { track, sweeps }
+    }
+
+    fn options() -> ScannerOptions {
+        ScannerOptions {
+            floor_level: true,
+            ..ScannerOptions::default()
+        }
+    }
+
+    #[test]
+    fn recovers_synthetic_mechanics_from_two_speeds() {
+        let (m, h) = truth();
+        let data = [
+            synthetic(&room(), 300.0, &m, h, 0.005, 8.0),
+            synthetic(&room(), 600.0, &m, h, 0.005, 6.0),
+        ];
+        let fit = fit_recordings(&data, &ScannerMechanics::nominal(), &options(), "synthetic")
+            .expect("fits");
+        let e = fit.mechanics;
+        eprintln!(
+            "{e:?} deadband {} sd {:?} warnings {:?}",
+            fit.deadband_us, fit.std_dev, fit.warnings
+        );
+        assert!((e.dx_m - m.dx_m).abs() < 1e-3, "{e:?}");
+        assert!((e.dz_m - m.dz_m).abs() < 1e-3, "{e:?}");
+        assert!((e.servo_gain_rad_per_us / m.servo_gain_rad_per_us - 1.0).abs() < 1e-3);
+        assert!((e.servo_zero_rad - m.servo_zero_rad).abs() < 0.05_f64.to_radians());
+        assert!((e.servo_lag_s - m.servo_lag_s).abs() < 2e-3, "{e:?}");
+        assert!((fit.deadband_us - h).abs() < 0.5, "{}", fit.deadband_us);
+        assert!(fit.warnings.is_empty(), "{:?}", fit.warnings);
+    }
+}
