@@ -118,8 +118,8 @@ impl Default for PlaneOptions {
     fn default() -> Self {
         PlaneOptions {
             distance_m: 0.04,
-            min_points: 300,
-            max_planes: 12,
+            min_points: 80,
+            max_planes: 24,
             iterations: 400,
             score_sample: 3000,
             min_offset_m: 0.25,
