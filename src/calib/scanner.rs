@@ -31,6 +31,20 @@
 //! estimated against it; a rig standing tilted on a level floor then puts its own tilt into
 //! zero. Without it zero keeps its start value and a warning says so.
 //!
+//! Details that matter on real data:
+//!
+//! * planes are nuisance parameters eliminated in closed form at every evaluation (variable
+//!   projection, see `PlaneProblem`); the level floor keeps only its height;
+//! * each point's noise is the range noise projected across its surface, σ(ρ)·|cos i|, so the
+//!   far floor seen at a grazing angle is weighted as precise as it is, and the Cauchy loss
+//!   and a 3σ gate after a first fit drop what lies off the surface;
+//! * segment borders next to another segment or next to another object (the foot of a box
+//!   standing on the floor) are left out, and planes facing along the tilt axis (side walls)
+//!   are skipped: a return's y = ρ·sin θ depends on no mechanics;
+//! * the servo terms are fitted before the lever arm, and each fit is kept within a box
+//!   around its start (lever arm ±5 cm, gain ±25 %, zero ±15°): far from the start planarity
+//!   has trivial minima (a zero gain flattens every sweep into one plane).
+//!
 //! Whatever else the data cannot constrain is named: a parameter the solver finds
 //! degenerate ([`SolveError::Degenerate`]) is held at its start value with a warning, and one
 //! whose standard deviation exceeds [`ScannerOptions::weak`] is flagged.
@@ -871,7 +885,7 @@ fn find_floor(data: &[Recording], m: &Mechanics, clusters: &[Cluster]) -> Option
         .map(|h| h.0)
 }
 
-/// The point-to-plane problem in the mechanics alone: for any candidate mechanics every
+/// The point-to-plane problem in the mechanics alone (private; see the module docs): for any candidate mechanics every
 /// plane (a nuisance parameter) is at its weighted least-squares best — in closed form, the
 /// smallest eigenvector of the points' weighted scatter, or for the level floor the mean
 /// height — and the residuals are the points' distances from those planes in units of their
