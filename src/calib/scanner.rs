@@ -66,15 +66,21 @@ use crate::sweep::{OrganizedSweep, RangeNoise, RawBeam, Replay, SweepError, Swee
 pub const METHOD: &str = "plane-lm";
 
 /// A parameter of the fitted servo and lever-arm model.
+/// Serialised by its name in the file ([`MechanicsParameter::name`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
 pub enum MechanicsParameter {
+    #[serde(rename = "dx_m")]
     Dx,
+    #[serde(rename = "dz_m")]
     Dz,
+    #[serde(rename = "servo_gain_rad_per_us")]
     ServoGain,
+    #[serde(rename = "servo_zero_rad")]
     ServoZero,
+    #[serde(rename = "servo_lag_s")]
     ServoLag,
     /// The servo's deadband offset h (µs): not part of the calibration file.
+    #[serde(rename = "servo_deadband_us")]
     ServoDeadband,
 }
 
@@ -911,15 +917,11 @@ impl PlaneProblem<'_> {
         m
     }
 
-    /// Whether `m` is within what a rig like the start can be: lever arm within 5 cm of the
-    /// start, gain within 25 %, zero within 15°, deadband under 30 µs.
+    /// Whether `m` is within what a rig like the start can be (see [`at_bound`]).
     fn plausible(&self, m: &Mechanics) -> bool {
-        let s = &self.start;
-        (m[0] - s[0]).abs() < 0.05
-            && (m[1] - s[1]).abs() < 0.05
-            && (m[2] / s[2] - 1.0).abs() < 0.25
-            && (m[3] - s[3]).abs() < 15_f64.to_radians()
-            && m[5].abs() < 30.0
+        MechanicsParameter::ALL
+            .iter()
+            .all(|&p| excess(p, m, &self.start) < 1.0)
     }
 
     /// Each cluster's points under `m`, with their weights 1/σ².
@@ -1124,10 +1126,35 @@ struct RoundFit {
     planes: Vec<(Vector3<f64>, f64)>,
 }
 
+/// How far parameter `p` of `m` has moved from `start`, as a fraction of the most a rig like
+/// the start can differ: lever arm 3 cm, gain 25 %, zero 15°, deadband 30 µs, lag to the
+/// ends of the lags the fit may try.
+fn excess(p: MechanicsParameter, m: &Mechanics, start: &Mechanics) -> f64 {
+    let i = p as usize;
+    match p {
+        MechanicsParameter::Dx | MechanicsParameter::Dz => (m[i] - start[i]).abs() / 0.03,
+        MechanicsParameter::ServoGain => (m[i] / start[i] - 1.0).abs() / 0.25,
+        MechanicsParameter::ServoZero => (m[i] - start[i]).abs() / 15_f64.to_radians(),
+        MechanicsParameter::ServoDeadband => m[i].abs() / 30.0,
+        MechanicsParameter::ServoLag => {
+            let centre = 0.5 * (LAG_RANGE_S.0 + LAG_RANGE_S.1);
+            (m[i] - centre).abs() / (0.5 * (LAG_RANGE_S.1 - LAG_RANGE_S.0))
+        }
+    }
+}
+
+/// Whether the fit ran parameter `p` to the edge of what is plausible: the scene does not
+/// hold it, something the model lacks pulls it.
+fn at_bound(p: MechanicsParameter, m: &Mechanics, start: &Mechanics) -> bool {
+    excess(p, m, start) > 0.97
+}
+
 /// Fits `free` (the planes eliminated) from `m`; a mechanics parameter the solver finds
-/// undetermined is held fixed and the fit repeated.
+/// undetermined, or runs to the edge of the plausible (see [`at_bound`]), is held at its
+/// value in `origin` and the fit repeated.
 fn fit_round(
     data: &[Recording],
+    origin: &Mechanics,
     m: &Mechanics,
     mut free: Vec<MechanicsParameter>,
     clusters: &[Cluster],
@@ -1153,6 +1180,7 @@ fn fit_round(
     if !servo.is_empty() && servo.len() < free.len() {
         let first = solve_free(
             data,
+            origin,
             &m,
             servo,
             clusters,
@@ -1165,6 +1193,7 @@ fn fit_round(
     free.retain(|p| !unobservable.contains(p));
     solve_free(
         data,
+        origin,
         &m,
         free,
         clusters,
@@ -1178,6 +1207,7 @@ fn fit_round(
 /// `unobservable`, held fixed, and the fit repeated.
 fn solve_free(
     data: &[Recording],
+    origin: &Mechanics,
     m: &Mechanics,
     mut free: Vec<MechanicsParameter>,
     clusters: &[Cluster],
@@ -1185,18 +1215,36 @@ fn solve_free(
     solve_options: &SolveOptions,
     unobservable: &mut Vec<MechanicsParameter>,
 ) -> Result<RoundFit, ScannerError> {
+    let mut m = *m;
+    for p in unobservable.iter() {
+        m[*p as usize] = origin[*p as usize];
+    }
     loop {
         let problem = PlaneProblem {
             data,
             clusters,
             floor,
             free: free.clone(),
-            fixed: *m,
-            start: *m,
+            fixed: m,
+            start: *origin,
         };
         let start: Vec<f64> = free.iter().map(|p| m[*p as usize]).collect();
         match solve(&problem, &start, solve_options) {
             Ok(fit) => {
+                let fitted = problem.mechanics(&fit.params);
+                if let Some(i) = free.iter().position(|&p| at_bound(p, &fitted, origin)) {
+                    let p = free.remove(i);
+                    unobservable.push(p);
+                    m = fitted;
+                    m[p as usize] = origin[p as usize];
+                    if free.is_empty() {
+                        return Err(ScannerError::Solve(SolveError::Degenerate {
+                            parameter: i,
+                            condition: f64::INFINITY,
+                        }));
+                    }
+                    continue;
+                }
                 return Ok(RoundFit {
                     m: problem.mechanics(&fit.params),
                     planes: problem.planes(&fit.params),
@@ -1206,7 +1254,9 @@ fn solve_free(
                 });
             }
             Err(SolveError::Degenerate { parameter, .. }) if parameter < free.len() => {
-                unobservable.push(free.remove(parameter));
+                let p = free.remove(parameter);
+                unobservable.push(p);
+                m[p as usize] = origin[p as usize];
                 if free.is_empty() {
                     return Err(ScannerError::Solve(SolveError::Degenerate {
                         parameter,
@@ -1303,7 +1353,8 @@ fn fit_recordings(
         ]),
     }
 
-    let mut m = mechanics_vector(start, 0.0);
+    let origin = mechanics_vector(start, 0.0);
+    let mut m = origin;
     let mut last: Option<(RoundFit, Vec<Cluster>, Option<usize>)> = None;
     for _ in 0..options.rounds.max(1) {
         let clock = std::time::Instant::now();
@@ -1337,11 +1388,19 @@ fn fit_recordings(
                 }
             );
         }
-        let first = fit_round(data, &m, free.clone(), &clusters, floor, options)?;
+        let first = fit_round(data, &origin, &m, free.clone(), &clusters, floor, options)?;
         // Trim what lies off its surface by more than the gate (the foot of a box standing
         // on the floor joins the floor's segment within the inlier distance) and fit again.
         let clusters = gate(clusters, &first.fit.residuals, options.gate_sigmas);
-        let round = fit_round(data, &first.m, free.clone(), &clusters, floor, options)?;
+        let round = fit_round(
+            data,
+            &origin,
+            &first.m,
+            free.clone(),
+            &clusters,
+            floor,
+            options,
+        )?;
         tracing::debug!(
             "round: mechanics {:?}, sigma {:.3}, {:.1} s, {} evaluations",
             round.m,
@@ -1362,8 +1421,9 @@ fn fit_recordings(
         warnings.push(ObservabilityWarning {
             parameter: *parameter,
             kind: WarningKind::Unobservable,
-            message: "the scene does not constrain it (the fit is degenerate in it, e.g. too \
-                      few planes of different orientation); kept at its start value"
+            message: "the scene does not constrain it (the fit is degenerate in it, or runs it \
+                      to the edge of the plausible: too few planes of different orientation, \
+                      or an effect the model lacks); kept at its start value"
                 .into(),
         });
     }
