@@ -1179,12 +1179,10 @@ fn fit_round(
     let mut m = *m;
     if !servo.is_empty() && servo.len() < free.len() {
         let first = solve_free(
-            data,
-            origin,
+            (data, origin),
             &m,
             servo,
-            clusters,
-            floor,
+            (clusters, floor),
             &solve_options,
             &mut unobservable,
         )?;
@@ -1192,12 +1190,10 @@ fn fit_round(
     }
     free.retain(|p| !unobservable.contains(p));
     solve_free(
-        data,
-        origin,
+        (data, origin),
         &m,
         free,
-        clusters,
-        floor,
+        (clusters, floor),
         &solve_options,
         &mut unobservable,
     )
@@ -1206,12 +1202,10 @@ fn fit_round(
 /// Solves for `free` from `m`; a parameter the solver finds undetermined is recorded in
 /// `unobservable`, held fixed, and the fit repeated.
 fn solve_free(
-    data: &[Recording],
-    origin: &Mechanics,
+    (data, origin): (&[Recording], &Mechanics),
     m: &Mechanics,
     mut free: Vec<MechanicsParameter>,
-    clusters: &[Cluster],
-    floor: Option<usize>,
+    (clusters, floor): (&[Cluster], Option<usize>),
     solve_options: &SolveOptions,
     unobservable: &mut Vec<MechanicsParameter>,
 ) -> Result<RoundFit, ScannerError> {
