@@ -10,6 +10,8 @@
 //! * [`calibrate_intrinsics`] ([`intrinsics`], with [`zhang`]'s closed form): camera
 //!   intrinsics and their standard deviations from checkerboard [`View`]s.
 //! * [`select_views`] ([`views`]): which frames of a recording to calibrate from.
+//! * [`planes`]: plane segmentation of organized sweeps (RANSAC + region growing).
+//! * [`scanner`]: scanner mechanics (lever arm, servo gain/zero/lag) from planar surfaces.
 //! * [`residual_stats`]: mean / RMS / max of residual magnitudes for the estimation table.
 //!
 //! Extrinsics from point correspondences ([`Correspondence`]: rig-frame point ↔ raw-image
@@ -33,7 +35,9 @@ pub mod extrinsics;
 pub mod intrinsics;
 pub mod pairs;
 pub mod paper_fit;
+pub mod planes;
 pub mod pnp;
+pub mod scanner;
 pub mod solve;
 pub mod stats;
 pub mod target;
@@ -44,6 +48,11 @@ pub use chessboard::{BoardSize, detect_board};
 pub use intrinsics::{
     Board, CalibError, IntrinsicsOptions, IntrinsicsResult, IntrinsicsStdDev, View, ViewResult,
     calibrate_intrinsics,
+};
+pub use planes::{Plane, PlaneOptions, PlaneSegment, away_from_others, fit_plane, segment_planes};
+pub use scanner::{
+    MechanicsParameter, ObservabilityWarning, ScannerError, ScannerFit, ScannerOptions,
+    WarningKind, calibrate_scanner,
 };
 pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;

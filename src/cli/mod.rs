@@ -3,7 +3,7 @@
 //! binary it reports errors through `anyhow`.
 //!
 //! Exit statuses: 0 success, 1 error, 2 usage error (clap), 3 completed with data lost
-//! (`recover`), 69 (`EX_UNAVAILABLE`) a command that is not built yet.
+//! (`recover`).
 
 mod args;
 mod calibrate;
@@ -23,8 +23,6 @@ pub use args::{Cli, Command};
 
 /// Exit status of a command that completed but lost data (as `mcap recover` does).
 pub const EXIT_DATA_LOST: u8 = 3;
-/// Exit status of a command that is not built yet (sysexits' `EX_UNAVAILABLE`).
-pub const EXIT_NOT_BUILT: u8 = 69;
 
 /// Parses the command line, runs the command and prints any error.
 pub fn main() -> ExitCode {
@@ -58,14 +56,6 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
             Some(args::SimDevice::Snapshot { out }) => sim::run_snapshot(&args, out),
         },
     }
-}
-
-pub(crate) fn not_built(command: &str, issue: u32) -> ExitCode {
-    eprintln!(
-        "scanrig {command} is not built yet (planned in issue {issue}); \
-         `demo`, `info`, `recover`, `urg`, `sim` and `record` work today"
-    );
-    ExitCode::from(EXIT_NOT_BUILT)
 }
 
 /// Output into a closed pipe (`scanrig info x.mcap | head`) ends the process quietly, as it

@@ -48,7 +48,6 @@ pub fn run(command: CalibrateCommand) -> anyhow::Result<ExitCode> {
 
 /// Loads the calibration at `path` when it exists (else starts from the nominal rig), lets
 /// `apply` set the estimated sections, and saves it atomically. Returns what was saved.
-#[allow(dead_code)] // used by the methods as they land
 pub(super) fn update_calibration(
     path: &Path,
     apply: impl FnOnce(&mut Calibration),
