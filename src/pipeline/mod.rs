@@ -2,6 +2,7 @@
 //! [`process`] (a recording and a calibration into processed outputs), [`demo`] (the pipeline
 //! on the virtual rig) and [`snapshot`] (what the virtual rig sees).
 
+pub mod board_frames;
 pub mod demo;
 pub mod inspect;
 pub mod process;

@@ -4,6 +4,7 @@
 //! ([`calib::select_views`]), calibrates ([`calib::calibrate_intrinsics`]), writes
 //! `[camera]` and `[estimation.camera]`, and prints a summary or one JSON object.
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -17,10 +18,8 @@ use crate::calib::{
     self, Board, BoardSize, CalibError, FrameDetection, IntrinsicsOptions, IntrinsicsResult,
     SelectOptions, View,
 };
-use crate::camera::encode::{TOPIC_COMPRESSED, TOPIC_RAW, decode_compressed};
-use crate::camera::{PixelEncoding, debayer::debayer};
-use crate::log::{Filter, LogReader, LoggedMessage};
-use crate::msg::sensor_msgs::{CompressedImage, Image};
+use crate::log::LogReader;
+use crate::pipeline::board_frames;
 use crate::rig::{InputFile, Section};
 
 #[derive(Debug, Args)]
@@ -202,69 +201,18 @@ fn detect_all(grays: Vec<(String, GrayImage)>, board: BoardSize) -> Vec<Looked> 
         .collect()
 }
 
-/// Frames decoded and searched at a time: memory holds one batch of images, not the
-/// recording.
-const BATCH: usize = 32;
-
-/// What is kept of a recording's frame after the board was looked for in it.
-struct Seen {
-    log_time_ns: u64,
-    name: String,
-    detection: FrameDetection,
-}
-
 /// Frames of a recording's camera topic at least `frame_step_s` apart, the board looked
-/// for in each (a batch at a time, in parallel), then one per still pose
-/// ([`calib::select_views`]); a second pass decodes the chosen frames again for the
-/// overlays. Frames without a board are only counted.
+/// for in each ([`board_frames::look_for_board`]), then one per still pose
+/// ([`calib::select_views`]); the chosen frames are decoded again for the overlays. Frames
+/// without a board are only counted.
 fn from_recording(file: &Path, args: &IntrinsicsArgs) -> anyhow::Result<Vec<Looked>> {
     let reader = LogReader::open(&[file]).with_context(|| format!("opening {}", file.display()))?;
-    let filter = Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED]);
-    let step_ns = (args.frame_step_s.max(0.0) * 1e9) as u64;
-    let mut last: Option<u64> = None;
-    let mut t0: Option<u64> = None;
-    let mut batch: Vec<LoggedMessage> = Vec::with_capacity(BATCH);
-    let mut seen: Vec<Seen> = Vec::new();
-    let mut size: Option<(String, [u32; 2])> = None;
-    for message in reader.messages(&filter) {
-        let message = message.with_context(|| format!("reading {}", file.display()))?;
-        let t = message.log_time_ns;
-        if last.is_some_and(|l| t < l.saturating_add(step_ns)) {
-            continue;
-        }
-        last = Some(t);
-        t0.get_or_insert(t);
-        batch.push(message);
-        if batch.len() == BATCH {
-            look_at_batch(
-                file,
-                &mut batch,
-                t0.unwrap_or(t),
-                args.board,
-                &mut seen,
-                &mut size,
-            )?;
-        }
-    }
-    look_at_batch(
-        file,
-        &mut batch,
-        t0.unwrap_or(0),
-        args.board,
-        &mut seen,
-        &mut size,
-    )?;
-    if seen.is_empty() {
-        bail!(
-            "{} has no messages on {TOPIC_RAW} or {TOPIC_COMPRESSED}",
-            file.display()
-        );
-    }
-    let detections: Vec<FrameDetection> = seen.iter().map(|s| s.detection.clone()).collect();
+    let seen = board_frames::look_for_board(&reader, args.board, args.frame_step_s)?;
+    let detections: Vec<FrameDetection> = seen.frames.iter().map(|s| s.detection.clone()).collect();
     let chosen = calib::select_views(
         &detections,
         args.board,
-        size.map_or([0, 0], |s| s.1),
+        seen.image_size,
         &SelectOptions {
             max_views: args.max_views.max(1),
             ..SelectOptions::default()
@@ -273,6 +221,7 @@ fn from_recording(file: &Path, args: &IntrinsicsArgs) -> anyhow::Result<Vec<Look
     if chosen.is_empty() {
         // Nothing usable: say how many frames were looked at.
         return Ok(seen
+            .frames
             .into_iter()
             .map(|s| Looked {
                 name: s.name,
@@ -281,127 +230,19 @@ fn from_recording(file: &Path, args: &IntrinsicsArgs) -> anyhow::Result<Vec<Look
             })
             .collect());
     }
-    let wanted: std::collections::BTreeMap<u64, usize> =
-        chosen.iter().map(|&i| (seen[i].log_time_ns, i)).collect();
-    let mut looked = Vec::with_capacity(chosen.len());
-    for message in reader.messages(&filter) {
-        let message = message.with_context(|| format!("reading {}", file.display()))?;
-        let Some(&i) = wanted.get(&message.log_time_ns) else {
-            continue;
-        };
-        if looked.iter().any(|l: &Looked| l.name == seen[i].name) {
-            continue;
-        }
-        let gray = decode_frame(&message)
-            .with_context(|| format!("{} at {}", file.display(), seen[i].name))?;
-        looked.push(Looked {
-            name: seen[i].name.clone(),
-            gray,
-            corners: seen[i].detection.corners_px.clone(),
-        });
-    }
-    Ok(looked)
-}
-
-/// Decodes `batch` (emptied) in parallel, looks for the board in each frame and appends
-/// what was seen; every frame must have the size of the first.
-fn look_at_batch(
-    file: &Path,
-    batch: &mut Vec<LoggedMessage>,
-    t0: u64,
-    board: BoardSize,
-    seen: &mut Vec<Seen>,
-    size: &mut Option<(String, [u32; 2])>,
-) -> anyhow::Result<()> {
-    use rayon::prelude::*;
-    let results: Vec<anyhow::Result<(Seen, [u32; 2])>> = std::mem::take(batch)
-        .into_par_iter()
-        .map(|message| {
-            let t = message.log_time_ns;
-            let name = format!("t{:.3}s", t.saturating_sub(t0) as f64 * 1e-9);
-            let gray =
-                decode_frame(&message).with_context(|| format!("{} at {name}", file.display()))?;
-            let corners = calib::detect_board(&gray, board);
-            let detection = FrameDetection {
-                sharpness: corners
-                    .as_ref()
-                    .map_or(0.0, |c| calib::board_sharpness(&gray, c)),
-                corners_px: corners,
-            };
-            let seen = Seen {
-                log_time_ns: t,
-                name,
-                detection,
-            };
-            Ok((seen, [gray.width(), gray.height()]))
+    let wanted: BTreeSet<u64> = chosen.iter().map(|&i| seen.frames[i].log_time_ns).collect();
+    let mut grays = board_frames::gray_frames(&reader, &wanted)?;
+    Ok(chosen
+        .iter()
+        .filter_map(|&i| {
+            let frame = &seen.frames[i];
+            Some(Looked {
+                name: frame.name.clone(),
+                gray: grays.remove(&frame.log_time_ns)?,
+                corners: frame.detection.corners_px.clone(),
+            })
         })
-        .collect();
-    for r in results {
-        let (s, this) = r?;
-        match size {
-            Some((first, first_size)) if *first_size != this => {
-                return Err(CalibError::MismatchedImageSizes {
-                    first: first.clone(),
-                    first_size: *first_size,
-                    other: s.name,
-                    other_size: this,
-                }
-                .into());
-            }
-            Some(_) => {}
-            None => *size = Some((s.name.clone(), this)),
-        }
-        seen.push(s);
-    }
-    Ok(())
-}
-
-/// One stored frame as grey pixels.
-fn decode_frame(message: &LoggedMessage) -> anyhow::Result<GrayImage> {
-    let image: Image = if message.topic() == TOPIC_COMPRESSED {
-        let msg: CompressedImage = message.decode().context("decoding a CompressedImage")?;
-        decode_compressed(&msg)?
-    } else {
-        message.decode().context("decoding an Image")?
-    };
-    let encoding = PixelEncoding::from_ros_name(&image.encoding)
-        .with_context(|| format!("unknown pixel encoding {:?}", image.encoding))?;
-    let image = if encoding.bayer_pattern().is_some() {
-        debayer(&image)?
-    } else {
-        image
-    };
-    let encoding = PixelEncoding::from_ros_name(&image.encoding).unwrap_or(encoding);
-    let (w, h) = (image.width as usize, image.height as usize);
-    let step = image.step as usize;
-    let bpp = encoding.bytes_per_pixel();
-    if step < w * bpp || image.data.len() < step * h {
-        bail!(
-            "a {w}x{h} {} image with step {step} holds {} bytes",
-            image.encoding,
-            image.data.len()
-        );
-    }
-    let mut gray = Vec::with_capacity(w * h);
-    for y in 0..h {
-        let row = &image.data[y * step..y * step + w * bpp];
-        match encoding {
-            PixelEncoding::Mono8 => gray.extend_from_slice(row),
-            PixelEncoding::Rgb8 | PixelEncoding::Bgr8 => {
-                let (r, b) = if encoding == PixelEncoding::Rgb8 {
-                    (0, 2)
-                } else {
-                    (2, 0)
-                };
-                gray.extend(row.chunks_exact(3).map(|p| {
-                    (0.299 * f32::from(p[r]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[b]))
-                        .round() as u8
-                }));
-            }
-            other => bail!("cannot take grey levels from {other:?} frames"),
-        }
-    }
-    GrayImage::from_raw(image.width, image.height, gray).context("frame size")
+        .collect())
 }
 
 /// `DIR/<view>_overlay.png`: the image with each detected corner as a green cross and its
