@@ -13,6 +13,7 @@
 
 use nalgebra::{Rotation3, Vector3};
 
+use super::intrinsics::Board;
 use super::solve::{Loss, Problem, SolveError, SolveOptions, solve};
 use crate::rig::{RigToCamera, RigidTransform};
 
@@ -28,25 +29,15 @@ const ROUNDS: usize = 4;
 /// Points a pose needs to count.
 const MIN_POINTS_PER_POSE: usize = 20;
 
-/// The board as printed: inner corners and square size. Its frame: origin at the first inner
-/// corner, x along a row of corners, y along a column, z out of the board (towards the
-/// camera that sees the pattern).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Board {
-    pub cols: u32,
-    pub rows: u32,
-    pub square_m: f64,
-}
-
-impl Board {
-    /// Whether board-frame (x, y) lies on the printed pattern (one square beyond the inner
-    /// corners on every side) at least `margin_m` from its edge.
-    fn on_pattern(&self, [x, y]: [f64; 2], margin_m: f64) -> bool {
-        let s = self.square_m;
-        let inside =
-            |v: f64, corners: u32| v >= -s + margin_m && v <= f64::from(corners) * s - margin_m;
-        inside(x, self.cols) && inside(y, self.rows)
-    }
+/// Whether board-frame (x, y) lies on the printed pattern (one square beyond the inner
+/// corners on every side) at least `margin_m` from its edge. The board's frame is
+/// [`Board::object_points`]'s: origin at the first inner corner, x along a row, y along a
+/// column, z out of the board.
+fn on_pattern(board: &Board, [x, y]: [f64; 2], margin_m: f64) -> bool {
+    let s = board.square_m;
+    let inside =
+        |v: f64, corners: u32| v >= -s + margin_m && v <= f64::from(corners) * s - margin_m;
+    inside(x, board.size.cols) && inside(y, board.size.rows)
 }
 
 /// One still pose of the board.
@@ -157,7 +148,7 @@ pub fn board_points(
         .copied()
         .filter(|&p| {
             let [x, y, z] = board_from_rig.apply(p);
-            z.abs() <= tolerance_m && board.on_pattern([x, y], EDGE_MARGIN_M)
+            z.abs() <= tolerance_m && on_pattern(board, [x, y], EDGE_MARGIN_M)
         })
         .collect()
 }
@@ -239,9 +230,10 @@ impl Problem for PlaneProblem {
 mod tests {
     use super::*;
 
+    use crate::calib::BoardSize;
+
     const BOARD: Board = Board {
-        cols: 8,
-        rows: 6,
+        size: BoardSize { cols: 8, rows: 6 },
         square_m: 0.05,
     };
 

@@ -8,8 +8,8 @@ use crate::pipeline::demo;
 pub fn run() -> anyhow::Result<ExitCode> {
     let dir = Path::new("recordings/demo");
     eprintln!(
-        "scanrig demo: starting the virtual rig and recording {} sweeps…",
-        demo::DEMO_SWEEPS
+        "scanrig demo: starting the virtual rig and recording {:.0} s of checkerboard poses…",
+        demo::record_seconds(&demo::calibrate::demo_scene())
     );
     let report = demo::run(dir)?;
     let rec = &report.recording;
@@ -39,9 +39,32 @@ pub fn run() -> anyhow::Result<ExitCode> {
             clock.quality.tm1_residual_rms_ns * 1e-6
         );
     }
+    let intrinsics = &report.calibrated.intrinsics;
+    let extrinsics = &report.calibrated.extrinsics;
+    let e = &report.calibration_errors;
     println!(
-        "  ground-truth calibration: {}",
-        report.calibration.display()
+        "calibrated from the recording into {} (ground truth beside it: {}):",
+        report.calibration.display(),
+        report.ground_truth.display()
+    );
+    println!(
+        "  intrinsics from {} board views: reprojection RMS {:.3} px; fx {:+.3} %, fy {:+.3} %, cx {:+.2} px, cy {:+.2} px off the truth",
+        intrinsics.used_views().count(),
+        intrinsics.rms_px,
+        e.fx_percent,
+        e.fy_percent,
+        e.cx_px,
+        e.cy_px
+    );
+    println!(
+        "  camera-from-rig from {} still board poses seen by both sensors: point-to-plane RMS {:.1} mm; {:.3}° and {:.1} mm off the truth",
+        extrinsics.poses.len(),
+        crate::calib::residual_stats(&extrinsics.fit.residuals_m, "m").rms * 1e3,
+        e.rotation_deg,
+        e.translation_mm
+    );
+    println!(
+        "  scanner mechanics: the ground truth's (their calibration needs sweeps at two speeds: scanrig calibrate scanner)"
     );
     print!("{}", super::process::summary(&report.processing));
     let accuracy = &report.accuracy;

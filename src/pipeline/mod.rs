@@ -7,5 +7,6 @@ pub mod demo;
 pub mod inspect;
 pub mod process;
 pub mod snapshot;
+pub mod target_extrinsics;
 
 pub use inspect::{Inspection, inspect};

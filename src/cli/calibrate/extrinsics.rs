@@ -38,10 +38,19 @@ pub struct ExtrinsicsArgs {
     /// Correspondences: CSV with header `x,y,z,u,v` (rig-frame metres, raw-image pixels).
     #[arg(long, value_name = "FILE.csv")]
     pub pairs: Option<PathBuf>,
-    /// A recording whose sweeps show the calibration boxes; with --corners, the 3D corners
-    /// are extracted from its sweeps automatically (several parts of one recording allowed).
-    #[arg(long, value_name = "FILE", num_args = 1.., requires = "corners")]
+    /// A recording: with --corners, of the calibration boxes (3D corners extracted from its
+    /// sweeps automatically); with --board, of a checkerboard held still in several poses
+    /// (several parts of one recording allowed).
+    #[arg(long, value_name = "FILE", num_args = 1..)]
     pub mcap: Vec<PathBuf>,
+    /// With --mcap: calibrate from a checkerboard of COLSxROWS inner corners seen by both
+    /// sensors (point-to-plane over all still poses); needs --square.
+    #[arg(long, value_name = "COLSxROWS", value_parser = super::intrinsics::parse_board,
+          requires_all = ["mcap", "square"], conflicts_with = "corners")]
+    pub board: Option<calib::BoardSize>,
+    /// With --board: side of one square, metres.
+    #[arg(long, value_name = "METRES", requires = "board")]
+    pub square: Option<f64>,
     /// With --mcap: CSV with header `u,v`, the raw-image pixels of box corners clicked in a
     /// frame taken while the scene was still.
     #[arg(long, value_name = "PIXELS.csv", requires = "mcap")]
@@ -79,6 +88,15 @@ pub struct ExtrinsicsArgs {
 const AFTER_HELP: &str = "\
 Inputs:
   --pairs FILE.csv            correspondences picked by any means (x,y,z,u,v).
+  --mcap FILE --board COLSxROWS --square M
+                              a checkerboard held still for at least one whole sweep in each
+                              of several poses (tilted in different directions): the camera
+                              gives each pose's board plane (corners detected, PnP with the
+                              intrinsics of --intrinsics or --calibration), the sweep gives
+                              the laser points on the board (found automatically), and
+                              T_cam<-rig is fitted to put every board point on its plane
+                              (Huber point-to-plane over all poses) -> [camera_from_rig],
+                              method target-planes+lm.
   --mcap FILE --corners PIXELS.csv
                               click the box corners in a camera frame (u,v) only; for each
                               pixel the tool casts its sight line through --calibration
@@ -103,6 +121,9 @@ Every fit reports mean/RMS/max reprojection error, the leave-one-out error (each
 predicted by a fit without it) and one standard deviation per parameter.";
 
 pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
+    if let (Some(size), Some(square_m)) = (args.board, args.square) {
+        return run_target(args, calib::Board { size, square_m });
+    }
     let mut inputs = Vec::new();
     let pairs = if let Some(path) = &args.pairs {
         inputs.push(InputFile::from_path(path)?);
@@ -233,6 +254,90 @@ pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `--mcap --board`: T_cam←rig from checkerboard poses seen by both sensors.
+fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<ExitCode> {
+    use crate::pipeline::target_extrinsics::{TargetOptions, calibrate_target};
+    if !(board.square_m.is_finite() && board.square_m > 0.0) {
+        bail!(
+            "--square must be a positive length in metres, got {}",
+            board.square_m
+        );
+    }
+    let mut inputs = Vec::new();
+    for path in &args.mcap {
+        inputs.push(InputFile::from_path(path)?);
+    }
+    let mut calibration = start_calibration(args)?;
+    if let Some(path) = &args.intrinsics {
+        inputs.push(InputFile::from_path(path)?);
+        calibration.camera = load_intrinsics(path)?;
+    }
+    let reader = crate::log::LogReader::open(&args.mcap)?;
+    let report = calibrate_target(&reader, &calibration, &TargetOptions::new(board))?;
+    let fit = &report.fit;
+    let notes = format!(
+        "{} board, {} m squares; {} still poses (sweeps {:?}) of {} sweeps; board points per \
+         pose {:?}; intrinsics from {}",
+        board.size,
+        board.square_m,
+        report.poses.len(),
+        report.poses.iter().map(|p| p.sweep).collect::<Vec<_>>(),
+        report.sweeps,
+        fit.points_per_pose,
+        intrinsics_name(args)
+    );
+    let estimation = report.estimation(inputs, notes);
+    let (residuals, std_dev) = (estimation.residuals.clone(), estimation.std_dev.clone());
+    update_calibration(&args.output.output, |c| {
+        c.camera_from_rig = fit.camera_from_rig;
+        c.estimation.insert(Section::CameraFromRig, estimation);
+    })?;
+    if args.output.json {
+        let json = json!({
+            "model": "pinhole",
+            "method": "target-planes+lm",
+            "rotation_xyzw": fit.camera_from_rig.rotation_xyzw,
+            "translation_m": fit.camera_from_rig.translation_m,
+            "rotation_std_dev_deg": fit.rotation_std_deg,
+            "translation_std_dev_m": fit.translation_std_m,
+            "std_dev": std_dev,
+            "rms_m": residuals.rms,
+            "mean_m": residuals.mean,
+            "max_m": residuals.max,
+            "poses": report.poses,
+            "points_per_pose": fit.points_per_pose,
+            "frames_looked": report.frames_looked,
+            "frames_with_board": report.frames_with_board,
+        });
+        println!("{}", serde_json::to_string_pretty(&json)?);
+    } else {
+        print!(
+            "target extrinsics from {} still board poses ({} board points): point-to-plane RMS {:.1} mm, max {:.1} mm\n{}",
+            report.poses.len(),
+            fit.residuals_m.len(),
+            residuals.rms * 1e3,
+            residuals.max * 1e3,
+            pose_lines(
+                &fit.camera_from_rig,
+                fit.rotation_std_deg,
+                fit.translation_std_m
+            )
+        );
+        println!("wrote {}", args.output.output.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The calibration to start from: --calibration, else the -o file if it exists, else the
+/// nominal rig.
+fn start_calibration(args: &ExtrinsicsArgs) -> anyhow::Result<Calibration> {
+    Ok(match &args.calibration {
+        Some(path) => Calibration::load(path)?,
+        None if args.output.output.exists() => Calibration::load(&args.output.output)?,
+        None => Calibration::nominal(),
+    })
+}
+
 /// Reads intrinsics from a scanrig calibration (TOML) or a ROS / OpenCV YAML.
 fn load_intrinsics(path: &Path) -> anyhow::Result<CameraModel> {
     let ext = path
@@ -289,11 +394,7 @@ fn corner_pairs(
     for path in &args.mcap {
         inputs.push(InputFile::from_path(path)?);
     }
-    let calibration = match &args.calibration {
-        Some(path) => Calibration::load(path)?,
-        None if args.output.output.exists() => Calibration::load(&args.output.output)?,
-        None => Calibration::nominal(),
-    };
+    let calibration = start_calibration(args)?;
     let reader = crate::log::LogReader::open(&args.mcap)?;
     let reconstruction = crate::sweep::reconstruct(
         &reader,

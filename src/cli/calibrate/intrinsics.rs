@@ -49,7 +49,7 @@ pub struct IntrinsicsArgs {
     pub output: CalibrationOutput,
 }
 
-fn parse_board(text: &str) -> Result<BoardSize, String> {
+pub(super) fn parse_board(text: &str) -> Result<BoardSize, String> {
     BoardSize::parse(text).ok_or_else(|| {
         format!("expected inner corners as COLSxROWS (e.g. 8x6, both ≥ 2), got {text:?}")
     })

@@ -50,6 +50,43 @@ impl ErrorStats {
     }
 }
 
+/// How far a calibration is from the truth.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct CalibrationErrors {
+    pub fx_percent: f64,
+    pub fy_percent: f64,
+    pub cx_px: f64,
+    pub cy_px: f64,
+    /// The angle of R_estimated · R_trueᵀ, degrees.
+    pub rotation_deg: f64,
+    /// |t_estimated − t_true| of T_cam←rig, millimetres.
+    pub translation_mm: f64,
+}
+
+/// The errors of `estimated` against `truth` (signed for the intrinsics).
+pub fn calibration_errors(estimated: &Calibration, truth: &Calibration) -> CalibrationErrors {
+    let (e, t) = (&estimated.camera, &truth.camera);
+    let (re, rt) = (
+        estimated.camera_from_rig.rotation_matrix(),
+        truth.camera_from_rig.rotation_matrix(),
+    );
+    let trace: f64 = (0..3)
+        .map(|i| (0..3).map(|k| re[i][k] * rt[i][k]).sum::<f64>())
+        .sum();
+    CalibrationErrors {
+        fx_percent: 100.0 * (e.fx - t.fx) / t.fx,
+        fy_percent: 100.0 * (e.fy - t.fy) / t.fy,
+        cx_px: e.cx - t.cx,
+        cy_px: e.cy - t.cy,
+        rotation_deg: ((trace - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees(),
+        translation_mm: 1e3
+            * vec3::distance(
+                estimated.camera_from_rig.translation_m,
+                truth.camera_from_rig.translation_m,
+            ),
+    }
+}
+
 /// The demo's accuracy against the ground truth.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Accuracy {

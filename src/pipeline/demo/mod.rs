@@ -7,6 +7,7 @@
 //! ground truth ([`accuracy`]).
 
 pub mod accuracy;
+pub mod calibrate;
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -24,8 +25,12 @@ pub struct DemoReport {
     pub calibration: PathBuf,
     pub recording: RecordingSummary,
     pub inspection: Inspection,
+    /// The rig's true calibration, written beside the outputs for comparison.
+    pub ground_truth: PathBuf,
+    pub calibrated: calibrate::DemoCalibration,
     pub processing: ProcessReport,
     pub accuracy: accuracy::Accuracy,
+    pub calibration_errors: accuracy::CalibrationErrors,
 }
 
 /// Why the demo failed.
@@ -46,10 +51,14 @@ pub enum DemoError {
     Calibration(#[from] crate::rig::Error),
     #[error("processing the recording: {0}")]
     Process(#[from] process::ProcessError),
+    #[error("calibrating from the recording: {0}")]
+    Calibrate(#[from] calibrate::DemoCalibrationError),
 }
 
-/// Sweeps the demo records (2 s each at the default 30°/s over 60°).
-pub const DEMO_SWEEPS: u32 = 4;
+/// Seconds the demo records: the checkerboard's whole schedule and a second more.
+pub fn record_seconds(scene: &crate::sim::scene::Scene) -> f64 {
+    scene.schedule.as_ref().map_or(10.0, |s| s.end_s()) + 1.0
+}
 
 /// Runs the demo into `dir` (replacing an earlier demo's files there).
 pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
@@ -60,10 +69,11 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let raw = dir.join("raw.mcap");
     let calibration = dir.join("calibration.toml");
+    let ground_truth = dir.join("ground_truth.toml");
     let outputs = process::OutputPaths::new(dir, true, true);
     // The demo owns these files: an earlier demo's are replaced (`process` itself never
     // overwrites anything).
-    let old_files = [&raw, &calibration, &outputs.processed]
+    let old_files = [&raw, &calibration, &ground_truth, &outputs.processed]
         .into_iter()
         .chain(outputs.rrd.as_ref());
     for old in old_files {
@@ -89,21 +99,22 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
         .prefix("scanrig-demo-")
         .tempdir()
         .map_err(io(dir))?;
+    let scene = calibrate::demo_scene();
     let rig_config = RigSimConfig {
         dir: runtime.path().to_path_buf(),
+        scene: scene.clone(),
         ..RigSimConfig::default()
     };
-    let scene = rig_config.scene.clone();
     let rig = VirtualRig::start(rig_config)?;
-    rig.truth().calibration().save(&calibration)?;
+    rig.truth().calibration().save(&ground_truth)?;
     let config = runtime.path().join("rig.toml");
     std::fs::write(&config, demo_config(rig.paths())).map_err(io(&config))?;
     let options = RecordOptions {
         config,
         output: raw.clone(),
         note: Some("scanrig demo on the virtual rig".into()),
-        duration: Some(Duration::from_secs(30)),
-        sweeps: Some(DEMO_SWEEPS),
+        duration: Some(Duration::from_secs_f64(record_seconds(&scene))),
+        sweeps: None,
         status_line: false,
         live: None,
         stop: None,
@@ -114,6 +125,14 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     rig.stop()?;
     let recording = recording?;
     let inspection = inspect(&raw)?;
+    let input = crate::rig::InputFile::from_path(&raw)?;
+    let calibrated = calibrate::calibrate(
+        &crate::log::LogReader::open(&[&raw])?,
+        &scene,
+        &truth,
+        input,
+    )?;
+    calibrated.calibration.save(&calibration)?;
 
     let mut process_options =
         ProcessOptions::new(vec![raw.clone()], calibration.clone(), dir.into());
@@ -127,6 +146,9 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
         calibration,
         recording,
         inspection,
+        ground_truth,
+        calibration_errors: accuracy::calibration_errors(&calibrated.calibration, &truth),
+        calibrated,
         processing,
         accuracy,
     })

@@ -1,0 +1,144 @@
+//! The demo calibrates its rig from the recording, as a user would: intrinsics from the
+//! checkerboard's still poses (the sharpest frame of each), then T_cam←rig from the same
+//! poses seen by both sensors. The scanner mechanics stay those of the ground truth: their
+//! calibration needs sweeps at two speeds (`scanrig calibrate scanner`), which a short demo
+//! does not record — the report says so.
+
+use crate::calib::{
+    self, Board, BoardSize, CalibError, FrameDetection, IntrinsicsOptions, IntrinsicsResult,
+    SelectOptions, View,
+};
+use crate::log::LogReader;
+use crate::pipeline::board_frames::{self, BoardFramesError};
+use crate::pipeline::target_extrinsics::{
+    TargetCalibError, TargetOptions, TargetReport, calibrate_target,
+};
+use crate::rig::{Calibration, InputFile, Section};
+use crate::sim::scene::{Scene, Shape, TargetSchedule, calibration_schedule};
+
+/// Poses of the default schedule the demo shows, each held long enough for a whole sweep.
+const POSES: usize = 8;
+/// Seconds each pose is held: a sweep (2 s) fits in any window this long.
+const DWELL_S: f64 = 4.5;
+/// When the first pose begins, scene seconds.
+const START_S: f64 = 1.0;
+
+/// The default scene with a shorter schedule for the demo.
+pub fn demo_scene() -> Scene {
+    let mut scene = Scene::calibration_area();
+    if let Some(schedule) = &mut scene.schedule {
+        let defaults = calibration_schedule(&schedule.target, START_S);
+        *schedule = TargetSchedule {
+            start_s: START_S,
+            poses: defaults
+                .poses
+                .into_iter()
+                .take(POSES)
+                .map(|mut p| {
+                    p.dwell_s = DWELL_S;
+                    p
+                })
+                .collect(),
+            ..defaults
+        };
+    }
+    scene
+}
+
+/// The checkerboard of `scene`'s schedule.
+pub fn scene_board(scene: &Scene) -> Option<Board> {
+    let target = &scene.schedule.as_ref()?.target;
+    scene.surfaces.iter().find_map(|s| match &s.shape {
+        Shape::Checkerboard(board) if &s.name == target => Some(Board {
+            size: BoardSize {
+                cols: board.inner_corners[0],
+                rows: board.inner_corners[1],
+            },
+            square_m: board.square_m,
+        }),
+        _ => None,
+    })
+}
+
+/// What the demo's calibration found.
+#[derive(Debug, Clone)]
+pub struct DemoCalibration {
+    pub calibration: Calibration,
+    pub intrinsics: IntrinsicsResult,
+    pub extrinsics: TargetReport,
+}
+
+/// Why the demo could not calibrate.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DemoCalibrationError {
+    #[error("the demo scene has no scheduled checkerboard")]
+    NoBoard,
+    #[error("looking for the checkerboard: {0}")]
+    Frames(#[from] BoardFramesError),
+    #[error("intrinsics: {0}")]
+    Intrinsics(#[from] CalibError),
+    #[error("extrinsics: {0}")]
+    Extrinsics(#[from] TargetCalibError),
+}
+
+/// Calibrates camera and T_cam←rig from `reader` (a demo recording of `scene`), starting
+/// from the nominal rig with `truth`'s scanner mechanics; `input` names the recording in the
+/// estimation tables.
+pub fn calibrate(
+    reader: &LogReader,
+    scene: &Scene,
+    truth: &Calibration,
+    input: InputFile,
+) -> Result<DemoCalibration, DemoCalibrationError> {
+    let board = scene_board(scene).ok_or(DemoCalibrationError::NoBoard)?;
+    let seen = board_frames::look_for_board(reader, board.size, 0.25)?;
+    let detections: Vec<FrameDetection> = seen.frames.iter().map(|f| f.detection.clone()).collect();
+    let chosen = calib::select_views(
+        &detections,
+        board.size,
+        seen.image_size,
+        &SelectOptions::default(),
+    );
+    let views: Vec<View> = chosen
+        .iter()
+        .filter_map(|&i| {
+            let frame = &seen.frames[i];
+            Some(View {
+                name: frame.name.clone(),
+                image_size: seen.image_size,
+                corners_px: frame.detection.corners_px.clone()?,
+            })
+        })
+        .collect();
+    let intrinsics = calib::calibrate_intrinsics(&views, board, &IntrinsicsOptions::default())?;
+    let mut calibration = Calibration::nominal();
+    calibration.scanner = truth.scanner;
+    calibration.camera = intrinsics.camera;
+    calibration.estimation.insert(
+        Section::Camera,
+        intrinsics.estimation(
+            vec![input.clone()],
+            format!(
+                "scanrig demo: {} of {} views",
+                views.len(),
+                seen.frames.len()
+            ),
+        ),
+    );
+    let extrinsics = calibrate_target(reader, &calibration, &TargetOptions::new(board))?;
+    calibration.camera_from_rig = extrinsics.fit.camera_from_rig;
+    let notes = format!(
+        "scanrig demo: {} still board poses; scanner mechanics from the ground truth",
+        extrinsics.poses.len()
+    );
+    calibration.estimation.insert(
+        Section::CameraFromRig,
+        extrinsics.estimation(vec![input], notes),
+    );
+    Ok(DemoCalibration {
+        calibration,
+        intrinsics,
+        extrinsics,
+    })
+}

@@ -1,0 +1,212 @@
+//! T_cam←rig from a recording of a checkerboard held still in several poses, seen by both
+//! sensors ([`crate::calib::target`] does the fit).
+//!
+//! 1. The board is looked for in the camera frames ([`super::board_frames`]).
+//! 2. The sweeps are rebuilt with the calibration's scanner mechanics.
+//! 3. A sweep is a *pose* when every frame taken during it shows the board and the board did
+//!    not move (its corners stay within [`TargetOptions::still_px`] from the first frame to
+//!    the last): the laser then saw the same board the camera did.
+//! 4. The camera's board pose (T_cam←board) comes from PnP on that sweep's middle frame
+//!    with the calibration's intrinsics; the sweep's returns are the laser's side.
+//! 5. The joint point-to-plane fit over all poses, from the calibration's T_cam←rig.
+
+use crate::calib::residual_stats;
+use crate::calib::target::{BoardView, TargetError, TargetFit, fit_target_extrinsics};
+use crate::calib::{Board, Correspondence, ExtrinsicsError, PnpOptions, solve_pnp};
+use crate::log::LogReader;
+use crate::rig::{Calibration, Estimation, InputFile, rfc3339_utc};
+use crate::sweep::{SweepOptions, reconstruct};
+
+use super::board_frames::{self, BoardFramesError, SeenFrame};
+
+/// How to find and use the poses.
+#[derive(Debug, Clone)]
+pub struct TargetOptions {
+    pub board: Board,
+    /// Look at frames this far apart at least, s.
+    pub frame_step_s: f64,
+    /// Largest corner motion across a sweep for the board to count as still, px.
+    pub still_px: f64,
+    pub sweep: SweepOptions,
+}
+
+impl TargetOptions {
+    pub fn new(board: Board) -> Self {
+        TargetOptions {
+            board,
+            frame_step_s: 0.25,
+            still_px: 1.0,
+            sweep: SweepOptions::default(),
+        }
+    }
+}
+
+/// One pose used.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PoseUse {
+    /// The sweep's index in the recording.
+    pub sweep: u32,
+    /// The frame the board pose came from.
+    pub frame: String,
+    /// The PnP reprojection error of the board's corners, px (mean).
+    pub board_mean_px: f64,
+}
+
+/// What the target calibration found.
+#[derive(Debug, Clone)]
+pub struct TargetReport {
+    pub fit: TargetFit,
+    pub poses: Vec<PoseUse>,
+    pub sweeps: usize,
+    pub frames_looked: usize,
+    pub frames_with_board: usize,
+}
+
+impl TargetReport {
+    /// The `[estimation.camera_from_rig]` table: method `target-planes+lm`, residuals in m,
+    /// one standard deviation per rotation axis (deg) and translation axis (m).
+    pub fn estimation(&self, inputs: Vec<InputFile>, notes: String) -> Estimation {
+        let fit = &self.fit;
+        let mut std_dev = std::collections::BTreeMap::new();
+        for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
+            std_dev.insert(format!("rotation_{axis}_deg"), fit.rotation_std_deg[i]);
+            std_dev.insert(format!("translation_{axis}_m"), fit.translation_std_m[i]);
+        }
+        Estimation {
+            method: METHOD.into(),
+            date: rfc3339_utc(std::time::SystemTime::now()),
+            notes,
+            inputs,
+            residuals: residual_stats(&fit.residuals_m, "m"),
+            std_dev,
+        }
+    }
+}
+
+/// The estimation method's name.
+pub const METHOD: &str = "target-planes+lm";
+
+/// Why it failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TargetCalibError {
+    #[error(transparent)]
+    Frames(#[from] BoardFramesError),
+    #[error(transparent)]
+    Sweep(#[from] crate::sweep::SweepError),
+    #[error("board pose in frame {frame}: {source}")]
+    BoardPose {
+        frame: String,
+        source: ExtrinsicsError,
+    },
+    #[error(
+        "{frames_with_board} of {frames} frames show the board, but in no sweep it stood still \
+         in every frame (of {sweeps} sweeps): hold each pose for a whole sweep"
+    )]
+    NoStillPoses {
+        frames: usize,
+        frames_with_board: usize,
+        sweeps: usize,
+    },
+    #[error(transparent)]
+    Fit(#[from] TargetError),
+}
+
+/// Runs the calibration; see the module docs.
+pub fn calibrate_target(
+    reader: &LogReader,
+    calibration: &Calibration,
+    options: &TargetOptions,
+) -> Result<TargetReport, TargetCalibError> {
+    let seen = board_frames::look_for_board(reader, options.board.size, options.frame_step_s)?;
+    let reconstruction = reconstruct(reader, calibration, &options.sweep)?;
+    let mut views = Vec::new();
+    let mut poses = Vec::new();
+    for sweep in &reconstruction.sweeps {
+        let cloud = &sweep.cloud;
+        let (Some(&start), Some(&end)) =
+            (cloud.scan_stamps_ns.first(), cloud.scan_stamps_ns.last())
+        else {
+            continue;
+        };
+        let during: Vec<&SeenFrame> = seen
+            .frames
+            .iter()
+            .filter(|f| (start..=end).contains(&f.stamp_ns))
+            .collect();
+        let Some(middle) = still_board(&during, options.still_px) else {
+            continue;
+        };
+        let corners = middle.detection.corners_px.as_deref().unwrap_or_default();
+        let pairs: Vec<Correspondence> = options
+            .board
+            .object_points()
+            .iter()
+            .zip(corners)
+            .map(|(&[x, y], &pixel)| Correspondence {
+                point_m: [x, y, 0.0],
+                pixel,
+            })
+            .collect();
+        let pose =
+            solve_pnp(&pairs, &calibration.camera, &PnpOptions::default()).map_err(|source| {
+                TargetCalibError::BoardPose {
+                    frame: middle.name.clone(),
+                    source,
+                }
+            })?;
+        poses.push(PoseUse {
+            sweep: cloud.index,
+            frame: middle.name.clone(),
+            board_mean_px: pose.quality.residuals.mean,
+        });
+        views.push(BoardView {
+            camera_from_board: pose.camera_from_rig,
+            laser_points_m: cloud
+                .points_m
+                .iter()
+                .filter(|p| p[0].is_finite())
+                .map(|p| p.map(f64::from))
+                .collect(),
+        });
+    }
+    let frames_with_board = seen
+        .frames
+        .iter()
+        .filter(|f| f.detection.corners_px.is_some())
+        .count();
+    if views.is_empty() {
+        return Err(TargetCalibError::NoStillPoses {
+            frames: seen.frames.len(),
+            frames_with_board,
+            sweeps: reconstruction.sweeps.len(),
+        });
+    }
+    let fit = fit_target_extrinsics(&options.board, &views, &calibration.camera_from_rig)?;
+    Ok(TargetReport {
+        fit,
+        poses,
+        sweeps: reconstruction.sweeps.len(),
+        frames_looked: seen.frames.len(),
+        frames_with_board,
+    })
+}
+
+/// The middle frame of `during` if there are at least two, all show the board, and its
+/// corners moved less than `still_px` from the first to the last.
+fn still_board<'a>(during: &[&'a SeenFrame], still_px: f64) -> Option<&'a SeenFrame> {
+    if during.len() < 2 {
+        return None;
+    }
+    let corners: Vec<&[[f64; 2]]> = during
+        .iter()
+        .map(|f| f.detection.corners_px.as_deref())
+        .collect::<Option<_>>()?;
+    let (first, last) = (corners.first()?, corners.last()?);
+    let moved = first
+        .iter()
+        .zip(last.iter())
+        .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+        .fold(0.0, f64::max);
+    (moved < still_px).then(|| during[during.len() / 2])
+}
