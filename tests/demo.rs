@@ -1,41 +1,68 @@
-//! `scanrig demo`, the README's main command, end to end in a scratch folder.
+//! `scanrig demo`, the README's main command, end to end in a scratch folder: it records the
+//! virtual rig, calibrates from the recording, processes it with that calibration, and the
+//! results are measured against the simulator's ground truth.
 
 use std::process::Command;
 
+use scanrig::pipeline::demo::accuracy::calibration_errors;
+use scanrig::rig::{Calibration, Section};
+
 #[test]
-fn the_demo_records_the_virtual_rig_into_recordings_demo() {
+fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     let cwd = tempfile::tempdir().unwrap();
-    for run in 0..2 {
-        // Twice: a second demo replaces the first one's files.
-        let out = Command::new(env!("CARGO_BIN_EXE_scanrig"))
-            .arg("demo")
-            .current_dir(cwd.path())
-            .output()
-            .unwrap();
-        let text = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "run {run}: {text}\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        assert!(
-            text.contains("scan period measured") && text.contains("open it:"),
-            "{text}"
-        );
-    }
     let dir = cwd.path().join("recordings/demo");
+    // An earlier demo's outputs are replaced, not refused (process itself never overwrites).
+    std::fs::create_dir_all(dir.join("ply")).unwrap();
+    std::fs::write(dir.join("processed.mcap"), b"an older demo's output").unwrap();
+    std::fs::write(dir.join("ply/sweep_0099.ply"), b"stale").unwrap();
+
+    let out = Command::new(env!("CARGO_BIN_EXE_scanrig"))
+        .arg("demo")
+        .current_dir(cwd.path())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for expected in [
+        "scan period measured",
+        "calibrated from the recording",
+        "processed",
+        "accuracy against the virtual rig's ground truth",
+        "open it:",
+    ] {
+        assert!(text.contains(expected), "{expected:?} missing from:\n{text}");
+    }
+    assert!(!dir.join("ply/sweep_0099.ply").exists(), "stale outputs removed");
+
     let info = scanrig::log::info(&dir.join("raw.mcap")).unwrap();
     assert!(info.complete && info.drops.is_empty());
-    let sweeps = info
-        .topics
-        .iter()
-        .find(|t| t.topic == "/rig/sweep")
-        .unwrap();
-    assert!(
-        sweeps.count >= 2 * 4 - 1,
-        "four sweeps, each with start and end: {}",
-        sweeps.count
-    );
-    let truth = scanrig::rig::Calibration::load(&dir.join("calibration.toml")).unwrap();
+    let truth = Calibration::load(&dir.join("ground_truth.toml")).unwrap();
     assert_eq!(truth, scanrig::sim::rig::TrueRig::default().calibration());
+
+    // The calibration the demo made and processed with: estimated from the recording,
+    // close to the truth (the targets for checkerboard intrinsics and target-based
+    // extrinsics).
+    let calibrated = Calibration::load(&dir.join("calibration.toml")).unwrap();
+    assert!(calibrated.estimation.contains_key(&Section::Camera));
+    assert!(calibrated.estimation.contains_key(&Section::CameraFromRig));
+    let e = calibration_errors(&calibrated, &truth);
+    eprintln!("demo calibration errors: {e:?}");
+    assert!(e.fx_percent.abs() < 0.2 && e.fy_percent.abs() < 0.2, "{e:?}");
+    assert!(e.cx_px.abs() < 0.5 && e.cy_px.abs() < 0.5, "{e:?}");
+    assert!(e.rotation_deg < 0.2 && e.translation_mm < 5.0, "{e:?}");
+
+    let processed = scanrig::log::info(&dir.join("processed.mcap")).unwrap();
+    assert!(processed.complete);
+    for topic in ["/sweep/points", "/camera/depth", "/camera/image_rect"] {
+        assert!(
+            processed.topics.iter().any(|t| t.topic == topic && t.count > 5),
+            "{topic} in {:?}",
+            processed.topics
+        );
+    }
+    assert!(dir.join("scan.rrd").exists() || !cfg!(feature = "rerun"));
 }

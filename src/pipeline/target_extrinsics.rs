@@ -17,7 +17,7 @@ use crate::log::LogReader;
 use crate::rig::{Calibration, Estimation, InputFile, rfc3339_utc};
 use crate::sweep::{SweepOptions, reconstruct};
 
-use super::board_frames::{self, BoardFramesError, SeenFrame};
+use super::board_frames::{self, BoardFrames, BoardFramesError, SeenFrame};
 
 /// How to find and use the poses.
 #[derive(Debug, Clone)]
@@ -119,6 +119,17 @@ pub fn calibrate_target(
     options: &TargetOptions,
 ) -> Result<TargetReport, TargetCalibError> {
     let seen = board_frames::look_for_board(reader, options.board.size, options.frame_step_s)?;
+    calibrate_target_with(reader, &seen, calibration, options)
+}
+
+/// [`calibrate_target`] with the board already looked for in the recording's frames (the
+/// demo searched them for its intrinsics).
+pub fn calibrate_target_with(
+    reader: &LogReader,
+    seen: &BoardFrames,
+    calibration: &Calibration,
+    options: &TargetOptions,
+) -> Result<TargetReport, TargetCalibError> {
     let reconstruction = reconstruct(reader, calibration, &options.sweep)?;
     let mut views = Vec::new();
     let mut poses = Vec::new();

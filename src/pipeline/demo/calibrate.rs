@@ -11,7 +11,7 @@ use crate::calib::{
 use crate::log::LogReader;
 use crate::pipeline::board_frames::{self, BoardFramesError};
 use crate::pipeline::target_extrinsics::{
-    TargetCalibError, TargetOptions, TargetReport, calibrate_target,
+    TargetCalibError, TargetOptions, TargetReport, calibrate_target_with,
 };
 use crate::rig::{Calibration, InputFile, Section};
 use crate::sim::scene::{Scene, Shape, TargetSchedule, calibration_schedule};
@@ -92,7 +92,8 @@ pub fn calibrate(
     input: InputFile,
 ) -> Result<DemoCalibration, DemoCalibrationError> {
     let board = scene_board(scene).ok_or(DemoCalibrationError::NoBoard)?;
-    let seen = board_frames::look_for_board(reader, board.size, 0.25)?;
+    let options = TargetOptions::new(board);
+    let seen = board_frames::look_for_board(reader, board.size, options.frame_step_s)?;
     let detections: Vec<FrameDetection> = seen.frames.iter().map(|f| f.detection.clone()).collect();
     let chosen = calib::select_views(
         &detections,
@@ -126,7 +127,7 @@ pub fn calibrate(
             ),
         ),
     );
-    let extrinsics = calibrate_target(reader, &calibration, &TargetOptions::new(board))?;
+    let extrinsics = calibrate_target_with(reader, &seen, &calibration, &options)?;
     calibration.camera_from_rig = extrinsics.fit.camera_from_rig;
     let notes = format!(
         "scanrig demo: {} still board poses; scanner mechanics from the ground truth",
