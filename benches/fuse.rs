@@ -6,32 +6,18 @@
 
 #[path = "../tests/fuse_support/mod.rs"]
 mod fuse_support;
+#[path = "support/interleave.rs"]
+mod interleave;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use interleave::interleaved;
 use rayon::ThreadPool;
 use scanrig::fuse::{
     FuseOptions, MeshRule, Projector, Rectifier, TimedFrame, dense_depth_map, fuse_sweep,
 };
 use scanrig::sim::scene::Scene;
-
-/// Mean times of `a` and `b`, run alternately for about two seconds, so a machine busy with
-/// something else slows both alike and their ratio stays fair.
-fn interleaved(mut a: impl FnMut(), mut b: impl FnMut()) -> (Duration, Duration) {
-    let (mut time_a, mut time_b, mut runs) = (Duration::ZERO, Duration::ZERO, 0u32);
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_secs(2) || runs < 3 {
-        let t = Instant::now();
-        a();
-        time_a += t.elapsed();
-        let t = Instant::now();
-        b();
-        time_b += t.elapsed();
-        runs += 1;
-    }
-    (time_a / runs, time_b / runs)
-}
 
 fn fuse(c: &mut Criterion) {
     let (camera, mechanics) = fuse_support::nominal_rig();

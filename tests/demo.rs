@@ -34,9 +34,15 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
         "accuracy against the virtual rig's ground truth",
         "open it:",
     ] {
-        assert!(text.contains(expected), "{expected:?} missing from:\n{text}");
+        assert!(
+            text.contains(expected),
+            "{expected:?} missing from:\n{text}"
+        );
     }
-    assert!(!dir.join("ply/sweep_0099.ply").exists(), "stale outputs removed");
+    assert!(
+        !dir.join("ply/sweep_0099.ply").exists(),
+        "stale outputs removed"
+    );
 
     let info = scanrig::log::info(&dir.join("raw.mcap")).unwrap();
     assert!(info.complete && info.drops.is_empty());
@@ -51,7 +57,10 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     assert!(calibrated.estimation.contains_key(&Section::CameraFromRig));
     let e = calibration_errors(&calibrated, &truth);
     eprintln!("demo calibration errors: {e:?}");
-    assert!(e.fx_percent.abs() < 0.2 && e.fy_percent.abs() < 0.2, "{e:?}");
+    assert!(
+        e.fx_percent.abs() < 0.2 && e.fy_percent.abs() < 0.2,
+        "{e:?}"
+    );
     assert!(e.cx_px.abs() < 0.5 && e.cy_px.abs() < 0.5, "{e:?}");
     assert!(e.rotation_deg < 0.2 && e.translation_mm < 5.0, "{e:?}");
 
@@ -59,7 +68,10 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     assert!(processed.complete);
     for topic in ["/sweep/points", "/camera/depth", "/camera/image_rect"] {
         assert!(
-            processed.topics.iter().any(|t| t.topic == topic && t.count > 5),
+            processed
+                .topics
+                .iter()
+                .any(|t| t.topic == topic && t.count > 5),
             "{topic} in {:?}",
             processed.topics
         );
