@@ -85,7 +85,7 @@ impl FolderCamera {
 
     /// Decodes the file at `next_index` into a frame stamped now. A file that fails is an
     /// error once; the next call goes on with the next file.
-    fn deliver(&mut self) -> Result<Frame, CameraError> {
+    fn deliver(&mut self, capture_stamp_ns: i64) -> Result<Frame, CameraError> {
         let camera = self.describe().to_string();
         let path = &self.files[self.next_index];
         self.next_index += 1;
@@ -115,7 +115,7 @@ impl FolderCamera {
             encoding: decoded.encoding,
             step: decoded.width * decoded.encoding.bytes_per_pixel() as u32,
             data: decoded.data,
-            capture_stamp_ns: self.host.now_ns(),
+            capture_stamp_ns,
             device_stamp_ns: None,
             sequence: self.sequence,
         };
@@ -144,7 +144,11 @@ impl CameraSource for FolderCamera {
             }
             std::thread::sleep(wait);
         }
-        let frame = self.deliver()?;
+        // A replayed file has no exposure: its capture instant is the one the rate schedules
+        // (the wake-up after the sleep may be late under load; decoding takes its own time).
+        let late = Instant::now().saturating_duration_since(due);
+        let stamp_ns = self.host.now_ns() - i64::try_from(late.as_nanos()).unwrap_or(i64::MAX);
+        let frame = self.deliver(stamp_ns)?;
         // Keep the rate, but after a stall (a slow consumer) do not burst to catch up.
         self.next_due = Some((due + self.period).max(Instant::now()));
         Ok(Some(frame))
