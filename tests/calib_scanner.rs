@@ -100,7 +100,7 @@ fn two_speeds_estimate_lag_and_deadband_separately() {
         e[2],
         e[3],
         e[4],
-        fit.deadband_us,
+        fit.mechanics.servo_deadband_us,
         fit.std_dev,
         fit.residuals.rms,
         fit.warnings
@@ -118,9 +118,9 @@ fn two_speeds_estimate_lag_and_deadband_separately() {
     // yet.)
     // The HS-422's 8 µs deadband leaves the shaft a few µs behind a slow command.
     assert!(
-        fit.deadband_us > 0.0 && fit.deadband_us < 8.0,
+        fit.mechanics.servo_deadband_us > 0.0 && fit.mechanics.servo_deadband_us < 8.0,
         "{}",
-        fit.deadband_us
+        fit.mechanics.servo_deadband_us
     );
     assert!(fit.residuals.rms > 0.0 && fit.residuals.rms < 0.05);
 }
@@ -189,7 +189,7 @@ fn one_speed_warns_that_lag_and_deadband_are_inseparable_and_zero_needs_a_refere
     assert!(kinds(MechanicsParameter::ServoZero).contains(&WarningKind::NotEstimated));
     assert!(!fit.estimated.contains(&MechanicsParameter::ServoDeadband));
     assert!(!fit.estimated.contains(&MechanicsParameter::ServoZero));
-    assert_eq!(fit.deadband_us, 0.0);
+    assert_eq!(fit.mechanics.servo_deadband_us, 0.0);
     assert_eq!(
         fit.mechanics.servo_zero_rad, 0.0,
         "zero keeps its start value"

@@ -16,14 +16,17 @@
 //!    units of the range noise σ(ρ)), then segments again with the fitted mechanics and fits
 //!    once more, so the segmentation is not held back by the nominal start.
 //!
-//! The servo model fitted is the rig's, φ = gain·(pulse(t − lag) − 1500 µs) + zero, plus a
-//! deadband term: a hobby servo ignores pulse changes within its deadband, so while it moves
-//! its shaft trails the command by a constant pulse offset h against the direction of motion
-//! (φ −= gain·h·sign(motion)). Lag shifts the angle in proportion to the speed, the deadband
-//! by a constant per direction: sweeps at two speeds tell them apart. At one speed they are
-//! the same effect; the deadband is then left out (the lag absorbs it, lag + h/speed) and an
-//! [`ObservabilityWarning`] says so. The deadband is reported, not stored: the calibration
-//! file's servo model has no such term.
+//! The servo model fitted is the rig's (`crate::rig::ScannerMechanics`), φ = gain·(aim − 1500
+//! µs) + zero, the aim being the pulse at t − lag through the deadband hysteresis h
+//! (`servo_deadband_us`): a hobby servo ignores pulse changes within its deadband, so while it
+//! moves its shaft trails the command by the constant pulse offset h against the direction of
+//! motion (φ −= gain·h·sign(motion)), and standing still it stays h short of the pulse the way
+//! it last moved. The fit uses only beams at steady motion or standing still, where the rig's
+//! play operator is exactly that; near reversals, where the two differ, no beam is fitted.
+//! Lag shifts the angle in proportion to the speed, the deadband by a constant per direction:
+//! sweeps at two speeds tell them apart. At one speed they are the same effect; the deadband
+//! is then kept at its start value (the lag absorbs the rest, lag + Δh/speed) and an
+//! [`ObservabilityWarning`] says so.
 //!
 //! Servo zero is a rotation of the whole point cloud about the tilt axis, which planes alone
 //! cannot see: it needs a reference. With [`ScannerOptions::floor_level`] the floor (the
@@ -79,7 +82,7 @@ pub enum MechanicsParameter {
     ServoZero,
     #[serde(rename = "servo_lag_s")]
     ServoLag,
-    /// The servo's deadband offset h (µs): not part of the calibration file.
+    /// The servo's deadband hysteresis h (µs).
     #[serde(rename = "servo_deadband_us")]
     ServoDeadband,
 }
@@ -251,8 +254,6 @@ pub struct FittedPlane {
 pub struct ScannerFit {
     /// The estimate; parameters not estimated keep their start values.
     pub mechanics: ScannerMechanics,
-    /// The servo's deadband offset h in µs (0 when not estimated).
-    pub deadband_us: f64,
     /// The parameters estimated, in [`MechanicsParameter::ALL`] order.
     pub estimated: Vec<MechanicsParameter>,
     /// One standard deviation of each estimated parameter, by [`MechanicsParameter::name`].
@@ -287,7 +288,7 @@ impl ScannerFit {
                 .iter()
                 .map(|s| (s * 10.0).round() / 10.0)
                 .collect::<Vec<_>>(),
-            self.deadband_us,
+            self.mechanics.servo_deadband_us,
         );
         for w in &self.warnings {
             notes.push_str("; ");
@@ -604,14 +605,14 @@ fn median(values: &mut [f64]) -> Option<f64> {
 /// [`MechanicsParameter::ALL`]).
 type Mechanics = [f64; 6];
 
-fn mechanics_vector(m: &ScannerMechanics, deadband_us: f64) -> Mechanics {
+fn mechanics_vector(m: &ScannerMechanics) -> Mechanics {
     [
         m.dx_m,
         m.dz_m,
         m.servo_gain_rad_per_us,
         m.servo_zero_rad,
         m.servo_lag_s,
-        deadband_us,
+        m.servo_deadband_us,
     ]
 }
 
@@ -1330,15 +1331,17 @@ fn fit_recordings(
                 message: format!(
                     "all sweeps run at one speed ({:.1} deg/s): lag and deadband hysteresis \
                      are not separable (the lag shifts the angle in proportion to the speed, \
-                     the deadband by a constant per direction); the deadband is left out and \
-                     this lag includes it (lag + deadband/speed); record sweeps at two speeds",
+                     the deadband by a constant per direction); the deadband keeps its start \
+                     value and this lag absorbs the rest (lag + Δdeadband/speed); record sweeps at two speeds",
                     (slow * gain0).to_degrees()
                 ),
             });
             warnings.push(ObservabilityWarning {
                 parameter: MechanicsParameter::ServoDeadband,
                 kind: WarningKind::Inseparable,
-                message: "not estimated: inseparable from the lag at one sweep speed".into(),
+                message: "not estimated: inseparable from the lag at one sweep speed; kept at \
+                          its start value"
+                    .into(),
             });
         }
         _ => free.extend([
@@ -1347,7 +1350,7 @@ fn fit_recordings(
         ]),
     }
 
-    let origin = mechanics_vector(start, 0.0);
+    let origin = mechanics_vector(start);
     let mut m = origin;
     let mut last: Option<(RoundFit, Vec<Cluster>, Option<usize>)> = None;
     for _ in 0..options.rounds.max(1) {
@@ -1518,10 +1521,10 @@ fn report(
         servo_gain_rad_per_us: m[2],
         servo_zero_rad: m[3],
         servo_lag_s: m[4].max(0.0),
+        servo_deadband_us: m[5].max(0.0),
     };
     ScannerFit {
         mechanics,
-        deadband_us: m[5],
         estimated: MechanicsParameter::ALL
             .into_iter()
             .filter(|p| round.free.contains(p))
@@ -1582,6 +1585,7 @@ mod tests {
                 servo_zero_rad: 0.6_f64.to_radians(),
                 servo_gain_rad_per_us: 0.0017,
                 servo_lag_s: 0.020,
+                servo_deadband_us: 3.0,
             },
             3.0,
         )
@@ -1694,14 +1698,18 @@ mod tests {
         let e = fit.mechanics;
         eprintln!(
             "{e:?} deadband {} sd {:?} warnings {:?}",
-            fit.deadband_us, fit.std_dev, fit.warnings
+            e.servo_deadband_us, fit.std_dev, fit.warnings
         );
         assert!((e.dx_m - m.dx_m).abs() < 1e-3, "{e:?}");
         assert!((e.dz_m - m.dz_m).abs() < 1e-3, "{e:?}");
         assert!((e.servo_gain_rad_per_us / m.servo_gain_rad_per_us - 1.0).abs() < 1e-3);
         assert!((e.servo_zero_rad - m.servo_zero_rad).abs() < 0.05_f64.to_radians());
         assert!((e.servo_lag_s - m.servo_lag_s).abs() < 2e-3, "{e:?}");
-        assert!((fit.deadband_us - h).abs() < 0.5, "{}", fit.deadband_us);
+        assert!(
+            (e.servo_deadband_us - h).abs() < 0.5,
+            "{}",
+            e.servo_deadband_us
+        );
         // The synthetic room pins every parameter down: nothing inseparable or unobservable
         // (a weak-constraint note on the lever arm is fair with 5 mm noise).
         assert!(

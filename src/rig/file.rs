@@ -4,7 +4,8 @@
 //! version = 1
 //! [camera]            # width, height, model, fx, fy, cx, cy, distortion, time_offset_s
 //! [camera_from_rig]   # rotation_xyzw, translation_m
-//! [scanner]           # dx_m, dz_m, servo_zero_rad, servo_gain_rad_per_us, servo_lag_s
+//! [scanner]           # dx_m, dz_m, servo_zero_rad, servo_gain_rad_per_us, servo_lag_s,
+//!                     # servo_deadband_us (optional, default 0: files from before it load)
 //! [paper_model]       # optional: cx, cy
 //! [estimation.camera] # method, date, notes, inputs = [{ file, sha256 }],
 //!                     # residuals = { mean, rms, max, unit }, std_dev = { name = σ }
@@ -231,6 +232,26 @@ notes = "24 views"
     }
 
     #[test]
+    fn a_file_without_the_servo_deadband_loads_with_none_and_one_with_it_keeps_it() {
+        // DESIGN_EXAMPLE predates the field.
+        let c = Calibration::from_toml_str(DESIGN_EXAMPLE).expect("old layout");
+        assert_eq!(c.scanner.servo_deadband_us, 0.0);
+        let text = DESIGN_EXAMPLE.replacen(
+            "servo_lag_s = 0.0",
+            "servo_lag_s = 0.0\nservo_deadband_us = 3.25",
+            1,
+        );
+        let c = Calibration::from_toml_str(&text).expect("with the deadband");
+        assert_eq!(c.scanner.servo_deadband_us, 3.25);
+        let written = c.to_toml_string().expect("valid");
+        assert!(
+            written.contains("\nservo_deadband_us = 3.25\n"),
+            "{written}"
+        );
+        assert_eq!(Calibration::from_toml_str(&written).expect("reads back"), c);
+    }
+
+    #[test]
     fn written_file_has_the_design_layout_and_reads_back() {
         let c = design_calibration();
         let text = c.to_toml_string().expect("valid");
@@ -290,6 +311,21 @@ notes = "24 views"
                 "servo_lag_s = 0.0",
                 "servo_lag_s = -0.5",
                 "scanner.servo_lag_s",
+            ),
+            (
+                "servo_lag_s = 0.0",
+                "servo_lag_s = 0.0\nservo_deadband_us = -1.0",
+                "scanner.servo_deadband_us",
+            ),
+            (
+                "servo_lag_s = 0.0",
+                "servo_lag_s = 0.0\nservo_deadband_us = nan",
+                "scanner.servo_deadband_us",
+            ),
+            (
+                "servo_lag_s = 0.0",
+                "servo_lag_s = 0.0\nservo_deadband = 3.0",
+                "scanner.servo_deadband",
             ),
             (
                 "cy = [175.8, 550.4,",
@@ -426,11 +462,11 @@ notes = "24 views"
             camera in arb_camera(),
             q in prop::array::uniform4(-1.0f64..1.0).prop_filter("non-zero", |q| q.iter().map(|c| c * c).sum::<f64>() > 0.01),
             translation_m in prop::array::uniform3(-2.0f64..2.0),
-            mechanics in (-0.5f64..0.5, -0.5f64..0.5, -1.0f64..1.0, prop_oneof![-0.01f64..-1e-5, 1e-5f64..0.01], 0.0f64..0.5),
+            mechanics in (-0.5f64..0.5, -0.5f64..0.5, -1.0f64..1.0, prop_oneof![-0.01f64..-1e-5, 1e-5f64..0.01], 0.0f64..0.5, 0.0f64..20.0),
             paper_model in proptest::option::of((prop::array::uniform4(-500.0f64..500.0), prop::array::uniform4(-500.0f64..500.0))),
             estimated in prop::collection::btree_map(0usize..4, arb_estimation(), 0..4),
         ) -> Calibration {
-            let (dx_m, dz_m, servo_zero_rad, servo_gain_rad_per_us, servo_lag_s) = mechanics;
+            let (dx_m, dz_m, servo_zero_rad, servo_gain_rad_per_us, servo_lag_s, servo_deadband_us) = mechanics;
             let paper_model = paper_model.map(|(mut cx, mut cy)| {
                 cx[1] = cx[1].abs() + 1.0;
                 cy[1] = cy[1].abs() + 1.0;
@@ -445,7 +481,7 @@ notes = "24 views"
             Calibration {
                 camera,
                 camera_from_rig: RigidTransform { rotation_xyzw: q.map(|c| c / norm), translation_m },
-                scanner: ScannerMechanics { dx_m, dz_m, servo_zero_rad, servo_gain_rad_per_us, servo_lag_s },
+                scanner: ScannerMechanics { dx_m, dz_m, servo_zero_rad, servo_gain_rad_per_us, servo_lag_s, servo_deadband_us },
                 paper_model,
                 estimation,
             }

@@ -37,7 +37,8 @@ pub use file::FORMAT_VERSION;
 pub use io::{sha256_hex, write_file_atomic};
 pub use paper::PaperModel;
 pub use scanner::{
-    CENTRE_PULSE_US, MAX_PULSE_QUARTER_US, ScannerMechanics, quarter_us_to_us, us_to_quarter_us,
+    CENTRE_PULSE_US, MAX_PULSE_QUARTER_US, ScannerMechanics, play_us, quarter_us_to_us,
+    us_to_quarter_us,
 };
 pub use transform::{
     NOMINAL_CAMERA_CENTRE_IN_RIG_M, QUATERNION_NORM_TOLERANCE, RigToCamera, RigidTransform,

@@ -1,9 +1,22 @@
 //! The nodding scanner's mechanics: where the laser's mirror sits relative to the tilt axis,
 //! and the servo model that turns a pulse width into a tilt angle.
 //!
-//! Servo model (DESIGN.md "Frames and geometry"): φ = gain · (pulse_us − 1500) + zero, applied
-//! to the pulse the shaft had `servo_lag_s` before the beam's time. Positive φ pitches the scan
-//! plane up. The Maestro controller counts pulses in quarter-microseconds (1500 µs = 6000).
+//! Servo model (DESIGN.md "Frames and geometry"): φ = gain · (aim_us − 1500) + zero, where
+//! `aim_us` is the pulse the shaft had `servo_lag_s` before the beam's time, passed through the
+//! servo's deadband hysteresis. Positive φ pitches the scan plane up. The Maestro controller
+//! counts pulses in quarter-microseconds (1500 µs = 6000).
+//!
+//! Deadband hysteresis ([`ScannerMechanics::servo_deadband_us`], h): a hobby servo ignores a
+//! pulse change within its deadband, so its aim trails a moving pulse. The model is a *play*
+//! (backlash) operator of half-width h on the pulse ([`play_us`]): while the pulse moves the
+//! aim follows h behind it, against the direction of motion; after a reversal the aim holds
+//! until the pulse has come back by 2h, then follows h behind it the other way; a pulse
+//! standing still keeps the aim where the last motion left it. h is the servo's *effective*
+//! trail, not its deadband width D: a servo that re-aims only when the pulse is more than D
+//! from its aim, fed a ramp in steps of s µs (the Maestro steps once per 10 ms), trails by
+//! 0, s, 2s, … ⌊D/s⌋·s between re-aims, on average h = ⌊D/s⌋·s/2 (→ D/2 for a fine ramp;
+//! an HS-422, D ≈ 8 µs, at 3 µs or 6 µs per update: h = 3 µs). h = 0 is the model without
+//! hysteresis: the aim is the pulse.
 
 use serde::{Deserialize, Serialize};
 
@@ -29,11 +42,16 @@ pub struct ScannerMechanics {
     pub servo_gain_rad_per_us: f64,
     /// How long the shaft trails the pulse it is given.
     pub servo_lag_s: f64,
+    /// The servo's deadband hysteresis h, µs: the half-width of the play operator between the
+    /// pulse and the aim (see the module docs) — while the pulse moves, the shaft aims this
+    /// far behind it. Optional in the file (0: no hysteresis), for files from before it.
+    #[serde(default)]
+    pub servo_deadband_us: f64,
 }
 
 impl ScannerMechanics {
     /// The rig as drawn: mirror 90 mm ahead of and 20 mm above the axis, 0.1°/µs
-    /// (HS-422 class), no offset, no lag.
+    /// (HS-422 class), no offset, no lag, no deadband.
     pub fn nominal() -> Self {
         ScannerMechanics {
             dx_m: 0.090,
@@ -41,6 +59,7 @@ impl ScannerMechanics {
             servo_zero_rad: 0.0,
             servo_gain_rad_per_us: 0.001745,
             servo_lag_s: 0.0,
+            servo_deadband_us: 0.0,
         }
     }
 
@@ -66,8 +85,14 @@ impl ScannerMechanics {
         us_to_quarter_us(self.pulse_us(tilt_rad))
     }
 
+    /// The aim after the pulse moved to `pulse_us` from where the aim was, `aim_us`: the
+    /// play operator of half-width [`Self::servo_deadband_us`] ([`play_us`]).
+    pub fn aim_us(&self, aim_us: f64, pulse_us: f64) -> f64 {
+        play_us(aim_us, pulse_us, self.servo_deadband_us)
+    }
+
     /// Rejects non-finite values, a zero gain (no inverse: every pulse would give the same
-    /// angle) and a negative lag (the shaft cannot lead its command).
+    /// angle), a negative lag (the shaft cannot lead its command) and a negative deadband.
     pub fn validate(&self) -> Result<(), Error> {
         check::finite("dx_m", self.dx_m)?;
         check::finite("dz_m", self.dz_m)?;
@@ -79,8 +104,25 @@ impl ScannerMechanics {
                 "servo gain must not be zero (nominal 0.001745 rad/µs)",
             ));
         }
-        check::non_negative("servo_lag_s", "servo lag", self.servo_lag_s)
+        check::non_negative("servo_lag_s", "servo lag", self.servo_lag_s)?;
+        check::non_negative(
+            "servo_deadband_us",
+            "servo deadband",
+            self.servo_deadband_us,
+        )
     }
+}
+
+/// One step of the play (backlash) operator of half-width `half_width_us`: the output that was
+/// at `output_us` when the input moves (monotonically) to `input_us` — unchanged while within
+/// `half_width_us` of the input, else dragged along `half_width_us` behind it. Exact for a
+/// piecewise-monotonic input evaluated at its turning points. With a half-width of 0 it is the
+/// input.
+pub fn play_us(output_us: f64, input_us: f64, half_width_us: f64) -> f64 {
+    if half_width_us <= 0.0 {
+        return input_us;
+    }
+    output_us.clamp(input_us - half_width_us, input_us + half_width_us)
 }
 
 /// A Maestro value in ¼ µs as microseconds.
@@ -158,11 +200,47 @@ mod tests {
                     ..nominal
                 },
             ),
+            (
+                "servo_deadband_us",
+                ScannerMechanics {
+                    servo_deadband_us: -1.0,
+                    ..nominal
+                },
+            ),
+            (
+                "servo_deadband_us",
+                ScannerMechanics {
+                    servo_deadband_us: f64::NAN,
+                    ..nominal
+                },
+            ),
         ];
         for (field, s) in cases {
             assert_eq!(s.validate().expect_err(field).field_path(), Some(field));
         }
         assert!(nominal.validate().is_ok());
+    }
+
+    #[test]
+    fn play_trails_by_the_half_width_and_holds_through_a_reversal() {
+        let h = 3.0;
+        let mut aim = 1500.0;
+        let mut trace = Vec::new();
+        for pulse in [
+            1501.0, 1510.0, 1520.0, 1518.0, 1515.0, 1514.0, 1510.0, 1510.0,
+        ] {
+            aim = play_us(aim, pulse, h);
+            trace.push(aim);
+        }
+        // Up: 1 µs is within h of the start; then h behind. Back down: holds at 1517 until the
+        // pulse is 2h below its top (1514), then h above it; standing still keeps it.
+        assert_eq!(
+            trace,
+            [
+                1500.0, 1507.0, 1517.0, 1517.0, 1517.0, 1517.0, 1513.0, 1513.0
+            ]
+        );
+        assert_eq!(play_us(1490.0, 1512.5, 0.0), 1512.5);
     }
 
     proptest! {

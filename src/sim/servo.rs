@@ -67,6 +67,22 @@ impl ServoParams {
         self.gain_rad_per_us * (pulse_us - CENTRE_PULSE_US) + self.zero_rad
     }
 
+    /// The trail this servo's deadband leaves behind a ramp that the controller steps by
+    /// `step_us` per update, µs: the rig model's `servo_deadband_us` (the play operator's
+    /// half-width, see `crate::rig::ScannerMechanics`).
+    ///
+    /// The servo re-aims only when the pulse is more than `deadband_us` (D) from its aim, so
+    /// after each re-aim the pulse gets 0, s, 2s, … ahead of the aim, and the aim catches up at
+    /// the first k·s > D: k = ⌊D/s⌋ + 1 updates per cycle, a mean lead of ⌊D/s⌋·s/2 (→ D/2 as
+    /// s → 0; 0 once a single step exceeds D). The lag and rate limit act on the aim and add
+    /// to this (the lag: `time_constant_s` × speed). 0 for a non-positive or non-finite step.
+    pub fn effective_deadband_us(&self, step_us: f64) -> f64 {
+        if !(step_us.is_finite() && step_us > 0.0) {
+            return 0.0;
+        }
+        (self.deadband_us / step_us).floor() * step_us / 2.0
+    }
+
     /// Rejects parameters no servo has: non-finite values, zero gain, negative times or
     /// deadband, a non-positive rate limit.
     pub fn validate(&self) -> Result<(), InvalidServoParams> {
@@ -283,6 +299,74 @@ mod tests {
             pieces.step(MS);
         }
         assert!((whole.shaft_pulse_us() - pieces.shaft_pulse_us()).abs() < 1e-9);
+    }
+
+    /// The rig model's deadband term against the servo it stands for: a triangle sweep
+    /// stepped every 10 ms (as the Maestro steps it) at the sim's nodding speeds and others,
+    /// the shaft's mean offset behind the pulse `time_constant_s` earlier, on the steady parts
+    /// of each direction, sampled every millisecond.
+    #[test]
+    fn effective_deadband_is_the_mean_trail_of_a_stepped_ramp() {
+        let params = ServoParams::hs422();
+        // Updates the pulse is read back by: the lag of 20 ms.
+        let lag_updates = (params.time_constant_s / 0.010).round() as usize;
+        // ¼ µs per update: 30°/s and 60°/s at the nominal gain (12, 24), and others.
+        for speed_quarter_us in [4u16, 7, 12, 24, 33, 40] {
+            let step_us = f64::from(speed_quarter_us) / 4.0;
+            let (lo_us, hi_us) = (1200.0, 1800.0);
+            let far_us = (20.0 * step_us + 20.0).min(200.0);
+            let mut servo = settled_at(params, lo_us);
+            let mut pulses: Vec<f64> = Vec::new();
+            let (mut pulse, mut up) = (lo_us, true);
+            let (mut sum, mut count) = ([0.0; 2], [0usize; 2]);
+            for k in 0..4000usize {
+                pulse = if up {
+                    (pulse + step_us).min(hi_us)
+                } else {
+                    (pulse - step_us).max(lo_us)
+                };
+                let direction = if up { 1.0 } else { -1.0 };
+                let steady = pulse > lo_us + far_us && pulse < hi_us - far_us;
+                if pulse >= hi_us || pulse <= lo_us {
+                    up = !up;
+                }
+                pulses.push(pulse);
+                servo.command(Some(pulse));
+                // Sampled mid-millisecond: the midpoint rule, exact for the shaft's ramp.
+                for _ in 0..10 {
+                    servo.step(MS / 2);
+                    if let (true, Some(&lagged)) = (
+                        steady,
+                        k.checked_sub(lag_updates).and_then(|i| pulses.get(i)),
+                    ) {
+                        let i = usize::from(direction < 0.0);
+                        sum[i] += direction * (lagged - servo.shaft_pulse_us());
+                        count[i] += 1;
+                    }
+                    servo.step(MS / 2);
+                }
+            }
+            let expected = params.effective_deadband_us(step_us);
+            for i in 0..2 {
+                let mean = sum[i] / count[i] as f64;
+                eprintln!(
+                    "step {step_us} µs {}: mean trail {mean:.3} µs, model {expected:.3}",
+                    ["up", "down"][i]
+                );
+                assert!(
+                    (mean - expected).abs() < 0.15,
+                    "step {step_us} µs, {}: mean trail {mean:.3} µs, model {expected:.3}",
+                    ["up", "down"][i]
+                );
+            }
+        }
+        assert_eq!(params.effective_deadband_us(3.0), 3.0);
+        assert_eq!(params.effective_deadband_us(6.0), 3.0);
+        assert_eq!(params.effective_deadband_us(0.0), 0.0);
+        assert_eq!(
+            ServoParams::ideal(0.0017, 0.0).effective_deadband_us(3.0),
+            0.0
+        );
     }
 
     #[test]
