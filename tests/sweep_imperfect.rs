@@ -146,3 +146,61 @@ fn error_codes_never_become_points() {
     assert_eq!(codes, rec.counts.error_codes);
     assert_eq!(points, rec.counts.points);
 }
+
+/// The servo's deadband makes its shaft trail the pulse by a direction-dependent amount: a
+/// replay without it tilts the sweeps going up one way and those going down the other, and
+/// the floor seen by the two lies centimetres apart. With the calibration's deadband
+/// hysteresis (`servo_deadband_us`) both put it where it is.
+#[test]
+fn rising_and_falling_sweeps_put_the_floor_at_the_same_height() {
+    use scanrig::sim::scene::FLOOR_Z_M;
+    let session = session();
+    let bias = |calibration: &scanrig::rig::Calibration| {
+        let reader = LogReader::open(&[&session.path]).expect("readable");
+        let rec = reconstruct(&reader, calibration, &SweepOptions::default()).expect("replays");
+        // Mean signed height above the floor of floor points (the floor their nearest
+        // surface), for rising [0] and falling [1] sweeps.
+        let (mut sum, mut count) = ([0.0f64; 2], [0usize; 2]);
+        for sweep in &rec.sweeps {
+            let tilts: Vec<f64> = sweep.scan_tilts_rad.iter().flatten().copied().collect();
+            let (Some(first), Some(last)) = (tilts.first(), tilts.last()) else {
+                continue;
+            };
+            let i = usize::from(last < first);
+            for p in sweep.cloud.points_m.iter().filter(|p| !p[0].is_nan()) {
+                let p64 = p.map(f64::from);
+                let height = p64[2] - FLOOR_Z_M;
+                let (_, nearest) = session.scene.closest_surface(p64).expect("a scene");
+                if height.abs() < 0.05 && (height.abs() - nearest).abs() < 1e-6 {
+                    sum[i] += height;
+                    count[i] += 1;
+                }
+            }
+        }
+        assert!(count.iter().all(|&c| c > 1000), "floor points {count:?}");
+        [sum[0] / count[0] as f64, sum[1] / count[1] as f64]
+    };
+    let truth = session.calibration(false);
+    let without = bias(&scanrig::rig::Calibration {
+        scanner: scanrig::rig::ScannerMechanics {
+            servo_deadband_us: 0.0,
+            ..truth.scanner
+        },
+        ..truth.clone()
+    });
+    let with = bias(&truth);
+    eprintln!(
+        "floor height, rising / falling sweeps: without the deadband {:+.2} / {:+.2} mm \
+         (apart {:.2} mm); with {} us {:+.2} / {:+.2} mm (apart {:.2} mm)",
+        without[0] * 1e3,
+        without[1] * 1e3,
+        (without[0] - without[1]).abs() * 1e3,
+        truth.scanner.servo_deadband_us,
+        with[0] * 1e3,
+        with[1] * 1e3,
+        (with[0] - with[1]).abs() * 1e3,
+    );
+    assert!(truth.scanner.servo_deadband_us > 0.0);
+    assert!((with[0] - with[1]).abs() < 0.003, "{with:?}");
+    assert!(with.iter().all(|b| b.abs() < 0.003), "{with:?}");
+}

@@ -3,7 +3,22 @@
 //! `/servo/state` holds the controller's commanded pulse (Get Position), sampled somewhere
 //! between the request and the reply; the header stamp is their midpoint and is taken as the
 //! sampling instant. The pulse is interpolated linearly between polls, and the calibration's
-//! servo model gives the tilt: φ(t) = gain · (pulse(t − servo_lag_s) − 1500 µs) + zero.
+//! servo model gives the tilt: φ(t) = gain · (aim(t − servo_lag_s) − 1500 µs) + zero.
+//!
+//! The aim is the pulse through the servo's deadband hysteresis, the play operator of
+//! half-width h = `servo_deadband_us` (`crate::rig::play_us`), run over the polls in time
+//! order and, between two polls, from the earlier poll's aim to the interpolated pulse:
+//!
+//! * while the pulse moves, the aim is h behind it (φ −= gain·h·direction);
+//! * when it reverses, the aim holds where it was until the pulse has come back 2h, then
+//!   follows h behind it the other way — the shaft stands still through a reversal until
+//!   the pulse has crossed the deadband;
+//! * while it stands still, the aim stays where the last motion left it, h short of the pulse
+//!   the way it last moved;
+//! * at the first poll, and at the first after the pulses were off, the aim is the pulse (the
+//!   history that would say which side it is on is not in the record).
+//!
+//! h = 0 makes the aim the pulse.
 //!
 //! What the record cannot vouch for is reported rather than guessed:
 //!
@@ -71,6 +86,9 @@ pub struct TiltRecord {
     replies_ns: Vec<i64>,
     /// NaN while the pulses were off.
     pulse_us: Vec<f64>,
+    /// The servo's aim at each poll: the pulse through the deadband hysteresis (NaN while
+    /// the pulses were off).
+    aim_us: Vec<f64>,
     mechanics: ScannerMechanics,
     lag_ns: i64,
     max_gap_ns: i64,
@@ -99,11 +117,13 @@ impl TiltRecord {
             })
             .collect();
         let lag_s = mechanics.servo_lag_s.max(0.0);
+        let aim_us = aims(&pulse_us, &mechanics);
         let mut record = Self {
             stamps_ns,
             requests_ns,
             replies_ns,
             pulse_us,
+            aim_us,
             mechanics,
             lag_ns: seconds_to_ns(lag_s),
             max_gap_ns: seconds_to_ns(options.max_servo_gap_s),
@@ -151,8 +171,11 @@ impl TiltRecord {
         }
         let fraction = (command_ns - t0) as f64 / (t1 - t0) as f64;
         let pulse_us = p0 + fraction * (p1 - p0);
+        // Between two polls the pulse is monotonic: the play operator from the earlier poll's
+        // aim is exact.
+        let aim_us = self.mechanics.aim_us(self.aim_us[i], pulse_us);
         Ok(Tilt {
-            tilt_rad: self.mechanics.tilt_rad(pulse_us),
+            tilt_rad: self.mechanics.tilt_rad(aim_us),
             uncertainty_rad: self.uncertainty_rad(command_ns)?,
         })
     }
@@ -218,6 +241,23 @@ impl TiltRecord {
     }
 }
 
+/// The servo's aim at each poll of `pulse_us` (time order): the play operator of
+/// `mechanics`' deadband, restarted at the pulse after every stretch of pulses off.
+fn aims(pulse_us: &[f64], mechanics: &ScannerMechanics) -> Vec<f64> {
+    let mut aim = f64::NAN;
+    pulse_us
+        .iter()
+        .map(|&pulse| {
+            aim = if aim.is_nan() {
+                pulse
+            } else {
+                mechanics.aim_us(aim, pulse)
+            };
+            aim
+        })
+        .collect()
+}
+
 /// Each element folded with all before it.
 fn running(values: impl Iterator<Item = i64>, fold: fn(i64, i64) -> i64) -> Vec<i64> {
     let mut acc: Option<i64> = None;
@@ -273,6 +313,38 @@ mod tests {
         assert!((tilt.uncertainty_rad - 10.0 * m.servo_gain_rad_per_us).abs() < 1e-12);
         assert_eq!(record.at(4 * MS), Err(NoTilt::OutsideRecord));
         assert_eq!(record.at(25 * MS), Err(NoTilt::OutsideRecord));
+    }
+
+    #[test]
+    fn the_deadband_trails_the_motion_and_holds_through_a_reversal() {
+        let m = ScannerMechanics {
+            servo_deadband_us: 3.0,
+            ..mechanics(0.0)
+        };
+        // 1 µs per ms up to 1520 µs at 20 ms, down to 1500 µs at 40 ms, then still.
+        let pulse = |k: i64| 1500.0 + 20.0 - (k - 20).abs().min(20) as f64;
+        let samples: Vec<(i64, u16)> = (0..60)
+            .map(|k| (k, (4.0 * pulse(k.min(40))) as u16))
+            .collect();
+        let record = TiltRecord::new(polls(&samples), m, &SweepOptions::default());
+        let aim = |t_ms: f64| {
+            let tilt = record.at((t_ms * 1e6) as i64).expect("inside");
+            m.pulse_us(tilt.tilt_rad)
+        };
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        // Rising: 3 µs behind (after the first 3 µs, within the deadband of the start).
+        assert!(close(aim(2.0), 1500.0));
+        assert!(close(aim(10.5), 1507.5));
+        // The top is 1520 µs: the aim holds at 1517 until the pulse is back at 1514 (26 ms)…
+        assert!(close(aim(20.0), 1517.0));
+        assert!(close(aim(25.5), 1517.0));
+        // …then follows 3 µs above it, and stays 3 µs above where the pulse stops.
+        assert!(close(aim(30.0), 1513.0));
+        assert!(close(aim(50.0), 1503.0));
+        // Without the deadband the same record is the pulse itself.
+        let plain = TiltRecord::new(polls(&samples), mechanics(0.0), &SweepOptions::default());
+        let tilt = plain.at(30 * MS).expect("inside").tilt_rad;
+        assert!((tilt - m.tilt_rad(1510.0)).abs() < 1e-12);
     }
 
     #[test]
