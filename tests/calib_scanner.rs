@@ -23,13 +23,20 @@ fn realistic(speed_deg_per_s: f64, seconds: f64) -> Session {
     })
 }
 
-/// Records the two sessions into `$SCANRIG_DEV_DIR` for working on the estimator by hand.
+/// Records the two sessions into `$SCANRIG_DEV_DIR` for working on the estimator by hand (on
+/// the ideal rig when `$SCANRIG_DEV_IDEAL` is set).
 #[test]
 #[ignore = "a development helper"]
 fn dev_record_sessions() {
     let dir = std::path::PathBuf::from(std::env::var("SCANRIG_DEV_DIR").expect("SCANRIG_DEV_DIR"));
+    let ideal = std::env::var_os("SCANRIG_DEV_IDEAL").is_some();
     for speed in [30.0, 60.0] {
-        let session = realistic(speed, 9.0);
+        let session = record_session(&SessionConfig {
+            ideal,
+            seconds: 9.0,
+            poll_hz: 100.0,
+            sweep: Some(nodding(speed)),
+        });
         std::fs::copy(&session.path, dir.join(format!("nod{speed:.0}.mcap"))).expect("copied");
         session
             .truth
