@@ -161,7 +161,7 @@ fn every_parameter_is_within_its_target_or_flagged() {
 /// `mech`): the lever arm runs off and is held at nominal with a warning, the gain comes out
 /// 1–5 % low, the lag and zero vary between recordings.
 #[test]
-#[ignore = "not met yet: lever arm not estimated, gain 1-5 % low on the default scene"]
+#[ignore = "not met yet: lever arm not estimated, gain 1-5 % off on the default scene (with the deadband in the model)"]
 fn mechanics_within_the_issue_targets() {
     let fit = two_speed_fit();
     let truth = sessions()[0].calibration(false).scanner;

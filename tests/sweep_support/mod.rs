@@ -37,13 +37,13 @@ pub struct Session {
 }
 
 impl Session {
-    /// The truth as a calibration. An ideal rig's servo has no lag, but
-    /// `TrueRig::calibration` reports the realistic servo's time constant even then: use the
-    /// servo the rig really ran.
+    /// The truth as a calibration. An ideal rig's servo has no lag and no deadband: the
+    /// calibration says so whatever `truth` holds.
     pub fn calibration(&self, ideal: bool) -> Calibration {
         let mut calibration = self.truth.calibration();
         if ideal {
             calibration.scanner.servo_lag_s = 0.0;
+            calibration.scanner.servo_deadband_us = 0.0;
         }
         calibration
     }
