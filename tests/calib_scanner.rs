@@ -23,13 +23,20 @@ fn realistic(speed_deg_per_s: f64, seconds: f64) -> Session {
     })
 }
 
-/// Records the two sessions into `$SCANRIG_DEV_DIR` for working on the estimator by hand.
+/// Records the two sessions into `$SCANRIG_DEV_DIR` for working on the estimator by hand (on
+/// the ideal rig when `$SCANRIG_DEV_IDEAL` is set).
 #[test]
 #[ignore = "a development helper"]
 fn dev_record_sessions() {
     let dir = std::path::PathBuf::from(std::env::var("SCANRIG_DEV_DIR").expect("SCANRIG_DEV_DIR"));
+    let ideal = std::env::var_os("SCANRIG_DEV_IDEAL").is_some();
     for speed in [30.0, 60.0] {
-        let session = realistic(speed, 9.0);
+        let session = record_session(&SessionConfig {
+            ideal,
+            seconds: 9.0,
+            poll_hz: 100.0,
+            sweep: Some(nodding(speed)),
+        });
         std::fs::copy(&session.path, dir.join(format!("nod{speed:.0}.mcap"))).expect("copied");
         session
             .truth
@@ -100,7 +107,7 @@ fn two_speeds_estimate_lag_and_deadband_separately() {
         e[2],
         e[3],
         e[4],
-        fit.deadband_us,
+        fit.mechanics.servo_deadband_us,
         fit.std_dev,
         fit.residuals.rms,
         fit.warnings
@@ -118,9 +125,9 @@ fn two_speeds_estimate_lag_and_deadband_separately() {
     // yet.)
     // The HS-422's 8 µs deadband leaves the shaft a few µs behind a slow command.
     assert!(
-        fit.deadband_us > 0.0 && fit.deadband_us < 8.0,
+        fit.mechanics.servo_deadband_us > 0.0 && fit.mechanics.servo_deadband_us < 8.0,
         "{}",
-        fit.deadband_us
+        fit.mechanics.servo_deadband_us
     );
     assert!(fit.residuals.rms > 0.0 && fit.residuals.rms < 0.05);
 }
@@ -154,7 +161,7 @@ fn every_parameter_is_within_its_target_or_flagged() {
 /// `mech`): the lever arm runs off and is held at nominal with a warning, the gain comes out
 /// 1–5 % low, the lag and zero vary between recordings.
 #[test]
-#[ignore = "not met yet: lever arm not estimated, gain 1-5 % low on the default scene"]
+#[ignore = "not met yet: lever arm not estimated, gain 1-5 % off on the default scene (with the deadband in the model)"]
 fn mechanics_within_the_issue_targets() {
     let fit = two_speed_fit();
     let truth = sessions()[0].calibration(false).scanner;
@@ -189,7 +196,7 @@ fn one_speed_warns_that_lag_and_deadband_are_inseparable_and_zero_needs_a_refere
     assert!(kinds(MechanicsParameter::ServoZero).contains(&WarningKind::NotEstimated));
     assert!(!fit.estimated.contains(&MechanicsParameter::ServoDeadband));
     assert!(!fit.estimated.contains(&MechanicsParameter::ServoZero));
-    assert_eq!(fit.deadband_us, 0.0);
+    assert_eq!(fit.mechanics.servo_deadband_us, 0.0);
     assert_eq!(
         fit.mechanics.servo_zero_rad, 0.0,
         "zero keeps its start value"
