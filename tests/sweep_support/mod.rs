@@ -50,7 +50,16 @@ impl Session {
 }
 
 /// Records `config.seconds` of the virtual rig through the real recorder, in-process.
+///
+/// One session at a time per test binary: the rig and the recorder run in real time (1 kHz
+/// servo polls in the ideal tests), and two of them competing for two cores delay polls and
+/// commands enough to misplace a servo step (seen: a point 55 mm off in an ideal
+/// step-and-scan session while another session recorded beside it).
 pub fn record_session(config: &SessionConfig) -> Session {
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _turn = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = tempfile::tempdir().expect("temp dir");
     let scene = Scene {
         schedule: None,
