@@ -302,7 +302,9 @@ fn supervise(
     let tty = std::io::stderr().is_terminal();
     let mut last = (Instant::now(), counters.snapshot(), 0u64);
     let mut tick = 0u64;
-    let mut last_written = 0u64;
+    // Bytes written at each of the last ten ticks: the rate is taken over a second, since
+    // the writer hands a whole chunk (megabytes) to the disk within one tick.
+    let mut written_history: std::collections::VecDeque<u64> = std::collections::VecDeque::new();
     loop {
         std::thread::sleep(Duration::from_millis(100));
         if stop.load(Ordering::Relaxed) {
@@ -322,8 +324,13 @@ fn supervise(
         // the open chunk (held in memory until it closes) and a second of data still fit.
         let free = status::free_bytes(dir);
         let written = counters.bytes_written.load(Ordering::Relaxed);
-        let rate = written.saturating_sub(last_written) * 10;
-        last_written = written;
+        written_history.push_back(written);
+        if written_history.len() > 11 {
+            written_history.pop_front();
+        }
+        let oldest = written_history.front().copied().unwrap_or(written);
+        let ticks = (written_history.len() - 1).max(1) as u64;
+        let rate = written.saturating_sub(oldest) * 10 / ticks;
         let margin = reserve + WriterOptions::default().chunk_size + rate;
         if free.is_some_and(|f| f <= margin) {
             eprintln!(
