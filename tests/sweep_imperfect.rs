@@ -200,7 +200,18 @@ fn rising_and_falling_sweeps_put_the_floor_at_the_same_height() {
         with[1] * 1e3,
         (with[0] - with[1]).abs() * 1e3,
     );
+    // Seen over runs: 11–20 mm apart without the term, 1.2–4.4 mm with it (what is left is
+    // the session's poll phase against the Maestro's 10 ms steps, which varies per run and
+    // which one effective h cannot follow).
     assert!(truth.scanner.servo_deadband_us > 0.0);
-    assert!((with[0] - with[1]).abs() < 0.003, "{with:?}");
-    assert!(with.iter().all(|b| b.abs() < 0.003), "{with:?}");
+    let (apart_without, apart_with) = ((without[0] - without[1]).abs(), (with[0] - with[1]).abs());
+    assert!(
+        apart_without > 0.008,
+        "the deadband shows without its term: {without:?}"
+    );
+    assert!(
+        apart_with < 0.005 && apart_with < 0.35 * apart_without,
+        "{with:?} vs {without:?}"
+    );
+    assert!(with.iter().all(|b| b.abs() < 0.005), "{with:?}");
 }
