@@ -234,26 +234,46 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
     };
 
     let bar = progress_bar(selected.len() as u64, options.progress);
-    let mut report_counts = BeamCounts::default();
-    let mut colour = ColourCounts::default();
-    let (mut sweeps, mut points, mut frames_used) = (0, 0, 0);
     let batch = (2 * rayon::current_num_threads()).max(1);
     let jobs: Vec<(usize, &frames::SweepFrames)> = selected.iter().copied().zip(&frames).collect();
-    for batch_jobs in jobs.chunks(batch) {
-        let built: Vec<(ProcessedSweep, ColourCounts)> = batch_jobs
-            .par_iter()
-            .filter_map(|&(i, frames)| replay.build(i).map(|sweep| fusing.fuse(sweep, frames)))
-            .collect::<Result<_, _>>()?;
-        for (processed, counts) in &built {
-            outputs.write_sweep(processed, &calibration.camera_from_rig)?;
-            sweeps += 1;
-            points += processed.sweep.counts.points;
-            colour += *counts;
-            frames_used += usize::from(processed.image.is_some());
-            report_counts += processed.sweep.counts;
+    // The writer (MCAP chunks, PLY/PCD/PNG files, rerun) runs on its own thread while rayon
+    // builds and fuses the next batch; one batch waits between them at most.
+    let (sender, receiver) = crossbeam_channel::bounded::<Vec<(ProcessedSweep, ColourCounts)>>(1);
+    let camera_from_rig = calibration.camera_from_rig;
+    let (outputs, totals) = std::thread::scope(|scope| {
+        let bar = &bar;
+        let writer = scope.spawn(move || -> Result<_, ProcessError> {
+            let mut totals = Totals::default();
+            for built in receiver {
+                for (processed, counts) in &built {
+                    outputs.write_sweep(processed, &camera_from_rig)?;
+                    totals.add(processed, *counts);
+                }
+                bar.inc(built.len() as u64);
+            }
+            Ok((outputs, totals))
+        });
+        for batch_jobs in jobs.chunks(batch) {
+            let built: Vec<(ProcessedSweep, ColourCounts)> = batch_jobs
+                .par_iter()
+                .filter_map(|&(i, frames)| replay.build(i).map(|sweep| fusing.fuse(sweep, frames)))
+                .collect::<Result<_, _>>()?;
+            if sender.send(built).is_err() {
+                break; // the writer stopped on an error, which its join returns
+            }
         }
-        bar.inc(batch_jobs.len() as u64);
-    }
+        drop(sender);
+        writer
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })?;
+    let Totals {
+        sweeps,
+        points,
+        colour,
+        counts: report_counts,
+        frames_used,
+    } = totals;
     bar.finish_and_clear();
     let tilts: Vec<(i64, f64)> = replay.tilt_samples().collect();
     let residuals: Vec<(i64, f64)> = replay.scan_clock_residuals().collect();
@@ -274,6 +294,26 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
         elapsed_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// What the written sweeps add up to.
+#[derive(Default)]
+struct Totals {
+    sweeps: usize,
+    points: usize,
+    colour: ColourCounts,
+    counts: BeamCounts,
+    frames_used: usize,
+}
+
+impl Totals {
+    fn add(&mut self, processed: &ProcessedSweep, colour: ColourCounts) {
+        self.sweeps += 1;
+        self.points += processed.sweep.counts.points;
+        self.colour += colour;
+        self.frames_used += usize::from(processed.image.is_some());
+        self.counts += processed.sweep.counts;
+    }
 }
 
 /// What every sweep is fused with.
