@@ -96,7 +96,9 @@ fn ideal_points_lie_on_the_scene_within_1_mm() {
     // 100 ppm fast.
     let true_period_s = session.truth.scan_period_ms * 1e-3 / (1.0 + session.truth.urg_clock.drift);
     assert!(
-        (rec.period_s - true_period_s).abs() < 1e-6,
+        // 3 µs (120 ppm): a 10 s session of 1 ms counter ticks pins the period to a few µs,
+        // and the nominal 25 ms is 7.5 µs off the truth.
+        (rec.period_s - true_period_s).abs() < 3e-6,
         "{}",
         rec.period_s
     );
