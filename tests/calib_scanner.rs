@@ -1,6 +1,8 @@
 //! Scanner-mechanics calibration on the virtual rig: sessions recorded through the real
-//! recorder at two nodding speeds, calibrated from the nominal mechanics, compared with the
-//! simulator's truth.
+//! recorder at two nodding speeds, the servo polled at 1 kHz (as the README asks of
+//! calibration sessions: at 100 Hz the lag carries the polls' unknown phase against the
+//! controller's 10 ms steps), calibrated with the floor level and the walls plumb, compared
+//! with the simulator's truth.
 
 mod sweep_support;
 
@@ -14,11 +16,14 @@ fn nodding(speed_deg_per_s: f64) -> String {
     )
 }
 
+/// Servo polls per second in calibration sessions.
+const POLL_HZ: f64 = 1000.0;
+
 fn realistic(speed_deg_per_s: f64, seconds: f64) -> Session {
     record_session(&SessionConfig {
         ideal: false,
         seconds,
-        poll_hz: 100.0,
+        poll_hz: POLL_HZ,
         sweep: Some(nodding(speed_deg_per_s)),
     })
 }
@@ -34,7 +39,7 @@ fn dev_record_sessions() {
         let session = record_session(&SessionConfig {
             ideal,
             seconds: 9.0,
-            poll_hz: 100.0,
+            poll_hz: POLL_HZ,
             sweep: Some(nodding(speed)),
         });
         std::fs::copy(&session.path, dir.join(format!("nod{speed:.0}.mcap"))).expect("copied");
@@ -61,24 +66,27 @@ fn sessions() -> &'static [Session; 2] {
     SESSIONS.get_or_init(|| [realistic(30.0, 9.0), realistic(60.0, 7.0)])
 }
 
-fn floor_level() -> ScannerOptions {
+/// The room's references: the floor level, the walls plumb.
+fn room_references() -> ScannerOptions {
     ScannerOptions {
         floor_level: true,
+        walls_plumb: true,
         ..ScannerOptions::default()
     }
+}
+
+fn fit_both(start: &ScannerMechanics, options: &ScannerOptions) -> ScannerFit {
+    let readers: Vec<LogReader> = sessions()
+        .iter()
+        .map(|s| LogReader::open(&[&s.path]).expect("readable"))
+        .collect();
+    calibrate_scanner(&readers, start, options).expect("calibrates")
 }
 
 /// The fit of both sessions from the nominal mechanics, computed once.
 fn two_speed_fit() -> &'static ScannerFit {
     static FIT: OnceLock<ScannerFit> = OnceLock::new();
-    FIT.get_or_init(|| {
-        let readers: Vec<LogReader> = sessions()
-            .iter()
-            .map(|s| LogReader::open(&[&s.path]).expect("readable"))
-            .collect();
-        calibrate_scanner(&readers, &ScannerMechanics::nominal(), &floor_level())
-            .expect("calibrates")
-    })
+    FIT.get_or_init(|| fit_both(&ScannerMechanics::nominal(), &room_references()))
 }
 
 /// The estimate's errors against the truth: dx, dz (mm), gain (%), zero (°), lag (ms).
@@ -121,8 +129,6 @@ fn two_speeds_estimate_lag_and_deadband_separately() {
         "{:?}",
         fit.warnings
     );
-    // (The lag's and zero's accuracy: `mechanics_within_the_issue_targets`, not met reliably
-    // yet.)
     // The HS-422's 8 µs deadband leaves the shaft a few µs behind a slow command.
     assert!(
         fit.mechanics.servo_deadband_us > 0.0 && fit.mechanics.servo_deadband_us < 8.0,
@@ -135,7 +141,6 @@ fn two_speeds_estimate_lag_and_deadband_separately() {
 /// Never a silently wrong estimate: each parameter is within the issue's target of the truth
 /// (dx, dz 3 mm, gain 0.5 %, zero 0.2°, lag 5 ms), or a warning names it.
 #[test]
-#[ignore = "not met yet: on some recordings the lag comes out 8 ms off without a warning"]
 fn every_parameter_is_within_its_target_or_flagged() {
     let fit = two_speed_fit();
     let truth = sessions()[0].calibration(false).scanner;
@@ -157,16 +162,46 @@ fn every_parameter_is_within_its_target_or_flagged() {
     }
 }
 
-/// The issue's accuracy targets. Not met yet on the default scene (see the report on branch
-/// `mech`): the lever arm runs off and is held at nominal with a warning, the gain comes out
-/// 1–5 % low, the lag and zero vary between recordings.
+/// The issue's accuracy targets from the nominal start. Not met for dx: the default scene
+/// holds it only weakly (σ ≈ 2.5 mm even on the ideal rig: its effect on walls is the gain's,
+/// on the floor the zero's), and on realistic data the fit runs it to the edge of the
+/// plausible, so it is held at its start and flagged (`every_parameter_is_within_its_target_or_flagged`).
 #[test]
-#[ignore = "not met yet: lever arm not estimated, gain 1-5 % off on the default scene (with the deadband in the model)"]
+#[ignore = "not met: dx is not observable enough in the default scene (held at nominal, 3.5 mm off, with a warning)"]
 fn mechanics_within_the_issue_targets() {
-    let fit = two_speed_fit();
+    assert_within_targets(two_speed_fit());
+}
+
+/// The issue's targets with the lever arm measured with a ruler (truth + 1 mm, − 1 mm) and
+/// held (`--hold dx,dz`): the servo terms come out within theirs. (From planes alone dz is
+/// weak on realistic data, σ ≈ 5 mm, and flagged: see
+/// `every_parameter_is_within_its_target_or_flagged`.)
+#[test]
+fn servo_within_the_issue_targets_with_a_measured_lever_arm() {
+    let truth = sessions()[0].calibration(false).scanner;
+    let measured = ScannerMechanics {
+        dx_m: truth.dx_m + 0.001,
+        dz_m: truth.dz_m - 0.001,
+        ..ScannerMechanics::nominal()
+    };
+    let options = ScannerOptions {
+        hold: vec![MechanicsParameter::Dx, MechanicsParameter::Dz],
+        ..room_references()
+    };
+    let fit = fit_both(&measured, &options);
+    assert!(!fit.estimated.contains(&MechanicsParameter::Dx));
+    assert!(
+        fit.warnings
+            .iter()
+            .any(|w| w.parameter == MechanicsParameter::Dz && w.kind == WarningKind::NotEstimated)
+    );
+    assert_within_targets(&fit);
+}
+
+fn assert_within_targets(fit: &ScannerFit) {
     let truth = sessions()[0].calibration(false).scanner;
     let e = errors(fit, &truth);
-    eprintln!("errors {e:?}");
+    eprintln!("errors {e:?}; warnings {:#?}", fit.warnings);
     assert!(e[0].abs() < 3.0, "dx {} mm", e[0]);
     assert!(e[1].abs() < 3.0, "dz {} mm", e[1]);
     assert!(e[2].abs() < 0.5, "gain {} %", e[2]);
@@ -215,7 +250,7 @@ fn bad_input_gives_clear_errors() {
         },
     );
     let reader = LogReader::open(&[&no_servo]).expect("readable");
-    let e = calibrate_scanner(&[reader], &ScannerMechanics::nominal(), &floor_level())
+    let e = calibrate_scanner(&[reader], &ScannerMechanics::nominal(), &room_references())
         .expect_err("no servo record");
     assert!(
         matches!(e, ScannerError::Sweep(SweepError::NoServoRecord { .. })),
@@ -224,7 +259,7 @@ fn bad_input_gives_clear_errors() {
     assert!(e.to_string().contains("/servo/state"), "{e}");
 
     let reader = LogReader::open(&[&session.path]).expect("readable");
-    let mut options = floor_level();
+    let mut options = room_references();
     options.planes.min_points = 10_000_000;
     let e = calibrate_scanner(&[reader], &ScannerMechanics::nominal(), &options)
         .expect_err("no planes");
@@ -251,7 +286,14 @@ fn the_cli_writes_the_calibration_and_prints_json() {
     let [slow, fast] = sessions();
     let out = slow.dir.path().join("calibration.toml");
     let output = std::process::Command::new(env!("CARGO_BIN_EXE_scanrig"))
-        .args(["calibrate", "scanner", "--floor-level", "--json", "--mcap"])
+        .args([
+            "calibrate",
+            "scanner",
+            "--floor-level",
+            "--walls-plumb",
+            "--json",
+            "--mcap",
+        ])
         .arg(&slow.path)
         .arg(&fast.path)
         .arg("-o")
@@ -306,6 +348,14 @@ fn the_cli_writes_the_calibration_and_prints_json() {
         }
     }
     assert!(json["warnings"].is_array());
+    let references: Vec<&str> = json["planes"]
+        .as_array()
+        .expect("planes")
+        .iter()
+        .filter_map(|p| p["reference"].as_str())
+        .collect();
+    assert_eq!(references.iter().filter(|r| **r == "level").count(), 1);
+    assert!(references.contains(&"plumb"), "{references:?}");
     let calibration = Calibration::load(&out).expect("a valid calibration file");
     assert!((calibration.scanner.dx_m - json["dx_m"].as_f64().unwrap_or(f64::NAN)).abs() < 1e-12);
     let estimation = &calibration.estimation[&Section::Scanner];

@@ -63,6 +63,8 @@ use crate::log::LogReader;
 use crate::rig::{
     CENTRE_PULSE_US, Calibration, Estimation, InputFile, Residuals, ScannerMechanics, rfc3339_utc,
 };
+use crate::servo::maestro::UPDATE_PERIOD;
+use crate::sweep::command::{CommandTrack, smoothing_window_s};
 use crate::sweep::{OrganizedSweep, RangeNoise, RawBeam, Replay, SweepError, SweepOptions};
 
 /// The method name in `[estimation.scanner]`.
@@ -107,6 +109,27 @@ impl MechanicsParameter {
             MechanicsParameter::ServoLag => "servo_lag_s",
             MechanicsParameter::ServoDeadband => "servo_deadband_us",
         }
+    }
+}
+
+impl std::str::FromStr for MechanicsParameter {
+    type Err = String;
+
+    /// Its [`MechanicsParameter::name`], with or without the unit (`dx_m` or `dx`).
+    fn from_str(text: &str) -> Result<Self, String> {
+        MechanicsParameter::ALL
+            .into_iter()
+            .find(|p| {
+                let name = p.name();
+                text == name || name.rsplit_once('_').is_some_and(|(stem, _)| text == stem)
+            })
+            .ok_or_else(|| {
+                let names: Vec<&str> = MechanicsParameter::ALL.iter().map(|p| p.name()).collect();
+                format!(
+                    "no mechanics parameter {text:?} (one of {})",
+                    names.join(", ")
+                )
+            })
     }
 }
 
@@ -177,6 +200,14 @@ pub struct ScannerOptions {
     /// Take the floor (the lowest large horizontal plane) as level and estimate the servo
     /// zero against it. Off: zero keeps its start value.
     pub floor_level: bool,
+    /// Take the near-vertical planes (walls, the sides of boxes and furniture) as plumb: their
+    /// normals held horizontal. A wrong dz tilts the sweep's image of a wall by an angle that
+    /// plane fits absorb; held plumb, the wall's tilt shows dz (and, with walls at different
+    /// distances, the zero). For indoor scenes; off where walls lean.
+    pub walls_plumb: bool,
+    /// Parameters kept at their start values (measured otherwise, e.g. the lever arm with a
+    /// ruler, where the scene holds them only weakly).
+    pub hold: Vec<MechanicsParameter>,
     /// Replay options (servo channel, range filters, noise model).
     pub sweep: SweepOptions,
     /// Plane segmentation.
@@ -218,6 +249,8 @@ impl Default for ScannerOptions {
     fn default() -> Self {
         ScannerOptions {
             floor_level: false,
+            walls_plumb: false,
+            hold: Vec::new(),
             sweep: SweepOptions::default(),
             planes: PlaneOptions::default(),
             block_beams: 12,
@@ -245,8 +278,20 @@ pub struct FittedPlane {
     pub beams: usize,
     /// RMS point-to-plane distance, m.
     pub rms_m: f64,
-    /// The floor held level (normal along −z).
-    pub level_floor: bool,
+    /// What the fit assumed of its orientation.
+    pub reference: PlaneReference,
+}
+
+/// What a plane's orientation is held to in the fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlaneReference {
+    /// Free: only planarity.
+    Free,
+    /// The floor, held level (normal along −z): [`ScannerOptions::floor_level`].
+    Level,
+    /// Held plumb (normal horizontal): [`ScannerOptions::walls_plumb`].
+    Plumb,
 }
 
 /// The result of [`calibrate_scanner`].
@@ -364,6 +409,9 @@ const MIN_INCIDENCE_FACTOR: f64 = 0.15;
 const OBJECT_SIGMAS: f64 = 4.0;
 /// Planes whose normal is within about 10° of the tilt axis are left out.
 const AXIS_FACING_COS: f64 = 0.985;
+/// With [`ScannerOptions::walls_plumb`], planes whose normal is within this of horizontal
+/// (under the round's start mechanics) are held plumb.
+const PLUMB_WITHIN_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
 /// A merged plane needs at least this many beams to be fitted.
 const MIN_PLANE_BEAMS: usize = 30;
 
@@ -402,83 +450,6 @@ pub fn calibrate_scanner(
     fit_recordings(&data, start, options, &files)
 }
 
-/// The polled command pulses of one recording, on seconds since its first poll.
-#[derive(Debug, Clone)]
-struct Track {
-    epoch_ns: i64,
-    t_s: Vec<f64>,
-    /// NaN while the pulses were off.
-    pulse_us: Vec<f64>,
-}
-
-impl Track {
-    fn new(samples: impl Iterator<Item = (i64, f64)>) -> Track {
-        let samples: Vec<(i64, f64)> = samples.collect();
-        let epoch_ns = samples.first().map_or(0, |s| s.0);
-        Track {
-            epoch_ns,
-            t_s: samples
-                .iter()
-                .map(|s| (s.0 - epoch_ns) as f64 * 1e-9)
-                .collect(),
-            pulse_us: samples.iter().map(|s| s.1).collect(),
-        }
-    }
-
-    fn seconds(&self, t_ns: i64) -> f64 {
-        (t_ns - self.epoch_ns) as f64 * 1e-9
-    }
-
-    /// The interpolated pulse at `t`; `None` outside the record, across a gap or while off.
-    fn pulse(&self, t: f64) -> Option<f64> {
-        let after = self.t_s.partition_point(|&s| s <= t);
-        let i = after.checked_sub(1)?;
-        let (t0, t1) = (self.t_s[i], *self.t_s.get(after)?);
-        let (p0, p1) = (self.pulse_us[i], self.pulse_us[after]);
-        if t1 - t0 > MAX_POLL_GAP_S || p0.is_nan() || p1.is_nan() {
-            return None;
-        }
-        Some(p0 + (t - t0) / (t1 - t0) * (p1 - p0))
-    }
-
-    /// Whether the pulse is defined all the way from `a` to `b`.
-    fn covers(&self, a: f64, b: f64) -> bool {
-        let lo = self.t_s.partition_point(|&s| s <= a);
-        let hi = self.t_s.partition_point(|&s| s < b);
-        if lo == 0 || hi >= self.t_s.len() {
-            return false;
-        }
-        (lo - 1..=hi).all(|i| {
-            !self.pulse_us[i].is_nan()
-                && (i == lo - 1 || self.t_s[i] - self.t_s[i - 1] <= MAX_POLL_GAP_S)
-        })
-    }
-
-    /// The command's mean speed from `a` to `b`, µs/s.
-    fn speed(&self, a: f64, b: f64) -> Option<f64> {
-        Some((self.pulse(b)? - self.pulse(a)?) / (b - a))
-    }
-
-    /// The direction the command last moved in before `t` (within two seconds), for a
-    /// servo standing still: its deadband left the shaft short of the command that way.
-    fn last_direction(&self, t: f64) -> f64 {
-        let Some(now) = self.pulse(t) else {
-            return 0.0;
-        };
-        let end = self.t_s.partition_point(|&s| s <= t);
-        for i in (0..end).rev() {
-            if t - self.t_s[i] > 2.0 || self.pulse_us[i].is_nan() {
-                break;
-            }
-            let d = now - self.pulse_us[i];
-            if d.abs() > 0.5 {
-                return d.signum();
-            }
-        }
-        0.0
-    }
-}
-
 /// A beam as the fit uses it.
 #[derive(Debug, Clone, Copy)]
 struct Beam {
@@ -487,7 +458,7 @@ struct Beam {
     along_m: f64,
     across_m: f64,
     sigma_m: f64,
-    /// Seconds on its recording's [`Track`].
+    /// Seconds on its recording's [`CommandTrack`].
     t_s: f64,
     /// The motion's sign (deadband offset against it); 0 with no motion on record.
     direction: f64,
@@ -508,13 +479,13 @@ struct SweepBeams {
 
 #[derive(Debug, Clone)]
 struct Recording {
-    track: Track,
+    track: CommandTrack,
     sweeps: Vec<SweepBeams>,
 }
 
 impl Recording {
     fn from_replay(replay: &Replay, start_lag_s: f64, noise: RangeNoise) -> Recording {
-        let track = Track::new(replay.tilt_record().samples());
+        let track = CommandTrack::new(replay.tilt_record().samples(), MAX_POLL_GAP_S);
         let sweeps = (0..replay.spans().len())
             .filter_map(|i| replay.raw_beams(i))
             .map(|raw| sweep_beams(&track, &raw, start_lag_s, noise))
@@ -526,7 +497,7 @@ impl Recording {
 
 /// The beams of `raw` whose servo record covers every lag the fit may try, classified.
 fn sweep_beams(
-    track: &Track,
+    track: &CommandTrack,
     raw: &crate::sweep::RawSweep,
     start_lag_s: f64,
     noise: RangeNoise,
@@ -618,9 +589,9 @@ fn mechanics_vector(m: &ScannerMechanics) -> Mechanics {
 
 /// The tilt of `beam` under `m`, with the command pulse's offset from centre (∂φ/∂gain);
 /// `None` where the servo record has no pulse.
-fn tilt(m: &Mechanics, track: &Track, beam: &Beam) -> Option<(f64, f64)> {
+fn tilt(m: &Mechanics, track: &CommandTrack, beam: &Beam) -> Option<(f64, f64)> {
     let lag = m[4].clamp(LAG_RANGE_S.0, LAG_RANGE_S.1);
-    let pulse = track.pulse(beam.t_s - lag)?;
+    let pulse = track.smoothed(beam.t_s - lag, smoothing_window_s(lag))?;
     let offset_us = pulse - CENTRE_PULSE_US - beam.direction * m[5];
     Some((m[2] * offset_us + m[3], offset_us))
 }
@@ -633,7 +604,7 @@ fn point(m: &Mechanics, beam: &Beam, phi: f64) -> Vector3<f64> {
 }
 
 /// One sweep's beams through `m` as an organized cloud, for segmentation.
-fn cloud(m: &Mechanics, track: &Track, sweep: &SweepBeams) -> OrganizedSweep {
+fn cloud(m: &Mechanics, track: &CommandTrack, sweep: &SweepBeams) -> OrganizedSweep {
     let cells = sweep.rows * sweep.width;
     let mut points_m = vec![[f32::NAN; 3]; cells];
     for beam in &sweep.beams {
@@ -675,6 +646,7 @@ struct Cluster {
     /// The union of its segments' boxes, m.
     bounds_m: [[f64; 3]; 2],
     members: Vec<Observation>,
+    reference: PlaneReference,
 }
 
 /// Whether two boxes overlap once each is widened by `margin_m`.
@@ -823,6 +795,7 @@ fn segment(data: &[Recording], m: &Mechanics, options: &ScannerOptions) -> Vec<C
                 plane,
                 bounds_m,
                 members,
+                reference: PlaneReference::Free,
             }),
         }
     }
@@ -902,7 +875,6 @@ fn find_floor(data: &[Recording], m: &Mechanics, clusters: &[Cluster]) -> Option
 struct PlaneProblem<'a> {
     data: &'a [Recording],
     clusters: &'a [Cluster],
-    floor: Option<usize>,
     free: Vec<MechanicsParameter>,
     fixed: Mechanics,
     /// The round's start, the centre of [`Self::plausible`].
@@ -950,7 +922,8 @@ impl PlaneProblem<'_> {
             .map(|(_, w)| w)
             .sum::<f64>()
             .max(f64::MIN_POSITIVE);
-        if self.floor == Some(k) {
+        let reference = self.clusters[k].reference;
+        if reference == PlaneReference::Level {
             let normal = Vector3::new(0.0, 0.0, -1.0);
             let offset = points.iter().map(|(p, w)| -p.z * w).sum::<f64>() / total;
             return (normal, offset);
@@ -963,6 +936,34 @@ impl PlaneProblem<'_> {
             c[2] += p.z * w;
         }
         let centroid = Vector3::new(c[0] / total, c[1] / total, c[2] / total);
+        let orient = |normal: Vector3<f64>| {
+            // A consistent orientation: the residuals' signs must not flip between
+            // evaluations.
+            let normal = if normal.dot(&Vector3::from(self.clusters[k].plane.normal)) < 0.0 {
+                -normal
+            } else {
+                normal
+            };
+            (normal, normal.dot(&centroid))
+        };
+        if reference == PlaneReference::Plumb {
+            // The normal in the horizontal plane: the smaller eigenvector of the horizontal
+            // scatter.
+            let mut sums = [0.0; 3];
+            for (p, w) in points {
+                let (x, y) = (p.x - centroid.x, p.y - centroid.y);
+                sums[0] += w * x * x;
+                sums[1] += w * x * y;
+                sums[2] += w * y * y;
+            }
+            let scatter = nalgebra::Matrix2::new(sums[0], sums[1], sums[1], sums[2]);
+            let eigen = nalgebra::SymmetricEigen::new(scatter);
+            let n = eigen
+                .eigenvectors
+                .column(eigen.eigenvalues.imin())
+                .into_owned();
+            return orient(Vector3::new(n[0], n[1], 0.0));
+        }
         let mut sums = [0.0; 6];
         for (p, w) in points {
             let (x, y, z) = (p.x - centroid.x, p.y - centroid.y, p.z - centroid.z);
@@ -977,13 +978,12 @@ impl PlaneProblem<'_> {
             sums[0], sums[1], sums[2], sums[1], sums[3], sums[4], sums[2], sums[4], sums[5],
         );
         let eigen = nalgebra::SymmetricEigen::new(scatter);
-        let smallest = eigen.eigenvalues.imin();
-        let mut normal: Vector3<f64> = eigen.eigenvectors.column(smallest).into_owned();
-        // A consistent orientation: the residuals' signs must not flip between evaluations.
-        if normal.dot(&Vector3::from(self.clusters[k].plane.normal)) < 0.0 {
-            normal = -normal;
-        }
-        (normal, normal.dot(&centroid))
+        orient(
+            eigen
+                .eigenvectors
+                .column(eigen.eigenvalues.imin())
+                .into_owned(),
+        )
     }
 
     /// Every cluster's best plane under `params`.
@@ -1159,7 +1159,6 @@ fn fit_round(
     m: &Mechanics,
     mut free: Vec<MechanicsParameter>,
     clusters: &[Cluster],
-    floor: Option<usize>,
     options: &ScannerOptions,
 ) -> Result<RoundFit, ScannerError> {
     let solve_options = SolveOptions {
@@ -1183,7 +1182,7 @@ fn fit_round(
             (data, origin),
             &m,
             servo,
-            (clusters, floor),
+            clusters,
             &solve_options,
             &mut unobservable,
         )?;
@@ -1194,7 +1193,7 @@ fn fit_round(
         (data, origin),
         &m,
         free,
-        (clusters, floor),
+        clusters,
         &solve_options,
         &mut unobservable,
     )
@@ -1206,7 +1205,7 @@ fn solve_free(
     (data, origin): (&[Recording], &Mechanics),
     m: &Mechanics,
     mut free: Vec<MechanicsParameter>,
-    (clusters, floor): (&[Cluster], Option<usize>),
+    clusters: &[Cluster],
     solve_options: &SolveOptions,
     unobservable: &mut Vec<MechanicsParameter>,
 ) -> Result<RoundFit, ScannerError> {
@@ -1218,7 +1217,6 @@ fn solve_free(
         let problem = PlaneProblem {
             data,
             clusters,
-            floor,
             free: free.clone(),
             fixed: m,
             start: *origin,
@@ -1229,6 +1227,7 @@ fn solve_free(
                 let fitted = problem.mechanics(&fit.params);
                 if let Some(i) = free.iter().position(|&p| at_bound(p, &fitted, origin)) {
                     let p = free.remove(i);
+                    tracing::debug!("{p} ran to the edge of the plausible: {fitted:?}");
                     unobservable.push(p);
                     m = fitted;
                     m[p as usize] = origin[p as usize];
@@ -1288,7 +1287,7 @@ fn fit_recordings(
         MechanicsParameter::Dz,
         MechanicsParameter::ServoGain,
     ];
-    if options.floor_level {
+    if options.floor_level || options.walls_plumb {
         free.push(MechanicsParameter::ServoZero);
     } else {
         warnings.push(ObservabilityWarning {
@@ -1350,12 +1349,22 @@ fn fit_recordings(
         ]),
     }
 
+    for parameter in &options.hold {
+        if free.contains(parameter) {
+            warnings.push(ObservabilityWarning {
+                parameter: *parameter,
+                kind: WarningKind::NotEstimated,
+                message: "held at its start value, as asked".into(),
+            });
+        }
+    }
+    free.retain(|p| !options.hold.contains(p));
     let origin = mechanics_vector(start);
     let mut m = origin;
-    let mut last: Option<(RoundFit, Vec<Cluster>, Option<usize>)> = None;
+    let mut last: Option<(RoundFit, Vec<Cluster>)> = None;
     for _ in 0..options.rounds.max(1) {
         let clock = std::time::Instant::now();
-        let clusters = segment(data, &m, options);
+        let mut clusters = segment(data, &m, options);
         tracing::debug!("segmented in {:.1} s", clock.elapsed().as_secs_f64());
         if clusters.is_empty() {
             return Err(ScannerError::NoPlanes {
@@ -1363,41 +1372,33 @@ fn fit_recordings(
                 min_points: options.planes.min_points,
             });
         }
-        let floor = if options.floor_level {
-            Some(
-                find_floor(data, &m, &clusters).ok_or_else(|| ScannerError::NoFloor {
-                    files: files.into(),
-                })?,
-            )
-        } else {
-            None
-        };
+        if options.floor_level {
+            let floor = find_floor(data, &m, &clusters).ok_or_else(|| ScannerError::NoFloor {
+                files: files.into(),
+            })?;
+            clusters[floor].reference = PlaneReference::Level;
+        }
+        if options.walls_plumb {
+            for c in &mut clusters {
+                if c.plane.normal[2].abs() < PLUMB_WITHIN_RAD.sin() {
+                    c.reference = PlaneReference::Plumb;
+                }
+            }
+        }
         for (k, c) in clusters.iter().enumerate() {
             tracing::debug!(
-                "plane {k}: normal {:?} offset {:.3} m, {} beams{}",
+                "plane {k}: normal {:?} offset {:.3} m, {} beams, {:?}",
                 c.plane.normal,
                 c.plane.offset_m,
                 c.members.len(),
-                if floor == Some(k) {
-                    " (level floor)"
-                } else {
-                    ""
-                }
+                c.reference
             );
         }
-        let first = fit_round(data, &origin, &m, free.clone(), &clusters, floor, options)?;
+        let first = fit_round(data, &origin, &m, free.clone(), &clusters, options)?;
         // Trim what lies off its surface by more than the gate (the foot of a box standing
         // on the floor joins the floor's segment within the inlier distance) and fit again.
         let clusters = gate(clusters, &first.fit.residuals, options.gate_sigmas);
-        let round = fit_round(
-            data,
-            &origin,
-            &first.m,
-            free.clone(),
-            &clusters,
-            floor,
-            options,
-        )?;
+        let round = fit_round(data, &origin, &first.m, free.clone(), &clusters, options)?;
         tracing::debug!(
             "round: mechanics {:?}, sigma {:.3}, {:.1} s, {} evaluations",
             round.m,
@@ -1406,9 +1407,9 @@ fn fit_recordings(
             round.fit.evaluations
         );
         m = round.m;
-        last = Some((round, clusters, floor));
+        last = Some((round, clusters));
     }
-    let Some((round, clusters, floor)) = last else {
+    let Some((round, clusters)) = last else {
         return Err(ScannerError::NoPlanes {
             files: files.into(),
             min_points: options.planes.min_points,
@@ -1424,7 +1425,27 @@ fn fit_recordings(
                 .into(),
         });
     }
-    Ok(report(data, options, round, &clusters, floor, warnings))
+    Ok(report(data, options, round, &clusters, warnings))
+}
+
+/// The slowest recording's typical interval between servo polls, s.
+fn slowest_poll_s(data: &[Recording]) -> f64 {
+    data.iter()
+        .map(|r| r.track.median_interval_s())
+        .fold(0.0, f64::max)
+}
+
+/// The standard deviation the polls' phase adds to the lag, s: polled every Δ, a step of the
+/// controller's output (every update T) is known only to within min(Δ, T), a uniform
+/// spread of σ = min(Δ, T)/√12 (0 when polled at least five times per update, where the
+/// interpolation resolves the steps).
+fn poll_phase_sigma_s(data: &[Recording]) -> f64 {
+    let update_s = UPDATE_PERIOD.as_secs_f64();
+    let poll_s = slowest_poll_s(data);
+    if poll_s * 5.0 <= update_s {
+        return 0.0;
+    }
+    poll_s.min(update_s) / 12_f64.sqrt()
 }
 
 fn report(
@@ -1432,14 +1453,34 @@ fn report(
     options: &ScannerOptions,
     round: RoundFit,
     clusters: &[Cluster],
-    floor: Option<usize>,
     mut warnings: Vec<ObservabilityWarning>,
 ) -> ScannerFit {
     let m = round.m;
     let sd = round.fit.std_dev();
+    let poll_phase_s = poll_phase_sigma_s(data);
     let mut std_dev = BTreeMap::new();
     for (i, parameter) in round.free.iter().enumerate() {
-        let sigma = sd[i];
+        let mut sigma = sd[i];
+        if *parameter == MechanicsParameter::ServoLag && poll_phase_s > 0.0 {
+            sigma = sigma.hypot(poll_phase_s);
+            if poll_phase_s > options.weak.lag_s {
+                warnings.push(ObservabilityWarning {
+                    parameter: *parameter,
+                    kind: WarningKind::Weak,
+                    message: format!(
+                        "the servo was polled only every {:.1} ms: the record cannot tell when \
+                         within that the controller stepped its output (every {:.0} ms), so the \
+                         lag carries the polls' unknown phase, ±{:.1} ms (σ {:.1} ms, in its \
+                         standard deviation); record calibration sessions with [servo] \
+                         poll_hz = 1000",
+                        slowest_poll_s(data) * 1e3,
+                        UPDATE_PERIOD.as_secs_f64() * 1e3,
+                        poll_phase_s * 12_f64.sqrt() * 0.5 * 1e3,
+                        poll_phase_s * 1e3,
+                    ),
+                });
+            }
+        }
         std_dev.insert(parameter.name().to_string(), sigma);
         let limits = &options.weak;
         let limit = match parameter {
@@ -1496,7 +1537,7 @@ fn report(
                 offset_m: *offset,
                 beams: clusters[k].members.iter().map(|o| o.count).sum(),
                 rms_m: residual_stats(&own, "m").rms,
-                level_floor: floor == Some(k),
+                reference: clusters[k].reference,
             }
         })
         .collect();
@@ -1615,8 +1656,9 @@ mod tests {
                 -1.0
             }
         };
-        let track = Track::new(
+        let track = CommandTrack::new(
             (0..=(seconds * 100.0) as i64).map(|k| (k * 10_000_000, command(k as f64 * 0.01))),
+            MAX_POLL_GAP_S,
         );
         let width = 120;
         let mut sweeps = Vec::new();
@@ -1714,6 +1756,16 @@ mod tests {
         // (a weak-constraint note on the lever arm is fair with 5 mm noise).
         assert!(
             fit.warnings.iter().all(|w| w.kind == WarningKind::Weak),
+            "{:?}",
+            fit.warnings
+        );
+        // Polled at 100 Hz, the lag carries the polls' phase: σ ≥ 10 ms/√12, and said so.
+        assert!(fit.std_dev["servo_lag_s"] >= 0.010 / 12_f64.sqrt());
+        assert!(
+            fit.warnings
+                .iter()
+                .any(|w| w.parameter == MechanicsParameter::ServoLag
+                    && w.message.contains("poll_hz = 1000")),
             "{:?}",
             fit.warnings
         );

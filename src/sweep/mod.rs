@@ -24,6 +24,7 @@
 
 pub mod build;
 pub mod cloud;
+pub mod command;
 pub mod filter;
 pub mod frames;
 pub mod options;

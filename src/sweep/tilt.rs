@@ -2,8 +2,10 @@
 //!
 //! `/servo/state` holds the controller's commanded pulse (Get Position), sampled somewhere
 //! between the request and the reply; the header stamp is their midpoint and is taken as the
-//! sampling instant. The pulse is interpolated linearly between polls, and the calibration's
-//! servo model gives the tilt: φ(t) = gain · (aim(t − servo_lag_s) − 1500 µs) + zero.
+//! sampling instant. The pulse is interpolated linearly between polls and averaged over the
+//! servo's lag up to one controller update (a lagging servo follows the mean of the
+//! controller's staircase, not its steps: `super::command`), and the calibration's servo
+//! model gives the tilt: φ(t) = gain · (aim(t − servo_lag_s) − 1500 µs) + zero.
 //!
 //! The aim is the pulse through the servo's deadband hysteresis, the play operator of
 //! half-width h = `servo_deadband_us` (`crate::rig::play_us`), run over the polls in time
@@ -38,6 +40,7 @@ use std::cmp::Ordering;
 use crate::rig::{ScannerMechanics, quarter_us_to_us};
 use crate::servo::maestro::UPDATE_PERIOD;
 
+use super::command::{CommandTrack, smoothing_window_s};
 use super::options::SweepOptions;
 
 /// One poll as replay uses it.
@@ -86,7 +89,10 @@ pub struct TiltRecord {
     replies_ns: Vec<i64>,
     /// NaN while the pulses were off.
     pulse_us: Vec<f64>,
-    /// The servo's aim at each poll: the pulse through the deadband hysteresis (NaN while
+    /// The command as the servo follows it at each poll: the pulse averaged over the lag's
+    /// window (`super::command`; the pulse where the window leaves the record).
+    command_us: Vec<f64>,
+    /// The servo's aim at each poll: the command through the deadband hysteresis (NaN while
     /// the pulses were off).
     aim_us: Vec<f64>,
     mechanics: ScannerMechanics,
@@ -117,12 +123,23 @@ impl TiltRecord {
             })
             .collect();
         let lag_s = mechanics.servo_lag_s.max(0.0);
-        let aim_us = aims(&pulse_us, &mechanics);
+        let track = CommandTrack::new(
+            stamps_ns.iter().copied().zip(pulse_us.iter().copied()),
+            options.max_servo_gap_s,
+        );
+        let window_s = smoothing_window_s(lag_s);
+        let command_us: Vec<f64> = stamps_ns
+            .iter()
+            .zip(&pulse_us)
+            .map(|(&t, &pulse)| track.smoothed(track.seconds(t), window_s).unwrap_or(pulse))
+            .collect();
+        let aim_us = aims(&command_us, &mechanics);
         let mut record = Self {
             stamps_ns,
             requests_ns,
             replies_ns,
             pulse_us,
+            command_us,
             aim_us,
             mechanics,
             lag_ns: seconds_to_ns(lag_s),
@@ -162,7 +179,7 @@ impl TiltRecord {
             return Err(NoTilt::OutsideRecord);
         };
         let (t0, t1) = (self.stamps_ns[i], self.stamps_ns[after]);
-        let (p0, p1) = (self.pulse_us[i], self.pulse_us[after]);
+        let (p0, p1) = (self.command_us[i], self.command_us[after]);
         if t1 - t0 > self.max_gap_ns || p0.is_nan() || p1.is_nan() {
             return Err(NoTilt::OutsideRecord);
         }

@@ -24,6 +24,14 @@ pub struct ScannerArgs {
     /// its start value: planes alone cannot see it).
     #[arg(long)]
     pub floor_level: bool,
+    /// Take near-vertical planes (walls, sides of boxes) as plumb: pins dz and, with walls at
+    /// different distances, the zero (for indoor scenes; leave off where walls lean).
+    #[arg(long)]
+    pub walls_plumb: bool,
+    /// Keep these at their start values (measured otherwise): names as in the file, with or
+    /// without the unit, e.g. `--hold dx,dz`.
+    #[arg(long, value_delimiter = ',', value_name = "PARAMETER")]
+    pub hold: Vec<MechanicsParameter>,
     /// Start from this calibration's [scanner] (default: the output file's when it exists,
     /// else the nominal rig).
     #[arg(long, value_name = "CALIB")]
@@ -44,6 +52,8 @@ pub fn run(args: &ScannerArgs) -> anyhow::Result<ExitCode> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let mut options = ScannerOptions {
         floor_level: args.floor_level,
+        walls_plumb: args.walls_plumb,
+        hold: args.hold.clone(),
         ..ScannerOptions::default()
     };
     options.sweep.servo_channel = args.servo_channel;
