@@ -60,10 +60,10 @@ use scanrig::log::LogReader;
 use scanrig::rig::{Calibration, ScannerMechanics, Section};
 use scanrig::sweep::SweepError;
 
-/// One session nodding at 30°/s and one at 60°/s, recorded once for every test.
+/// One session nodding at 30°/s and one at 60°/s, 12 s each, recorded once for every test.
 fn sessions() -> &'static [Session; 2] {
     static SESSIONS: OnceLock<[Session; 2]> = OnceLock::new();
-    SESSIONS.get_or_init(|| [realistic(30.0, 9.0), realistic(60.0, 7.0)])
+    SESSIONS.get_or_init(|| [realistic(30.0, 12.0), realistic(60.0, 12.0)])
 }
 
 /// The room's references: the floor level, the walls plumb.

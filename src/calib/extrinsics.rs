@@ -105,16 +105,20 @@ pub(crate) fn rotation_from_vector(w: [f64; 3]) -> nalgebra::Matrix3<f64> {
     nalgebra::Rotation3::new(nalgebra::Vector3::from(w)).into_inner()
 }
 
-/// A small deterministic generator (SplitMix64) for RANSAC's samples.
+/// A small deterministic generator (SplitMix64, the simulator's seed mixer) for RANSAC's
+/// samples: a seed names the same samples in every build.
 pub(crate) struct SplitMix(pub(crate) u64);
 
 impl SplitMix {
     pub(crate) fn next(&mut self) -> u64 {
+        let z = crate::sim::rng::mix64(self.0);
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        z
+    }
+
+    /// Uniform in 0..n (n > 0).
+    pub(crate) fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
     }
 
     /// `k` distinct indices below `n` (partial Fisher–Yates).

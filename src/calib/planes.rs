@@ -13,6 +13,7 @@
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
+use super::extrinsics::SplitMix;
 use crate::sweep::OrganizedSweep;
 
 /// A plane n·p = offset with |n| = 1 and offset ≥ 0 (the normal points away from the rig's
@@ -355,25 +356,6 @@ fn largest_component(member: &[bool], width: usize) -> Vec<usize> {
     }
     best.sort_unstable();
     best
-}
-
-/// SplitMix64: a small, well-mixed, seedable generator (no dependency for a few thousand
-/// draws).
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in 0..n (n > 0).
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
 }
 
 #[cfg(test)]

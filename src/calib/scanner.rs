@@ -1425,7 +1425,8 @@ fn fit_recordings(
                 .into(),
         });
     }
-    Ok(report(data, options, round, &clusters, warnings))
+    let held = held_spread(data, &origin, &round, &clusters, options)?;
+    Ok(report(data, options, round, &clusters, &held, warnings))
 }
 
 /// The slowest recording's typical interval between servo polls, s.
@@ -1448,11 +1449,50 @@ fn poll_phase_sigma_s(data: &[Recording]) -> f64 {
     poll_s.min(update_s) / 12_f64.sqrt()
 }
 
+/// How uncertain a lever arm is that the fit holds at its start (measured with a ruler, or
+/// taken from a drawing), m: what [`held_spread`] carries into the other parameters.
+const HELD_LEVER_ARM_SIGMA_M: f64 = 0.002;
+
+/// The spread each estimated parameter inherits from the lever-arm terms held at their start
+/// (asked to, or unobservable): the fit repeated with each moved by
+/// [`HELD_LEVER_ARM_SIGMA_M`], the shifts of the others added in quadrature, by parameter.
+/// A gain fitted with dx held is only as good as dx: on walls the two bend the sweep alike.
+fn held_spread(
+    data: &[Recording],
+    origin: &Mechanics,
+    round: &RoundFit,
+    clusters: &[Cluster],
+    options: &ScannerOptions,
+) -> Result<[f64; 6], ScannerError> {
+    let mut variance = [0.0; 6];
+    for held in [MechanicsParameter::Dx, MechanicsParameter::Dz] {
+        if round.free.contains(&held) {
+            continue;
+        }
+        let (mut moved_origin, mut moved) = (*origin, round.m);
+        moved_origin[held as usize] += HELD_LEVER_ARM_SIGMA_M;
+        moved[held as usize] += HELD_LEVER_ARM_SIGMA_M;
+        let refit = fit_round(
+            data,
+            &moved_origin,
+            &moved,
+            round.free.clone(),
+            clusters,
+            options,
+        )?;
+        for p in &round.free {
+            variance[*p as usize] += (refit.m[*p as usize] - round.m[*p as usize]).powi(2);
+        }
+    }
+    Ok(variance.map(f64::sqrt))
+}
+
 fn report(
     data: &[Recording],
     options: &ScannerOptions,
     round: RoundFit,
     clusters: &[Cluster],
+    held: &[f64; 6],
     mut warnings: Vec<ObservabilityWarning>,
 ) -> ScannerFit {
     let m = round.m;
@@ -1460,7 +1500,8 @@ fn report(
     let poll_phase_s = poll_phase_sigma_s(data);
     let mut std_dev = BTreeMap::new();
     for (i, parameter) in round.free.iter().enumerate() {
-        let mut sigma = sd[i];
+        let inherited = held[*parameter as usize];
+        let mut sigma = sd[i].hypot(inherited);
         if *parameter == MechanicsParameter::ServoLag && poll_phase_s > 0.0 {
             sigma = sigma.hypot(poll_phase_s);
             if poll_phase_s > options.weak.lag_s {
@@ -1496,8 +1537,17 @@ fn report(
                 parameter: *parameter,
                 kind: WarningKind::Weak,
                 message: format!(
-                    "weakly constrained: standard deviation {sigma:.3e} exceeds {limit:.3e}; \
-                     more planes of different orientation, or more sweeps, would pin it down"
+                    "weakly constrained: standard deviation {sigma:.3e} exceeds {limit:.3e}{}; \
+                     more planes of different orientation, or more sweeps, would pin it down",
+                    if inherited > 0.0 {
+                        format!(
+                            " ({inherited:.3e} of it from the lever arm held at its start, \
+                             taken as good to {:.0} mm)",
+                            HELD_LEVER_ARM_SIGMA_M * 1e3
+                        )
+                    } else {
+                        String::new()
+                    }
                 ),
             });
         }

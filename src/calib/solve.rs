@@ -4,10 +4,14 @@
 //!
 //! An estimator describes its model as a [`Problem`] — parameters in, residuals out, an
 //! analytic Jacobian if it has one — and [`solve`] returns a [`Fit`]: the parameters, the
-//! residuals, the robust weight of every residual group, and the covariance
-//! σ̂²·(JᵀWJ)⁻¹ with σ̂² = Σ wᵢ rᵢ² / (n − p), the a-posteriori variance of unit weight that
-//! Bouguet's toolbox and OpenCV's `calibrateCameraExtended` also use. Its square roots are the
-//! standard deviations the calibration file reports.
+//! residuals, the robust weight of every residual group, and the covariance of the estimate.
+//! For plain least squares that is σ̂²·(JᵀJ)⁻¹ with σ̂² = Σ rᵢ² / (n − p), the a-posteriori
+//! variance of unit weight that Bouguet's toolbox and OpenCV's `calibrateCameraExtended`
+//! also use. For a robust loss it is Huber's M-estimator covariance (Huber, *Robust
+//! Statistics*, 1981, §7.6), K²·[Σ ψ(rᵢ)² / (n − p)] / [mean ψ'(r)]²·(JᵀJ)⁻¹, ψ the loss's
+//! influence: σ̂²·(JᵀWJ)⁻¹ with the weighted residuals would understate it (a Huber loss at
+//! the noise level, by about 16 % in σ: the weights shrink the residuals that say how noisy
+//! the data are). Its square roots are the standard deviations the calibration file reports.
 //!
 //! Robust losses act per *group* of residuals (a pixel's u and v together), so one bad
 //! correspondence is down-weighted as a whole, not one axis at a time.
@@ -70,6 +74,29 @@ impl Loss {
             Loss::Cauchy { scale } => 1.0 / (1.0 + (norm / scale).powi(2)),
         }
     }
+
+    /// The mean slope of the influence ψ(g) = w(‖g‖)·g over the `size` residuals of a group
+    /// whose norm is `norm`: tr(∂ψ/∂g) / size = w + w'(‖g‖)·‖g‖ / size.
+    fn influence_slope(self, norm: f64, size: usize) -> f64 {
+        let m = size.max(1) as f64;
+        match self {
+            Loss::Squared => 1.0,
+            Loss::Huber { scale } => {
+                if norm <= scale {
+                    1.0
+                } else {
+                    // w = k/s, w' = −k/s².
+                    (m - 1.0) / m * scale / norm
+                }
+            }
+            Loss::Cauchy { scale } => {
+                let u2 = (norm / scale).powi(2);
+                let w = 1.0 / (1.0 + u2);
+                // w' · s = −2u²/(1 + u²)².
+                w - 2.0 * u2 * w * w / m
+            }
+        }
+    }
 }
 
 /// Options of [`solve`].
@@ -117,7 +144,7 @@ pub struct Fit {
     pub residuals: Vec<f64>,
     /// Robust weight of each residual group (all 1 for [`Loss::Squared`]).
     pub weights: Vec<f64>,
-    /// σ̂²·(JᵀWJ)⁻¹, parameters × parameters.
+    /// The covariance of the estimate (see the module docs), parameters × parameters.
     pub covariance: DMatrix<f64>,
     /// σ̂: the a-posteriori standard deviation of a unit-weight residual.
     pub sigma: f64,
@@ -213,7 +240,7 @@ pub fn solve<P: Problem>(
     let residuals = evaluate(problem, &params);
     let jacobian = weighted_jacobian(problem, &params, &weights, group);
     evaluations += 2 * parameters + 1;
-    let (covariance, sigma) = covariance(&jacobian, &residuals, &weights, group)?;
+    let (covariance, sigma) = covariance(&jacobian, &residuals, &weights, group, options.loss)?;
     Ok(Fit {
         params,
         residuals,
@@ -230,15 +257,24 @@ fn evaluate<P: Problem>(problem: &P, params: &[f64]) -> Vec<f64> {
     out
 }
 
-/// σ̂²·(JᵀWJ)⁻¹ from the weighted Jacobian √W·J, or the parameter the data leave free.
+/// The covariance of the estimate (see the module docs) from the weighted Jacobian √W·J, and
+/// σ̂ = √(Σ wᵢ rᵢ² / (n − p)); or the parameter the data leave free.
 fn covariance(
     weighted_jacobian: &DMatrix<f64>,
     residuals: &[f64],
     weights: &[f64],
     group: usize,
+    loss: Loss,
 ) -> Result<(DMatrix<f64>, f64), SolveError> {
     let (n, p) = weighted_jacobian.shape();
-    let normal = weighted_jacobian.transpose() * weighted_jacobian;
+    // JᵀJ: the robust weights (all > 0) divided back out of the rows.
+    let mut jacobian = weighted_jacobian.clone();
+    for (row, w) in (0..n).zip(weights.iter().flat_map(|w| std::iter::repeat_n(w, group))) {
+        jacobian
+            .row_mut(row)
+            .unscale_mut(w.sqrt().max(f64::MIN_POSITIVE));
+    }
+    let normal = jacobian.transpose() * &jacobian;
     // Scale to unit diagonal first, so parameters in different units (px and radians) do
     // not make a well-posed problem look ill-conditioned.
     let scale: Vec<f64> = (0..p)
@@ -274,14 +310,33 @@ fn covariance(
     let inverse = svd
         .pseudo_inverse(0.0)
         .map_err(|e| SolveError::Failed(e.to_string()))?;
-    let weighted_sq: f64 = residuals
+    let norms: Vec<(f64, f64)> = residuals
         .chunks(group)
         .zip(weights)
-        .map(|(g, w)| w * g.iter().map(|r| r * r).sum::<f64>())
-        .sum();
-    let dof = n.saturating_sub(p).max(1);
-    let sigma2 = weighted_sq / dof as f64;
-    let covariance = DMatrix::from_fn(p, p, |i, j| sigma2 * inverse[(i, j)] * scale[i] * scale[j]);
+        .map(|(g, &w)| (g.iter().map(|r| r * r).sum::<f64>(), w))
+        .collect();
+    let dof = n.saturating_sub(p).max(1) as f64;
+    let sigma2 = norms.iter().map(|(sq, w)| w * sq).sum::<f64>() / dof;
+    // Huber's: Σψ² / (n − p) over the squared mean slope of ψ, with his small-sample factor.
+    let influence2 = norms.iter().map(|(sq, w)| w * w * sq).sum::<f64>() / dof;
+    let slopes: Vec<f64> = norms
+        .iter()
+        .map(|(sq, _)| loss.influence_slope(sq.sqrt(), group))
+        .collect();
+    let groups = slopes.len().max(1) as f64;
+    let mean_slope = slopes.iter().sum::<f64>() / groups;
+    let slope_var = slopes.iter().map(|s| (s - mean_slope).powi(2)).sum::<f64>() / groups;
+    // Most residuals past a redescending loss's scale: the slope says nothing; fall back to
+    // the weighted form.
+    let variance = if mean_slope > 0.1 {
+        let k = 1.0 + p as f64 / n.max(1) as f64 * slope_var / (mean_slope * mean_slope);
+        k * k * influence2 / (mean_slope * mean_slope)
+    } else {
+        sigma2
+    };
+    let covariance = DMatrix::from_fn(p, p, |i, j| {
+        variance * inverse[(i, j)] * scale[i] * scale[j]
+    });
     Ok((covariance, sigma2.sqrt()))
 }
 

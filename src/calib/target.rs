@@ -261,6 +261,15 @@ mod tests {
     /// a grid over the pattern in the board frame mapped into the rig through the truth,
     /// with a deterministic ±noise along the normal, plus points off the board.
     fn view(distance: f64, w: [f64; 3], noise_m: f64) -> BoardView {
+        let mut k = 0;
+        view_with(distance, w, || {
+            k += 1;
+            if k % 2 == 0 { noise_m } else { -noise_m }
+        })
+    }
+
+    /// [`view`] with each board point's offset along the normal drawn from `noise`.
+    fn view_with(distance: f64, w: [f64; 3], mut noise: impl FnMut() -> f64) -> BoardView {
         let r = rotation(w);
         let camera_from_board = RigidTransform::from_rotation_matrix(&r, [-0.15, -0.1, distance]);
         let rig_from_board = truth().inverse().compose(&camera_from_board);
@@ -269,8 +278,7 @@ mod tests {
             for j in 0..20 {
                 let x = -0.04 + 0.4 * f64::from(i) / 29.0;
                 let y = -0.04 + 0.3 * f64::from(j) / 19.0;
-                let z = if (i + j) % 2 == 0 { noise_m } else { -noise_m };
-                laser_points_m.push(rig_from_board.apply([x, y, z]));
+                laser_points_m.push(rig_from_board.apply([x, y, noise()]));
             }
         }
         // A wall 1 m behind the board, seen around it.
@@ -324,6 +332,52 @@ mod tests {
             fit.points_per_pose
         );
         assert!(fit.translation_std_m.iter().all(|&s| s > 0.0 && s < 0.002));
+    }
+
+    /// The reported standard deviations mean what they say: over 60 seeds of 1 cm range-like
+    /// noise on 10 poses, each parameter's error divided by its σ has an RMS near 1.
+    #[test]
+    fn standard_deviations_match_the_errors_over_seeds() {
+        let poses = [
+            (1.0, [0.3, 0.0, 0.0]),
+            (1.2, [-0.3, 0.2, 0.0]),
+            (1.5, [0.0, 0.5, 0.1]),
+            (1.1, [0.2, -0.5, 0.0]),
+            (1.8, [-0.4, -0.3, 0.2]),
+            (1.3, [0.5, 0.3, -0.1]),
+            (2.0, [0.1, -0.2, 0.3]),
+            (0.9, [-0.2, -0.4, -0.2]),
+            (1.6, [0.4, 0.4, 0.0]),
+            (1.4, [-0.5, 0.1, 0.1]),
+        ];
+        let truth = truth();
+        let seeds = 60;
+        let mut z_squared = [0.0; 6];
+        for seed in 0..seeds {
+            let mut rng = crate::sim::rng::Rng::seed_from(seed);
+            let views: Vec<BoardView> = poses
+                .iter()
+                .map(|&(d, w)| view_with(d, w, || 0.01 * rng.normal()))
+                .collect();
+            let fit = fit_target_extrinsics(&BOARD, &views, &truth).expect("fits");
+            let r_fit = fit.camera_from_rig.rotation_matrix();
+            let r_truth = truth.rotation_matrix();
+            let m = |r: [[f64; 3]; 3]| nalgebra::Matrix3::from_fn(|i, j| r[i][j]);
+            let delta = Rotation3::from_matrix(&(m(r_fit) * m(r_truth).transpose()));
+            let w = delta.scaled_axis();
+            for axis in 0..3 {
+                let rotation = w[axis].to_degrees() / fit.rotation_std_deg[axis];
+                let translation = (fit.camera_from_rig.translation_m[axis]
+                    - truth.translation_m[axis])
+                    / fit.translation_std_m[axis];
+                z_squared[axis] += rotation * rotation;
+                z_squared[3 + axis] += translation * translation;
+            }
+        }
+        let rms = z_squared.map(|s| (s / seeds as f64).sqrt());
+        eprintln!("error / sigma RMS (rx ry rz tx ty tz): {rms:?}");
+        // 60 seeds put the RMS of an honest z-score within ±0.25 of 1 at about 3σ.
+        assert!(rms.iter().all(|r| (0.75..1.3).contains(r)), "{rms:?}");
     }
 
     #[test]

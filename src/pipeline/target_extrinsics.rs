@@ -14,7 +14,7 @@ use crate::calib::residual_stats;
 use crate::calib::target::{BoardView, TargetError, TargetFit, fit_target_extrinsics};
 use crate::calib::{Board, Correspondence, ExtrinsicsError, PnpOptions, solve_pnp};
 use crate::log::LogReader;
-use crate::rig::{Calibration, Estimation, InputFile, rfc3339_utc};
+use crate::rig::{Calibration, Estimation, InputFile, pose_std_dev, rfc3339_utc};
 use crate::sweep::{SweepOptions, reconstruct};
 
 use super::board_frames::{self, BoardFrames, BoardFramesError, SeenFrame};
@@ -67,18 +67,13 @@ impl TargetReport {
     /// one standard deviation per rotation axis (deg) and translation axis (m).
     pub fn estimation(&self, inputs: Vec<InputFile>, notes: String) -> Estimation {
         let fit = &self.fit;
-        let mut std_dev = std::collections::BTreeMap::new();
-        for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
-            std_dev.insert(format!("rotation_{axis}_deg"), fit.rotation_std_deg[i]);
-            std_dev.insert(format!("translation_{axis}_m"), fit.translation_std_m[i]);
-        }
         Estimation {
             method: METHOD.into(),
             date: rfc3339_utc(std::time::SystemTime::now()),
             notes,
             inputs,
             residuals: residual_stats(&fit.residuals_m, "m"),
-            std_dev,
+            std_dev: pose_std_dev(fit.rotation_std_deg, fit.translation_std_m),
         }
     }
 }

@@ -113,6 +113,17 @@ pub struct Residuals {
     pub unit: String,
 }
 
+/// The standard deviations of a rigid pose by the names the file uses:
+/// `rotation_{x,y,z}_deg` and `translation_{x,y,z}_m`.
+pub fn pose_std_dev(rotation_deg: [f64; 3], translation_m: [f64; 3]) -> BTreeMap<String, f64> {
+    let mut std_dev = BTreeMap::new();
+    for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
+        std_dev.insert(format!("rotation_{axis}_deg"), rotation_deg[i]);
+        std_dev.insert(format!("translation_{axis}_m"), translation_m[i]);
+    }
+    std_dev
+}
+
 impl Estimation {
     /// Rejects empty names, malformed dates and hashes, and nonsense statistics.
     pub fn validate(&self) -> Result<(), Error> {

@@ -92,23 +92,32 @@ pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     Ok(())
 }
 
-impl InputFile {
-    /// Hashes a file (streaming, so recordings of any size work) and records its file name.
-    pub fn from_path(path: &Path) -> Result<InputFile, Error> {
-        let mut file = File::open(path).map_err(|e| io_error(path, e))?;
-        let mut hasher = Sha256::new();
-        let mut buf = vec![0u8; 1 << 16];
-        loop {
-            let n = file.read(&mut buf).map_err(|e| io_error(path, e))?;
-            if n == 0 {
-                break;
-            }
-            hasher.update(&buf[..n]);
+/// SHA-256 of a file's bytes as 64 lowercase hex digits, and how many bytes it has —
+/// streaming, so recordings larger than memory work.
+pub fn sha256_file(path: &Path) -> io::Result<(String, u64)> {
+    let mut file = File::open(path)?;
+    let mut hasher = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut bytes = 0u64;
+    loop {
+        let n = file.read(&mut buf)?;
+        if n == 0 {
+            break;
         }
+        hasher.update(&buf[..n]);
+        bytes += n as u64;
+    }
+    Ok((hex(&hasher.finalize()), bytes))
+}
+
+impl InputFile {
+    /// Hashes a file ([`sha256_file`]) and records its file name.
+    pub fn from_path(path: &Path) -> Result<InputFile, Error> {
+        let (sha256, _) = sha256_file(path).map_err(|e| io_error(path, e))?;
         let name = path.file_name().unwrap_or(path.as_os_str());
         Ok(InputFile {
             file: name.to_string_lossy().into_owned(),
-            sha256: hex(&hasher.finalize()),
+            sha256,
         })
     }
 }

@@ -32,9 +32,9 @@ mod yaml;
 pub use calibration::Calibration;
 pub use camera::{CameraModel, DistortionModel};
 pub use error::{Error, ErrorKind};
-pub use estimation::{Estimation, InputFile, Residuals, Section, rfc3339_utc};
+pub use estimation::{Estimation, InputFile, Residuals, Section, pose_std_dev, rfc3339_utc};
 pub use file::FORMAT_VERSION;
-pub use io::{sha256_hex, write_file_atomic};
+pub use io::{sha256_file, sha256_hex, write_file_atomic};
 pub use paper::PaperModel;
 pub use scanner::{
     CENTRE_PULSE_US, MAX_PULSE_QUARTER_US, ScannerMechanics, play_us, quarter_us_to_us,

@@ -286,18 +286,9 @@ mod tests {
 
     const MS: i64 = 1_000_000;
 
+    /// The UBG-04LX-F01's geometry, as its PP reports it.
     fn parameters() -> Parameters {
-        Parameters {
-            model: "test".into(),
-            dmin_mm: 20,
-            dmax_mm: 5600,
-            ares: 1024,
-            amin: 44,
-            amax: 725,
-            afrt: 384,
-            scan_rpm: 2400,
-            other: Vec::new(),
-        }
+        crate::sim::urg::Model::Ubg04lxF01.profile().parameters()
     }
 
     fn scan(sequence: u64, ranges: Vec<u32>, intensities: Option<Vec<u32>>) -> RecordedScan {

@@ -100,18 +100,9 @@ impl RangeFilter {
 mod tests {
     use super::*;
 
+    /// The UBG-04LX-F01's geometry, as its PP reports it.
     fn parameters() -> Parameters {
-        Parameters {
-            model: "UBG-04LX-F01".into(),
-            dmin_mm: 20,
-            dmax_mm: 5600,
-            ares: 1024,
-            amin: 44,
-            amax: 725,
-            afrt: 384,
-            scan_rpm: 2400,
-            other: Vec::new(),
-        }
+        crate::sim::urg::Model::Ubg04lxF01.profile().parameters()
     }
 
     fn filter(options: &SweepOptions) -> RangeFilter {

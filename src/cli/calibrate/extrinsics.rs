@@ -17,7 +17,9 @@ use crate::calib::{
     PoseFit, ProjectionFit,
 };
 use crate::geometry::RigCamera;
-use crate::rig::{Calibration, CameraModel, Estimation, InputFile, Section, rfc3339_utc};
+use crate::rig::{
+    Calibration, CameraModel, Estimation, InputFile, Section, pose_std_dev, rfc3339_utc,
+};
 
 /// The model to fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -483,17 +485,8 @@ fn paper_std(fit: &PaperFit) -> BTreeMap<String, f64> {
     m
 }
 
-fn pose_std_map(rotation_deg: [f64; 3], translation_m: [f64; 3]) -> BTreeMap<String, f64> {
-    let mut m = BTreeMap::new();
-    for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
-        m.insert(format!("rotation_{axis}_deg"), rotation_deg[i]);
-        m.insert(format!("translation_{axis}_m"), translation_m[i]);
-    }
-    m
-}
-
 fn pose_std(fit: &PoseFit) -> BTreeMap<String, f64> {
-    pose_std_map(fit.rotation_std_deg, fit.translation_std_m)
+    pose_std_dev(fit.rotation_std_deg, fit.translation_std_m)
 }
 
 fn projection_std(fit: &ProjectionFit) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
@@ -505,7 +498,7 @@ fn projection_std(fit: &ProjectionFit) -> (BTreeMap<String, f64>, BTreeMap<Strin
         ("cy".to_string(), s.cy),
         ("skew".to_string(), s.skew),
     ]);
-    (camera, pose_std_map(s.rotation_deg, s.translation_m))
+    (camera, pose_std_dev(s.rotation_deg, s.translation_m))
 }
 
 fn quality_json(q: &FitQuality) -> Value {

@@ -1,13 +1,11 @@
 //! `scanrig calibrate scanner`: the scanner mechanics from the planes of recorded sweeps
 //! ([`crate::calib::scanner`]), written into `[scanner]` and `[estimation.scanner]`.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Args;
-use sha2::{Digest, Sha256};
 
 use super::{CalibrationOutput, update_calibration};
 use crate::calib::scanner::{MechanicsParameter, ScannerFit, ScannerOptions, calibrate_scanner};
@@ -61,8 +59,8 @@ pub fn run(args: &ScannerArgs) -> anyhow::Result<ExitCode> {
     let inputs = args
         .mcap
         .iter()
-        .map(|path| input_file(path))
-        .collect::<anyhow::Result<Vec<_>>>()?;
+        .map(|path| InputFile::from_path(path))
+        .collect::<Result<Vec<_>, _>>()?;
     let estimation = fit.estimation(inputs);
     update_calibration(&args.output.output, |calibration| {
         calibration.scanner = fit.mechanics;
@@ -91,32 +89,6 @@ fn start_mechanics(args: &ScannerArgs) -> anyhow::Result<ScannerMechanics> {
                 .scanner
         }
         None => ScannerMechanics::nominal(),
-    })
-}
-
-/// The file's name and SHA-256, hashed as it streams (recordings can be large).
-fn input_file(path: &Path) -> anyhow::Result<InputFile> {
-    let mut file =
-        std::fs::File::open(path).with_context(|| format!("hashing {}", path.display()))?;
-    let mut hasher = Sha256::new();
-    let mut buffer = vec![0u8; 1 << 16];
-    loop {
-        let n = file
-            .read(&mut buffer)
-            .with_context(|| format!("hashing {}", path.display()))?;
-        if n == 0 {
-            break;
-        }
-        hasher.update(&buffer[..n]);
-    }
-    let sha256 = hasher
-        .finalize()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
-    Ok(InputFile {
-        file: path.display().to_string(),
-        sha256,
     })
 }
 

@@ -4,13 +4,11 @@
 //! traced to the exact raw recording and calibration that made it, even after renames.
 
 use std::collections::BTreeMap;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 
-use crate::rig::rfc3339_utc;
+use crate::rig::{rfc3339_utc, sha256_file};
 
 /// A file identified by content.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -21,27 +19,12 @@ pub struct HashedFile {
 }
 
 impl HashedFile {
-    /// Hashes `path`, streaming (recordings can be larger than memory).
+    /// Hashes `path` ([`sha256_file`]).
     pub fn read(path: &Path) -> std::io::Result<Self> {
-        let mut file = std::fs::File::open(path)?;
-        let mut hasher = Sha256::new();
-        let mut buffer = vec![0u8; 1 << 20];
-        let mut bytes = 0u64;
-        loop {
-            let n = file.read(&mut buffer)?;
-            if n == 0 {
-                break;
-            }
-            hasher.update(&buffer[..n]);
-            bytes += n as u64;
-        }
+        let (sha256, bytes) = sha256_file(path)?;
         Ok(HashedFile {
             file: path.to_path_buf(),
-            sha256: hasher
-                .finalize()
-                .iter()
-                .map(|b| format!("{b:02x}"))
-                .collect(),
+            sha256,
             bytes,
         })
     }
