@@ -178,14 +178,29 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
     let calibration_bytes =
         std::fs::read(&options.calibration).map_err(io(&options.calibration))?;
     let (calibration, calibration_sha256) = Calibration::load_with_sha256(&options.calibration)?;
-    let inputs = options
-        .inputs
-        .iter()
-        .map(|p| HashedFile::read(p).map_err(io(p)))
-        .collect::<Result<Vec<_>, _>>()?;
-
-    let reader = LogReader::open(&options.inputs)?;
-    let replay = Replay::prepare(&reader, &calibration, &options.sweep)?;
+    // The inputs are hashed for the provenance on a thread of their own while the replay
+    // reads them: hashing 200 MB costs about as much as reading it.
+    let (inputs, prepared) = std::thread::scope(|scope| {
+        let hashing = scope.spawn(|| {
+            options
+                .inputs
+                .iter()
+                .map(|p| HashedFile::read(p).map_err(io(p)))
+                .collect::<Result<Vec<_>, _>>()
+        });
+        let prepared = LogReader::open(&options.inputs)
+            .map_err(ProcessError::from)
+            .and_then(|reader| {
+                let replay = Replay::prepare(&reader, &calibration, &options.sweep)?;
+                Ok((reader, replay))
+            });
+        let inputs = hashing
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (inputs, prepared)
+    });
+    let inputs = inputs?;
+    let (reader, replay) = prepared?;
     let (first_scan_ns, selected) = select_spans(&replay, options)?;
 
     options.fuse.validate().map_err(ProcessError::Camera)?;

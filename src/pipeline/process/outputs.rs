@@ -13,6 +13,16 @@ use crate::rig::{Calibration, CameraModel, ScannerMechanics};
 use crate::sweep::Sweep;
 
 use super::ProcessError;
+
+/// The processed file's writer: zstd level 1, not the recorder's 3. Its clouds, images and
+/// depth maps are made again from the raw file at will, and level 3 spends most of the
+/// writer's time compressing them (level 1: a few per cent larger, about twice as fast).
+fn processed_writer_options() -> WriterOptions {
+    WriterOptions {
+        zstd_level: Some(1),
+        ..WriterOptions::default()
+    }
+}
 use super::provenance::Provenance;
 
 /// The output topics of the data contract.
@@ -116,7 +126,7 @@ impl Outputs {
                 source,
             })?;
         }
-        let writer = LogWriter::create(&paths.processed, WriterOptions::default())?;
+        let writer = LogWriter::create(&paths.processed, processed_writer_options())?;
         writer.write_metadata(metadata::PROVENANCE, provenance.entries())?;
         writer.attach("calibration.toml", "application/toml", 0, calibration_bytes)?;
         #[cfg(feature = "rerun")]
