@@ -129,11 +129,13 @@ fn two_speeds_estimate_lag_and_deadband_separately() {
         "{:?}",
         fit.warnings
     );
-    // The HS-422's 8 µs deadband leaves the shaft a few µs behind a slow command.
+    // The HS-422's 8 µs deadband, within what the lag's 5 ms target leaves it at the slow
+    // speed (5 ms × 300 µs/s = 1.5 µs: the two trade off along one sweep's trail).
     assert!(
-        fit.mechanics.servo_deadband_us > 0.0 && fit.mechanics.servo_deadband_us < 8.0,
-        "{}",
-        fit.mechanics.servo_deadband_us
+        (fit.mechanics.servo_deadband_us - truth.servo_deadband_us).abs() < 1.5,
+        "deadband {} µs, truth {}",
+        fit.mechanics.servo_deadband_us,
+        truth.servo_deadband_us
     );
     assert!(fit.residuals.rms > 0.0 && fit.residuals.rms < 0.05);
 }

@@ -406,6 +406,7 @@ fn a_camera_that_stalls_costs_only_its_frames() {
     );
 }
 
+#[cfg(feature = "rerun")]
 #[test]
 fn the_live_view_shows_the_recording_in_rerun() {
     let dir = tempfile::tempdir().unwrap();

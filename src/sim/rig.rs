@@ -24,11 +24,6 @@ use crate::geometry::RigCamera;
 use crate::rig::{Calibration, CameraModel, RigidTransform, ScannerMechanics};
 use crate::urg::scip::Parameters;
 
-/// µs per 10 ms update the Maestro steps the pulse by in the sim's nodding sweeps:
-/// `tools/rig.sim.toml`'s 30°/s at the nominal gain (0.001745 rad/µs) is a speed limit of
-/// 12 ¼ µs per update, 3 µs; 60°/s (24 ¼ µs, 6 µs) leaves an HS-422 the same trail (3 µs).
-pub const SIM_NODDING_STEP_US: f64 = 3.0;
-
 /// What only the simulator knows about the rig.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrueRig {
@@ -57,9 +52,8 @@ impl Default for TrueRig {
                 servo_zero_rad: zero_rad,
                 servo_gain_rad_per_us: gain_rad_per_us,
                 servo_lag_s: 0.020,
-                // What the servo's 8 µs deadband leaves at the sim's nodding: see
-                // `TrueRig::calibration`, which reports it from `servo`.
-                servo_deadband_us: 3.0,
+                // The HS-422's: `TrueRig::calibration` reports it from `servo`.
+                servo_deadband_us: 8.0,
             },
             servo: ServoParams {
                 gain_rad_per_us,
@@ -110,20 +104,13 @@ fn nudged(nominal: RigidTransform) -> RigidTransform {
 impl TrueRig {
     /// The truth as a calibration file (every section as it really is; `servo_lag_s` is the
     /// servo's time constant, which is how long its shaft trails a steady sweep, and
-    /// `servo_deadband_us` what its deadband leaves behind the sim's nodding sweeps,
-    /// [`ServoParams::effective_deadband_us`] at [`SIM_NODDING_STEP_US`]).
+    /// `servo_deadband_us` its deadband, how far its aim trails the pulse).
     pub fn calibration(&self) -> Calibration {
-        self.calibration_at_step(SIM_NODDING_STEP_US)
-    }
-
-    /// [`Self::calibration`] for nodding that the Maestro steps by `step_us` per update
-    /// (speed_deg_per_s in radians / the recorder's gain × 0.01 s, rounded to ¼ µs).
-    pub fn calibration_at_step(&self, step_us: f64) -> Calibration {
         let mut camera = self.camera;
         camera.time_offset_s = self.camera_clock_offset_s;
         let mut mechanics = self.mechanics;
         mechanics.servo_lag_s = self.servo.time_constant_s;
-        mechanics.servo_deadband_us = self.servo.effective_deadband_us(step_us);
+        mechanics.servo_deadband_us = self.servo.deadband_us;
         Calibration {
             camera,
             camera_from_rig: self.camera_from_rig,

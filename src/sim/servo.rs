@@ -4,9 +4,11 @@
 //! only knows what it commands; this model is what the shaft really does, the ground truth
 //! the virtual laser casts its rays at. Three imperfections shape it:
 //!
-//! * **deadband** (≈ 8 µs): the servo's amplifier ignores a pulse that differs from the one it
-//!   last aimed for by no more than the deadband, so a slow command moves the shaft in small
-//!   jumps and a small reversal does not move it at all (true hysteresis);
+//! * **deadband** (≈ 8 µs): the servo's amplifier drives the motor only while the pulse is
+//!   more than the deadband from where it aims, and stops as soon as it is within it — a play
+//!   operator of that half-width: under a steady sweep the aim trails the pulse by exactly the
+//!   deadband, and a reversal smaller than twice the deadband does not move the shaft at all
+//!   (true hysteresis). This is the rig model's `servo_deadband_us`;
 //! * **rate limit** (0.21 s / 60° at 4.8 V ≈ 286°/s): the motor's top speed;
 //! * **first-order lag** (time constant ≈ 20 ms): the shaft approaches its aim exponentially,
 //!   so under a constant-speed sweep it trails the command by about the time constant — what
@@ -65,22 +67,6 @@ impl ServoParams {
     /// The shaft angle of a pulse width in µs.
     pub fn angle_rad(&self, pulse_us: f64) -> f64 {
         self.gain_rad_per_us * (pulse_us - CENTRE_PULSE_US) + self.zero_rad
-    }
-
-    /// The trail this servo's deadband leaves behind a ramp that the controller steps by
-    /// `step_us` per update, µs: the rig model's `servo_deadband_us` (the play operator's
-    /// half-width, see `crate::rig::ScannerMechanics`).
-    ///
-    /// The servo re-aims only when the pulse is more than `deadband_us` (D) from its aim, so
-    /// after each re-aim the pulse gets 0, s, 2s, … ahead of the aim, and the aim catches up at
-    /// the first k·s > D: k = ⌊D/s⌋ + 1 updates per cycle, a mean lead of ⌊D/s⌋·s/2 (→ D/2 as
-    /// s → 0; 0 once a single step exceeds D). The lag and rate limit act on the aim and add
-    /// to this (the lag: `time_constant_s` × speed). 0 for a non-positive or non-finite step.
-    pub fn effective_deadband_us(&self, step_us: f64) -> f64 {
-        if !(step_us.is_finite() && step_us > 0.0) {
-            return 0.0;
-        }
-        (self.deadband_us / step_us).floor() * step_us / 2.0
     }
 
     /// Rejects parameters no servo has: non-finite values, zero gain, negative times or
@@ -155,22 +141,17 @@ impl ServoModel {
 
     /// Gives the servo a new pulse width in µs (`None`: pulses stopped, the motor goes limp).
     ///
-    /// The servo takes a new aim only if the pulse differs from its current aim (or, when it
-    /// had none, from where the shaft is) by more than the deadband. A servo without lag and
-    /// rate limit is at its new aim at once.
+    /// The servo's aim moves only as far as it must to come within the deadband of the pulse
+    /// (from its current aim, or, when it had none, from where the shaft is): the play
+    /// operator. A servo without lag and rate limit is at its new aim at once.
     pub fn command(&mut self, pulse_us: Option<f64>) {
         let Some(pulse_us) = pulse_us else {
             self.aim_us = None;
             return;
         };
         let reference_us = self.aim_us.unwrap_or(self.shaft_us);
-        self.aim_us = Some(
-            if (pulse_us - reference_us).abs() > self.params.deadband_us {
-                pulse_us
-            } else {
-                reference_us
-            },
-        );
+        let deadband_us = self.params.deadband_us;
+        self.aim_us = Some(reference_us.clamp(pulse_us - deadband_us, pulse_us + deadband_us));
         self.step(Duration::ZERO);
     }
 
@@ -261,13 +242,15 @@ mod tests {
         let rate_us_per_s = params.max_rate_rad_per_s / params.gain_rad_per_us;
         servo.step(100 * MS);
         assert!((servo.shaft_pulse_us() - (1500.0 + 0.1 * rate_us_per_s)).abs() < 1e-9);
-        // The rate limit lasts until the error is rate·τ, then the approach is exponential.
+        // The rate limit lasts until the error is rate·τ, then the approach is exponential —
+        // to the deadband's edge, where the servo stops driving.
+        let aim_us = 2100.0 - params.deadband_us;
         let saturation_us = rate_us_per_s * params.time_constant_s;
-        let linear_s = (600.0 - saturation_us) / rate_us_per_s;
+        let linear_s = (aim_us - 1500.0 - saturation_us) / rate_us_per_s;
         let mut servo = settled_at(params, 1500.0);
         servo.command(Some(2100.0));
         servo.step(Duration::from_secs_f64(linear_s + 0.020));
-        let expected_us = 2100.0 - saturation_us * (-1f64).exp();
+        let expected_us = aim_us - saturation_us * (-1f64).exp();
         assert!((servo.shaft_pulse_us() - expected_us).abs() < 1e-6);
     }
 
@@ -304,9 +287,9 @@ mod tests {
     /// The rig model's deadband term against the servo it stands for: a triangle sweep
     /// stepped every 10 ms (as the Maestro steps it) at the sim's nodding speeds and others,
     /// the shaft's mean offset behind the pulse `time_constant_s` earlier, on the steady parts
-    /// of each direction, sampled every millisecond.
+    /// of each direction, sampled every millisecond: the deadband itself, at every speed.
     #[test]
-    fn effective_deadband_is_the_mean_trail_of_a_stepped_ramp() {
+    fn a_stepped_ramp_trails_by_the_deadband() {
         let params = ServoParams::hs422();
         // Updates the pulse is read back by: the lag of 20 ms.
         let lag_updates = (params.time_constant_s / 0.010).round() as usize;
@@ -346,27 +329,21 @@ mod tests {
                     servo.step(MS / 2);
                 }
             }
-            let expected = params.effective_deadband_us(step_us);
             for i in 0..2 {
                 let mean = sum[i] / count[i] as f64;
                 eprintln!(
-                    "step {step_us} µs {}: mean trail {mean:.3} µs, model {expected:.3}",
-                    ["up", "down"][i]
+                    "step {step_us} µs {}: mean trail {mean:.3} µs, deadband {}",
+                    ["up", "down"][i],
+                    params.deadband_us
                 );
                 assert!(
-                    (mean - expected).abs() < 0.15,
-                    "step {step_us} µs, {}: mean trail {mean:.3} µs, model {expected:.3}",
-                    ["up", "down"][i]
+                    (mean - params.deadband_us).abs() < 0.15,
+                    "step {step_us} µs, {}: mean trail {mean:.3} µs, deadband {}",
+                    ["up", "down"][i],
+                    params.deadband_us
                 );
             }
         }
-        assert_eq!(params.effective_deadband_us(3.0), 3.0);
-        assert_eq!(params.effective_deadband_us(6.0), 3.0);
-        assert_eq!(params.effective_deadband_us(0.0), 0.0);
-        assert_eq!(
-            ServoParams::ideal(0.0017, 0.0).effective_deadband_us(3.0),
-            0.0
-        );
     }
 
     #[test]
@@ -378,14 +355,18 @@ mod tests {
             servo.step(Duration::from_secs(1));
             assert_eq!(servo.shaft_pulse_us(), 1500.0, "moved for {pulse_us}");
         }
-        // Beyond it, the shaft goes all the way to the new pulse…
-        servo.command(Some(1509.0));
+        // Beyond it, the shaft goes only as far as the deadband's edge…
+        servo.command(Some(1510.0));
         servo.step(Duration::from_secs(1));
-        assert!((servo.shaft_pulse_us() - 1509.0).abs() < 1e-9);
-        // …and a small reversal back toward the old one does not bring it back.
-        servo.command(Some(1503.0));
+        assert!((servo.shaft_pulse_us() - 1502.0).abs() < 1e-9);
+        // …a small reversal back toward the old pulse does not bring it back…
+        servo.command(Some(1496.0));
         servo.step(Duration::from_secs(1));
-        assert!((servo.shaft_pulse_us() - 1509.0).abs() < 1e-9);
+        assert!((servo.shaft_pulse_us() - 1502.0).abs() < 1e-9);
+        // …and a larger one drags it to the other edge.
+        servo.command(Some(1490.0));
+        servo.step(Duration::from_secs(1));
+        assert!((servo.shaft_pulse_us() - 1498.0).abs() < 1e-9);
     }
 
     #[test]

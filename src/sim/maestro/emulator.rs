@@ -800,7 +800,8 @@ mod tests {
         assert_eq!(maestro.shaft_angle_rad_at(0, ms(200)), None, "the future");
     }
 
-    /// A real servo trails a sweep and settles on the target once the output stops.
+    /// A real servo trails a sweep and settles within its deadband of the target once the
+    /// output stops.
     #[test]
     fn hs422_truth_lags_the_output_then_settles() {
         let params = ServoParams::hs422();
@@ -823,7 +824,8 @@ mod tests {
             "shaft {shaft} commanded {commanded}"
         );
         maestro.advance(ms(1000));
-        let target = params.angle_rad(1750.0);
+        // At the near edge of its deadband around the target, where it stops driving.
+        let target = params.angle_rad(1750.0 - params.deadband_us);
         let shaft = maestro.shaft_angle_rad(0).expect("servo");
         assert!(
             (shaft - target).abs() < 1e-9,
