@@ -233,6 +233,123 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
     }
 }
 
+/// The first processed sweep of `dir`'s processed.mcap.
+fn first_sweep(dir: &Path) -> scanrig::export::pointcloud2::DecodedCloud {
+    let reader = scanrig::log::LogReader::open(&[dir.join("processed.mcap")]).unwrap();
+    let (_, msg) = reader
+        .read_topic::<scanrig::msg::sensor_msgs::PointCloud2>("/sweep/points")
+        .unwrap()
+        .into_iter()
+        .next()
+        .expect("a sweep");
+    scanrig::export::pointcloud2::from_point_cloud2(&msg).unwrap()
+}
+
+/// A calibration holding only the paper's eq. 4–5 camera model (fitted to the demo
+/// calibration's own projections of a grid of rig points, no estimated T_cam←rig) is
+/// processed through that model, says so, and colours the points as the full model does,
+/// within the paper model's few pixels.
+#[test]
+fn a_paper_model_calibration_is_processed_through_its_equations() {
+    use scanrig::calib::{Correspondence, fit_paper_model};
+    use scanrig::rig::Section;
+    let demo = demo();
+    let work = tempfile::tempdir().expect("temp dir");
+    let full = Calibration::load(&demo.report.calibration).expect("the demo's calibration");
+    let camera = scanrig::geometry::RigCamera::from_calibration(&full);
+    let pairs: Vec<Correspondence> = (0..9)
+        .flat_map(|i| (0..9).flat_map(move |j| (0..5).map(move |k| (i, j, k))))
+        .filter_map(|(i, j, k)| {
+            let point_m = [
+                1.0 + 0.3 * f64::from(i),
+                -1.2 + 0.3 * f64::from(j),
+                -0.6 + 0.2 * f64::from(k),
+            ];
+            let pixel = camera.project_into_image(point_m)?;
+            Some(Correspondence { point_m, pixel })
+        })
+        .collect();
+    let fit = fit_paper_model(&pairs).expect("the paper model fits");
+    let mut paper = full.clone();
+    paper.paper_model = Some(fit.model);
+    paper.estimation.remove(&Section::CameraFromRig);
+    let paper_path = work.path().join("paper.toml");
+    paper.save(&paper_path).expect("saved");
+    let out_dir = work.path().join("paper");
+    let out = scanrig(&[
+        "process",
+        demo.report.raw.to_str().unwrap(),
+        "-c",
+        paper_path.to_str().unwrap(),
+        "-o",
+        out_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value = serde_json::from_slice(&out.stdout).expect("--json prints JSON");
+    let projection = report["projection"].as_str().expect("a projection");
+    assert!(
+        projection.contains("eq. 4-5") && projection.contains("no rectification"),
+        "{projection}"
+    );
+    // The same points, coloured through the other model: where both colour a point, the
+    // colours agree for most (they differ at texture and face edges, by the paper model's
+    // pixels of error).
+    let (a, b) = (first_sweep(&demo.dir), first_sweep(&out_dir));
+    let same_points = a.points_m.len() == b.points_m.len()
+        && a.points_m
+            .iter()
+            .zip(&b.points_m)
+            .all(|(p, q)| p.iter().zip(q).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(
+        same_points,
+        "the same scanner mechanics give the same points"
+    );
+    let (ca, cb) = (a.rgb.expect("colours"), b.rgb.expect("colours"));
+    let coloured = |c: &[u8; 3]| *c != [0, 0, 0];
+    let both: Vec<(&[u8; 3], &[u8; 3])> = ca
+        .iter()
+        .zip(&cb)
+        .filter(|(p, q)| coloured(p) && coloured(q))
+        .collect();
+    let only_one = ca
+        .iter()
+        .zip(&cb)
+        .filter(|(p, q)| coloured(p) != coloured(q))
+        .count();
+    let close = both
+        .iter()
+        .filter(|(p, q)| {
+            p.iter()
+                .zip(q.iter())
+                .map(|(x, y)| x.abs_diff(*y) as u32)
+                .sum::<u32>()
+                <= 60
+        })
+        .count();
+    eprintln!(
+        "paper model: {} points coloured by both models, {close} alike; {only_one} by one only; \
+         fit mean {:.2} px",
+        both.len(),
+        fit.quality.residuals.mean
+    );
+    assert!(both.len() > 1000, "{} points coloured by both", both.len());
+    assert!(
+        close * 10 >= both.len() * 8,
+        "{close} of {} alike",
+        both.len()
+    );
+    // The paper model's error moves the image's edges and the occlusion boundaries a little.
+    assert!(
+        only_one * 100 <= both.len() * 15,
+        "{only_one} coloured by one model only"
+    );
+}
+
 #[test]
 fn bad_requests_fail_with_a_clear_message_and_leave_everything_in_place() {
     let demo = demo();
