@@ -44,6 +44,37 @@ fn summary(python: &Path, dir: &Path) -> Value {
     serde_json::from_str(&out).expect("check_processed.py prints JSON")
 }
 
+/// `scanrig process RAW -c CALIBRATION -o OUT_DIR --json`, which must succeed: its report.
+fn process_json(raw: &Path, calibration: &Path, out_dir: &Path) -> Value {
+    let out = scanrig(&[
+        "process",
+        raw.to_str().unwrap(),
+        "-c",
+        calibration.to_str().unwrap(),
+        "-o",
+        out_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("--json prints JSON")
+}
+
+/// Sweep `index` of `dir`'s processed.mcap.
+fn processed_sweep(dir: &Path, index: usize) -> scanrig::export::pointcloud2::DecodedCloud {
+    let reader = scanrig::log::LogReader::open(&[dir.join("processed.mcap")]).unwrap();
+    let (_, msg) = reader
+        .read_topic::<scanrig::msg::sensor_msgs::PointCloud2>("/sweep/points")
+        .unwrap()
+        .into_iter()
+        .nth(index)
+        .expect("the sweep");
+    scanrig::export::pointcloud2::from_point_cloud2(&msg).unwrap()
+}
+
 #[test]
 fn processed_outputs_open_in_independent_tools() {
     let demo = demo();
@@ -168,21 +199,7 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
     other.save(&other_path).expect("saved");
     let raw_before = sha256(&demo.report.raw);
     let out_dir = work.path().join("again");
-    let out = scanrig(&[
-        "process",
-        demo.report.raw.to_str().unwrap(),
-        "-c",
-        other_path.to_str().unwrap(),
-        "-o",
-        out_dir.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value = serde_json::from_slice(&out.stdout).expect("--json prints JSON");
+    let report = process_json(&demo.report.raw, &other_path, &out_dir);
     assert_eq!(report["calibration_sha256"], sha256(&other_path));
     assert_ne!(
         report["calibration_sha256"],
@@ -195,17 +212,7 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
     );
 
     // The same sweeps, moved by the new mechanics.
-    let first = |dir: &Path| {
-        let reader = scanrig::log::LogReader::open(&[dir.join("processed.mcap")]).unwrap();
-        let (_, msg) = reader
-            .read_topic::<scanrig::msg::sensor_msgs::PointCloud2>("/sweep/points")
-            .unwrap()
-            .into_iter()
-            .nth(1)
-            .expect("a second sweep");
-        scanrig::export::pointcloud2::from_point_cloud2(&msg).unwrap()
-    };
-    let (a, b) = (first(&demo.dir), first(&out_dir));
+    let (a, b) = (processed_sweep(&demo.dir, 1), processed_sweep(&out_dir, 1));
     assert_eq!((a.height, a.width), (b.height, b.width));
     let moved: Vec<f64> = a
         .points_m
@@ -231,18 +238,6 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
             other_path.to_str().unwrap()
         );
     }
-}
-
-/// The first processed sweep of `dir`'s processed.mcap.
-fn first_sweep(dir: &Path) -> scanrig::export::pointcloud2::DecodedCloud {
-    let reader = scanrig::log::LogReader::open(&[dir.join("processed.mcap")]).unwrap();
-    let (_, msg) = reader
-        .read_topic::<scanrig::msg::sensor_msgs::PointCloud2>("/sweep/points")
-        .unwrap()
-        .into_iter()
-        .next()
-        .expect("a sweep");
-    scanrig::export::pointcloud2::from_point_cloud2(&msg).unwrap()
 }
 
 /// A calibration holding only the paper's eq. 4–5 camera model (fitted to the demo
@@ -276,21 +271,7 @@ fn a_paper_model_calibration_is_processed_through_its_equations() {
     let paper_path = work.path().join("paper.toml");
     paper.save(&paper_path).expect("saved");
     let out_dir = work.path().join("paper");
-    let out = scanrig(&[
-        "process",
-        demo.report.raw.to_str().unwrap(),
-        "-c",
-        paper_path.to_str().unwrap(),
-        "-o",
-        out_dir.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value = serde_json::from_slice(&out.stdout).expect("--json prints JSON");
+    let report = process_json(&demo.report.raw, &paper_path, &out_dir);
     let projection = report["projection"].as_str().expect("a projection");
     assert!(
         projection.contains("eq. 4-5") && projection.contains("no rectification"),
@@ -299,7 +280,7 @@ fn a_paper_model_calibration_is_processed_through_its_equations() {
     // The same points, coloured through the other model: where both colour a point, the
     // colours agree for most (they differ at texture and face edges, by the paper model's
     // pixels of error).
-    let (a, b) = (first_sweep(&demo.dir), first_sweep(&out_dir));
+    let (a, b) = (processed_sweep(&demo.dir, 0), processed_sweep(&out_dir, 0));
     let same_points = a.points_m.len() == b.points_m.len()
         && a.points_m
             .iter()
