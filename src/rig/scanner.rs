@@ -11,11 +11,10 @@
 //! (backlash) operator of half-width h on the pulse ([`play_us`]): while the pulse moves the
 //! aim follows h behind it, against the direction of motion; after a reversal the aim holds
 //! until the pulse has come back by 2h, then follows h behind it the other way; a pulse
-//! standing still keeps the aim where the last motion left it. h is the servo's *effective*
-//! trail, not its deadband width D: a servo that re-aims only when the pulse is more than D
-//! from its aim, fed a ramp in steps of s µs (the Maestro steps once per 10 ms), trails by
-//! 0, s, 2s, … ⌊D/s⌋·s between re-aims, on average h = ⌊D/s⌋·s/2 (→ D/2 for a fine ramp;
-//! an HS-422, D ≈ 8 µs, at 3 µs or 6 µs per update: h = 3 µs). h = 0 is the model without
+//! standing still keeps the aim where the last motion left it. It is what a proportional
+//! servo with a deadband does — its motor drives only while the pulse is more than the
+//! deadband from where it aims and stops as soon as it is within it — so h is the servo's
+//! deadband (an HS-422: about 8 µs). h = 0 is the model without
 //! hysteresis: the aim is the pulse.
 
 use serde::{Deserialize, Serialize};
