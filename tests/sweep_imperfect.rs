@@ -200,9 +200,9 @@ fn rising_and_falling_sweeps_put_the_floor_at_the_same_height() {
         with[1] * 1e3,
         (with[0] - with[1]).abs() * 1e3,
     );
-    // Seen over runs: 11–20 mm apart without the term, 1.2–4.4 mm with it (what is left is
-    // the session's poll phase against the Maestro's 10 ms steps, which varies per run and
-    // which one effective h cannot follow).
+    // Seen over runs with the HS-422's 8 µs: 35–45 mm apart without the term, 2.8–5.8 mm
+    // with it (what is left is the session's poll phase against the Maestro's 10 ms steps
+    // at the default 100 Hz polls, which varies per run and which the record cannot show).
     assert!(truth.scanner.servo_deadband_us > 0.0);
     let (apart_without, apart_with) = ((without[0] - without[1]).abs(), (with[0] - with[1]).abs());
     assert!(
@@ -210,8 +210,8 @@ fn rising_and_falling_sweeps_put_the_floor_at_the_same_height() {
         "the deadband shows without its term: {without:?}"
     );
     assert!(
-        apart_with < 0.005 && apart_with < 0.35 * apart_without,
+        apart_with < 0.008 && apart_with < 0.3 * apart_without,
         "{with:?} vs {without:?}"
     );
-    assert!(with.iter().all(|b| b.abs() < 0.005), "{with:?}");
+    assert!(with.iter().all(|b| b.abs() < 0.006), "{with:?}");
 }
