@@ -277,6 +277,13 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
     let reader = crate::log::LogReader::open(&args.mcap)?;
     let report = calibrate_target(&reader, &calibration, &TargetOptions::new(board))?;
     let fit = &report.fit;
+    // Every pose is a sweep the board stood still through, so where each sensor saw it does
+    // not depend on when: the data cannot show the camera–laser time offset.
+    let time_offset_note = format!(
+        "camera-laser time offset: not observable from still poses; [camera] time_offset_s \
+         stays {} s",
+        calibration.camera.time_offset_s
+    );
     let notes = format!(
         "{} board, {} m squares; {} still poses (sweeps {:?}) of {} sweeps; board points per \
          pose {:?}; intrinsics from {}",
@@ -310,6 +317,11 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
             "points_per_pose": fit.points_per_pose,
             "frames_looked": report.frames_looked,
             "frames_with_board": report.frames_with_board,
+            "time_offset": {
+                "estimated": false,
+                "time_offset_s": calibration.camera.time_offset_s,
+                "note": time_offset_note,
+            },
         });
         println!("{}", serde_json::to_string_pretty(&json)?);
     } else {
@@ -325,6 +337,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
                 fit.translation_std_m
             )
         );
+        println!("{time_offset_note}");
         println!("wrote {}", args.output.output.display());
     }
     Ok(ExitCode::SUCCESS)
