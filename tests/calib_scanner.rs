@@ -164,12 +164,12 @@ fn every_parameter_is_within_its_target_or_flagged() {
     }
 }
 
-/// The issue's accuracy targets from the nominal start. Not met for dx: the default scene
-/// holds it only weakly (σ ≈ 2.5 mm even on the ideal rig: its effect on walls is the gain's,
-/// on the floor the zero's), and on realistic data the fit runs it to the edge of the
-/// plausible, so it is held at its start and flagged (`every_parameter_is_within_its_target_or_flagged`).
+/// The issue's accuracy targets from the nominal start. Not met for dx: through the URG's
+/// 1 % range noise the fit runs it to the edge of the plausible, so it is held at its start
+/// and flagged (`every_parameter_is_within_its_target_or_flagged`); with the noise off it
+/// comes out within about 2 mm, so the bias is the noise's, its mechanism not yet found.
 #[test]
-#[ignore = "not met: dx is not observable enough in the default scene (held at nominal, 3.5 mm off, with a warning)"]
+#[ignore = "not met: dx runs off through the range noise (held at nominal, 3.5 mm off, with a warning)"]
 fn mechanics_within_the_issue_targets() {
     assert_within_targets(two_speed_fit());
 }

@@ -946,24 +946,6 @@ impl PlaneProblem<'_> {
             };
             (normal, normal.dot(&centroid))
         };
-        if reference == PlaneReference::Plumb {
-            // The normal in the horizontal plane: the smaller eigenvector of the horizontal
-            // scatter.
-            let mut sums = [0.0; 3];
-            for (p, w) in points {
-                let (x, y) = (p.x - centroid.x, p.y - centroid.y);
-                sums[0] += w * x * x;
-                sums[1] += w * x * y;
-                sums[2] += w * y * y;
-            }
-            let scatter = nalgebra::Matrix2::new(sums[0], sums[1], sums[1], sums[2]);
-            let eigen = nalgebra::SymmetricEigen::new(scatter);
-            let n = eigen
-                .eigenvectors
-                .column(eigen.eigenvalues.imin())
-                .into_owned();
-            return orient(Vector3::new(n[0], n[1], 0.0));
-        }
         let mut sums = [0.0; 6];
         for (p, w) in points {
             let (x, y, z) = (p.x - centroid.x, p.y - centroid.y, p.z - centroid.z);
@@ -977,6 +959,14 @@ impl PlaneProblem<'_> {
         let scatter = nalgebra::Matrix3::new(
             sums[0], sums[1], sums[2], sums[1], sums[3], sums[4], sums[2], sums[4], sums[5],
         );
+        if reference == PlaneReference::Plumb {
+            // The normal in the horizontal plane: the smaller eigenvector of the horizontal
+            // scatter.
+            let eigen =
+                nalgebra::SymmetricEigen::new(scatter.fixed_view::<2, 2>(0, 0).into_owned());
+            let n = eigen.eigenvectors.column(eigen.eigenvalues.imin());
+            return orient(Vector3::new(n[0], n[1], 0.0));
+        }
         let eigen = nalgebra::SymmetricEigen::new(scatter);
         orient(
             eigen
@@ -1436,17 +1426,17 @@ fn slowest_poll_s(data: &[Recording]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The standard deviation the polls' phase adds to the lag, s: polled every Δ, a step of the
-/// controller's output (every update T) is known only to within min(Δ, T), a uniform
-/// spread of σ = min(Δ, T)/√12 (0 when polled at least five times per update, where the
-/// interpolation resolves the steps).
-fn poll_phase_sigma_s(data: &[Recording]) -> f64 {
+/// How much of the lag the polls' phase leaves open, s: polled every Δ, a step of the
+/// controller's output (every update T) is known only to within min(Δ, T) — a uniform
+/// spread, σ = min(Δ, T)/√12. 0 when polled at least five times per update, where the
+/// interpolation resolves the steps.
+fn poll_phase_window_s(data: &[Recording]) -> f64 {
     let update_s = UPDATE_PERIOD.as_secs_f64();
     let poll_s = slowest_poll_s(data);
     if poll_s * 5.0 <= update_s {
         return 0.0;
     }
-    poll_s.min(update_s) / 12_f64.sqrt()
+    poll_s.min(update_s)
 }
 
 /// How uncertain a lever arm is that the fit holds at its start (measured with a ruler, or
@@ -1497,7 +1487,8 @@ fn report(
 ) -> ScannerFit {
     let m = round.m;
     let sd = round.fit.std_dev();
-    let poll_phase_s = poll_phase_sigma_s(data);
+    let poll_phase_window_s = poll_phase_window_s(data);
+    let poll_phase_s = poll_phase_window_s / 12_f64.sqrt();
     let mut std_dev = BTreeMap::new();
     for (i, parameter) in round.free.iter().enumerate() {
         let inherited = held[*parameter as usize];
@@ -1516,7 +1507,7 @@ fn report(
                          poll_hz = 1000",
                         slowest_poll_s(data) * 1e3,
                         UPDATE_PERIOD.as_secs_f64() * 1e3,
-                        poll_phase_s * 12_f64.sqrt() * 0.5 * 1e3,
+                        poll_phase_window_s / 2.0 * 1e3,
                         poll_phase_s * 1e3,
                     ),
                 });

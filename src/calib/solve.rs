@@ -78,22 +78,25 @@ impl Loss {
     /// The mean slope of the influence ψ(g) = w(‖g‖)·g over the `size` residuals of a group
     /// whose norm is `norm`: tr(∂ψ/∂g) / size = w + w'(‖g‖)·‖g‖ / size.
     fn influence_slope(self, norm: f64, size: usize) -> f64 {
-        let m = size.max(1) as f64;
+        self.weight(norm) + self.weight_slope_times_norm(norm) / size.max(1) as f64
+    }
+
+    /// w'(n)·n: how the weight falls off with the norm.
+    fn weight_slope_times_norm(self, norm: f64) -> f64 {
         match self {
-            Loss::Squared => 1.0,
+            Loss::Squared => 0.0,
+            // w = k/n beyond k: w'·n = −k/n.
             Loss::Huber { scale } => {
                 if norm <= scale {
-                    1.0
+                    0.0
                 } else {
-                    // w = k/s, w' = −k/s².
-                    (m - 1.0) / m * scale / norm
+                    -scale / norm
                 }
             }
-            Loss::Cauchy { scale } => {
-                let u2 = (norm / scale).powi(2);
-                let w = 1.0 / (1.0 + u2);
-                // w' · s = −2u²/(1 + u²)².
-                w - 2.0 * u2 * w * w / m
+            // w = 1/(1 + u²), u = n/k: w'·n = −2u²/(1 + u²)².
+            Loss::Cauchy { .. } => {
+                let w = self.weight(norm);
+                -2.0 * (1.0 / w - 1.0) * w * w
             }
         }
     }

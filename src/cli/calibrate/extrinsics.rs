@@ -195,7 +195,7 @@ pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
                 &date,
                 &inputs,
                 &fit.quality,
-                pose_std(&fit),
+                pose_std_dev(fit.rotation_std_deg, fit.translation_std_m),
                 &notes,
             );
             update_calibration(&args.output.output, |c| {
@@ -498,10 +498,6 @@ fn paper_std(fit: &PaperFit) -> BTreeMap<String, f64> {
     m
 }
 
-fn pose_std(fit: &PoseFit) -> BTreeMap<String, f64> {
-    pose_std_dev(fit.rotation_std_deg, fit.translation_std_m)
-}
-
 fn projection_std(fit: &ProjectionFit) -> (BTreeMap<String, f64>, BTreeMap<String, f64>) {
     let s = &fit.std_dev;
     let camera = BTreeMap::from([
@@ -559,7 +555,7 @@ fn pose_json(fit: &PoseFit) -> Value {
             "translation_m": fit.camera_from_rig.translation_m,
             "rotation_std_dev_deg": fit.rotation_std_deg,
             "translation_std_dev_m": fit.translation_std_m,
-            "std_dev": pose_std(fit),
+            "std_dev": pose_std_dev(fit.rotation_std_deg, fit.translation_std_m),
             "points": fit.inliers.len(),
             "inliers": fit.quality.errors_px.len(),
             "outliers": fit.outliers(),

@@ -13,6 +13,7 @@ use crate::rig::{Calibration, CameraModel, ScannerMechanics};
 use crate::sweep::Sweep;
 
 use super::ProcessError;
+use super::provenance::Provenance;
 
 /// The processed file's writer: zstd level 1, not the recorder's 3. Its clouds, images and
 /// depth maps are made again from the raw file at will, and level 3 spends most of the
@@ -23,7 +24,6 @@ fn processed_writer_options() -> WriterOptions {
         ..WriterOptions::default()
     }
 }
-use super::provenance::Provenance;
 
 /// The output topics of the data contract.
 pub mod topics {
