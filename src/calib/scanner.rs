@@ -587,11 +587,16 @@ fn mechanics_vector(m: &ScannerMechanics) -> Mechanics {
     ]
 }
 
-/// The tilt of `beam` under `m`, with the command pulse's offset from centre (∂φ/∂gain);
-/// `None` where the servo record has no pulse.
-fn tilt(m: &Mechanics, track: &CommandTrack, beam: &Beam) -> Option<(f64, f64)> {
+/// The command's averaging window for the lag of `m` (see [`smoothing_window_s`]).
+fn window_of(m: &Mechanics) -> f64 {
+    smoothing_window_s(m[4].clamp(LAG_RANGE_S.0, LAG_RANGE_S.1))
+}
+
+/// The tilt of `beam` under `m`, the command averaged over `window_s`, with the command
+/// pulse's offset from centre (∂φ/∂gain); `None` where the servo record has no pulse.
+fn tilt(m: &Mechanics, window_s: f64, track: &CommandTrack, beam: &Beam) -> Option<(f64, f64)> {
     let lag = m[4].clamp(LAG_RANGE_S.0, LAG_RANGE_S.1);
-    let pulse = track.smoothed(beam.t_s - lag, smoothing_window_s(lag))?;
+    let pulse = track.smoothed(beam.t_s - lag, window_s)?;
     let offset_us = pulse - CENTRE_PULSE_US - beam.direction * m[5];
     Some((m[2] * offset_us + m[3], offset_us))
 }
@@ -608,7 +613,10 @@ fn cloud(m: &Mechanics, track: &CommandTrack, sweep: &SweepBeams) -> OrganizedSw
     let cells = sweep.rows * sweep.width;
     let mut points_m = vec![[f32::NAN; 3]; cells];
     for beam in &sweep.beams {
-        if let (Some((phi, _)), Some(cell)) = (tilt(m, track, beam), points_m.get_mut(beam.cell)) {
+        if let (Some((phi, _)), Some(cell)) = (
+            tilt(m, window_of(m), track, beam),
+            points_m.get_mut(beam.cell),
+        ) {
             let p = point(m, beam, phi);
             *cell = [p.x as f32, p.y as f32, p.z as f32];
         }
@@ -819,7 +827,8 @@ fn segment(data: &[Recording], m: &Mechanics, options: &ScannerOptions) -> Vec<C
             // surface by more than that (the foot of a box face, the wall's bottom row).
             let normal = Vector3::from(c.plane.normal);
             for o in &mut c.members {
-                let Some((phi, _)) = tilt(m, &data[o.recording].track, &o.beam) else {
+                let Some((phi, _)) = tilt(m, window_of(m), &data[o.recording].track, &o.beam)
+                else {
                     continue;
                 };
                 let (s, co) = phi.sin_cos();
@@ -835,7 +844,7 @@ fn segment(data: &[Recording], m: &Mechanics, options: &ScannerOptions) -> Vec<C
 
 fn observation_point(data: &[Recording], m: &Mechanics, o: &Observation) -> Option<Vector3<f64>> {
     let track = &data.get(o.recording)?.track;
-    let (phi, _) = tilt(m, track, &o.beam)?;
+    let (phi, _) = tilt(m, window_of(m), track, &o.beam)?;
     Some(point(m, &o.beam, phi))
 }
 
@@ -879,6 +888,11 @@ struct PlaneProblem<'a> {
     fixed: Mechanics,
     /// The round's start, the centre of [`Self::plausible`].
     start: Mechanics,
+    /// The command's averaging window, fixed for the solve (see [`solve_free`]): were it to
+    /// follow the trial lag, the model would resolve more of the controller's 10 ms staircase
+    /// at lags under one update, and the staircase's edges give the residuals a false minimum
+    /// there (seen: lag 4 ms for a true 20 ms, deadband 13 µs for 8, one run in six).
+    window_s: f64,
 }
 
 impl PlaneProblem<'_> {
@@ -906,7 +920,7 @@ impl PlaneProblem<'_> {
                 let track = &self.data[o.recording].track;
                 // Covered by construction (see `sweep_beams`); `tilt` clamps the lag into
                 // the covered range, so the fallback is never taken.
-                let (phi, _) = tilt(m, track, &o.beam).unwrap_or((m[3], 0.0));
+                let (phi, _) = tilt(m, self.window_s, track, &o.beam).unwrap_or((m[3], 0.0));
                 (
                     point(m, &o.beam, phi),
                     1.0 / (o.beam.sigma_m * o.beam.sigma_m),
@@ -1140,6 +1154,13 @@ fn at_bound(p: MechanicsParameter, m: &Mechanics, start: &Mechanics) -> bool {
     excess(p, m, start) > 0.97
 }
 
+/// How close the averaging window a solve used must be to its fitted lag's, s.
+const WINDOW_TOLERANCE_S: f64 = 2e-4;
+
+/// Solves repeated with the fitted lag's window at most (it converges in one or two: the
+/// window moves the lag by a fraction of its own change).
+const MAX_WINDOW_REFITS: usize = 4;
+
 /// Fits `free` (the planes eliminated) from `m`; a mechanics parameter the solver finds
 /// undetermined, or runs to the edge of the plausible (see [`at_bound`]), is held at its
 /// value in `origin` and the fit repeated.
@@ -1203,6 +1224,11 @@ fn solve_free(
     for p in unobservable.iter() {
         m[*p as usize] = origin[*p as usize];
     }
+    // First with the command averaged over a whole update (no staircase edges, so no false
+    // minimum at short lags, whatever the start lag), then with the fitted lag's own window
+    // until the two agree: the same model replay uses.
+    let mut window_s = UPDATE_PERIOD.as_secs_f64();
+    let mut window_refits = 0;
     loop {
         let problem = PlaneProblem {
             data,
@@ -1210,6 +1236,7 @@ fn solve_free(
             free: free.clone(),
             fixed: m,
             start: *origin,
+            window_s,
         };
         let start: Vec<f64> = free.iter().map(|p| m[*p as usize]).collect();
         match solve(&problem, &start, solve_options) {
@@ -1227,6 +1254,15 @@ fn solve_free(
                             condition: f64::INFINITY,
                         }));
                     }
+                    continue;
+                }
+                let wanted_s = window_of(&fitted);
+                if (wanted_s - window_s).abs() > WINDOW_TOLERANCE_S
+                    && window_refits < MAX_WINDOW_REFITS
+                {
+                    window_s = wanted_s;
+                    window_refits += 1;
+                    m = fitted;
                     continue;
                 }
                 return Ok(RoundFit {
