@@ -8,10 +8,12 @@ mod sweep_support;
 
 use sweep_support::*;
 
-/// The `[sweep]` table body of a nodding sweep over ±30° at `speed_deg_per_s`.
+/// The `[sweep]` table body of a nodding sweep over ±40° at `speed_deg_per_s` (as the
+/// README asks of calibration sessions: the lever arm bends a wall's image by 1 − cos φ,
+/// which ±30° leaves three times weaker, σ(dx) 12 mm instead of 4 mm).
 fn nodding(speed_deg_per_s: f64) -> String {
     format!(
-        "mode = \"nodding\"\nstart_deg = -30.0\nend_deg = 30.0\nspeed_deg_per_s = {speed_deg_per_s:.1}\n\
+        "mode = \"nodding\"\nstart_deg = -40.0\nend_deg = 40.0\nspeed_deg_per_s = {speed_deg_per_s:.1}\n\
          step_deg = 2.0\nsettle_s = 0.2\nscans_per_step = 4"
     )
 }
@@ -164,12 +166,41 @@ fn every_parameter_is_within_its_target_or_flagged() {
     }
 }
 
-/// The issue's accuracy targets from the nominal start. Not met for dx: through the URG's
-/// 1 % range noise the fit runs it to the edge of the plausible, so it is held at its start
-/// and flagged (`every_parameter_is_within_its_target_or_flagged`); with the noise off it
-/// comes out within about 2 mm, so the bias is the noise's, its mechanism not yet found.
+/// The lever arm from planes alone, from the nominal drawing: no bias beyond what the data
+/// allow — each of dx and dz within three of its reported standard deviations of the truth —
+/// and those deviations a few millimetres, not a shrug. (Before the fit's residuals were
+/// taken along the beam and its segmentation band widened, the range noise ran dx 3–8 cm
+/// off.)
 #[test]
-#[ignore = "not met: dx runs off through the range noise (held at nominal, 3.5 mm off, with a warning)"]
+fn the_lever_arm_from_planes_is_unbiased_within_its_standard_deviation() {
+    let fit = two_speed_fit();
+    let truth = sessions()[0].calibration(false).scanner;
+    for (parameter, estimate, true_value) in [
+        (MechanicsParameter::Dx, fit.mechanics.dx_m, truth.dx_m),
+        (MechanicsParameter::Dz, fit.mechanics.dz_m, truth.dz_m),
+    ] {
+        assert!(fit.estimated.contains(&parameter), "{parameter} held");
+        let sigma = fit.std_dev[parameter.name()];
+        let error = estimate - true_value;
+        eprintln!(
+            "{parameter}: error {:.2} mm, σ {:.2} mm",
+            error * 1e3,
+            sigma * 1e3
+        );
+        assert!(sigma < 0.006, "{parameter}: σ {sigma} m");
+        assert!(
+            error.abs() < 3.0 * sigma,
+            "{parameter}: error {error} m, σ {sigma} m"
+        );
+    }
+}
+
+/// The issue's accuracy targets from the nominal start. Not met for the lever arm: it comes
+/// out unbiased (`the_lever_arm_from_planes_is_unbiased_within_its_standard_deviation`) but
+/// 24 s of ±40° sweeps of this room hold dx and dz only to σ ≈ 4 mm (flagged as weak, see
+/// `every_parameter_is_within_its_target_or_flagged`); the servo terms meet theirs.
+#[test]
+#[ignore = "not met: dx, dz unbiased but σ ≈ 4 mm from this room's planes, above the 3 mm target"]
 fn mechanics_within_the_issue_targets() {
     assert_within_targets(two_speed_fit());
 }

@@ -40,7 +40,12 @@
 //!   projection, see `PlaneProblem`); the level floor keeps only its height;
 //! * each point's noise is the range noise projected across its surface, σ(ρ)·|cos i|, so the
 //!   far floor seen at a grazing angle is weighted as precise as it is, and the Cauchy loss
-//!   and a 3σ gate after a first fit drop what lies off the surface;
+//!   and a 3σ gate after a first fit drop what lies off the surface; the incidence is that of
+//!   each evaluation, which makes the residual the range residual (ρ − ρ̂)/σ(ρ): its
+//!   derivatives then carry no range noise, which would bias the fit (see
+//!   `PlaneProblem::residuals`);
+//! * the segmentation's band is wide ([`INLIER_DISTANCE_M`]): one as narrow as the noise of a
+//!   far wall truncates it and biases the lever arm;
 //! * segment borders next to another segment or next to another object (the foot of a box
 //!   standing on the floor) are left out, and planes facing along the tilt axis (side walls)
 //!   are skipped: a return's y = ρ·sin θ depends on no mechanics;
@@ -252,7 +257,10 @@ impl Default for ScannerOptions {
             walls_plumb: false,
             hold: Vec::new(),
             sweep: SweepOptions::default(),
-            planes: PlaneOptions::default(),
+            planes: PlaneOptions {
+                distance_m: INLIER_DISTANCE_M,
+                ..PlaneOptions::default()
+            },
             block_beams: 12,
             border_cells: 3,
             object_cells: 8,
@@ -405,6 +413,13 @@ const MERGE_MARGIN_M: f64 = 0.1;
 /// The noise across a surface is σ(ρ)·|cos incidence|, but never taken below this fraction
 /// of σ(ρ) (at grazing incidence the beam's footprint and the tilt's jitter take over).
 const MIN_INCIDENCE_FACTOR: f64 = 0.15;
+/// The segmentation's inlier distance, m: three σ of the URG's range noise at 4 m, so the
+/// band takes a far wall's noise whole. A narrower band (the plane finder's 4 cm) keeps a far
+/// wall's points near the plane of the mechanics it segments with, truncating their noise:
+/// the bend the mechanics put in the wall then shows less than it is, and the fit follows the
+/// truncation (seen: dx 15–34 mm off from ±30° sweeps, within 10 mm of the noiseless result
+/// with this band). Points off their surface within it are the robust loss's and the gate's.
+const INLIER_DISTANCE_M: f64 = 0.12;
 /// A point off a segment's plane by more than this many range σ is another object.
 const OBJECT_SIGMAS: f64 = 4.0;
 /// Planes whose normal is within about 10° of the tilt axis are left out.
@@ -608,6 +623,19 @@ fn point(m: &Mechanics, beam: &Beam, phi: f64) -> Vector3<f64> {
     Vector3::new(c * reach - s * m[1], beam.across_m, s * reach + c * m[1])
 }
 
+/// The unit direction of `beam` in the rig frame at tilt `phi`.
+fn beam_direction(beam: &Beam, phi: f64) -> Vector3<f64> {
+    let (s, c) = phi.sin_cos();
+    let range = beam.along_m.hypot(beam.across_m).max(1e-3);
+    Vector3::new(c * beam.along_m, beam.across_m, s * beam.along_m) / range
+}
+
+/// |cos incidence| of a beam along `direction` on a plane with `normal`, at least
+/// [`MIN_INCIDENCE_FACTOR`].
+fn incidence(normal: &Vector3<f64>, direction: &Vector3<f64>) -> f64 {
+    normal.dot(direction).abs().max(MIN_INCIDENCE_FACTOR)
+}
+
 /// One sweep's beams through `m` as an organized cloud, for segmentation.
 fn cloud(m: &Mechanics, track: &CommandTrack, sweep: &SweepBeams) -> OrganizedSweep {
     let cells = sweep.rows * sweep.width;
@@ -645,6 +673,10 @@ struct Observation {
     beam: Beam,
     /// Beams averaged.
     count: usize,
+    /// |cos incidence| on its plane when segmented (at least [`MIN_INCIDENCE_FACTOR`]): the
+    /// plane's fit weights it by the noise across the surface, σ(ρ)·|cos i| (1 until
+    /// segmented).
+    incidence: f64,
 }
 
 /// A plane of the scene: the segments of all sweeps that are one surface.
@@ -696,6 +728,7 @@ fn observations(
             recording,
             beam: mean,
             count: run.len(),
+            incidence: 1.0,
         });
         run.clear();
     };
@@ -831,11 +864,7 @@ fn segment(data: &[Recording], m: &Mechanics, options: &ScannerOptions) -> Vec<C
                 else {
                     continue;
                 };
-                let (s, co) = phi.sin_cos();
-                let range = o.beam.along_m.hypot(o.beam.across_m).max(1e-3);
-                let direction =
-                    Vector3::new(co * o.beam.along_m, o.beam.across_m, s * o.beam.along_m) / range;
-                o.beam.sigma_m *= normal.dot(&direction).abs().max(MIN_INCIDENCE_FACTOR);
+                o.incidence = incidence(&normal, &beam_direction(&o.beam, phi));
             }
             Some(c)
         })
@@ -881,6 +910,18 @@ fn find_floor(data: &[Recording], m: &Mechanics, clusters: &[Cluster]) -> Option
 /// noise. This is variable projection (Golub & Pereyra): the same minimum and the same
 /// mechanics covariance as fitting the planes' parameters alongside, with a six-column
 /// Jacobian instead of one with three columns more per plane.
+/// An observation under trial mechanics.
+struct FitPoint {
+    p: Vector3<f64>,
+    /// Its weight in its plane's fit, 1/(σ(ρ)·|cos i|)² with the incidence at segmentation
+    /// (fixed, so the plane is a smooth function of the mechanics).
+    weight: f64,
+    /// σ(ρ) of the (averaged) range.
+    range_sigma_m: f64,
+    /// The beam's unit direction.
+    direction: Vector3<f64>,
+}
+
 struct PlaneProblem<'a> {
     data: &'a [Recording],
     clusters: &'a [Cluster],
@@ -911,8 +952,8 @@ impl PlaneProblem<'_> {
             .all(|&p| excess(p, m, &self.start) < 1.0)
     }
 
-    /// Each cluster's points under `m`, with their weights 1/σ².
-    fn points(&self, m: &Mechanics, cluster: &Cluster) -> Vec<(Vector3<f64>, f64)> {
+    /// Each cluster's points under `m`.
+    fn points(&self, m: &Mechanics, cluster: &Cluster) -> Vec<FitPoint> {
         cluster
             .members
             .iter()
@@ -921,30 +962,33 @@ impl PlaneProblem<'_> {
                 // Covered by construction (see `sweep_beams`); `tilt` clamps the lag into
                 // the covered range, so the fallback is never taken.
                 let (phi, _) = tilt(m, self.window_s, track, &o.beam).unwrap_or((m[3], 0.0));
-                (
-                    point(m, &o.beam, phi),
-                    1.0 / (o.beam.sigma_m * o.beam.sigma_m),
-                )
+                let across_m = o.beam.sigma_m * o.incidence;
+                FitPoint {
+                    p: point(m, &o.beam, phi),
+                    weight: 1.0 / (across_m * across_m),
+                    range_sigma_m: o.beam.sigma_m,
+                    direction: beam_direction(&o.beam, phi),
+                }
             })
             .collect()
     }
 
     /// The best plane (unit normal oriented like the cluster's, offset) of weighted points.
-    fn best_plane(&self, k: usize, points: &[(Vector3<f64>, f64)]) -> (Vector3<f64>, f64) {
+    fn best_plane(&self, k: usize, points: &[FitPoint]) -> (Vector3<f64>, f64) {
         let total: f64 = points
             .iter()
-            .map(|(_, w)| w)
+            .map(|f| f.weight)
             .sum::<f64>()
             .max(f64::MIN_POSITIVE);
         let reference = self.clusters[k].reference;
         if reference == PlaneReference::Level {
             let normal = Vector3::new(0.0, 0.0, -1.0);
-            let offset = points.iter().map(|(p, w)| -p.z * w).sum::<f64>() / total;
+            let offset = points.iter().map(|f| -f.p.z * f.weight).sum::<f64>() / total;
             return (normal, offset);
         }
         // Plain sums: this runs for every plane at every evaluation of the residuals.
         let mut c = [0.0; 3];
-        for (p, w) in points {
+        for FitPoint { p, weight: w, .. } in points {
             c[0] += p.x * w;
             c[1] += p.y * w;
             c[2] += p.z * w;
@@ -961,7 +1005,7 @@ impl PlaneProblem<'_> {
             (normal, normal.dot(&centroid))
         };
         let mut sums = [0.0; 6];
-        for (p, w) in points {
+        for FitPoint { p, weight: w, .. } in points {
             let (x, y, z) = (p.x - centroid.x, p.y - centroid.y, p.z - centroid.z);
             sums[0] += w * x * x;
             sums[1] += w * x * y;
@@ -1019,11 +1063,15 @@ impl Problem for PlaneProblem<'_> {
         for (k, cluster) in self.clusters.iter().enumerate() {
             let points = self.points(&m, cluster);
             let (normal, offset) = self.best_plane(k, &points);
-            out.extend(
-                points
-                    .iter()
-                    .map(|(p, w)| (normal.dot(p) - offset) * w.sqrt()),
-            );
+            // The distance over its own noise, σ(ρ)·|cos i| with the incidence of this
+            // evaluation: that is the range residual, (ρ − ρ̂)/σ(ρ), whose derivatives hold no
+            // noise. With the incidence fixed at segmentation the derivatives would carry the
+            // point's range error through ∂(cos i)/∂mechanics — large at grazing incidence —
+            // and, correlated with the residual, bias the fit (seen: dx 76 mm off on the
+            // floor, σ 7 mm; 9 mm without range noise).
+            out.extend(points.iter().map(|f| {
+                (normal.dot(&f.p) - offset) / (f.range_sigma_m * incidence(&normal, &f.direction))
+            }));
         }
     }
 
@@ -1583,7 +1631,11 @@ fn report(
     let order: Vec<(usize, f64)> = clusters
         .iter()
         .enumerate()
-        .flat_map(|(k, c)| c.members.iter().map(move |o| (k, o.beam.sigma_m)))
+        .flat_map(|(k, c)| {
+            c.members
+                .iter()
+                .map(move |o| (k, o.beam.sigma_m * o.incidence))
+        })
         .collect();
     let metres: Vec<f64> = round
         .fit

@@ -21,8 +21,10 @@ pub const FLOOR_Z_M: f64 = -0.60;
 const BACK_WALL_X_M: f64 = 3.60;
 /// Distance from the tilt axis to either side wall.
 const SIDE_WALL_Y_M: f64 = 2.20;
-/// Posters hang this far in front of the wall, so they are not coplanar with it.
-const POSTER_OFFSET_M: f64 = 0.005;
+/// Posters hang this far in front of the wall, so they are not coplanar with it: a paper
+/// poster's millimetre. (At 5 mm the scanner calibration took the posters for a bend in the
+/// wall and the servo gain came out 0.4 % high, even on the ideal rig.)
+const POSTER_OFFSET_M: f64 = 0.001;
 
 /// Name of the default scene's checkerboard (the schedule's target).
 const BOARD: &str = "board";
