@@ -44,7 +44,7 @@
 //!   each evaluation, which makes the residual the range residual (ρ − ρ̂)/σ(ρ): its
 //!   derivatives then carry no range noise, which would bias the fit (see
 //!   `PlaneProblem::residuals`);
-//! * the segmentation's band is wide ([`INLIER_DISTANCE_M`]): one as narrow as the noise of a
+//! * the segmentation's band is wide (`INLIER_DISTANCE_M`): one as narrow as the noise of a
 //!   far wall truncates it and biases the lever arm;
 //! * segment borders next to another segment or next to another object (the foot of a box
 //!   standing on the floor) are left out, and planes facing along the tilt axis (side walls)
