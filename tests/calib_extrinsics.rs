@@ -3,10 +3,12 @@
 //! T_cam←rig, the honesty of the reported standard deviations over many seeds, bad input, and
 //! the CLI end to end.
 
+mod common;
 mod sweep_support;
 
 use std::path::Path;
-use std::process::Command;
+
+use common::{json_of, scanrig};
 
 use nalgebra::{Matrix3, Vector3};
 use scanrig::calib::{
@@ -462,13 +464,6 @@ fn too_few_degenerate_and_collinear_pairs_are_clear_errors() {
 // ---------------------------------------------------------------------------------------
 // The CLI.
 
-fn scanrig(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_scanrig"))
-        .args(args)
-        .output()
-        .expect("run scanrig")
-}
-
 fn write_truth_pairs(dir: &Path) -> (TrueRig, std::path::PathBuf) {
     let (truth, corners) = scene_corners();
     let mut pairs: Vec<Correspondence> = corners
@@ -479,16 +474,6 @@ fn write_truth_pairs(dir: &Path) -> (TrueRig, std::path::PathBuf) {
     let path = dir.join("pairs.csv");
     calib::write_pairs(&path, &pairs).expect("write pairs");
     (truth, path)
-}
-
-fn json_of(out: &std::process::Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "exit {:?}: {}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
 }
 
 fn num(v: &serde_json::Value, key: &str) -> f64 {

@@ -8,7 +8,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use common::{python, run_python_tool, scanrig};
+use common::{json_of, python, run_python_tool, scanrig};
 use scanrig::rig::Calibration;
 use serde_json::Value;
 
@@ -55,12 +55,7 @@ fn process_json(raw: &Path, calibration: &Path, out_dir: &Path) -> Value {
         out_dir.to_str().unwrap(),
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("--json prints JSON")
+    json_of(&out)
 }
 
 /// Sweep `index` of `dir`'s processed.mcap.
@@ -355,12 +350,7 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         out_path.to_str().unwrap(),
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: Value = serde_json::from_slice(&out.stdout).expect("--json prints JSON");
+    let json = json_of(&out);
     assert_eq!(json["time_offset"]["estimated"], false, "{json}");
     assert!(
         json["poses"].as_array().is_some_and(|p| p.len() >= 8),

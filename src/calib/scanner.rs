@@ -1272,10 +1272,15 @@ fn solve_free(
     for p in unobservable.iter() {
         m[*p as usize] = origin[*p as usize];
     }
-    // First with the command averaged over a whole update (no staircase edges, so no false
-    // minimum at short lags, whatever the start lag), then with the fitted lag's own window
-    // until the two agree: the same model replay uses.
-    let mut window_s = UPDATE_PERIOD.as_secs_f64();
+    // With the lag free: first with the command averaged over a whole update (no staircase
+    // edges, so no false minimum at short lags, whatever the start lag), then with the fitted
+    // lag's own window until the two agree: the same model replay uses. With the lag held its
+    // window is known from the start.
+    let mut window_s = if free.contains(&MechanicsParameter::ServoLag) {
+        UPDATE_PERIOD.as_secs_f64()
+    } else {
+        window_of(&m)
+    };
     let mut window_refits = 0;
     loop {
         let problem = PlaneProblem {

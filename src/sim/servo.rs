@@ -23,7 +23,7 @@
 
 use std::time::Duration;
 
-use crate::rig::CENTRE_PULSE_US;
+use crate::rig::{CENTRE_PULSE_US, play_us};
 
 /// How one servo unit turns pulses into shaft motion.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -150,8 +150,7 @@ impl ServoModel {
             return;
         };
         let reference_us = self.aim_us.unwrap_or(self.shaft_us);
-        let deadband_us = self.params.deadband_us;
-        self.aim_us = Some(reference_us.clamp(pulse_us - deadband_us, pulse_us + deadband_us));
+        self.aim_us = Some(play_us(reference_us, pulse_us, self.params.deadband_us));
         self.step(Duration::ZERO);
     }
 

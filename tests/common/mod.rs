@@ -342,6 +342,17 @@ pub fn scanrig(args: &[&str]) -> Output {
         .expect("scanrig runs")
 }
 
+/// The JSON a `scanrig ... --json` run printed; the run must have succeeded.
+pub fn json_of(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "exit {:?}: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
+}
+
 /// The Python with the independent readers (`rosbags`, `mcap`, `mcap-ros2-support`), from
 /// `SCANRIG_PYTHON` (set by `tools/test` and CI). Without it the check is skipped with a
 /// message, unless `SCANRIG_REQUIRE_PYTHON=1`, which makes a missing Python a failure.
