@@ -63,6 +63,15 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     );
     assert!(e.cx_px.abs() < 0.5 && e.cy_px.abs() < 0.5, "{e:?}");
     assert!(e.rotation_deg < 0.2 && e.translation_mm < 5.0, "{e:?}");
+    // The scanner's servo from the two nodding sessions, the lever arm held as measured:
+    // the targets.
+    assert!(calibrated.estimation.contains_key(&Section::Scanner));
+    assert!(e.servo_gain_percent.abs() < 0.5, "{e:?}");
+    assert!(e.servo_zero_deg.abs() < 0.2, "{e:?}");
+    assert!(e.servo_lag_ms.abs() < 5.0, "{e:?}");
+    for session in ["scanner_30dps.mcap", "scanner_60dps.mcap"] {
+        assert!(scanrig::log::info(&dir.join(session)).unwrap().complete);
+    }
 
     let processed = scanrig::log::info(&dir.join("processed.mcap")).unwrap();
     assert!(processed.complete);

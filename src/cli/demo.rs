@@ -63,8 +63,20 @@ pub fn run() -> anyhow::Result<ExitCode> {
         e.rotation_deg,
         e.translation_mm
     );
+    let scanner = &report.calibrated.scanner;
     println!(
-        "  scanner mechanics: the ground truth's (their calibration needs sweeps at two speeds: scanrig calibrate scanner)"
+        "  scanner servo from {} sweeps at {:.0} and {:.0}°/s (lever arm as a ruler gives it, held): gain {:+.3} %, zero {:+.3}°, lag {:+.1} ms, deadband {:+.2} µs off the truth",
+        scanner.sweeps,
+        scanner
+            .speeds_deg_per_s
+            .first()
+            .copied()
+            .unwrap_or(f64::NAN),
+        scanner.speeds_deg_per_s.last().copied().unwrap_or(f64::NAN),
+        e.servo_gain_percent,
+        e.servo_zero_deg,
+        e.servo_lag_ms,
+        e.servo_deadband_us
     );
     print!("{}", super::process::summary(&report.processing));
     let accuracy = &report.accuracy;

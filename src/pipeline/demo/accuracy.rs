@@ -61,11 +61,20 @@ pub struct CalibrationErrors {
     pub rotation_deg: f64,
     /// |t_estimated − t_true| of T_cam←rig, millimetres.
     pub translation_mm: f64,
+    /// The servo's gain, relative, %.
+    pub servo_gain_percent: f64,
+    /// The servo's zero, degrees.
+    pub servo_zero_deg: f64,
+    /// The servo's lag, milliseconds.
+    pub servo_lag_ms: f64,
+    /// The servo's deadband, µs.
+    pub servo_deadband_us: f64,
 }
 
 /// The errors of `estimated` against `truth` (signed for the intrinsics).
 pub fn calibration_errors(estimated: &Calibration, truth: &Calibration) -> CalibrationErrors {
     let (e, t) = (&estimated.camera, &truth.camera);
+    let (es, ts) = (&estimated.scanner, &truth.scanner);
     let (re, rt) = (
         estimated.camera_from_rig.rotation_matrix(),
         truth.camera_from_rig.rotation_matrix(),
@@ -84,6 +93,10 @@ pub fn calibration_errors(estimated: &Calibration, truth: &Calibration) -> Calib
                 estimated.camera_from_rig.translation_m,
                 truth.camera_from_rig.translation_m,
             ),
+        servo_gain_percent: 100.0 * (es.servo_gain_rad_per_us / ts.servo_gain_rad_per_us - 1.0),
+        servo_zero_deg: (es.servo_zero_rad - ts.servo_zero_rad).to_degrees(),
+        servo_lag_ms: 1e3 * (es.servo_lag_s - ts.servo_lag_s),
+        servo_deadband_us: es.servo_deadband_us - ts.servo_deadband_us,
     }
 }
 

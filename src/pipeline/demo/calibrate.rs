@@ -1,9 +1,12 @@
-//! The demo calibrates its rig from the recording, as a user would: intrinsics from the
-//! checkerboard's still poses (the sharpest frame of each), then T_cam←rig from the same
-//! poses seen by both sensors. The scanner mechanics stay those of the ground truth: their
-//! calibration needs sweeps at two speeds (`scanrig calibrate scanner`), which a short demo
-//! does not record — the report says so.
+//! The demo calibrates its rig from its recordings, as the README's calibration guide has a
+//! user do: the scanner's servo from two nodding sessions at two speeds, the lever arm as
+//! measured with a ruler (the truth to the millimetre) and held; intrinsics from the
+//! checkerboard's still poses (the sharpest frame of each); then T_cam←rig from the same
+//! poses seen by both sensors, through the calibrated scanner.
 
+use crate::calib::scanner::{
+    MechanicsParameter, ScannerError, ScannerFit, ScannerOptions, calibrate_scanner,
+};
 use crate::calib::{
     self, Board, BoardSize, CalibError, FrameDetection, IntrinsicsOptions, IntrinsicsResult,
     SelectOptions, View,
@@ -13,7 +16,7 @@ use crate::pipeline::board_frames::{self, BoardFramesError};
 use crate::pipeline::target_extrinsics::{
     TargetCalibError, TargetOptions, TargetReport, calibrate_target_with,
 };
-use crate::rig::{Calibration, InputFile, Section};
+use crate::rig::{Calibration, InputFile, ScannerMechanics, Section};
 use crate::sim::scene::{Scene, Shape, TargetSchedule, calibration_schedule};
 
 /// Poses of the default schedule the demo shows, each held long enough for a whole sweep.
@@ -64,6 +67,7 @@ pub fn scene_board(scene: &Scene) -> Option<Board> {
 #[derive(Debug, Clone)]
 pub struct DemoCalibration {
     pub calibration: Calibration,
+    pub scanner: ScannerFit,
     pub intrinsics: IntrinsicsResult,
     pub extrinsics: TargetReport,
 }
@@ -80,17 +84,54 @@ pub enum DemoCalibrationError {
     Intrinsics(#[from] CalibError),
     #[error("extrinsics: {0}")]
     Extrinsics(#[from] TargetCalibError),
+    #[error("scanner mechanics: {0}")]
+    Scanner(#[from] ScannerError),
 }
 
-/// Calibrates camera and T_cam←rig from `reader` (a demo recording of `scene`), starting
-/// from the nominal rig with `truth`'s scanner mechanics; `input` names the recording in the
+/// The recordings the demo calibrates from, each opened, with its identity for the
 /// estimation tables.
+pub struct Recordings {
+    /// The session with the checkerboard's still poses.
+    pub target: (LogReader, InputFile),
+    /// The nodding sessions at two speeds of the still room.
+    pub scanner: Vec<LogReader>,
+    pub scanner_inputs: Vec<InputFile>,
+}
+
+/// The lever arm a ruler gives: `truth`'s to the millimetre.
+fn measured_lever_arm(truth: &ScannerMechanics) -> ScannerMechanics {
+    let to_mm = |m: f64| (m * 1e3).round() / 1e3;
+    ScannerMechanics {
+        dx_m: to_mm(truth.dx_m),
+        dz_m: to_mm(truth.dz_m),
+        ..ScannerMechanics::nominal()
+    }
+}
+
+/// The scanner's servo from the nodding sessions, from the nominal servo and the measured
+/// lever arm (held), the floor level and the walls plumb.
+fn calibrate_servo(
+    sessions: &[LogReader],
+    truth: &ScannerMechanics,
+) -> Result<ScannerFit, ScannerError> {
+    let options = ScannerOptions {
+        floor_level: true,
+        walls_plumb: true,
+        hold: vec![MechanicsParameter::Dx, MechanicsParameter::Dz],
+        ..ScannerOptions::default()
+    };
+    calibrate_scanner(sessions, &measured_lever_arm(truth), &options)
+}
+
+/// Calibrates the scanner, the camera and T_cam←rig from the demo's `recordings` of
+/// `scene`, starting from the nominal rig and the lever arm a ruler gives on `truth`.
 pub fn calibrate(
-    reader: &LogReader,
+    recordings: &Recordings,
     scene: &Scene,
     truth: &Calibration,
-    input: InputFile,
 ) -> Result<DemoCalibration, DemoCalibrationError> {
+    let scanner = calibrate_servo(&recordings.scanner, &truth.scanner)?;
+    let (reader, input) = (&recordings.target.0, recordings.target.1.clone());
     let board = scene_board(scene).ok_or(DemoCalibrationError::NoBoard)?;
     let options = TargetOptions::new(board);
     let seen = board_frames::look_for_board(reader, board.size, options.frame_step_s)?;
@@ -114,7 +155,11 @@ pub fn calibrate(
         .collect();
     let intrinsics = calib::calibrate_intrinsics(&views, board, &IntrinsicsOptions::default())?;
     let mut calibration = Calibration::nominal();
-    calibration.scanner = truth.scanner;
+    calibration.scanner = scanner.mechanics;
+    calibration.estimation.insert(
+        Section::Scanner,
+        scanner.estimation(recordings.scanner_inputs.clone()),
+    );
     calibration.camera = intrinsics.camera;
     calibration.estimation.insert(
         Section::Camera,
@@ -130,7 +175,7 @@ pub fn calibrate(
     let extrinsics = calibrate_target_with(reader, &seen, &calibration, &options)?;
     calibration.camera_from_rig = extrinsics.fit.camera_from_rig;
     let notes = format!(
-        "scanrig demo: {} still board poses; scanner mechanics from the ground truth",
+        "scanrig demo: {} still board poses, through the calibrated scanner",
         extrinsics.poses.len()
     );
     calibration.estimation.insert(
@@ -139,6 +184,7 @@ pub fn calibrate(
     );
     Ok(DemoCalibration {
         calibration,
+        scanner,
         intrinsics,
         extrinsics,
     })

@@ -1,10 +1,12 @@
 //! `scanrig demo`: the pipeline on the virtual rig, into `recordings/demo/`.
 //!
 //! It starts the whole virtual rig in a private runtime folder (so it never disturbs a
-//! `scanrig sim` already running), records a few sweeps through the real recorder into
-//! `raw.mcap`, writes the rig's ground-truth calibration beside it, processes the recording
-//! into the outputs of `scanrig process` in the same folder, and measures them against the
-//! ground truth ([`accuracy`]).
+//! `scanrig sim` already running), records a few sweeps with the checkerboard's poses
+//! through the real recorder into `raw.mcap` and then the still room nodding at two speeds
+//! (`scanner_30dps.mcap`, `scanner_60dps.mcap`), writes the rig's ground-truth calibration
+//! beside them, calibrates from the recordings ([`calibrate`]), processes `raw.mcap` with
+//! that calibration into the outputs of `scanrig process` in the same folder, and measures
+//! them against the ground truth ([`accuracy`]).
 
 pub mod accuracy;
 pub mod calibrate;
@@ -68,6 +70,7 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let raw = dir.join("raw.mcap");
+    let scanner_raw = SCANNER_SPEEDS_DEG_PER_S.map(|speed| scanner_session_path(dir, speed));
     let calibration = dir.join("calibration.toml");
     let ground_truth = dir.join("ground_truth.toml");
     let outputs = process::OutputPaths::new(dir, true, true);
@@ -75,6 +78,7 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     // overwrites anything).
     let old_files = [&raw, &calibration, &ground_truth, &outputs.processed]
         .into_iter()
+        .chain(&scanner_raw)
         .chain(outputs.rrd.as_ref());
     for old in old_files {
         match std::fs::remove_file(old) {
@@ -108,7 +112,7 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     let rig = VirtualRig::start(rig_config)?;
     rig.truth().calibration().save(&ground_truth)?;
     let config = runtime.path().join("rig.toml");
-    std::fs::write(&config, demo_config(rig.paths())).map_err(io(&config))?;
+    std::fs::write(&config, demo_config(rig.paths(), &RigConfig::TARGET)).map_err(io(&config))?;
     let options = RecordOptions {
         config,
         output: raw.clone(),
@@ -120,18 +124,35 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
         stop: None,
     };
     let recording = record::record(&options);
+    // The still room after the board's schedule (it is parked again), for the scanner.
+    let scanner_sessions = recording
+        .as_ref()
+        .ok()
+        .map(|_| record_scanner_sessions(rig.paths(), runtime.path(), dir));
     let epoch_host_ns = rig.epoch_host_ns();
     let truth = rig.truth().calibration();
     rig.stop()?;
     let recording = recording?;
+    let scanner_paths = scanner_sessions.unwrap_or_else(|| Ok(Vec::new()))?;
     let inspection = inspect(&raw)?;
-    let input = crate::rig::InputFile::from_path(&raw)?;
-    let calibrated = calibrate::calibrate(
-        &crate::log::LogReader::open(&[&raw])?,
-        &scene,
-        &truth,
-        input,
-    )?;
+    let open = |path: &PathBuf| -> Result<_, DemoError> {
+        Ok((
+            crate::log::LogReader::open(&[path])?,
+            crate::rig::InputFile::from_path(path)?,
+        ))
+    };
+    let (scanner, scanner_inputs) = scanner_paths
+        .iter()
+        .map(open)
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .unzip();
+    let recordings = calibrate::Recordings {
+        target: open(&raw)?,
+        scanner,
+        scanner_inputs,
+    };
+    let calibrated = calibrate::calibrate(&recordings, &scene, &truth)?;
     calibrated.calibration.save(&calibration)?;
 
     let mut process_options =
@@ -154,28 +175,95 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     })
 }
 
+/// The nodding speeds of the scanner sessions, °/s: two, so lag and deadband separate.
+const SCANNER_SPEEDS_DEG_PER_S: [f64; 2] = [30.0, 60.0];
+/// Seconds of each scanner session: three sweeps and more at the slow speed.
+const SCANNER_SESSION_S: f64 = 10.0;
+
+fn scanner_session_path(dir: &Path, speed_deg_per_s: f64) -> PathBuf {
+    dir.join(format!("scanner_{speed_deg_per_s:.0}dps.mcap"))
+}
+
+/// Records the still room nodding at each of [`SCANNER_SPEEDS_DEG_PER_S`] as the README's
+/// calibration guide asks (±40°, the servo polled at 1 kHz, no camera), into `dir`.
+fn record_scanner_sessions(
+    paths: &crate::sim::rig::RigPaths,
+    runtime: &Path,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, DemoError> {
+    SCANNER_SPEEDS_DEG_PER_S
+        .into_iter()
+        .map(|speed| {
+            let config = runtime.join(format!("scanner_{speed:.0}.toml"));
+            let session = RigConfig {
+                amplitude_deg: 40.0,
+                speed_deg_per_s: speed,
+                camera: false,
+            };
+            std::fs::write(&config, demo_config(paths, &session)).map_err(|source| {
+                DemoError::Io {
+                    path: config.clone(),
+                    source,
+                }
+            })?;
+            let output = scanner_session_path(dir, speed);
+            record::record(&RecordOptions {
+                config,
+                output: output.clone(),
+                note: Some(format!(
+                    "scanrig demo: the still room nodding at {speed:.0}°/s"
+                )),
+                duration: Some(Duration::from_secs_f64(SCANNER_SESSION_S)),
+                sweeps: None,
+                status_line: false,
+                live: None,
+                stop: None,
+            })?;
+            Ok(output)
+        })
+        .collect()
+}
+
+/// How one demo session drives the rig.
+struct RigConfig {
+    amplitude_deg: f64,
+    speed_deg_per_s: f64,
+    camera: bool,
+}
+
+impl RigConfig {
+    /// The board session: nodding ±30° at 30°/s, the camera on.
+    const TARGET: RigConfig = RigConfig {
+        amplitude_deg: 30.0,
+        speed_deg_per_s: 30.0,
+        camera: true,
+    };
+}
+
+/// Servo polls per second in every demo session, as the calibration guide asks of
+/// calibration sessions: at 100 Hz the polls' unknown phase against the Maestro's 10 ms steps
+/// put each sweep's board points ±1 mm off the board, by the sweep's direction (README,
+/// Decisions).
+const POLL_HZ: f64 = 1000.0;
+
 /// The recorder config for the rig's devices.
-fn demo_config(paths: &crate::sim::rig::RigPaths) -> String {
+fn demo_config(paths: &crate::sim::rig::RigPaths, session: &RigConfig) -> String {
+    let camera = paths.camera.as_ref().filter(|_| session.camera);
     format!(
         "# Written by scanrig demo for its private virtual rig.\n\
          [urg]\nport = {:?}\nclock_burst_samples = 10\nclock_burst_interval_s = 4.0\n\n\
-         [servo]\nport = {:?}\nchannel = {}\npoll_hz = 100.0\n\n\
-         [sweep]\nmode = \"nodding\"\nstart_deg = -30.0\nend_deg = 30.0\nspeed_deg_per_s = 30.0\n\
-         step_deg = 2.0\nsettle_s = 0.2\nscans_per_step = 4\n\n\
+         [servo]\nport = {:?}\nchannel = {}\npoll_hz = {:.1}\n\n\
+         [sweep]\nmode = \"nodding\"\nstart_deg = -{amplitude:.1}\nend_deg = {amplitude:.1}\n\
+         speed_deg_per_s = {:.1}\nstep_deg = 2.0\nsettle_s = 0.2\nscans_per_step = 4\n\n\
          [camera]\nsource = \"{}\"\npath = {:?}\nstorage = \"png\"\n\n\
          [output]\nreserve_mib = 64\n",
         paths.urg.display().to_string(),
         paths.maestro.display().to_string(),
         crate::sim::rig::TILT_CHANNEL,
-        if paths.camera.is_some() {
-            "socket"
-        } else {
-            "none"
-        },
-        paths
-            .camera
-            .as_ref()
-            .map(|p| p.display().to_string())
-            .unwrap_or_default(),
+        POLL_HZ,
+        session.speed_deg_per_s,
+        if camera.is_some() { "socket" } else { "none" },
+        camera.map(|p| p.display().to_string()).unwrap_or_default(),
+        amplitude = session.amplitude_deg,
     )
 }
