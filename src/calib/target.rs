@@ -7,9 +7,12 @@
 //! plane and inside the printed pattern (shrunk by [`EDGE_MARGIN_M`], where beams straddle
 //! the board's edge and return mixed ranges). The fit then minimises the point-to-plane
 //! distances over all poses jointly (Huber loss), and the segmentation is repeated with the
-//! tighter tolerance the fit's residuals allow. Poses must tilt the board in at least two
-//! different directions: boards that are all parallel leave the translation along the plane
-//! and the rotation about its normal unobserved, and the fit says so.
+//! tighter tolerance the fit's residuals allow. Each standard deviation is the larger of
+//! the plain least-squares one and a jackknife over the poses, since the errors of one
+//! pose's points are shared (its sweep's tilt, its board pose). Poses must tilt the board
+//! in at least two different directions: boards that are all parallel leave the
+//! translation along the plane and the rotation about its normal unobserved, and the fit
+//! says so.
 
 use nalgebra::{Rotation3, Vector3};
 
@@ -26,6 +29,8 @@ const FIRST_TOLERANCE_M: f64 = 0.10;
 const MIN_TOLERANCE_M: f64 = 0.03;
 /// Segment-and-fit rounds.
 const ROUNDS: usize = 4;
+/// The fit's Huber loss scale, m (about the URG's range noise).
+const LOSS_SCALE_M: f64 = 0.01;
 /// Points a pose needs to count.
 const MIN_POINTS_PER_POSE: usize = 20;
 
@@ -109,7 +114,9 @@ pub fn fit_target_extrinsics(
             &problem,
             &[0.0; 6],
             &SolveOptions {
-                loss: Loss::Huber { scale: 0.01 },
+                loss: Loss::Huber {
+                    scale: LOSS_SCALE_M,
+                },
                 ..SolveOptions::default()
             },
         )
@@ -119,7 +126,12 @@ pub fn fit_target_extrinsics(
             / fit.residuals.len().max(1) as f64)
             .sqrt();
         tolerance_m = (4.0 * rms).max(MIN_TOLERANCE_M);
-        let sd = fit.std_dev();
+        let mut sd = fit.std_dev();
+        if let Some(jackknife) = problem.pose_jackknife_std_dev(&fit.params, &fit.residuals) {
+            for (plain, poses) in sd.iter_mut().zip(jackknife) {
+                *plain = plain.max(poses);
+            }
+        }
         last = Some(TargetFit {
             camera_from_rig: estimate,
             rotation_std_deg: [sd[0], sd[1], sd[2]].map(f64::to_degrees),
@@ -205,6 +217,74 @@ impl PlaneProblem {
             &rows,
             [t0[0] + params[3], t0[1] + params[4], t0[2] + params[5]],
         )
+    }
+}
+
+impl PlaneProblem {
+    /// One standard deviation per parameter that holds when the errors of a pose's points
+    /// are correlated: the jackknife over poses, each pose left out by one Newton step from
+    /// the fit — dₚ = (A − Aₚ)⁻¹·gₚ with Aₚ = Σ_{i∈p} ψ'(rᵢ)JᵢᵀJᵢ, A = Σₚ Aₚ and
+    /// gₚ = Σ_{i∈p} Jᵢᵀψ(rᵢ) (ψ the Huber influence) — and covariance (P − 1)/P·Σₚ(dₚ − d̄)(dₚ − d̄)ᵀ
+    /// (the CR3 cluster-robust covariance; the sandwich without the leave-one-out, CR1,
+    /// still put error/σ RMS at 1.5 over 10 poses). A sweep's tilt error, the camera's board
+    /// pose error and a wandering range bias are each shared by a whole pose, so thousands
+    /// of points are not thousands of independent looks at T_cam←rig; the plain covariance,
+    /// which takes them as such, is then too small. `None` where a pose cannot be left out
+    /// (the others alone do not constrain the fit).
+    fn pose_jackknife_std_dev(&self, params: &[f64], residuals: &[f64]) -> Option<Vec<f64>> {
+        const STEP: f64 = 1e-6;
+        let n = self.parameter_count();
+        let columns: Vec<Vec<f64>> = (0..n)
+            .map(|k| {
+                let at = |sign: f64| {
+                    let mut p = params.to_vec();
+                    p[k] += sign * STEP;
+                    let mut out = Vec::with_capacity(residuals.len());
+                    self.residuals(&p, &mut out);
+                    out
+                };
+                let (plus, minus) = (at(1.0), at(-1.0));
+                plus.iter()
+                    .zip(&minus)
+                    .map(|(a, b)| (a - b) / (2.0 * STEP))
+                    .collect()
+            })
+            .collect();
+        let row = |i: usize| nalgebra::DVector::from_fn(n, |k, _| columns[k][i]);
+        // Per pose: its share of the normal matrix and its score.
+        let mut start = 0;
+        let mut shares = Vec::new();
+        for &count in self.per_pose.iter().filter(|&&c| c > 0) {
+            let mut normal = nalgebra::DMatrix::<f64>::zeros(n, n);
+            let mut score = nalgebra::DVector::<f64>::zeros(n);
+            for (i, &r) in residuals.iter().enumerate().skip(start).take(count) {
+                let j = row(i);
+                if r.abs() <= LOSS_SCALE_M {
+                    normal += &j * j.transpose();
+                }
+                score += j * r.clamp(-LOSS_SCALE_M, LOSS_SCALE_M);
+            }
+            shares.push((normal, score));
+            start += count;
+        }
+        let total: nalgebra::DMatrix<f64> = shares
+            .iter()
+            .fold(nalgebra::DMatrix::zeros(n, n), |sum, (a, _)| sum + a);
+        let steps: Vec<nalgebra::DVector<f64>> = shares
+            .iter()
+            .map(|(a, g)| Some((&total - a).try_inverse()? * g))
+            .collect::<Option<_>>()?;
+        let poses = steps.len() as f64;
+        let mean = steps
+            .iter()
+            .fold(nalgebra::DVector::zeros(n), |sum, d| sum + d)
+            / poses;
+        let spread = steps.iter().fold(nalgebra::DMatrix::zeros(n, n), |sum, d| {
+            let c = d - &mean;
+            sum + &c * c.transpose()
+        });
+        let covariance = spread * ((poses - 1.0) / poses);
+        Some((0..n).map(|k| covariance[(k, k)].max(0.0).sqrt()).collect())
     }
 }
 
@@ -334,30 +414,42 @@ mod tests {
         assert!(fit.translation_std_m.iter().all(|&s| s > 0.0 && s < 0.002));
     }
 
-    /// The reported standard deviations mean what they say: over 60 seeds of 1 cm range-like
-    /// noise on 10 poses, each parameter's error divided by its σ has an RMS near 1.
-    #[test]
-    fn standard_deviations_match_the_errors_over_seeds() {
-        let poses = [
-            (1.0, [0.3, 0.0, 0.0]),
-            (1.2, [-0.3, 0.2, 0.0]),
-            (1.5, [0.0, 0.5, 0.1]),
-            (1.1, [0.2, -0.5, 0.0]),
-            (1.8, [-0.4, -0.3, 0.2]),
-            (1.3, [0.5, 0.3, -0.1]),
-            (2.0, [0.1, -0.2, 0.3]),
-            (0.9, [-0.2, -0.4, -0.2]),
-            (1.6, [0.4, 0.4, 0.0]),
-            (1.4, [-0.5, 0.1, 0.1]),
-        ];
+    /// Ten poses of the board, (distance, tilt) as [`view_with`] takes them.
+    const TEN_POSES: [(f64, [f64; 3]); 10] = [
+        (1.0, [0.3, 0.0, 0.0]),
+        (1.2, [-0.3, 0.2, 0.0]),
+        (1.5, [0.0, 0.5, 0.1]),
+        (1.1, [0.2, -0.5, 0.0]),
+        (1.8, [-0.4, -0.3, 0.2]),
+        (1.3, [0.5, 0.3, -0.1]),
+        (2.0, [0.1, -0.2, 0.3]),
+        (0.9, [-0.2, -0.4, -0.2]),
+        (1.6, [0.4, 0.4, 0.0]),
+        (1.4, [-0.5, 0.1, 0.1]),
+    ];
+
+    /// Over 60 seeds of [`TEN_POSES`] with 1 cm range-like noise, each laser point also
+    /// turned about the tilt axis by its pose's `tilt_error(rng)` (rad): the RMS of each
+    /// parameter's error over its reported σ (rx ry rz tx ty tz).
+    fn z_score_rms(mut tilt_error: impl FnMut(&mut crate::sim::rng::Rng) -> f64) -> [f64; 6] {
         let truth = truth();
         let seeds = 60;
         let mut z_squared = [0.0; 6];
         for seed in 0..seeds {
             let mut rng = crate::sim::rng::Rng::seed_from(seed);
-            let views: Vec<BoardView> = poses
+            let views: Vec<BoardView> = TEN_POSES
                 .iter()
-                .map(|&(d, w)| view_with(d, w, || 0.01 * rng.normal()))
+                .map(|&(d, w)| {
+                    let mut view = view_with(d, w, || 0.01 * rng.normal());
+                    let tilt = RigidTransform::from_rotation_matrix(
+                        &rotation([0.0, tilt_error(&mut rng), 0.0]),
+                        [0.0; 3],
+                    );
+                    for p in &mut view.laser_points_m {
+                        *p = tilt.apply(*p);
+                    }
+                    view
+                })
                 .collect();
             let fit = fit_target_extrinsics(&BOARD, &views, &truth).expect("fits");
             let r_fit = fit.camera_from_rig.rotation_matrix();
@@ -374,10 +466,29 @@ mod tests {
                 z_squared[3 + axis] += translation * translation;
             }
         }
-        let rms = z_squared.map(|s| (s / seeds as f64).sqrt());
+        z_squared.map(|s| (s / seeds as f64).sqrt())
+    }
+
+    /// The reported standard deviations mean what they say: with independent range noise,
+    /// each parameter's error over its σ has an RMS near 1 over 60 seeds.
+    #[test]
+    fn standard_deviations_match_the_errors_over_seeds() {
+        let rms = z_score_rms(|_| 0.0);
         eprintln!("error / sigma RMS (rx ry rz tx ty tz): {rms:?}");
-        // 60 seeds put the RMS of an honest z-score within ±0.25 of 1 at about 3σ.
-        assert!(rms.iter().all(|r| (0.75..1.3).contains(r)), "{rms:?}");
+        // 60 seeds put the RMS of an honest z-score within ±0.25 of 1 at about 3σ; the
+        // larger of the plain and the pose-robust σ leans a little above the truth.
+        assert!(rms.iter().all(|r| (0.7..1.3).contains(r)), "{rms:?}");
+    }
+
+    /// ... and still when each pose's points share an error: every sweep's tilt off by
+    /// 3 mrad (σ; a 6 ms timing error at 30°/s). The plain covariance, which counts 600
+    /// points per pose as independent, put the RMS at 2.3 here, the sandwich without the
+    /// leave-one-out (CR1) at 1.5.
+    #[test]
+    fn standard_deviations_hold_when_each_sweep_has_its_own_tilt_error() {
+        let rms = z_score_rms(|rng| 3e-3 * rng.normal());
+        eprintln!("error / sigma RMS (rx ry rz tx ty tz): {rms:?}");
+        assert!(rms.iter().all(|r| (0.6..1.4).contains(r)), "{rms:?}");
     }
 
     #[test]
