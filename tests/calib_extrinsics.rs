@@ -124,7 +124,7 @@ fn scene_corners() -> (TrueRig, SceneCorners) {
     let scene = Scene::calibration_area().compile_at(0.0).expect("scene");
     let camera = RigCamera::from_calibration(&truth.calibration());
     let tilt = 40_f64.to_radians();
-    let envelope = UrgGeometry::UBG_04LX_F01.envelope(truth.mechanics, [-tilt, tilt]);
+    let envelope = UrgGeometry::UBG_04LX_F01.envelope(truth.mechanics(), [-tilt, tilt]);
     let corners = scene
         .visible_box_corners(&camera, &envelope)
         .into_iter()
@@ -138,7 +138,7 @@ fn scene_corners() -> (TrueRig, SceneCorners) {
 /// to +6° at 6°/s, one scan per 25 ms — a calibration sweep, slower than a survey sweep.
 fn calibration_sweep(truth: &TrueRig, seed: u64) -> OrganizedSweep {
     let geometry = UrgGeometry::UBG_04LX_F01;
-    let mechanics = truth.mechanics;
+    let mechanics = truth.mechanics();
     let mut laser = Laser::new(LaserConfig::new(geometry, mechanics), seed);
     let scene = Scene::calibration_area().compile_at(0.0).expect("scene");
     let (from, to, rate, period) = (

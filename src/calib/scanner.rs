@@ -1034,6 +1034,21 @@ impl PlaneProblem<'_> {
         )
     }
 
+    /// Every member's signed distance from its cluster's best plane under `params`, m, in
+    /// the order of the residuals.
+    fn distances_m(&self, params: &[f64]) -> Vec<f64> {
+        let m = self.mechanics(params);
+        self.clusters
+            .iter()
+            .enumerate()
+            .flat_map(|(k, c)| {
+                let points = self.points(&m, c);
+                let (normal, offset) = self.best_plane(k, &points);
+                points.into_iter().map(move |f| normal.dot(&f.p) - offset)
+            })
+            .collect()
+    }
+
     /// Every cluster's best plane under `params`.
     fn planes(&self, params: &[f64]) -> Vec<(Vector3<f64>, f64)> {
         let m = self.mechanics(params);
@@ -1177,6 +1192,8 @@ struct RoundFit {
     unobservable: Vec<MechanicsParameter>,
     /// Each cluster's plane at the fit.
     planes: Vec<(Vector3<f64>, f64)>,
+    /// Each residual's point-to-plane distance at the fit, m.
+    distances_m: Vec<f64>,
 }
 
 /// How far parameter `p` of `m` has moved from `start`, as a fraction of the most a rig like
@@ -1321,6 +1338,7 @@ fn solve_free(
                 return Ok(RoundFit {
                     m: problem.mechanics(&fit.params),
                     planes: problem.planes(&fit.params),
+                    distances_m: problem.distances_m(&fit.params),
                     fit,
                     free,
                     unobservable: unobservable.clone(),
@@ -1633,22 +1651,12 @@ fn report(
         }
     }
     // The residuals come cluster by cluster, member by member (see `PlaneProblem`).
-    let order: Vec<(usize, f64)> = clusters
+    let order: Vec<usize> = clusters
         .iter()
         .enumerate()
-        .flat_map(|(k, c)| {
-            c.members
-                .iter()
-                .map(move |o| (k, o.beam.sigma_m * o.incidence))
-        })
+        .flat_map(|(k, c)| std::iter::repeat_n(k, c.members.len()))
         .collect();
-    let metres: Vec<f64> = round
-        .fit
-        .residuals
-        .iter()
-        .zip(&order)
-        .map(|(r, (_, sigma))| r * sigma)
-        .collect();
+    let metres = &round.distances_m;
     let inliers: Vec<f64> = metres
         .iter()
         .zip(&round.fit.weights)
@@ -1663,7 +1671,7 @@ fn report(
             let own: Vec<f64> = metres
                 .iter()
                 .zip(&order)
-                .filter(|(_, (plane, _))| *plane == k)
+                .filter(|&(_, &plane)| plane == k)
                 .map(|(r, _)| *r)
                 .collect();
             FittedPlane {
@@ -1705,7 +1713,7 @@ fn report(
             .filter(|p| round.free.contains(p))
             .collect(),
         std_dev,
-        residuals: residual_stats(&metres, "m"),
+        residuals: residual_stats(metres, "m"),
         inlier_rms_m: residual_stats(&inliers, "m").rms,
         planes,
         speeds_deg_per_s: speeds_deg,

@@ -81,7 +81,7 @@ pub fn snapshot(config: &RigSimConfig, out: &Path) -> Result<Snapshot, SnapshotE
 
 /// One sweep ray-cast through the true mechanics at a steadily rising tilt.
 fn sweep(config: &RigSimConfig) -> Result<OrganizedSweep, SnapshotError> {
-    let mechanics = config.truth.mechanics;
+    let mechanics = config.truth.mechanics();
     let geometry = UrgGeometry::UBG_04LX_F01;
     let laser_config = if config.ideal {
         LaserConfig::ideal(geometry, mechanics)

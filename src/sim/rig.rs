@@ -27,7 +27,11 @@ use crate::urg::scip::Parameters;
 /// What only the simulator knows about the rig.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrueRig {
-    pub mechanics: ScannerMechanics,
+    /// The laser's optical centre from the tilt axis along and across the scan plane, m
+    /// (the calibration's `dx_m`, `dz_m`).
+    pub lever_arm_m: [f64; 2],
+    /// The servo's physics, which the calibration's servo terms model
+    /// ([`TrueRig::mechanics`]).
     pub servo: ServoParams,
     pub camera: CameraModel,
     pub camera_from_rig: RigidTransform,
@@ -43,21 +47,11 @@ pub struct TrueRig {
 impl Default for TrueRig {
     /// A unit that is close to, but not, nominal — so calibration has something to find.
     fn default() -> Self {
-        let gain_rad_per_us = 0.0017;
-        let zero_rad = 0.6_f64.to_radians();
         Self {
-            mechanics: ScannerMechanics {
-                dx_m: 0.0935,
-                dz_m: 0.0182,
-                servo_zero_rad: zero_rad,
-                servo_gain_rad_per_us: gain_rad_per_us,
-                servo_lag_s: 0.020,
-                // The HS-422's: `TrueRig::calibration` reports it from `servo`.
-                servo_deadband_us: 8.0,
-            },
+            lever_arm_m: [0.0935, 0.0182],
             servo: ServoParams {
-                gain_rad_per_us,
-                zero_rad,
+                gain_rad_per_us: 0.0017,
+                zero_rad: 0.6_f64.to_radians(),
                 ..ServoParams::hs422()
             },
             camera: CameraModel {
@@ -102,19 +96,29 @@ fn nudged(nominal: RigidTransform) -> RigidTransform {
 }
 
 impl TrueRig {
-    /// The truth as a calibration file (every section as it really is; `servo_lag_s` is the
-    /// servo's time constant, which is how long its shaft trails a steady sweep, and
-    /// `servo_deadband_us` its deadband, how far its aim trails the pulse).
+    /// The scanner's true mechanics in the calibration's model: the lever arm, the servo's
+    /// gain and zero, `servo_lag_s` its time constant (how long its shaft trails a steady
+    /// sweep) and `servo_deadband_us` its deadband (how far its aim trails the pulse).
+    pub fn mechanics(&self) -> ScannerMechanics {
+        let [dx_m, dz_m] = self.lever_arm_m;
+        ScannerMechanics {
+            dx_m,
+            dz_m,
+            servo_zero_rad: self.servo.zero_rad,
+            servo_gain_rad_per_us: self.servo.gain_rad_per_us,
+            servo_lag_s: self.servo.time_constant_s,
+            servo_deadband_us: self.servo.deadband_us,
+        }
+    }
+
+    /// The truth as a calibration file (every section as it really is).
     pub fn calibration(&self) -> Calibration {
         let mut camera = self.camera;
         camera.time_offset_s = self.camera_clock_offset_s;
-        let mut mechanics = self.mechanics;
-        mechanics.servo_lag_s = self.servo.time_constant_s;
-        mechanics.servo_deadband_us = self.servo.deadband_us;
         Calibration {
             camera,
             camera_from_rig: self.camera_from_rig,
-            scanner: mechanics,
+            scanner: self.mechanics(),
             ..Calibration::nominal()
         }
     }
@@ -138,7 +142,7 @@ impl TrueRig {
         let compiled = scene.compile_at(time_s)?;
         let camera = RigCamera::from_calibration(&calibration);
         let tilt = 40_f64.to_radians();
-        let envelope = UrgGeometry::UBG_04LX_F01.envelope(self.mechanics, [-tilt, tilt]);
+        let envelope = UrgGeometry::UBG_04LX_F01.envelope(self.mechanics(), [-tilt, tilt]);
         GroundTruth::new(&compiled, &camera, &envelope, time_s)
             .save(&dir.join("scene_truth.toml"))?;
         Ok(())
@@ -329,9 +333,9 @@ impl VirtualRig {
         };
 
         let laser_config = if config.ideal {
-            LaserConfig::ideal(UrgGeometry::UBG_04LX_F01, truth.mechanics)
+            LaserConfig::ideal(UrgGeometry::UBG_04LX_F01, truth.mechanics())
         } else {
-            LaserConfig::new(UrgGeometry::UBG_04LX_F01, truth.mechanics)
+            LaserConfig::new(UrgGeometry::UBG_04LX_F01, truth.mechanics())
         };
         let period_s = truth.scan_period_ms * 1e-3 / (1.0 + truth.urg_clock.drift);
         let camera = if config.camera_rate_hz > 0.0 {
