@@ -49,6 +49,10 @@
 //! * segment borders next to another segment or next to another object (the foot of a box
 //!   standing on the floor) are left out, and planes facing along the tilt axis (side walls)
 //!   are skipped: a return's y = ρ·sin θ depends on no mechanics;
+//! * a sweep's points share its timing (the servo record's phase against the controller,
+//!   the scans' stamps), so the standard deviations take a jackknife over the sweeps where
+//!   it is larger than the covariance's ([`Problem::clusters`]; the lag's σ was half its
+//!   error over seeds without it);
 //! * the servo terms are fitted before the lever arm, and each fit is kept within a box
 //!   around its start (lever arm ±5 cm, gain ±25 %, zero ±15°): far from the start planarity
 //!   has trivial minima (a zero gain flattens every sweep into one plane).
@@ -670,6 +674,8 @@ fn cloud(m: &Mechanics, track: &CommandTrack, sweep: &SweepBeams) -> OrganizedSw
 #[derive(Debug, Clone, Copy)]
 struct Observation {
     recording: usize,
+    /// The sweep of the recording it was taken in.
+    sweep: usize,
     beam: Beam,
     /// Beams averaged.
     count: usize,
@@ -697,7 +703,7 @@ fn overlap(a: &[[f64; 3]; 2], b: &[[f64; 3]; 2], margin_m: f64) -> bool {
 /// The usable beams of `cells` (a segment, ascending) averaged in runs of at most `block`
 /// consecutive columns of one scan, then thinned evenly to at most `max` points.
 fn observations(
-    recording: usize,
+    (recording, sweep_index): (usize, usize),
     sweep: &SweepBeams,
     by_cell: &[usize],
     cells: &[usize],
@@ -726,6 +732,7 @@ fn observations(
             / k;
         out.push(Observation {
             recording,
+            sweep: sweep_index,
             beam: mean,
             count: run.len(),
             incidence: 1.0,
@@ -797,7 +804,7 @@ fn segment(data: &[Recording], m: &Mechanics, options: &ScannerOptions) -> Vec<C
                 .zip(inside)
                 .map(|(segment, inner)| {
                     let members = observations(
-                        r,
+                        (r, s),
                         sweep,
                         &by_cell,
                         &inner,
@@ -1088,6 +1095,22 @@ impl Problem for PlaneProblem<'_> {
                 (normal.dot(&f.p) - offset) / (f.range_sigma_m * incidence(&normal, &f.direction))
             }));
         }
+    }
+
+    /// The sweeps: a sweep's points share its timing (the servo record's phase, the scans'
+    /// stamps), which the per-point noise does not describe.
+    fn clusters(&self) -> Option<Vec<usize>> {
+        let mut sweeps = BTreeMap::new();
+        Some(
+            self.clusters
+                .iter()
+                .flat_map(|c| &c.members)
+                .map(|o| {
+                    let next = sweeps.len();
+                    *sweeps.entry((o.recording, o.sweep)).or_insert(next)
+                })
+                .collect(),
+        )
     }
 
     fn derivative_step(&self, index: usize, value: f64) -> f64 {

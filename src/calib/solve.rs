@@ -11,7 +11,10 @@
 //! Statistics*, 1981, §7.6), K²·[Σ ψ(rᵢ)² / (n − p)] / [mean ψ'(r)]²·(JᵀJ)⁻¹, ψ the loss's
 //! influence: σ̂²·(JᵀWJ)⁻¹ with the weighted residuals would understate it (a Huber loss at
 //! the noise level, by about 16 % in σ: the weights shrink the residuals that say how noisy
-//! the data are). Its square roots are the standard deviations the calibration file reports.
+//! the data are). Its square roots are the standard deviations the calibration file reports
+//! — or, for a problem whose residuals come in clusters that share errors
+//! ([`Problem::clusters`]: a sweep's points share its timing, a board pose's points its
+//! pose), a jackknife over the clusters where that is larger.
 //!
 //! Robust losses act per *group* of residuals (a pixel's u and v together), so one bad
 //! correspondence is down-weighted as a whole, not one axis at a time.
@@ -45,6 +48,14 @@ pub trait Problem: Sync {
     /// The step of the numerical derivative along parameter `index` at `value`.
     fn derivative_step(&self, _index: usize, value: f64) -> f64 {
         1e-6 * value.abs().max(1.0)
+    }
+
+    /// Which cluster each residual group belongs to, where the errors of one cluster may be
+    /// shared (the points of one sweep share its timing error): the standard deviations then
+    /// take a jackknife over the clusters into account ([`Fit::std_dev`]). `None` (the
+    /// default): every group's error is its own.
+    fn clusters(&self) -> Option<Vec<usize>> {
+        None
     }
 }
 
@@ -151,15 +162,25 @@ pub struct Fit {
     pub covariance: DMatrix<f64>,
     /// σ̂: the a-posteriori standard deviation of a unit-weight residual.
     pub sigma: f64,
+    /// One standard deviation per parameter from a jackknife over the problem's
+    /// [`Problem::clusters`] (`None` without clusters, or when one cannot be left out).
+    pub cluster_std_dev: Option<Vec<f64>>,
     /// Residual evaluations spent (Jacobian columns included).
     pub evaluations: usize,
 }
 
 impl Fit {
-    /// One standard deviation per parameter.
+    /// One standard deviation per parameter: the covariance's, or the cluster jackknife's
+    /// where that is larger (errors shared within clusters make the covariance, which takes
+    /// every residual as independent, too small; it never claims less than the covariance).
     pub fn std_dev(&self) -> Vec<f64> {
         (0..self.params.len())
-            .map(|i| self.covariance[(i, i)].max(0.0).sqrt())
+            .map(|i| {
+                let plain = self.covariance[(i, i)].max(0.0).sqrt();
+                self.cluster_std_dev
+                    .as_ref()
+                    .map_or(plain, |jackknife| plain.max(jackknife[i]))
+            })
             .collect()
     }
 
@@ -244,14 +265,84 @@ pub fn solve<P: Problem>(
     let jacobian = weighted_jacobian(problem, &params, &weights, group);
     evaluations += 2 * parameters + 1;
     let (covariance, sigma) = covariance(&jacobian, &residuals, &weights, group, options.loss)?;
+    let cluster_std_dev = problem.clusters().and_then(|labels| {
+        cluster_jackknife_std_dev(&jacobian, &residuals, &weights, options.loss, &labels)
+    });
     Ok(Fit {
         params,
         residuals,
         weights,
         covariance,
         sigma,
+        cluster_std_dev,
         evaluations,
     })
+}
+
+/// The jackknife over clusters, each left out by one Newton step from the fit (the CR3
+/// cluster-robust covariance): with Aₖ = Σ_{g∈k} ψ'ᵍJᵍᵀJᵍ and gₖ = Σ_{g∈k} Jᵍᵀψ(rᵍ) (ψ the
+/// loss's influence, ψ(r) = w·r with the robust weights w of the fit's last round, ψ' its
+/// slope, negative slopes of a redescending loss taken as 0; J from `weighted_jacobian`,
+/// which holds √W·J), leaving
+/// cluster k out moves the estimate by dₖ = (A − Aₖ)⁻¹gₖ, and the covariance is
+/// (C − 1)/C·Σₖ(dₖ − d̄)(dₖ − d̄)ᵀ. Without the leave-one-out (the plain sandwich, CR1) the
+/// spread of ten clusters understates it (error/σ RMS 1.5 where the jackknife gives 1).
+/// `None` with fewer than three clusters or where one cannot be left out (the others alone
+/// do not constrain the fit).
+fn cluster_jackknife_std_dev(
+    weighted_jacobian: &DMatrix<f64>,
+    residuals: &[f64],
+    weights: &[f64],
+    loss: Loss,
+    labels: &[usize],
+) -> Option<Vec<f64>> {
+    let (rows, p) = weighted_jacobian.shape();
+    if labels.is_empty() || !rows.is_multiple_of(labels.len()) {
+        return None;
+    }
+    let group = rows / labels.len();
+    let count = labels.iter().max().map_or(0, |&k| k + 1);
+    // ψ'/w per group: the rows hold √w·J.
+    let slope_over_weight: Vec<f64> = residuals
+        .chunks(group)
+        .zip(weights)
+        .map(|(g, &w)| {
+            let norm = g.iter().map(|r| r * r).sum::<f64>().sqrt();
+            loss.influence_slope(norm, group).max(0.0) / w.max(f64::MIN_POSITIVE)
+        })
+        .collect();
+    let mut shares = vec![(DMatrix::<f64>::zeros(p, p), DVector::<f64>::zeros(p)); count];
+    for (row, jw) in weighted_jacobian.row_iter().enumerate() {
+        let (normal, score) = &mut shares[labels[row / group]];
+        let rw = residuals[row] * weights[row / group].sqrt();
+        *normal += jw.transpose() * jw * slope_over_weight[row / group];
+        *score += jw.transpose() * rw;
+    }
+    shares.retain(|(normal, _)| normal.iter().any(|&v| v != 0.0));
+    if shares.len() < 3 {
+        return None;
+    }
+    let total = shares
+        .iter()
+        .fold(DMatrix::zeros(p, p), |sum, (normal, _)| sum + normal);
+    // Unit diagonal first, so parameters in different units do not look singular.
+    let scale = DVector::from_fn(p, |i, _| 1.0 / total[(i, i)].max(f64::MIN_POSITIVE).sqrt());
+    let scaling = DMatrix::from_diagonal(&scale);
+    let steps: Vec<DVector<f64>> = shares
+        .iter()
+        .map(|(normal, score)| {
+            let rest = &scaling * (&total - normal) * &scaling;
+            Some(&scaling * rest.try_inverse()? * &scaling * score)
+        })
+        .collect::<Option<_>>()?;
+    let clusters = steps.len() as f64;
+    let mean = steps.iter().fold(DVector::zeros(p), |sum, d| sum + d) / clusters;
+    let spread = steps.iter().fold(DMatrix::zeros(p, p), |sum, d| {
+        let centred = d - &mean;
+        sum + &centred * centred.transpose()
+    });
+    let covariance = spread * ((clusters - 1.0) / clusters);
+    Some((0..p).map(|i| covariance[(i, i)].max(0.0).sqrt()).collect())
 }
 
 fn evaluate<P: Problem>(problem: &P, params: &[f64]) -> Vec<f64> {
@@ -461,6 +552,70 @@ mod tests {
                 (x, 2.0 * (0.5 * x).exp() + e)
             })
             .collect()
+    }
+
+    /// A line y = a + b·x through points in clusters that share an offset: cluster k holds
+    /// 50 points at x in [k, k + 1) (metres, say), its offset drawn once for all of them.
+    struct ClusteredLine {
+        points: Vec<(usize, f64, f64)>,
+        clustered: bool,
+    }
+
+    impl Problem for ClusteredLine {
+        fn parameter_count(&self) -> usize {
+            2
+        }
+        fn residuals(&self, p: &[f64], out: &mut Vec<f64>) {
+            out.extend(self.points.iter().map(|&(_, x, y)| p[0] + p[1] * x - y));
+        }
+        fn clusters(&self) -> Option<Vec<usize>> {
+            self.clustered
+                .then(|| self.points.iter().map(|&(k, _, _)| k).collect())
+        }
+    }
+
+    /// Over 60 seeds of 10 clusters with a shared offset (σ 0.05) and per-point noise (σ
+    /// 0.1), the RMS of (a, b)'s error over the reported σ, with or without the clusters.
+    fn clustered_z_rms(clustered: bool, loss: Loss) -> [f64; 2] {
+        let mut z2 = [0.0; 2];
+        let seeds = 60;
+        for seed in 0..seeds {
+            let mut rng = crate::sim::rng::Rng::seed_from(seed);
+            let mut points = Vec::new();
+            for k in 0..10 {
+                let shared = 0.05 * rng.normal();
+                for i in 0..50 {
+                    let x = k as f64 + i as f64 / 50.0;
+                    points.push((k, x, 1.0 + 0.5 * x + shared + 0.1 * rng.normal()));
+                }
+            }
+            let problem = ClusteredLine { points, clustered };
+            let options = SolveOptions {
+                loss,
+                ..SolveOptions::default()
+            };
+            let fit = solve(&problem, &[0.0, 0.0], &options).expect("fits");
+            let sd = fit.std_dev();
+            for (k, truth) in [1.0, 0.5].into_iter().enumerate() {
+                z2[k] += ((fit.params[k] - truth) / sd[k]).powi(2);
+            }
+        }
+        z2.map(|s| (s / seeds as f64).sqrt())
+    }
+
+    #[test]
+    fn the_cluster_jackknife_keeps_standard_deviations_honest_when_clusters_share_errors() {
+        let plain = clustered_z_rms(false, Loss::Squared);
+        let clustered = clustered_z_rms(true, Loss::Squared);
+        let robust = clustered_z_rms(true, Loss::Huber { scale: 0.1 });
+        eprintln!("error/σ RMS: plain {plain:?}, clusters {clustered:?}, Huber {robust:?}");
+        // 500 points that are 10 looks at the offsets: the covariance is 3× too small here
+        // (RMS 3.3). The jackknife's own spread from 10 clusters (a t with 9 degrees of
+        // freedom: RMS 1.13) leaves it 1.1–1.3.
+        assert!(plain.iter().all(|&z| z > 1.8), "{plain:?}");
+        for z in clustered.iter().chain(&robust) {
+            assert!((0.7..1.4).contains(z), "{clustered:?} {robust:?}");
+        }
     }
 
     /// A deterministic ±σ pattern with mean 0 and RMS σ.

@@ -8,8 +8,8 @@
 //! the board's edge and return mixed ranges). The fit then minimises the point-to-plane
 //! distances over all poses jointly (Huber loss), and the segmentation is repeated with the
 //! tighter tolerance the fit's residuals allow. Each standard deviation is the larger of
-//! the plain least-squares one and a jackknife over the poses, since the errors of one
-//! pose's points are shared (its sweep's tilt, its board pose). Poses must tilt the board
+//! the plain least-squares one and a jackknife over the poses ([`Problem::clusters`]), since
+//! the errors of one pose's points are shared (its sweep's tilt, its board pose). Poses must tilt the board
 //! in at least two different directions: boards that are all parallel leave the
 //! translation along the plane and the rotation about its normal unobserved, and the fit
 //! says so.
@@ -126,12 +126,7 @@ pub fn fit_target_extrinsics(
             / fit.residuals.len().max(1) as f64)
             .sqrt();
         tolerance_m = (4.0 * rms).max(MIN_TOLERANCE_M);
-        let mut sd = fit.std_dev();
-        if let Some(jackknife) = problem.pose_jackknife_std_dev(&fit.params, &fit.residuals) {
-            for (plain, poses) in sd.iter_mut().zip(jackknife) {
-                *plain = plain.max(poses);
-            }
-        }
+        let sd = fit.std_dev();
         last = Some(TargetFit {
             camera_from_rig: estimate,
             rotation_std_deg: [sd[0], sd[1], sd[2]].map(f64::to_degrees),
@@ -220,74 +215,6 @@ impl PlaneProblem {
     }
 }
 
-impl PlaneProblem {
-    /// One standard deviation per parameter that holds when the errors of a pose's points
-    /// are correlated: the jackknife over poses, each pose left out by one Newton step from
-    /// the fit — dₚ = (A − Aₚ)⁻¹·gₚ with Aₚ = Σ_{i∈p} ψ'(rᵢ)JᵢᵀJᵢ, A = Σₚ Aₚ and
-    /// gₚ = Σ_{i∈p} Jᵢᵀψ(rᵢ) (ψ the Huber influence) — and covariance (P − 1)/P·Σₚ(dₚ − d̄)(dₚ − d̄)ᵀ
-    /// (the CR3 cluster-robust covariance; the sandwich without the leave-one-out, CR1,
-    /// still put error/σ RMS at 1.5 over 10 poses). A sweep's tilt error, the camera's board
-    /// pose error and a wandering range bias are each shared by a whole pose, so thousands
-    /// of points are not thousands of independent looks at T_cam←rig; the plain covariance,
-    /// which takes them as such, is then too small. `None` where a pose cannot be left out
-    /// (the others alone do not constrain the fit).
-    fn pose_jackknife_std_dev(&self, params: &[f64], residuals: &[f64]) -> Option<Vec<f64>> {
-        const STEP: f64 = 1e-6;
-        let n = self.parameter_count();
-        let columns: Vec<Vec<f64>> = (0..n)
-            .map(|k| {
-                let at = |sign: f64| {
-                    let mut p = params.to_vec();
-                    p[k] += sign * STEP;
-                    let mut out = Vec::with_capacity(residuals.len());
-                    self.residuals(&p, &mut out);
-                    out
-                };
-                let (plus, minus) = (at(1.0), at(-1.0));
-                plus.iter()
-                    .zip(&minus)
-                    .map(|(a, b)| (a - b) / (2.0 * STEP))
-                    .collect()
-            })
-            .collect();
-        let row = |i: usize| nalgebra::DVector::from_fn(n, |k, _| columns[k][i]);
-        // Per pose: its share of the normal matrix and its score.
-        let mut start = 0;
-        let mut shares = Vec::new();
-        for &count in self.per_pose.iter().filter(|&&c| c > 0) {
-            let mut normal = nalgebra::DMatrix::<f64>::zeros(n, n);
-            let mut score = nalgebra::DVector::<f64>::zeros(n);
-            for (i, &r) in residuals.iter().enumerate().skip(start).take(count) {
-                let j = row(i);
-                if r.abs() <= LOSS_SCALE_M {
-                    normal += &j * j.transpose();
-                }
-                score += j * r.clamp(-LOSS_SCALE_M, LOSS_SCALE_M);
-            }
-            shares.push((normal, score));
-            start += count;
-        }
-        let total: nalgebra::DMatrix<f64> = shares
-            .iter()
-            .fold(nalgebra::DMatrix::zeros(n, n), |sum, (a, _)| sum + a);
-        let steps: Vec<nalgebra::DVector<f64>> = shares
-            .iter()
-            .map(|(a, g)| Some((&total - a).try_inverse()? * g))
-            .collect::<Option<_>>()?;
-        let poses = steps.len() as f64;
-        let mean = steps
-            .iter()
-            .fold(nalgebra::DVector::zeros(n), |sum, d| sum + d)
-            / poses;
-        let spread = steps.iter().fold(nalgebra::DMatrix::zeros(n, n), |sum, d| {
-            let c = d - &mean;
-            sum + &c * c.transpose()
-        });
-        let covariance = spread * ((poses - 1.0) / poses);
-        Some((0..n).map(|k| covariance[(k, k)].max(0.0).sqrt()).collect())
-    }
-}
-
 impl Problem for PlaneProblem {
     fn parameter_count(&self) -> usize {
         6
@@ -303,6 +230,17 @@ impl Problem for PlaneProblem {
 
     fn derivative_step(&self, _index: usize, _value: f64) -> f64 {
         1e-7
+    }
+
+    /// The poses: a pose's points share its sweep's tilt error and the camera's board pose.
+    fn clusters(&self) -> Option<Vec<usize>> {
+        Some(
+            self.per_pose
+                .iter()
+                .enumerate()
+                .flat_map(|(pose, &n)| std::iter::repeat_n(pose, n))
+                .collect(),
+        )
     }
 }
 
