@@ -9,6 +9,8 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use common::{json_of, python, run_python_tool, scanrig};
+use scanrig::msg::sensor_msgs::{CompressedImage, Image};
+use scanrig::pipeline::process::outputs::topics;
 use scanrig::rig::Calibration;
 use serde_json::Value;
 
@@ -56,6 +58,17 @@ fn process_json(raw: &Path, calibration: &Path, out_dir: &Path) -> Value {
         "--json",
     ]);
     json_of(&out)
+}
+
+/// Every message of `topic` in `path`.
+fn messages<T: scanrig::msg::RosMessage>(path: &Path, topic: &str) -> Vec<T> {
+    scanrig::log::LogReader::open(&[path])
+        .expect("readable")
+        .read_topic::<T>(topic)
+        .expect("decodes")
+        .into_iter()
+        .map(|(_, m)| m)
+        .collect()
 }
 
 /// Sweep `index` of `dir`'s processed.mcap.
@@ -190,6 +203,8 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
     let mut other = Calibration::load(&demo.report.calibration).expect("truth");
     other.scanner.dx_m += 0.02;
     other.camera_from_rig.translation_m[0] += 0.05;
+    // A camera latency, not a whole number of frame periods.
+    other.camera.time_offset_s = 0.0123;
     let other_path = work.path().join("other.toml");
     other.save(&other_path).expect("saved");
     let raw_before = sha256(&demo.report.raw);
@@ -222,6 +237,30 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
         (0.015..0.021).contains(&mean),
         "mean x shift {mean} for +20 mm dx"
     );
+    // Frames are taken at their stamp minus the calibrated offset: each sweep's image is a
+    // recorded frame, stamped on the host base 12.3 ms before its recorded stamp.
+    let recorded: std::collections::BTreeSet<i64> =
+        messages::<CompressedImage>(&demo.report.raw, scanrig::camera::encode::TOPIC_COMPRESSED)
+            .iter()
+            .map(|m| m.header.stamp.as_nanos())
+            .collect();
+    let image_stamps = |path: &Path| -> Vec<i64> {
+        messages::<Image>(path, topics::IMAGE_RECT)
+            .iter()
+            .map(|m| m.header.stamp.as_nanos())
+            .collect()
+    };
+    let before = image_stamps(&demo.report.processing.outputs.processed);
+    let after = image_stamps(&out_dir.join("processed.mcap"));
+    assert!(!before.is_empty() && before.len() == after.len());
+    assert!(before.iter().all(|t| recorded.contains(t)), "{before:?}");
+    for t in &after {
+        assert!(
+            recorded.contains(&(t + 12_300_000)),
+            "{t} + 12.3 ms not recorded"
+        );
+        assert!(!recorded.contains(t), "{t}: the recorded stamp itself");
+    }
     if let Some(python) = python() {
         let s = summary(&python, &out_dir);
         assert_eq!(

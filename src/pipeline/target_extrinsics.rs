@@ -138,7 +138,7 @@ pub fn calibrate_target_with(
         let during: Vec<&SeenFrame> = seen
             .frames
             .iter()
-            .filter(|f| (start..=end).contains(&f.stamp_ns))
+            .filter(|f| (start..=end).contains(&calibration.camera.host_ns(f.stamp_ns)))
             .collect();
         let Some(middle) = still_board(&during, options.still_px) else {
             continue;

@@ -191,6 +191,14 @@ impl CameraModel {
         None
     }
 
+    /// The host-base instant of a frame whose recorded capture stamp is `stamp_ns`: the
+    /// stamp minus `time_offset_s`. (The recorder has already mapped a socket camera's own
+    /// clock with `rig.toml`'s `[camera] clock_offset_s`; this is what the recorded stamps
+    /// are still ahead of the exposure, as calibrated afterwards.)
+    pub fn host_ns(&self, stamp_ns: i64) -> i64 {
+        stamp_ns.saturating_sub((self.time_offset_s * 1e9).round() as i64)
+    }
+
     /// Projects a point in `camera_optical` (metres) to raw-image pixels (u, v).
     ///
     /// `None` for points not in front of the camera (z ≤ 0) or beyond the radius where the

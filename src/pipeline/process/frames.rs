@@ -10,20 +10,23 @@ use crate::camera::encode::{TOPIC_COMPRESSED, TOPIC_RAW};
 use crate::camera::rgb::RecordedImage;
 use crate::fuse::FramePolicy;
 use crate::log::{Filter, LogError, LogReader};
+use crate::rig::CameraModel;
 use crate::sweep::SweepSpan;
 
-/// The frames kept for one sweep, in recorded order.
+/// The frames kept for one sweep, in recorded order, each with its host-base instant.
 #[derive(Debug, Clone, Default)]
 pub struct SweepFrames {
-    pub frames: Vec<RecordedImage>,
+    pub frames: Vec<(i64, RecordedImage)>,
 }
 
-/// Frames recorded on either image topic, for the `spans`.
+/// Frames recorded on either image topic, for the `spans`; a frame's instant is its stamp
+/// through `camera`'s time offset ([`CameraModel::host_ns`]).
 pub fn gather(
     reader: &LogReader,
     spans: &[SweepSpan],
     policy: FramePolicy,
     max_gap_ns: Option<u64>,
+    camera: &CameraModel,
 ) -> Result<Vec<SweepFrames>, LogError> {
     let mut kept = vec![SweepFrames::default(); spans.len()];
     let gap_ns = max_gap_ns.map_or(i64::MAX / 4, |g| g.min(i64::MAX as u64 / 4) as i64);
@@ -35,7 +38,7 @@ pub fn gather(
         } else {
             RecordedImage::Compressed(message.decode()?)
         };
-        let stamp_ns = image.stamp_ns();
+        let at_ns = camera.host_ns(image.stamp_ns());
         for (i, span) in spans.iter().enumerate() {
             let slot = &mut kept[i].frames;
             match policy {
@@ -43,15 +46,15 @@ pub fn gather(
                     let distance = |t: i64| (t - middles[i]).unsigned_abs();
                     let nearer = slot
                         .first()
-                        .is_none_or(|best| distance(stamp_ns) < distance(best.stamp_ns()));
-                    if nearer && distance(stamp_ns) <= gap_ns as u64 {
-                        *slot = vec![image.clone()];
+                        .is_none_or(|&(best_ns, _)| distance(at_ns) < distance(best_ns));
+                    if nearer && distance(at_ns) <= gap_ns as u64 {
+                        *slot = vec![(at_ns, image.clone())];
                     }
                 }
                 FramePolicy::PerScan => {
                     let end_ns = span.end_ns.unwrap_or(i64::MAX / 2);
-                    if stamp_ns >= span.start_ns - gap_ns && stamp_ns <= end_ns + gap_ns {
-                        slot.push(image.clone());
+                    if at_ns >= span.start_ns - gap_ns && at_ns <= end_ns + gap_ns {
+                        slot.push((at_ns, image.clone()));
                     }
                 }
             }

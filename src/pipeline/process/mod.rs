@@ -241,6 +241,7 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         &spans,
         options.fuse.frame_policy,
         options.fuse.max_frame_gap_ns,
+        &calibration.camera,
     )?;
     let fusing = Fusing {
         projector: &projector,
@@ -350,7 +351,7 @@ impl Fusing<'_> {
         let decoded: Vec<(i64, image::RgbImage)> = frames
             .frames
             .iter()
-            .map(|f| Ok((f.stamp_ns(), decode(f)?)))
+            .map(|(at_ns, f)| Ok((*at_ns, decode(f)?)))
             .collect::<Result<_, ProcessError>>()?;
         let timed: Vec<TimedFrame> = decoded
             .iter()
