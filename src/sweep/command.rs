@@ -85,10 +85,15 @@ impl CommandTrack {
     /// The linearly interpolated pulse at `t`; `None` outside the record, across a gap or
     /// while off.
     pub fn pulse(&self, t: f64) -> Option<f64> {
+        self.interpolate(t).map(|(_, pulse)| pulse)
+    }
+
+    /// [`Self::pulse`] with the index of the poll at or before `t` it interpolates from.
+    pub fn interpolate(&self, t: f64) -> Option<(usize, f64)> {
         let i = self.piece(t)?;
         let (t0, t1) = (self.t_s[i], self.t_s[i + 1]);
         let (p0, p1) = (self.pulse_us[i], self.pulse_us[i + 1]);
-        Some(p0 + (t - t0) / (t1 - t0) * (p1 - p0))
+        Some((i, p0 + (t - t0) / (t1 - t0) * (p1 - p0)))
     }
 
     /// ∫ pulse dt from the first poll to `t`.

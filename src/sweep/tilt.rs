@@ -89,15 +89,15 @@ pub struct TiltRecord {
     replies_ns: Vec<i64>,
     /// NaN while the pulses were off.
     pulse_us: Vec<f64>,
-    /// The command as the servo follows it at each poll: the pulse averaged over the lag's
-    /// window (`super::command`; the pulse where the window leaves the record).
-    command_us: Vec<f64>,
+    /// The command as the servo follows it, at each poll the pulse averaged over the lag's
+    /// window (`super::command`; the pulse where the window leaves the record), interpolated
+    /// between polls.
+    command: CommandTrack,
     /// The servo's aim at each poll: the command through the deadband hysteresis (NaN while
     /// the pulses were off).
     aim_us: Vec<f64>,
     mechanics: ScannerMechanics,
     lag_ns: i64,
-    max_gap_ns: i64,
     margin_ns: i64,
     /// Beam-time intervals (ns, start ≤ end, sorted, disjoint) of a settling shaft.
     unsettled_ns: Vec<(i64, i64)>,
@@ -134,16 +134,19 @@ impl TiltRecord {
             .map(|(&t, &pulse)| track.smoothed(track.seconds(t), window_s).unwrap_or(pulse))
             .collect();
         let aim_us = aims(&command_us, &mechanics);
+        let command = CommandTrack::new(
+            stamps_ns.iter().copied().zip(command_us),
+            options.max_servo_gap_s,
+        );
         let mut record = Self {
             stamps_ns,
             requests_ns,
             replies_ns,
             pulse_us,
-            command_us,
+            command,
             aim_us,
             mechanics,
             lag_ns: seconds_to_ns(lag_s),
-            max_gap_ns: seconds_to_ns(options.max_servo_gap_s),
             margin_ns: seconds_to_ns(options.tilt_margin_s),
             unsettled_ns: Vec::new(),
         };
@@ -174,20 +177,13 @@ impl TiltRecord {
     /// Tilt of the scan plane when the beam at host-base `beam_ns` was fired.
     pub fn at(&self, beam_ns: i64) -> Result<Tilt, NoTilt> {
         let command_ns = beam_ns - self.lag_ns;
-        let after = self.stamps_ns.partition_point(|&s| s <= command_ns);
-        let (Some(i), true) = (after.checked_sub(1), after < self.stamps_ns.len()) else {
-            return Err(NoTilt::OutsideRecord);
-        };
-        let (t0, t1) = (self.stamps_ns[i], self.stamps_ns[after]);
-        let (p0, p1) = (self.command_us[i], self.command_us[after]);
-        if t1 - t0 > self.max_gap_ns || p0.is_nan() || p1.is_nan() {
-            return Err(NoTilt::OutsideRecord);
-        }
+        let (i, pulse_us) = self
+            .command
+            .interpolate(self.command.seconds(command_ns))
+            .ok_or(NoTilt::OutsideRecord)?;
         if self.is_unsettled(beam_ns) {
             return Err(NoTilt::Unsettled);
         }
-        let fraction = (command_ns - t0) as f64 / (t1 - t0) as f64;
-        let pulse_us = p0 + fraction * (p1 - p0);
         // Between two polls the pulse is monotonic: the play operator from the earlier poll's
         // aim is exact.
         let aim_us = self.mechanics.aim_us(self.aim_us[i], pulse_us);
