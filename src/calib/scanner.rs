@@ -910,13 +910,6 @@ fn find_floor(data: &[Recording], m: &Mechanics, clusters: &[Cluster]) -> Option
         .map(|h| h.0)
 }
 
-/// The point-to-plane problem in the mechanics alone (private; see the module docs): for any candidate mechanics every
-/// plane (a nuisance parameter) is at its weighted least-squares best — in closed form, the
-/// smallest eigenvector of the points' weighted scatter, or for the level floor the mean
-/// height — and the residuals are the points' distances from those planes in units of their
-/// noise. This is variable projection (Golub & Pereyra): the same minimum and the same
-/// mechanics covariance as fitting the planes' parameters alongside, with a six-column
-/// Jacobian instead of one with three columns more per plane.
 /// An observation under trial mechanics.
 struct FitPoint {
     p: Vector3<f64>,
@@ -929,6 +922,14 @@ struct FitPoint {
     direction: Vector3<f64>,
 }
 
+/// The point-to-plane problem in the mechanics alone (private; see the module docs): for any
+/// candidate mechanics every plane (a nuisance parameter) is at its weighted least-squares
+/// best — in closed form, the
+/// smallest eigenvector of the points' weighted scatter, or for the level floor the mean
+/// height — and the residuals are the points' distances from those planes in units of their
+/// noise. This is variable projection (Golub & Pereyra): the same minimum and the same
+/// mechanics covariance as fitting the planes' parameters alongside, with a six-column
+/// Jacobian instead of one with three columns more per plane.
 struct PlaneProblem<'a> {
     data: &'a [Recording],
     clusters: &'a [Cluster],
@@ -1041,29 +1042,23 @@ impl PlaneProblem<'_> {
         )
     }
 
-    /// Every member's signed distance from its cluster's best plane under `params`, m, in
-    /// the order of the residuals.
-    fn distances_m(&self, params: &[f64]) -> Vec<f64> {
+    /// Every cluster's best plane under `params`, and every member's signed distance from
+    /// its plane (m, in the order of the residuals).
+    fn planes_and_distances(&self, params: &[f64]) -> (Vec<(Vector3<f64>, f64)>, Vec<f64>) {
         let m = self.mechanics(params);
-        self.clusters
+        let mut distances = Vec::new();
+        let planes = self
+            .clusters
             .iter()
             .enumerate()
-            .flat_map(|(k, c)| {
+            .map(|(k, c)| {
                 let points = self.points(&m, c);
                 let (normal, offset) = self.best_plane(k, &points);
-                points.into_iter().map(move |f| normal.dot(&f.p) - offset)
+                distances.extend(points.iter().map(|f| normal.dot(&f.p) - offset));
+                (normal, offset)
             })
-            .collect()
-    }
-
-    /// Every cluster's best plane under `params`.
-    fn planes(&self, params: &[f64]) -> Vec<(Vector3<f64>, f64)> {
-        let m = self.mechanics(params);
-        self.clusters
-            .iter()
-            .enumerate()
-            .map(|(k, c)| self.best_plane(k, &self.points(&m, c)))
-            .collect()
+            .collect();
+        (planes, distances)
     }
 }
 
@@ -1358,10 +1353,11 @@ fn solve_free(
                     m = fitted;
                     continue;
                 }
+                let (planes, distances_m) = problem.planes_and_distances(&fit.params);
                 return Ok(RoundFit {
                     m: problem.mechanics(&fit.params),
-                    planes: problem.planes(&fit.params),
-                    distances_m: problem.distances_m(&fit.params),
+                    planes,
+                    distances_m,
                     fit,
                     free,
                     unobservable: unobservable.clone(),

@@ -9,10 +9,10 @@
 //! distances over all poses jointly (Huber loss), and the segmentation is repeated with the
 //! tighter tolerance the fit's residuals allow. Each standard deviation is the larger of
 //! the plain least-squares one and a jackknife over the poses ([`Problem::clusters`]), since
-//! the errors of one pose's points are shared (its sweep's tilt, its board pose). Poses must tilt the board
-//! in at least two different directions: boards that are all parallel leave the
-//! translation along the plane and the rotation about its normal unobserved, and the fit
-//! says so.
+//! the errors of one pose's points are shared (its sweep's tilt, its board pose). Poses must
+//! tilt the board in at least two different directions: boards that are all parallel leave
+//! the translation along the plane and the rotation about its normal unobserved, and the
+//! fit says so.
 
 use nalgebra::{Rotation3, Vector3};
 

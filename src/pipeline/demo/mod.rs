@@ -64,10 +64,6 @@ pub fn record_seconds(scene: &crate::sim::scene::Scene) -> f64 {
 
 /// Runs the demo into `dir` (replacing an earlier demo's files there).
 pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| DemoError::Io { path, source }
-    };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let raw = dir.join("raw.mcap");
     let scanner_raw = SCANNER_SPEEDS_DEG_PER_S.map(|speed| scanner_session_path(dir, speed));
@@ -175,6 +171,12 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     })
 }
 
+/// An I/O error on `path`, for `map_err`.
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DemoError {
+    let path = path.to_path_buf();
+    move |source| DemoError::Io { path, source }
+}
+
 /// The nodding speeds of the scanner sessions, °/s: two, so lag and deadband separate.
 const SCANNER_SPEEDS_DEG_PER_S: [f64; 2] = [30.0, 60.0];
 /// Seconds of each scanner session: three sweeps and more at the slow speed.
@@ -200,12 +202,7 @@ fn record_scanner_sessions(
                 speed_deg_per_s: speed,
                 camera: false,
             };
-            std::fs::write(&config, demo_config(paths, &session)).map_err(|source| {
-                DemoError::Io {
-                    path: config.clone(),
-                    source,
-                }
-            })?;
+            std::fs::write(&config, demo_config(paths, &session)).map_err(io(&config))?;
             let output = scanner_session_path(dir, speed);
             record::record(&RecordOptions {
                 config,
