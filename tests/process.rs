@@ -367,54 +367,78 @@ fn a_paper_model_calibration_is_processed_through_its_equations() {
 
 /// `calibrate extrinsics --mcap --board` on the demo's recording of the checkerboard poses:
 /// T_cam←rig within the issue's 0.2° and 5 mm of the truth, its standard deviations
-/// reported, and the camera–laser time offset said to be out of the still poses' reach.
+/// reported, the board's sides found where the scene's board has them (30 mm of margin
+/// beyond the squares, less what a beam's footprint takes), and the camera–laser time
+/// offset said to be out of the still poses' reach. With --ignore-board-sides, point-to-plane
+/// alone, and still within the targets.
 #[test]
 fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
     let demo = demo();
     let work = tempfile::tempdir().expect("temp dir");
-    // Updating the demo's calibration: its intrinsics, and its scanner mechanics, which place
-    // the laser's board points (from the nominal mechanics the result is 1.4° and 13 mm off).
-    let out_path = work.path().join("target.toml");
-    std::fs::copy(&demo.report.calibration, &out_path).expect("copied");
-    let out = scanrig(&[
-        "calibrate",
-        "extrinsics",
-        "--mcap",
-        demo.report.raw.to_str().unwrap(),
-        "--board",
-        "8x6",
-        "--square",
-        "0.06",
-        "-o",
-        out_path.to_str().unwrap(),
-        "--json",
-    ]);
-    let json = json_of(&out);
-    assert_eq!(json["time_offset"]["estimated"], false, "{json}");
-    assert!(
-        json["poses"].as_array().is_some_and(|p| p.len() >= 8),
-        "{json}"
-    );
     let truth = Calibration::load(&demo.dir.join("ground_truth.toml")).expect("the truth");
-    let written = Calibration::load(&out_path).expect("written");
-    let (fit, true_pose) = (written.camera_from_rig, truth.camera_from_rig);
-    let translation_mm = 1000.0
-        * (0..3)
-            .map(|k| (fit.translation_m[k] - true_pose.translation_m[k]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-    let dot: f64 = (0..4)
-        .map(|k| fit.rotation_xyzw[k] * true_pose.rotation_xyzw[k])
-        .sum();
-    let rotation_deg = (2.0 * dot.abs().clamp(0.0, 1.0).acos()).to_degrees();
-    eprintln!(
-        "target extrinsics from the demo recording: {} poses, rotation {rotation_deg:.3}°, \
-         translation {translation_mm:.1} mm off the truth; σ {} / {}",
-        json["poses"].as_array().map_or(0, Vec::len),
-        json["rotation_std_dev_deg"],
-        json["translation_std_dev_m"]
-    );
-    assert!(rotation_deg < 0.2 && translation_mm < 5.0);
+    let calibrate = |name: &str, extra: &[&str]| {
+        // Updating the demo's calibration: its intrinsics, and its scanner mechanics, which
+        // place the laser's board points (from the nominal mechanics the result is 1.4° and
+        // 13 mm off).
+        let out_path = work.path().join(name);
+        std::fs::copy(&demo.report.calibration, &out_path).expect("copied");
+        let mut args = vec![
+            "calibrate",
+            "extrinsics",
+            "--mcap",
+            demo.report.raw.to_str().unwrap(),
+            "--board",
+            "8x6",
+            "--square",
+            "0.06",
+            "-o",
+            out_path.to_str().unwrap(),
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let json = json_of(&scanrig(&args));
+        assert_eq!(json["time_offset"]["estimated"], false, "{json}");
+        assert!(
+            json["poses"].as_array().is_some_and(|p| p.len() >= 8),
+            "{json}"
+        );
+        let written = Calibration::load(&out_path).expect("written");
+        let (fit, true_pose) = (written.camera_from_rig, truth.camera_from_rig);
+        let translation_mm = 1000.0
+            * (0..3)
+                .map(|k| (fit.translation_m[k] - true_pose.translation_m[k]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+        let dot: f64 = (0..4)
+            .map(|k| fit.rotation_xyzw[k] * true_pose.rotation_xyzw[k])
+            .sum();
+        let rotation_deg = (2.0 * dot.abs().clamp(0.0, 1.0).acos()).to_degrees();
+        eprintln!(
+            "target extrinsics from the demo recording ({}): {} poses, rotation \
+             {rotation_deg:.3}°, translation {translation_mm:.1} mm off the truth; σ {} / {}; \
+             sides {}",
+            json["method"],
+            json["poses"].as_array().map_or(0, Vec::len),
+            json["rotation_std_dev_deg"],
+            json["translation_std_dev_m"],
+            json["board_sides"]
+        );
+        assert!(rotation_deg < 0.2 && translation_mm < 5.0);
+        json
+    };
+    let sides = calibrate("sides.toml", &[]);
+    assert_eq!(sides["method"], "target-planes+sides+lm");
+    let offset_m = sides["board_sides"]["offset_m"]
+        .as_f64()
+        .expect("an offset");
+    assert!((0.015..0.032).contains(&offset_m), "{offset_m}");
+    let crossings = sides["board_sides"]["crossings_per_pose"]
+        .as_array()
+        .expect("crossings per pose");
+    assert!(crossings.iter().filter(|n| n.as_u64() >= Some(20)).count() >= 8);
+    let planes = calibrate("planes.toml", &["--ignore-board-sides"]);
+    assert_eq!(planes["method"], "target-planes+lm");
+    assert!(planes["board_sides"].is_null());
 }
 
 #[test]

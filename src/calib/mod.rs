@@ -28,6 +28,7 @@
 //! Each fit reports per-point errors, their leave-one-out counterpart ([`FitQuality`]) and
 //! the parameters' standard deviations.
 
+pub mod board_edges;
 pub mod box_corners;
 pub mod chessboard;
 pub mod dlt;

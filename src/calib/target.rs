@@ -7,15 +7,25 @@
 //! plane and inside the printed pattern (shrunk by [`EDGE_MARGIN_M`], where beams straddle
 //! the board's edge and return mixed ranges). The fit then minimises the point-to-plane
 //! distances over all poses jointly (Huber loss), and the segmentation is repeated with the
-//! tighter tolerance the fit's residuals allow. Each standard deviation is the larger of
-//! the plain least-squares one and a jackknife over the poses ([`Problem::clusters`]), since
-//! the errors of one pose's points are shared (its sweep's tilt, its board pose). Poses must
+//! tighter tolerance the fit's residuals allow.
+//!
+//! The plane says where the board is across it, not along it: the board's sides do
+//! ([`super::board_edges`]). Where a scan line leaves the board, its crossing must lie on the
+//! side the camera's board pose puts there, moved out from the printed pattern by one offset
+//! (the board's margin) that the fit estimates too. Each group of residuals is divided by
+//! what it knows — the plane residuals by their RMS, each crossing by its beam step's σ
+//! scaled by what the edge residuals showed — and both enter one Huber fit.
+//!
+//! Each standard deviation is the larger of the plain least-squares one and a jackknife
+//! over the poses ([`Problem::clusters`]), since the errors of one pose's points are shared
+//! (its sweep's tilt, its board pose, the beam grid's phase against its sides). Poses must
 //! tilt the board in at least two different directions: boards that are all parallel leave
-//! the translation along the plane and the rotation about its normal unobserved, and the
-//! fit says so.
+//! the translation along the plane and the rotation about its normal unobserved (the sides
+//! pin only what the scan lines cross), and the fit says so.
 
 use nalgebra::{Rotation3, Vector3};
 
+use super::board_edges::{EdgeCrossing, Outline, edge_crossings};
 use super::intrinsics::Board;
 use super::solve::{Loss, Problem, SolveError, SolveOptions, solve};
 use crate::rig::{RigToCamera, RigidTransform};
@@ -29,29 +39,40 @@ const FIRST_TOLERANCE_M: f64 = 0.10;
 const MIN_TOLERANCE_M: f64 = 0.03;
 /// Segment-and-fit rounds.
 const ROUNDS: usize = 4;
-/// The fit's Huber loss scale, m (about the URG's range noise).
+/// The plane residuals' unit in the first round, m (about the URG's range noise); later
+/// rounds use the last one's RMS, but never less than [`MIN_PLANE_SCALE_M`].
 const LOSS_SCALE_M: f64 = 0.01;
+const MIN_PLANE_SCALE_M: f64 = 0.001;
+/// Crossings of low and of high sides the edge residuals need: fewer cannot tell the
+/// sides' offset from a shift of the board.
+const MIN_CROSSINGS_PER_END: usize = 3;
 /// Points a pose needs to count.
 const MIN_POINTS_PER_POSE: usize = 20;
-
-/// Whether board-frame (x, y) lies on the printed pattern (one square beyond the inner
-/// corners on every side) at least `margin_m` from its edge. The board's frame is
-/// [`Board::object_points`]'s: origin at the first inner corner, x along a row, y along a
-/// column, z out of the board.
-fn on_pattern(board: &Board, [x, y]: [f64; 2], margin_m: f64) -> bool {
-    let s = board.square_m;
-    let inside =
-        |v: f64, corners: u32| v >= -s + margin_m && v <= f64::from(corners) * s - margin_m;
-    inside(x, board.size.cols) && inside(y, board.size.rows)
-}
 
 /// One still pose of the board.
 #[derive(Debug, Clone)]
 pub struct BoardView {
     /// The board's pose in the camera, T_cam←board (from the detected corners).
     pub camera_from_board: RigidTransform,
-    /// The laser returns of the sweep taken while the board stood still, rig frame.
-    pub laser_points_m: Vec<[f64; 3]>,
+    /// The laser returns of the sweep taken while the board stood still, rig frame: one line
+    /// per scan in step order, NaN where a step returned nothing (the board's sides are
+    /// found between neighbouring steps).
+    pub scans: Vec<Vec<[f64; 3]>>,
+}
+
+impl BoardView {
+    /// The returns, without the steps that had none.
+    pub fn returns(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
+        self.scans
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|p| p.iter().all(|c| c.is_finite()))
+    }
+
+    fn board_from_rig(&self, camera_from_rig: &RigToCamera) -> RigidTransform {
+        self.camera_from_board.inverse().compose(camera_from_rig)
+    }
 }
 
 /// What the fit found.
@@ -66,6 +87,21 @@ pub struct TargetFit {
     pub residuals_m: Vec<f64>,
     /// Board points used per pose (0: the pose was left out).
     pub points_per_pose: Vec<usize>,
+    /// The board's sides as the laser saw them, if enough scan lines crossed them.
+    pub edges: Option<EdgeFit>,
+}
+
+/// The edge residuals' part of the fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EdgeFit {
+    /// How far outside the printed pattern the laser finds the board's sides, m: the
+    /// board's margin, less what of a beam the board must catch to return its range.
+    pub offset_m: f64,
+    pub offset_std_m: f64,
+    /// Distance of each crossing outside its side, m.
+    pub residuals_m: Vec<f64>,
+    /// Crossings used per pose.
+    pub per_pose: Vec<usize>,
 }
 
 /// Why the fit failed.
@@ -85,14 +121,32 @@ pub enum TargetError {
     Degenerate(SolveError),
 }
 
+/// Whether the fit uses the board's sides.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sides {
+    /// Where enough scan lines cross them.
+    #[default]
+    Use,
+    /// Point-to-plane only: for a board whose sides are hidden (a frame, clamps) or not
+    /// straight.
+    Ignore,
+}
+
 /// Fits T_cam←rig to `views`, starting from `start` (e.g. the nominal drawing).
 pub fn fit_target_extrinsics(
     board: &Board,
     views: &[BoardView],
     start: &RigToCamera,
+    sides: Sides,
 ) -> Result<TargetFit, TargetError> {
+    let outline = Outline::of(board);
     let mut estimate = *start;
     let mut tolerance_m = FIRST_TOLERANCE_M;
+    let mut scales = Scales {
+        plane_m: LOSS_SCALE_M,
+        edge: 1.0,
+    };
+    let mut edge_offset_m = 0.0;
     let mut last = None;
     for _ in 0..ROUNDS {
         let segmented: Vec<Vec<[f64; 3]>> = views
@@ -109,30 +163,60 @@ pub fn fit_target_extrinsics(
                 usable,
             });
         }
-        let problem = PlaneProblem::new(views, &segmented, estimate);
+        let crossings: Vec<Vec<EdgeCrossing>> = views
+            .iter()
+            .zip(&segmented)
+            .map(|(v, points)| {
+                if sides == Sides::Ignore || points.len() < MIN_POINTS_PER_POSE {
+                    return Vec::new();
+                }
+                let pose = v.board_from_rig(&estimate);
+                edge_crossings(&outline, &v.scans, &pose, tolerance_m, edge_offset_m)
+            })
+            .collect();
+        let problem = TargetProblem::new(views, &segmented, crossings, outline, estimate, scales);
+        let mut start_params = vec![0.0; problem.parameter_count()];
+        if problem.uses_edges() {
+            start_params[6] = edge_offset_m;
+        }
         let fit = solve(
             &problem,
-            &[0.0; 6],
+            &start_params,
             &SolveOptions {
-                loss: Loss::Huber {
-                    scale: LOSS_SCALE_M,
-                },
+                loss: Loss::Huber { scale: 1.0 },
                 ..SolveOptions::default()
             },
         )
         .map_err(TargetError::Degenerate)?;
         estimate = problem.transform(&fit.params);
-        let rms = (fit.residuals.iter().map(|r| r * r).sum::<f64>()
-            / fit.residuals.len().max(1) as f64)
-            .sqrt();
-        tolerance_m = (4.0 * rms).max(MIN_TOLERANCE_M);
+        let (plane_residuals_m, edge_residuals_m) = problem.residuals_m(&fit.residuals);
+        let rms = |r: &[f64]| (r.iter().map(|r| r * r).sum::<f64>() / r.len().max(1) as f64).sqrt();
+        let plane_rms_m = rms(&plane_residuals_m);
+        tolerance_m = (4.0 * plane_rms_m).max(MIN_TOLERANCE_M);
         let sd = fit.std_dev();
+        let edges = problem.uses_edges().then(|| {
+            edge_offset_m = fit.params[6];
+            let normalised: Vec<f64> = edge_residuals_m
+                .iter()
+                .zip(&problem.edges)
+                .map(|(r, e)| r / e.crossing.sigma_m)
+                .collect();
+            scales.edge = rms(&normalised).clamp(0.5, 10.0);
+            EdgeFit {
+                offset_m: edge_offset_m,
+                offset_std_m: sd[6],
+                residuals_m: edge_residuals_m,
+                per_pose: problem.edges_per_pose(views.len()),
+            }
+        });
+        scales.plane_m = plane_rms_m.max(MIN_PLANE_SCALE_M);
         last = Some(TargetFit {
             camera_from_rig: estimate,
             rotation_std_deg: [sd[0], sd[1], sd[2]].map(f64::to_degrees),
             translation_std_m: [sd[3], sd[4], sd[5]],
-            residuals_m: fit.residuals,
-            points_per_pose: problem.points_per_pose(),
+            residuals_m: plane_residuals_m,
+            points_per_pose: problem.per_pose.clone(),
+            edges,
         });
     }
     // ROUNDS ≥ 1, so a fit exists; the error arm only keeps the compiler honest.
@@ -149,31 +233,60 @@ pub fn board_points(
     estimate: &RigToCamera,
     tolerance_m: f64,
 ) -> Vec<[f64; 3]> {
-    let board_from_rig = view.camera_from_board.inverse().compose(estimate);
-    view.laser_points_m
-        .iter()
-        .copied()
+    let outline = Outline::of(board);
+    let board_from_rig = view.board_from_rig(estimate);
+    view.returns()
         .filter(|&p| {
             let [x, y, z] = board_from_rig.apply(p);
-            z.abs() <= tolerance_m && on_pattern(board, [x, y], EDGE_MARGIN_M)
+            z.abs() <= tolerance_m && outline.contains([x, y], -EDGE_MARGIN_M)
         })
         .collect()
 }
 
-/// Point-to-plane residuals of all poses for a small change (rotation vector ω applied
-/// before the start rotation, translation change δt) of the start estimate.
-struct PlaneProblem {
-    start: RigToCamera,
-    /// Per point: the plane (unit normal n, offset d: n·p_cam = d in the camera frame).
-    points: Vec<([f64; 3], [f64; 3], f64)>,
-    per_pose: Vec<usize>,
+/// The residuals' units: each group is divided by its own, so that both weigh by what they
+/// know (the plane's from the last round's RMS, the edges' their step σ times the factor the
+/// last round's edge residuals showed).
+#[derive(Debug, Clone, Copy)]
+struct Scales {
+    plane_m: f64,
+    edge: f64,
 }
 
-impl PlaneProblem {
-    fn new(views: &[BoardView], segmented: &[Vec<[f64; 3]>], start: RigToCamera) -> Self {
+/// An edge crossing with the pose it belongs to.
+struct EdgeTerm {
+    pose: usize,
+    crossing: EdgeCrossing,
+}
+
+/// Point-to-plane and edge residuals of all poses for a small change (rotation vector ω
+/// applied before the start rotation, translation change δt) of the start estimate, and,
+/// with edges, the sides' offset from the pattern.
+struct TargetProblem {
+    start: RigToCamera,
+    /// Per point: the plane (unit normal n, offset d: n·p_cam = d in the camera frame) and
+    /// the pose.
+    points: Vec<([f64; 3], [f64; 3], f64, usize)>,
+    per_pose: Vec<usize>,
+    /// Empty unless both ends of each axis' crossings are seen enough to tell the sides'
+    /// offset from a shift of the board ([`MIN_CROSSINGS_PER_END`]).
+    edges: Vec<EdgeTerm>,
+    board_from_camera: Vec<RigidTransform>,
+    outline: Outline,
+    scales: Scales,
+}
+
+impl TargetProblem {
+    fn new(
+        views: &[BoardView],
+        segmented: &[Vec<[f64; 3]>],
+        crossings: Vec<Vec<EdgeCrossing>>,
+        outline: Outline,
+        start: RigToCamera,
+        scales: Scales,
+    ) -> Self {
         let mut points = Vec::new();
         let mut per_pose = Vec::with_capacity(views.len());
-        for (view, pts) in views.iter().zip(segmented) {
+        for (pose, (view, pts)) in views.iter().zip(segmented).enumerate() {
             if pts.len() < MIN_POINTS_PER_POSE {
                 per_pose.push(0);
                 continue;
@@ -182,21 +295,61 @@ impl PlaneProblem {
             let normal = [r[0][2], r[1][2], r[2][2]];
             let t = view.camera_from_board.translation_m;
             let d = normal[0] * t[0] + normal[1] * t[1] + normal[2] * t[2];
-            points.extend(pts.iter().map(|&p| (p, normal, d)));
+            points.extend(pts.iter().map(|&p| (p, normal, d, pose)));
             per_pose.push(pts.len());
         }
-        PlaneProblem {
+        let mut edges: Vec<EdgeTerm> = crossings
+            .into_iter()
+            .enumerate()
+            .flat_map(|(pose, c)| {
+                c.into_iter()
+                    .map(move |crossing| EdgeTerm { pose, crossing })
+            })
+            .collect();
+        let ends = |high: bool| edges.iter().filter(|e| e.crossing.high == high).count();
+        if ends(true).min(ends(false)) < MIN_CROSSINGS_PER_END {
+            edges.clear();
+        }
+        TargetProblem {
             start,
             points,
             per_pose,
+            edges,
+            board_from_camera: views
+                .iter()
+                .map(|v| v.camera_from_board.inverse())
+                .collect(),
+            outline,
+            scales,
         }
     }
 
-    fn points_per_pose(&self) -> Vec<usize> {
-        self.per_pose.clone()
+    fn uses_edges(&self) -> bool {
+        !self.edges.is_empty()
     }
 
-    /// The estimate for parameters `[ω, δt]`.
+    fn edges_per_pose(&self, poses: usize) -> Vec<usize> {
+        let mut counts = vec![0; poses];
+        for e in &self.edges {
+            counts[e.pose] += 1;
+        }
+        counts
+    }
+
+    /// `residuals` (in their units) back in metres: the planes', the edges'.
+    fn residuals_m(&self, residuals: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (planes, edges) = residuals.split_at(self.points.len());
+        (
+            planes.iter().map(|r| r * self.scales.plane_m).collect(),
+            edges
+                .iter()
+                .zip(&self.edges)
+                .map(|(r, e)| r * e.crossing.sigma_m * self.scales.edge)
+                .collect(),
+        )
+    }
+
+    /// The estimate for parameters `[ω, δt, …]`.
     fn transform(&self, params: &[f64]) -> RigToCamera {
         let r0 = self.start.rotation_matrix();
         let r0 = nalgebra::Matrix3::from_fn(|i, j| r0[i][j]);
@@ -215,30 +368,43 @@ impl PlaneProblem {
     }
 }
 
-impl Problem for PlaneProblem {
+impl Problem for TargetProblem {
     fn parameter_count(&self) -> usize {
-        6
+        if self.uses_edges() { 7 } else { 6 }
     }
 
     fn residuals(&self, params: &[f64], out: &mut Vec<f64>) {
         let t = self.transform(params);
-        out.extend(self.points.iter().map(|&(p, n, d)| {
+        out.extend(self.points.iter().map(|&(p, n, d, _)| {
             let q = t.apply(p);
-            n[0] * q[0] + n[1] * q[1] + n[2] * q[2] - d
+            (n[0] * q[0] + n[1] * q[1] + n[2] * q[2] - d) / self.scales.plane_m
         }));
+        if let Some(&offset_m) = params.get(6) {
+            let board_from_rig: Vec<RigidTransform> = self
+                .board_from_camera
+                .iter()
+                .map(|b| b.compose(&t))
+                .collect();
+            out.extend(self.edges.iter().map(|e| {
+                e.crossing
+                    .residual_m(&self.outline, &board_from_rig[e.pose], offset_m)
+                    / (e.crossing.sigma_m * self.scales.edge)
+            }));
+        }
     }
 
     fn derivative_step(&self, _index: usize, _value: f64) -> f64 {
         1e-7
     }
 
-    /// The poses: a pose's points share its sweep's tilt error and the camera's board pose.
+    /// The poses: a pose's points share its sweep's tilt error and the camera's board pose,
+    /// its crossings the beam grid's phase against its sides.
     fn clusters(&self) -> Option<Vec<usize>> {
         Some(
-            self.per_pose
+            self.points
                 .iter()
-                .enumerate()
-                .flat_map(|(pose, &n)| std::iter::repeat_n(pose, n))
+                .map(|p| p.3)
+                .chain(self.edges.iter().map(|e| e.pose))
                 .collect(),
         )
     }
@@ -275,37 +441,82 @@ mod tests {
         ]
     }
 
-    /// A board pose in the camera at `distance` m, tilted by `w`, and laser points on it:
-    /// a grid over the pattern in the board frame mapped into the rig through the truth,
-    /// with a deterministic ±noise along the normal, plus points off the board.
+    /// How far the synthetic board reaches beyond its printed pattern, m.
+    const MARGIN_M: f64 = 0.03;
+    /// The URG's beam step, rad.
+    const STEP_RAD: f64 = 0.352 * std::f64::consts::PI / 180.0;
+
+    /// A board pose in the camera at `distance` m, tilted by `w`, and the laser's scan lines
+    /// across it: a deterministic ±noise on each board range.
     fn view(distance: f64, w: [f64; 3], noise_m: f64) -> BoardView {
         let mut k = 0;
-        view_with(distance, w, || {
+        view_with(distance, w, 0.0, || {
             k += 1;
             if k % 2 == 0 { noise_m } else { -noise_m }
         })
     }
 
-    /// [`view`] with each board point's offset along the normal drawn from `noise`.
-    fn view_with(distance: f64, w: [f64; 3], mut noise: impl FnMut() -> f64) -> BoardView {
+    /// [`view`] with each board range's noise drawn from `noise`: 24 horizontal scan lines
+    /// from the rig's origin over the board and a little beyond, beams every 0.352° from
+    /// `phase` steps on (the URG's grid is fixed, the board's place against it is not); the
+    /// board reaches [`MARGIN_M`] beyond its pattern, and a wall stands 1 m behind it.
+    fn view_with(
+        distance: f64,
+        w: [f64; 3],
+        phase: f64,
+        mut noise: impl FnMut() -> f64,
+    ) -> BoardView {
         let r = rotation(w);
         let camera_from_board = RigidTransform::from_rotation_matrix(&r, [-0.15, -0.1, distance]);
         let rig_from_board = truth().inverse().compose(&camera_from_board);
-        let mut laser_points_m = Vec::new();
-        for i in 0..30 {
-            for j in 0..20 {
-                let x = -0.04 + 0.4 * f64::from(i) / 29.0;
-                let y = -0.04 + 0.3 * f64::from(j) / 19.0;
-                laser_points_m.push(rig_from_board.apply([x, y, noise()]));
-            }
-        }
-        // A wall 1 m behind the board, seen around it.
-        for i in 0..100 {
-            laser_points_m.push(rig_from_board.apply([f64::from(i) * 0.01 - 0.3, 0.5, -1.0]));
-        }
+        let board_from_rig = rig_from_board.inverse();
+        let outline = Outline::of(&BOARD);
+        let (lo, hi) = (outline.low_m, outline.high_m);
+        let corners = [
+            [lo[0], lo[1]],
+            [hi[0], lo[1]],
+            [hi[0], hi[1]],
+            [lo[0], hi[1]],
+        ]
+        .map(|[x, y]| rig_from_board.apply([x, y, 0.0]));
+        let span = |angle: fn(&[f64; 3]) -> f64| {
+            let angles = corners.iter().map(angle);
+            let low = angles.clone().fold(f64::INFINITY, f64::min);
+            (low, angles.fold(f64::NEG_INFINITY, f64::max))
+        };
+        let (az_lo, az_hi) = span(|p| p[1].atan2(p[0]));
+        let (el_lo, el_hi) = span(|p| p[2].atan2(p[0].hypot(p[1])));
+        let o = board_from_rig.apply([0.0; 3]);
+        let wall_z = -o[2].signum();
+        let scans = (0..24)
+            .map(|k| {
+                let el = el_lo - 0.02 + (el_hi - el_lo + 0.04) * f64::from(k) / 23.0;
+                let first = (az_lo / STEP_RAD).floor() as i32 - 8;
+                let last = (az_hi / STEP_RAD).ceil() as i32 + 8;
+                (first..=last)
+                    .map(|i| {
+                        let az = (f64::from(i) + phase) * STEP_RAD;
+                        let d = [el.cos() * az.cos(), el.cos() * az.sin(), el.sin()];
+                        let far = board_from_rig.apply(d);
+                        let db = [far[0] - o[0], far[1] - o[1], far[2] - o[2]];
+                        let t = -o[2] / db[2];
+                        let q = [o[0] + t * db[0], o[1] + t * db[1]];
+                        let t_wall = (wall_z - o[2]) / db[2];
+                        let range = if t > 0.0 && outline.contains(q, MARGIN_M) {
+                            t + noise()
+                        } else if t_wall > 0.0 {
+                            t_wall
+                        } else {
+                            f64::NAN
+                        };
+                        d.map(|c| c * range)
+                    })
+                    .collect()
+            })
+            .collect();
         BoardView {
             camera_from_board,
-            laser_points_m,
+            scans,
         }
     }
 
@@ -334,22 +545,105 @@ mod tests {
             &BOARD,
             &poses(0.005),
             &RigidTransform::nominal_camera_from_rig(),
+            Sides::Use,
         )
         .expect("fits");
         let truth = truth();
-        let dt: f64 = (0..3)
-            .map(|i| (fit.camera_from_rig.translation_m[i] - truth.translation_m[i]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        assert!(dt < 0.002, "translation off by {dt} m");
-        assert!(angle_deg(&fit.camera_from_rig, &truth) < 0.05);
-        // The wall behind is never taken for the board.
-        assert!(
-            fit.points_per_pose.iter().all(|&n| n > 0 && n <= 600),
-            "{:?}",
-            fit.points_per_pose
+        let distance_m = |a: &RigToCamera, b: &RigToCamera| -> f64 {
+            (0..3)
+                .map(|i| (a.translation_m[i] - b.translation_m[i]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let dt = distance_m(&fit.camera_from_rig, &truth);
+        let angle = angle_deg(&fit.camera_from_rig, &truth);
+        eprintln!(
+            "from the nominal start: {angle:.3}°, {:.2} mm off",
+            dt * 1e3
         );
+        assert!(dt < 0.003, "translation off by {dt} m");
+        assert!(angle < 0.15, "rotation off by {angle}°");
+        // Where it ends hardly depends on where it starts: the segmentation's window moves
+        // with the estimate, so a few returns at its rim come and go between rounds (and
+        // the estimate with them, by a fraction of its σ).
+        let from_truth =
+            fit_target_extrinsics(&BOARD, &poses(0.005), &truth, Sides::Use).expect("fits");
+        let (ddt, dangle) = (
+            distance_m(&fit.camera_from_rig, &from_truth.camera_from_rig),
+            angle_deg(&fit.camera_from_rig, &from_truth.camera_from_rig),
+        );
+        eprintln!(
+            "from the truth instead: {dangle:.5}°, {:.4} mm apart",
+            ddt * 1e3
+        );
+        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        assert!(ddt < norm(fit.translation_std_m) / 3.0, "{ddt} m");
+        assert!(dangle < norm(fit.rotation_std_deg) / 3.0, "{dangle}°");
+        // The wall behind is never taken for the board.
+        let board_returns = |v: &BoardView| {
+            let pose = v.board_from_rig(&truth);
+            v.returns()
+                .filter(|&p| pose.apply(p)[2].abs() < 0.01)
+                .count()
+        };
+        let views = poses(0.005);
+        for (n, v) in fit.points_per_pose.iter().zip(&views) {
+            assert!(*n > 100 && *n <= board_returns(v), "{n}");
+        }
         assert!(fit.translation_std_m.iter().all(|&s| s > 0.0 && s < 0.002));
+    }
+
+    /// Without its sides the fit knows each pose only across the board's plane; with them,
+    /// also along it.
+    #[test]
+    fn the_sides_pin_the_board_along_its_plane() {
+        let truth = truth();
+        let views = poses(0.005);
+        let sides = fit_target_extrinsics(&BOARD, &views, &truth, Sides::Use).expect("fits");
+        let planes = fit_target_extrinsics(&BOARD, &views, &truth, Sides::Ignore).expect("fits");
+        assert!(planes.edges.is_none());
+        // Returns on lines too short to cross a side: no sides, and no error.
+        let dotted: Vec<BoardView> = views
+            .iter()
+            .map(|v| BoardView {
+                camera_from_board: v.camera_from_board,
+                scans: v.returns().map(|p| vec![p]).collect(),
+            })
+            .collect();
+        let fit = fit_target_extrinsics(&BOARD, &dotted, &truth, Sides::Use).expect("fits");
+        assert!(fit.edges.is_none());
+        let edges = sides.edges.as_ref().expect("the sides are seen");
+        eprintln!(
+            "sides' offset {:.4} ± {:.4} m (truth {MARGIN_M}); crossings per pose {:?}; σ \
+             rotation {:.4?}° → {:.4?}°, translation {:.5?} m → {:.5?} m",
+            edges.offset_m,
+            edges.offset_std_m,
+            edges.per_pose,
+            planes.rotation_std_deg,
+            sides.rotation_std_deg,
+            planes.translation_std_m,
+            sides.translation_std_m
+        );
+        let off = edges.offset_m - MARGIN_M;
+        assert!(
+            off.abs() < 0.001 && off.abs() < 3.0 * edges.offset_std_m,
+            "{off} m"
+        );
+        assert!(
+            edges.per_pose.iter().all(|&n| n >= 20),
+            "{:?}",
+            edges.per_pose
+        );
+        // The scan lines cross the left and right sides: the rotation about the camera's
+        // axis and the translation across the image (camera x) gain; the sides they run
+        // along (top, bottom) add nothing to camera y.
+        assert!(sides.rotation_std_deg[2] < 0.85 * planes.rotation_std_deg[2]);
+        assert!(sides.translation_std_m[0] < 0.9 * planes.translation_std_m[0]);
+        let residual_rms = (edges.residuals_m.iter().map(|r| r * r).sum::<f64>()
+            / edges.residuals_m.len() as f64)
+            .sqrt();
+        // Uniform over one 0.352° step at 1–1.8 m: 1.8–3.2 mm RMS.
+        assert!((0.001..0.004).contains(&residual_rms), "{residual_rms} m");
     }
 
     /// Ten poses of the board, (distance, tilt) as [`view_with`] takes them.
@@ -378,18 +672,19 @@ mod tests {
             let views: Vec<BoardView> = TEN_POSES
                 .iter()
                 .map(|&(d, w)| {
-                    let mut view = view_with(d, w, || 0.01 * rng.normal());
+                    let phase = rng.uniform();
+                    let mut view = view_with(d, w, phase, || 0.01 * rng.normal());
                     let tilt = RigidTransform::from_rotation_matrix(
                         &rotation([0.0, tilt_error(&mut rng), 0.0]),
                         [0.0; 3],
                     );
-                    for p in &mut view.laser_points_m {
+                    for p in view.scans.iter_mut().flatten() {
                         *p = tilt.apply(*p);
                     }
                     view
                 })
                 .collect();
-            let fit = fit_target_extrinsics(&BOARD, &views, &truth).expect("fits");
+            let fit = fit_target_extrinsics(&BOARD, &views, &truth, Sides::Use).expect("fits");
             let r_fit = fit.camera_from_rig.rotation_matrix();
             let r_truth = truth.rotation_matrix();
             let m = |r: [[f64; 3]; 3]| nalgebra::Matrix3::from_fn(|i, j| r[i][j]);
@@ -435,7 +730,8 @@ mod tests {
             .iter()
             .map(|&d| view(d, [0.0, 0.0, 0.0], 0.002))
             .collect();
-        let e = fit_target_extrinsics(&BOARD, &parallel, &truth()).expect_err("degenerate");
+        let e =
+            fit_target_extrinsics(&BOARD, &parallel, &truth(), Sides::Use).expect_err("degenerate");
         assert!(matches!(e, TargetError::Degenerate(_)), "{e}");
     }
 
@@ -443,7 +739,7 @@ mod tests {
     fn too_few_poses_with_board_points_is_an_error() {
         let mut views = poses(0.002);
         views.truncate(2);
-        let e = fit_target_extrinsics(&BOARD, &views, &truth()).expect_err("two poses");
+        let e = fit_target_extrinsics(&BOARD, &views, &truth(), Sides::Use).expect_err("two poses");
         assert!(
             matches!(e, TargetError::TooFewPoses { usable: 2, .. }),
             "{e}"

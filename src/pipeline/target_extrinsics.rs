@@ -8,10 +8,11 @@
 //!    the last): the laser then saw the same board the camera did.
 //! 4. The camera's board pose (T_cam←board) comes from PnP on that sweep's middle frame
 //!    with the calibration's intrinsics; the sweep's returns are the laser's side.
-//! 5. The joint point-to-plane fit over all poses, from the calibration's T_cam←rig.
+//! 5. The joint fit over all poses, from the calibration's T_cam←rig: point-to-plane, and
+//!    where the scan lines cross the board's sides, those too.
 
 use crate::calib::residual_stats;
-use crate::calib::target::{BoardView, TargetError, TargetFit, fit_target_extrinsics};
+use crate::calib::target::{BoardView, Sides, TargetError, TargetFit, fit_target_extrinsics};
 use crate::calib::{Board, Correspondence, ExtrinsicsError, PnpOptions, solve_pnp};
 use crate::log::LogReader;
 use crate::rig::{Calibration, Estimation, InputFile, pose_std_dev, rfc3339_utc};
@@ -28,6 +29,8 @@ pub struct TargetOptions {
     /// Largest corner motion across a sweep for the board to count as still, px.
     pub still_px: f64,
     pub sweep: SweepOptions,
+    /// Whether the board's sides, where the scan lines cross them, join the fit.
+    pub sides: Sides,
 }
 
 impl TargetOptions {
@@ -37,6 +40,7 @@ impl TargetOptions {
             frame_step_s: 0.25,
             still_px: 1.0,
             sweep: SweepOptions::default(),
+            sides: Sides::Use,
         }
     }
 }
@@ -63,12 +67,22 @@ pub struct TargetReport {
 }
 
 impl TargetReport {
-    /// The `[estimation.camera_from_rig]` table: method `target-planes+lm`, residuals in m,
-    /// one standard deviation per rotation axis (deg) and translation axis (m).
+    /// The estimation method's name: `target-planes+lm`, or `target-planes+sides+lm` when
+    /// the board's sides took part.
+    pub fn method(&self) -> &'static str {
+        match self.fit.edges {
+            Some(_) => "target-planes+sides+lm",
+            None => "target-planes+lm",
+        }
+    }
+
+    /// The `[estimation.camera_from_rig]` table: [`Self::method`], the point-to-plane
+    /// residuals in m, one standard deviation per rotation axis (deg) and translation axis
+    /// (m).
     pub fn estimation(&self, inputs: Vec<InputFile>, notes: String) -> Estimation {
         let fit = &self.fit;
         Estimation {
-            method: METHOD.into(),
+            method: self.method().into(),
             date: rfc3339_utc(std::time::SystemTime::now()),
             notes,
             inputs,
@@ -77,9 +91,6 @@ impl TargetReport {
         }
     }
 }
-
-/// The estimation method's name.
-pub const METHOD: &str = "target-planes+lm";
 
 /// Why it failed.
 #[derive(Debug, thiserror::Error)]
@@ -168,11 +179,10 @@ pub fn calibrate_target_with(
         });
         views.push(BoardView {
             camera_from_board: pose.camera_from_rig,
-            laser_points_m: cloud
+            scans: cloud
                 .points_m
-                .iter()
-                .filter(|p| p[0].is_finite())
-                .map(|p| p.map(f64::from))
+                .chunks(cloud.width)
+                .map(|line| line.iter().map(|p| p.map(f64::from)).collect())
                 .collect(),
         });
     }
@@ -188,7 +198,12 @@ pub fn calibrate_target_with(
             sweeps: reconstruction.sweeps.len(),
         });
     }
-    let fit = fit_target_extrinsics(&options.board, &views, &calibration.camera_from_rig)?;
+    let fit = fit_target_extrinsics(
+        &options.board,
+        &views,
+        &calibration.camera_from_rig,
+        options.sides,
+    )?;
     Ok(TargetReport {
         fit,
         poses,

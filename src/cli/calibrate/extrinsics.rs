@@ -53,6 +53,10 @@ pub struct ExtrinsicsArgs {
     /// With --board: side of one square, metres.
     #[arg(long, value_name = "METRES", requires = "board")]
     pub square: Option<f64>,
+    /// With --board: point-to-plane only, leaving out where the scan lines cross the
+    /// board's sides (for a board in a frame or clamps, or with sides that are not straight).
+    #[arg(long, requires = "board")]
+    pub ignore_board_sides: bool,
     /// With --mcap: CSV with header `u,v`, the raw-image pixels of box corners clicked in a
     /// frame taken while the scene was still.
     #[arg(long, value_name = "PIXELS.csv", requires = "mcap")]
@@ -97,8 +101,12 @@ Inputs:
                               intrinsics of --intrinsics or --calibration), the sweep gives
                               the laser points on the board (found automatically), and
                               T_cam<-rig is fitted to put every board point on its plane
-                              (Huber point-to-plane over all poses) -> [camera_from_rig],
-                              method target-planes+lm.
+                              and, where a scan line leaves the board, that crossing on the
+                              board's side (Huber over all poses; the sides' distance
+                              beyond the printed squares is fitted too, one for all four)
+                              -> [camera_from_rig], method target-planes+sides+lm
+                              (target-planes+lm with --ignore-board-sides, or when too few
+                              lines cross the sides).
   --mcap FILE --corners PIXELS.csv
                               click the box corners in a camera frame (u,v) only; for each
                               pixel the tool casts its sight line through --calibration
@@ -258,6 +266,7 @@ pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
 
 /// `--mcap --board`: T_cam←rig from checkerboard poses seen by both sensors.
 fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<ExitCode> {
+    use crate::calib::target::Sides;
     use crate::pipeline::target_extrinsics::{TargetOptions, calibrate_target};
     if !(board.square_m.is_finite() && board.square_m > 0.0) {
         bail!(
@@ -275,8 +284,28 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
         calibration.camera = load_intrinsics(path)?;
     }
     let reader = crate::log::LogReader::open(&args.mcap)?;
-    let report = calibrate_target(&reader, &calibration, &TargetOptions::new(board))?;
+    let options = TargetOptions {
+        sides: if args.ignore_board_sides {
+            Sides::Ignore
+        } else {
+            Sides::Use
+        },
+        ..TargetOptions::new(board)
+    };
+    let report = calibrate_target(&reader, &calibration, &options)?;
     let fit = &report.fit;
+    let sides_note = match &fit.edges {
+        Some(e) => format!(
+            "board sides {:.1} ± {:.1} mm beyond the printed squares, {} crossings (RMS {:.1} \
+             mm)",
+            e.offset_m * 1e3,
+            e.offset_std_m * 1e3,
+            e.residuals_m.len(),
+            crate::calib::residual_stats(&e.residuals_m, "m").rms * 1e3
+        ),
+        None if args.ignore_board_sides => "board sides ignored (--ignore-board-sides)".into(),
+        None => "board sides not used: too few scan lines cross them".into(),
+    };
     // Every pose is a sweep the board stood still through, so where each sensor saw it does
     // not depend on when: the data cannot show the camera–laser time offset.
     let time_offset_note = format!(
@@ -286,7 +315,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
     );
     let notes = format!(
         "{} board, {} m squares; {} still poses (sweeps {:?}) of {} sweeps; board points per \
-         pose {:?}; intrinsics from {}",
+         pose {:?}; {sides_note}; intrinsics from {}",
         board.size,
         board.square_m,
         report.poses.len(),
@@ -304,7 +333,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
     if args.output.json {
         let json = json!({
             "model": "pinhole",
-            "method": "target-planes+lm",
+            "method": report.method(),
             "rotation_xyzw": fit.camera_from_rig.rotation_xyzw,
             "translation_m": fit.camera_from_rig.translation_m,
             "rotation_std_dev_deg": fit.rotation_std_deg,
@@ -315,6 +344,12 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
             "max_m": residuals.max,
             "poses": report.poses,
             "points_per_pose": fit.points_per_pose,
+            "board_sides": fit.edges.as_ref().map(|e| json!({
+                "offset_m": e.offset_m,
+                "offset_std_dev_m": e.offset_std_m,
+                "crossings_per_pose": e.per_pose,
+                "rms_m": crate::calib::residual_stats(&e.residuals_m, "m").rms,
+            })),
             "frames_looked": report.frames_looked,
             "frames_with_board": report.frames_with_board,
             "time_offset": {
@@ -337,6 +372,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
                 fit.translation_std_m
             )
         );
+        println!("{sides_note}");
         println!("{time_offset_note}");
         println!("wrote {}", args.output.output.display());
     }
