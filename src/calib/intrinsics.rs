@@ -153,6 +153,17 @@ pub struct IntrinsicsStdDev {
 }
 
 impl IntrinsicsStdDev {
+    /// From the standard deviations of the parameters fx fy cx cy k1 k2 p1 p2 k3, in order.
+    pub(super) fn from_slice(sd: &[f64]) -> Self {
+        IntrinsicsStdDev {
+            fx: sd[0],
+            fy: sd[1],
+            cx: sd[2],
+            cy: sd[3],
+            distortion: [sd[4], sd[5], sd[6], sd[7], sd[8]],
+        }
+    }
+
     /// By parameter name, as the estimation table stores them.
     pub fn by_name(&self) -> BTreeMap<String, f64> {
         let mut m = BTreeMap::new();
@@ -214,9 +225,9 @@ impl IntrinsicsResult {
 }
 
 /// Number of intrinsic parameters: fx fy cx cy k1 k2 p1 p2 k3.
-const INTRINSICS: usize = 9;
+pub(super) const INTRINSICS: usize = 9;
 /// Per view: rotation vector and translation.
-const PER_VIEW: usize = 6;
+pub(super) const PER_VIEW: usize = 6;
 /// Rejection rounds at most.
 const MAX_REJECTION_ROUNDS: usize = 3;
 
@@ -371,13 +382,7 @@ pub fn calibrate_intrinsics(
     let stats = residual_stats(&errors_px, "px");
     Ok(IntrinsicsResult {
         camera,
-        std_dev: IntrinsicsStdDev {
-            fx: sd[0],
-            fy: sd[1],
-            cx: sd[2],
-            cy: sd[3],
-            distortion: [sd[4], sd[5], sd[6], sd[7], sd[8]],
-        },
+        std_dev: IntrinsicsStdDev::from_slice(&sd[..INTRINSICS]),
         views: view_results,
         mean_px: stats.mean,
         rms_px: stats.rms,
@@ -431,7 +436,7 @@ fn parameter_name(index: usize) -> String {
     }
 }
 
-fn camera_model(p: &[f64; INTRINSICS], [width, height]: [u32; 2]) -> CameraModel {
+pub(super) fn camera_model(p: &[f64; INTRINSICS], [width, height]: [u32; 2]) -> CameraModel {
     CameraModel {
         width,
         height,
@@ -657,7 +662,7 @@ impl Problem for Reprojection<'_> {
 }
 
 /// One view's residuals (u, v per corner) under intrinsics `k` and `pose`.
-fn view_residuals(
+pub(super) fn view_residuals(
     k: &[f64],
     pose: &[f64],
     object: &[[f64; 2]],

@@ -26,9 +26,11 @@
 use nalgebra::{Rotation3, Vector3};
 
 use super::board_edges::{EdgeCrossing, Outline, edge_crossings};
-use super::intrinsics::Board;
+use super::intrinsics::{
+    Board, INTRINSICS, IntrinsicsStdDev, PER_VIEW, camera_model, view_residuals,
+};
 use super::solve::{Loss, Problem, SolveError, SolveOptions, solve};
-use crate::rig::{RigToCamera, RigidTransform};
+use crate::rig::{CameraModel, RigToCamera, RigidTransform};
 
 /// Pattern edge zone left out of the board's points (mixed returns, half-beam overlap).
 pub const EDGE_MARGIN_M: f64 = 0.015;
@@ -58,6 +60,9 @@ pub struct BoardView {
     /// per scan in step order, NaN where a step returned nothing (the board's sides are
     /// found between neighbouring steps).
     pub scans: Vec<Vec<[f64; 3]>>,
+    /// The board's inner corners detected in the frame `camera_from_board` came from, in
+    /// [`Board::object_points`] order, px (for refining the intrinsics; may stay empty).
+    pub corners_px: Vec<[f64; 2]>,
 }
 
 impl BoardView {
@@ -68,10 +73,6 @@ impl BoardView {
             .flatten()
             .copied()
             .filter(|p| p.iter().all(|c| c.is_finite()))
-    }
-
-    fn board_from_rig(&self, camera_from_rig: &RigToCamera) -> RigidTransform {
-        self.camera_from_board.inverse().compose(camera_from_rig)
     }
 }
 
@@ -89,6 +90,17 @@ pub struct TargetFit {
     pub points_per_pose: Vec<usize>,
     /// The board's sides as the laser saw them, if enough scan lines crossed them.
     pub edges: Option<EdgeFit>,
+    /// The intrinsics, when refined jointly.
+    pub camera: Option<RefinedCamera>,
+}
+
+/// Intrinsics refined with the extrinsics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefinedCamera {
+    pub model: CameraModel,
+    pub std_dev: IntrinsicsStdDev,
+    /// Reprojection error of every corner of every pose, px.
+    pub errors_px: Vec<f64>,
 }
 
 /// The edge residuals' part of the fit.
@@ -115,6 +127,15 @@ pub enum TargetError {
     )]
     TooFewPoses { poses: usize, usable: usize },
     #[error(
+        "refining the intrinsics needs every pose's board corners; pose {pose} has {found} of \
+         {expected}"
+    )]
+    NoCorners {
+        pose: usize,
+        found: usize,
+        expected: usize,
+    },
+    #[error(
         "the board poses do not constrain the extrinsics (they need to tilt the board in at \
          least two directions): {0}"
     )]
@@ -132,26 +153,56 @@ pub enum Sides {
     Ignore,
 }
 
+/// What the fit uses and refines besides T_cam←rig.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TargetFitOptions {
+    pub sides: Sides,
+    /// Refine these intrinsics jointly: every pose's detected corners join the fit, and its
+    /// board pose becomes a parameter (so the laser's view of the board informs the camera's).
+    /// `None`: the board poses and the intrinsics stay as the camera gave them.
+    pub refine_intrinsics: Option<CameraModel>,
+}
+
 /// Fits T_cam←rig to `views`, starting from `start` (e.g. the nominal drawing).
 pub fn fit_target_extrinsics(
     board: &Board,
     views: &[BoardView],
     start: &RigToCamera,
-    sides: Sides,
+    options: &TargetFitOptions,
 ) -> Result<TargetFit, TargetError> {
     let outline = Outline::of(board);
+    let object = board.object_points();
+    if options.refine_intrinsics.is_some()
+        && let Some(pose) = views
+            .iter()
+            .position(|v| v.corners_px.len() != object.len())
+    {
+        return Err(TargetError::NoCorners {
+            pose,
+            found: views[pose].corners_px.len(),
+            expected: object.len(),
+        });
+    }
     let mut estimate = *start;
+    let mut poses: Vec<RigidTransform> = views.iter().map(|v| v.camera_from_board).collect();
+    let mut camera = options.refine_intrinsics;
     let mut tolerance_m = FIRST_TOLERANCE_M;
     let mut scales = Scales {
         plane_m: LOSS_SCALE_M,
         edge: 1.0,
+        pixel: FIRST_PIXEL_SCALE_PX,
     };
     let mut edge_offset_m = 0.0;
     let mut last = None;
     for _ in 0..ROUNDS {
+        let board_from_rig: Vec<RigidTransform> = poses
+            .iter()
+            .map(|p| p.inverse().compose(&estimate))
+            .collect();
         let segmented: Vec<Vec<[f64; 3]>> = views
             .iter()
-            .map(|v| board_points(board, v, &estimate, tolerance_m))
+            .zip(&board_from_rig)
+            .map(|(v, pose)| board_points(&outline, v, pose, tolerance_m))
             .collect();
         let usable = segmented
             .iter()
@@ -166,22 +217,24 @@ pub fn fit_target_extrinsics(
         let crossings: Vec<Vec<EdgeCrossing>> = views
             .iter()
             .zip(&segmented)
-            .map(|(v, points)| {
-                if sides == Sides::Ignore || points.len() < MIN_POINTS_PER_POSE {
+            .zip(&board_from_rig)
+            .map(|((v, points), pose)| {
+                if options.sides == Sides::Ignore || points.len() < MIN_POINTS_PER_POSE {
                     return Vec::new();
                 }
-                let pose = v.board_from_rig(&estimate);
-                edge_crossings(&outline, &v.scans, &pose, tolerance_m, edge_offset_m)
+                edge_crossings(&outline, &v.scans, pose, tolerance_m, edge_offset_m)
             })
             .collect();
-        let problem = TargetProblem::new(views, &segmented, crossings, outline, estimate, scales);
-        let mut start_params = vec![0.0; problem.parameter_count()];
-        if problem.uses_edges() {
-            start_params[6] = edge_offset_m;
-        }
+        let problem = TargetProblem {
+            camera: camera.map(|_| CameraTerms {
+                object: object.clone(),
+                corners_px: views.iter().map(|v| v.corners_px.clone()).collect(),
+            }),
+            ..TargetProblem::new(&segmented, crossings, &poses, outline, estimate, scales)
+        };
         let fit = solve(
             &problem,
-            &start_params,
+            &problem.start_params(edge_offset_m, camera.as_ref()),
             &SolveOptions {
                 loss: Loss::Huber { scale: 1.0 },
                 ..SolveOptions::default()
@@ -189,14 +242,15 @@ pub fn fit_target_extrinsics(
         )
         .map_err(TargetError::Degenerate)?;
         estimate = problem.transform(&fit.params);
-        let (plane_residuals_m, edge_residuals_m) = problem.residuals_m(&fit.residuals);
+        let residuals = problem.residuals_in_units(&fit.residuals);
         let rms = |r: &[f64]| (r.iter().map(|r| r * r).sum::<f64>() / r.len().max(1) as f64).sqrt();
-        let plane_rms_m = rms(&plane_residuals_m);
+        let plane_rms_m = rms(&residuals.planes_m);
         tolerance_m = (4.0 * plane_rms_m).max(MIN_TOLERANCE_M);
         let sd = fit.std_dev();
-        let edges = problem.uses_edges().then(|| {
-            edge_offset_m = fit.params[6];
-            let normalised: Vec<f64> = edge_residuals_m
+        let edges = problem.offset_at().map(|at| {
+            edge_offset_m = fit.params[at];
+            let normalised: Vec<f64> = residuals
+                .edges_m
                 .iter()
                 .zip(&problem.edges)
                 .map(|(r, e)| r / e.crossing.sigma_m)
@@ -204,9 +258,31 @@ pub fn fit_target_extrinsics(
             scales.edge = rms(&normalised).clamp(0.5, 10.0);
             EdgeFit {
                 offset_m: edge_offset_m,
-                offset_std_m: sd[6],
-                residuals_m: edge_residuals_m,
+                offset_std_m: sd[at],
+                residuals_m: residuals.edges_m.clone(),
                 per_pose: problem.edges_per_pose(views.len()),
+            }
+        });
+        let refined = camera.map(|start_camera| {
+            let at = problem.intrinsics_at();
+            let k: [f64; INTRINSICS] = std::array::from_fn(|i| fit.params[at + i]);
+            let model = CameraModel {
+                time_offset_s: start_camera.time_offset_s,
+                ..camera_model(&k, [start_camera.width, start_camera.height])
+            };
+            poses = (0..views.len())
+                .map(|v| pose_from_params(&fit.params[problem.pose_at(v)..]))
+                .collect();
+            scales.pixel = rms(&residuals.pixels_px).max(MIN_PIXEL_SCALE_PX);
+            camera = Some(model);
+            RefinedCamera {
+                model,
+                std_dev: IntrinsicsStdDev::from_slice(&sd[at..at + INTRINSICS]),
+                errors_px: residuals
+                    .pixels_px
+                    .chunks(2)
+                    .map(|uv| uv[0].hypot(uv[1]))
+                    .collect(),
             }
         });
         scales.plane_m = plane_rms_m.max(MIN_PLANE_SCALE_M);
@@ -214,9 +290,10 @@ pub fn fit_target_extrinsics(
             camera_from_rig: estimate,
             rotation_std_deg: [sd[0], sd[1], sd[2]].map(f64::to_degrees),
             translation_std_m: [sd[3], sd[4], sd[5]],
-            residuals_m: plane_residuals_m,
+            residuals_m: residuals.planes_m,
             points_per_pose: problem.per_pose.clone(),
             edges,
+            camera: refined,
         });
     }
     // ROUNDS ≥ 1, so a fit exists; the error arm only keeps the compiler honest.
@@ -226,15 +303,13 @@ pub fn fit_target_extrinsics(
     })
 }
 
-/// The laser points of `view` on the board's pattern, given T_cam←rig `estimate`.
-pub fn board_points(
-    board: &Board,
+/// The returns of `view` on the board's pattern, the board at `board_from_rig`.
+fn board_points(
+    outline: &Outline,
     view: &BoardView,
-    estimate: &RigToCamera,
+    board_from_rig: &RigidTransform,
     tolerance_m: f64,
 ) -> Vec<[f64; 3]> {
-    let outline = Outline::of(board);
-    let board_from_rig = view.board_from_rig(estimate);
     view.returns()
         .filter(|&p| {
             let [x, y, z] = board_from_rig.apply(p);
@@ -243,14 +318,39 @@ pub fn board_points(
         .collect()
 }
 
-/// The residuals' units: each group is divided by its own, so that both weigh by what they
-/// know (the plane's from the last round's RMS, the edges' their step σ times the factor the
-/// last round's edge residuals showed).
+/// A board pose as parameters: rotation vector (board → camera), translation.
+fn pose_params(pose: &RigidTransform) -> [f64; 6] {
+    let r = pose.rotation_matrix();
+    let w = Rotation3::from_matrix(&nalgebra::Matrix3::from_fn(|i, j| r[i][j])).scaled_axis();
+    let t = pose.translation_m;
+    [w[0], w[1], w[2], t[0], t[1], t[2]]
+}
+
+fn pose_from_params(p: &[f64]) -> RigidTransform {
+    RigidTransform::from_rotation_matrix(
+        &rows(&Rotation3::new(Vector3::new(p[0], p[1], p[2]))),
+        [p[3], p[4], p[5]],
+    )
+}
+
+fn rows(r: &Rotation3<f64>) -> [[f64; 3]; 3] {
+    let m = r.matrix();
+    std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
+}
+
+/// The residuals' units: each group is divided by its own, so that each weighs by what it
+/// knows (the plane's and the pixels' from the last round's RMS, the edges' their step σ
+/// times the factor the last round's edge residuals showed).
 #[derive(Debug, Clone, Copy)]
 struct Scales {
     plane_m: f64,
     edge: f64,
+    pixel: f64,
 }
+
+/// The first round's pixel unit, px (a sub-pixel detector's corners).
+const FIRST_PIXEL_SCALE_PX: f64 = 0.2;
+const MIN_PIXEL_SCALE_PX: f64 = 0.01;
 
 /// An edge crossing with the pose it belongs to.
 struct EdgeTerm {
@@ -258,44 +358,58 @@ struct EdgeTerm {
     crossing: EdgeCrossing,
 }
 
-/// Point-to-plane and edge residuals of all poses for a small change (rotation vector ω
-/// applied before the start rotation, translation change δt) of the start estimate, and,
-/// with edges, the sides' offset from the pattern.
+/// The camera's side of a joint refinement.
+struct CameraTerms {
+    object: Vec<[f64; 2]>,
+    /// Per pose, its frame's detected corners in `object`'s order.
+    corners_px: Vec<Vec<[f64; 2]>>,
+}
+
+/// A solve's residuals back in their units.
+struct Residuals {
+    planes_m: Vec<f64>,
+    edges_m: Vec<f64>,
+    /// u, v per corner per pose.
+    pixels_px: Vec<f64>,
+}
+
+/// Point-to-plane and edge residuals of all poses, and with a camera the corners'
+/// reprojections. Parameters: a small change of the start estimate (rotation vector ω
+/// applied before the start rotation, translation change δt); with edges, the sides'
+/// offset from the pattern; with a camera, its intrinsics (fx fy cx cy k1 k2 p1 p2 k3) and
+/// every board pose (rotation vector, translation), which otherwise stay as given.
 struct TargetProblem {
     start: RigToCamera,
-    /// Per point: the plane (unit normal n, offset d: n·p_cam = d in the camera frame) and
-    /// the pose.
-    points: Vec<([f64; 3], [f64; 3], f64, usize)>,
+    /// Each laser point on the board, with its pose.
+    points: Vec<([f64; 3], usize)>,
     per_pose: Vec<usize>,
     /// Empty unless both ends of each axis' crossings are seen enough to tell the sides'
     /// offset from a shift of the board ([`MIN_CROSSINGS_PER_END`]).
     edges: Vec<EdgeTerm>,
-    board_from_camera: Vec<RigidTransform>,
+    /// T_cam←board per pose (the start, when refined).
+    camera_from_board: Vec<RigidTransform>,
     outline: Outline,
     scales: Scales,
+    camera: Option<CameraTerms>,
 }
 
 impl TargetProblem {
     fn new(
-        views: &[BoardView],
         segmented: &[Vec<[f64; 3]>],
         crossings: Vec<Vec<EdgeCrossing>>,
+        camera_from_board: &[RigidTransform],
         outline: Outline,
         start: RigToCamera,
         scales: Scales,
     ) -> Self {
         let mut points = Vec::new();
-        let mut per_pose = Vec::with_capacity(views.len());
-        for (pose, (view, pts)) in views.iter().zip(segmented).enumerate() {
+        let mut per_pose = Vec::with_capacity(segmented.len());
+        for (pose, pts) in segmented.iter().enumerate() {
             if pts.len() < MIN_POINTS_PER_POSE {
                 per_pose.push(0);
                 continue;
             }
-            let r = view.camera_from_board.rotation_matrix();
-            let normal = [r[0][2], r[1][2], r[2][2]];
-            let t = view.camera_from_board.translation_m;
-            let d = normal[0] * t[0] + normal[1] * t[1] + normal[2] * t[2];
-            points.extend(pts.iter().map(|&p| (p, normal, d, pose)));
+            points.extend(pts.iter().map(|&p| (p, pose)));
             per_pose.push(pts.len());
         }
         let mut edges: Vec<EdgeTerm> = crossings
@@ -315,17 +429,37 @@ impl TargetProblem {
             points,
             per_pose,
             edges,
-            board_from_camera: views
-                .iter()
-                .map(|v| v.camera_from_board.inverse())
-                .collect(),
+            camera_from_board: camera_from_board.to_vec(),
             outline,
             scales,
+            camera: None,
         }
     }
 
-    fn uses_edges(&self) -> bool {
-        !self.edges.is_empty()
+    /// Where the sides' offset is among the parameters, if the edges take part.
+    fn offset_at(&self) -> Option<usize> {
+        (!self.edges.is_empty()).then_some(6)
+    }
+
+    fn intrinsics_at(&self) -> usize {
+        6 + usize::from(self.offset_at().is_some())
+    }
+
+    fn pose_at(&self, pose: usize) -> usize {
+        self.intrinsics_at() + INTRINSICS + PER_VIEW * pose
+    }
+
+    fn start_params(&self, edge_offset_m: f64, camera: Option<&CameraModel>) -> Vec<f64> {
+        let mut params = vec![0.0; 6];
+        if self.offset_at().is_some() {
+            params.push(edge_offset_m);
+        }
+        if let Some(c) = camera {
+            params.extend([c.fx, c.fy, c.cx, c.cy]);
+            params.extend(c.distortion);
+            params.extend(self.camera_from_board.iter().flat_map(pose_params));
+        }
+        params
     }
 
     fn edges_per_pose(&self, poses: usize) -> Vec<usize> {
@@ -336,17 +470,19 @@ impl TargetProblem {
         counts
     }
 
-    /// `residuals` (in their units) back in metres: the planes', the edges'.
-    fn residuals_m(&self, residuals: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let (planes, edges) = residuals.split_at(self.points.len());
-        (
-            planes.iter().map(|r| r * self.scales.plane_m).collect(),
-            edges
+    /// `residuals` (in the fit's units) back in their own.
+    fn residuals_in_units(&self, residuals: &[f64]) -> Residuals {
+        let (planes, rest) = residuals.split_at(self.points.len());
+        let (edges, pixels) = rest.split_at(self.edges.len());
+        Residuals {
+            planes_m: planes.iter().map(|r| r * self.scales.plane_m).collect(),
+            edges_m: edges
                 .iter()
                 .zip(&self.edges)
                 .map(|(r, e)| r * e.crossing.sigma_m * self.scales.edge)
                 .collect(),
-        )
+            pixels_px: pixels.iter().map(|r| r * self.scales.pixel).collect(),
+        }
     }
 
     /// The estimate for parameters `[ω, δt, …]`.
@@ -354,15 +490,10 @@ impl TargetProblem {
         let r0 = self.start.rotation_matrix();
         let r0 = nalgebra::Matrix3::from_fn(|i, j| r0[i][j]);
         let delta = Rotation3::from_scaled_axis(Vector3::new(params[0], params[1], params[2]));
-        let r = delta.matrix() * r0;
-        let rows = [
-            [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
-            [r[(1, 0)], r[(1, 1)], r[(1, 2)]],
-            [r[(2, 0)], r[(2, 1)], r[(2, 2)]],
-        ];
+        let r = Rotation3::from_matrix_unchecked(delta.matrix() * r0);
         let t0 = self.start.translation_m;
         RigidTransform::from_rotation_matrix(
-            &rows,
+            &rows(&r),
             [t0[0] + params[3], t0[1] + params[4], t0[2] + params[5]],
         )
     }
@@ -370,41 +501,83 @@ impl TargetProblem {
 
 impl Problem for TargetProblem {
     fn parameter_count(&self) -> usize {
-        if self.uses_edges() { 7 } else { 6 }
+        match self.camera {
+            Some(_) => self.pose_at(self.camera_from_board.len()),
+            None => self.intrinsics_at(),
+        }
     }
 
     fn residuals(&self, params: &[f64], out: &mut Vec<f64>) {
         let t = self.transform(params);
-        out.extend(self.points.iter().map(|&(p, n, d, _)| {
+        let poses: Vec<RigidTransform> = match self.camera {
+            Some(_) => (0..self.camera_from_board.len())
+                .map(|v| pose_from_params(&params[self.pose_at(v)..]))
+                .collect(),
+            None => self.camera_from_board.clone(),
+        };
+        // Each pose's plane in the camera frame: unit normal n, offset d (n·p = d).
+        let planes: Vec<([f64; 3], f64)> = poses
+            .iter()
+            .map(|pose| {
+                let r = pose.rotation_matrix();
+                let n = [r[0][2], r[1][2], r[2][2]];
+                let p = pose.translation_m;
+                (n, n[0] * p[0] + n[1] * p[1] + n[2] * p[2])
+            })
+            .collect();
+        out.extend(self.points.iter().map(|&(p, pose)| {
+            let (n, d) = planes[pose];
             let q = t.apply(p);
             (n[0] * q[0] + n[1] * q[1] + n[2] * q[2] - d) / self.scales.plane_m
         }));
-        if let Some(&offset_m) = params.get(6) {
-            let board_from_rig: Vec<RigidTransform> = self
-                .board_from_camera
-                .iter()
-                .map(|b| b.compose(&t))
-                .collect();
+        if let Some(at) = self.offset_at() {
+            let board_from_rig: Vec<RigidTransform> =
+                poses.iter().map(|b| b.inverse().compose(&t)).collect();
             out.extend(self.edges.iter().map(|e| {
                 e.crossing
-                    .residual_m(&self.outline, &board_from_rig[e.pose], offset_m)
+                    .residual_m(&self.outline, &board_from_rig[e.pose], params[at])
                     / (e.crossing.sigma_m * self.scales.edge)
             }));
         }
+        if let Some(camera) = &self.camera {
+            let at = self.intrinsics_at();
+            let k = &params[at..at + INTRINSICS];
+            let first = out.len();
+            for (v, corners) in camera.corners_px.iter().enumerate() {
+                let pose = &params[self.pose_at(v)..self.pose_at(v) + PER_VIEW];
+                view_residuals(k, pose, &camera.object, corners, out);
+            }
+            for r in &mut out[first..] {
+                *r /= self.scales.pixel;
+            }
+        }
     }
 
-    fn derivative_step(&self, _index: usize, _value: f64) -> f64 {
-        1e-7
+    fn derivative_step(&self, index: usize, value: f64) -> f64 {
+        // The intrinsics in pixels (and distortion) move on their own scale.
+        let at = self.intrinsics_at();
+        if self.camera.is_some() && (at..at + INTRINSICS).contains(&index) {
+            1e-6 * value.abs().max(1.0)
+        } else {
+            1e-7
+        }
     }
 
     /// The poses: a pose's points share its sweep's tilt error and the camera's board pose,
-    /// its crossings the beam grid's phase against its sides.
+    /// its crossings the beam grid's phase against its sides, its corners the frame's.
     fn clusters(&self) -> Option<Vec<usize>> {
+        let corners = self.camera.iter().flat_map(|c| {
+            c.corners_px
+                .iter()
+                .enumerate()
+                .flat_map(|(pose, corners)| std::iter::repeat_n(pose, 2 * corners.len()))
+        });
         Some(
             self.points
                 .iter()
-                .map(|p| p.3)
+                .map(|p| p.1)
                 .chain(self.edges.iter().map(|e| e.pose))
+                .chain(corners)
                 .collect(),
         )
     }
@@ -517,6 +690,7 @@ mod tests {
         BoardView {
             camera_from_board,
             scans,
+            corners_px: Vec::new(),
         }
     }
 
@@ -545,7 +719,7 @@ mod tests {
             &BOARD,
             &poses(0.005),
             &RigidTransform::nominal_camera_from_rig(),
-            Sides::Use,
+            &TargetFitOptions::default(),
         )
         .expect("fits");
         let truth = truth();
@@ -567,7 +741,8 @@ mod tests {
         // with the estimate, so a few returns at its rim come and go between rounds (and
         // the estimate with them, by a fraction of its σ).
         let from_truth =
-            fit_target_extrinsics(&BOARD, &poses(0.005), &truth, Sides::Use).expect("fits");
+            fit_target_extrinsics(&BOARD, &poses(0.005), &truth, &TargetFitOptions::default())
+                .expect("fits");
         let (ddt, dangle) = (
             distance_m(&fit.camera_from_rig, &from_truth.camera_from_rig),
             angle_deg(&fit.camera_from_rig, &from_truth.camera_from_rig),
@@ -581,7 +756,7 @@ mod tests {
         assert!(dangle < norm(fit.rotation_std_deg) / 3.0, "{dangle}°");
         // The wall behind is never taken for the board.
         let board_returns = |v: &BoardView| {
-            let pose = v.board_from_rig(&truth);
+            let pose = v.camera_from_board.inverse().compose(&truth);
             v.returns()
                 .filter(|&p| pose.apply(p)[2].abs() < 0.01)
                 .count()
@@ -599,18 +774,29 @@ mod tests {
     fn the_sides_pin_the_board_along_its_plane() {
         let truth = truth();
         let views = poses(0.005);
-        let sides = fit_target_extrinsics(&BOARD, &views, &truth, Sides::Use).expect("fits");
-        let planes = fit_target_extrinsics(&BOARD, &views, &truth, Sides::Ignore).expect("fits");
+        let sides = fit_target_extrinsics(&BOARD, &views, &truth, &TargetFitOptions::default())
+            .expect("fits");
+        let planes = fit_target_extrinsics(
+            &BOARD,
+            &views,
+            &truth,
+            &TargetFitOptions {
+                sides: Sides::Ignore,
+                ..TargetFitOptions::default()
+            },
+        )
+        .expect("fits");
         assert!(planes.edges.is_none());
         // Returns on lines too short to cross a side: no sides, and no error.
         let dotted: Vec<BoardView> = views
             .iter()
             .map(|v| BoardView {
-                camera_from_board: v.camera_from_board,
                 scans: v.returns().map(|p| vec![p]).collect(),
+                ..v.clone()
             })
             .collect();
-        let fit = fit_target_extrinsics(&BOARD, &dotted, &truth, Sides::Use).expect("fits");
+        let fit = fit_target_extrinsics(&BOARD, &dotted, &truth, &TargetFitOptions::default())
+            .expect("fits");
         assert!(fit.edges.is_none());
         let edges = sides.edges.as_ref().expect("the sides are seen");
         eprintln!(
@@ -660,6 +846,157 @@ mod tests {
         (1.4, [-0.5, 0.1, 0.1]),
     ];
 
+    /// The camera of the joint refinement's tests: the demo's, with a lens.
+    fn true_camera() -> CameraModel {
+        CameraModel {
+            fx: 588.0,
+            fy: 586.8,
+            cx: 376.0,
+            cy: 240.0,
+            distortion: [-0.12, 0.08, 0.0008, -0.0005, 0.0],
+            ..CameraModel::nominal()
+        }
+    }
+
+    /// [`TEN_POSES`] as the sensors see them when the intrinsics believed are `camera`: the
+    /// corners through the true lens with 0.1 px of noise, each board pose from PnP on them
+    /// through `camera`.
+    fn seen_through(camera: &CameraModel, seed: u64) -> Vec<BoardView> {
+        use crate::calib::{Correspondence, PnpOptions, solve_pnp};
+        let mut rng = crate::sim::rng::Rng::seed_from(seed);
+        let object = BOARD.object_points();
+        TEN_POSES
+            .iter()
+            .map(|&(d, w)| {
+                let phase = rng.uniform();
+                let mut view = view_with(d, w, phase, || 0.01 * rng.normal());
+                view.corners_px = object
+                    .iter()
+                    .map(|&[x, y]| {
+                        let p = view.camera_from_board.apply([x, y, 0.0]);
+                        let [u, v] = true_camera().project(p).expect("in front");
+                        [u + 0.1 * rng.normal(), v + 0.1 * rng.normal()]
+                    })
+                    .collect();
+                let pairs: Vec<Correspondence> = object
+                    .iter()
+                    .zip(&view.corners_px)
+                    .map(|(&[x, y], &pixel)| Correspondence {
+                        point_m: [x, y, 0.0],
+                        pixel,
+                    })
+                    .collect();
+                view.camera_from_board = solve_pnp(&pairs, camera, &PnpOptions::default())
+                    .expect("pnp")
+                    .camera_from_rig;
+                view
+            })
+            .collect()
+    }
+
+    /// Intrinsics 1 % and a few pixels off bend every board pose the camera gives, and the
+    /// extrinsics with them; refined jointly, the corners and the laser's board points put
+    /// both right — as far as ten boards near the image's centre tell the principal point
+    /// and the lens (σ 1.5–2 px, 0.05 in k1: the σ says so, and the errors keep to it).
+    #[test]
+    fn refining_the_intrinsics_jointly_recovers_them_and_the_extrinsics() {
+        let truth = truth();
+        let believed = CameraModel {
+            fx: 588.0 * 1.01,
+            fy: 586.8 * 1.01,
+            cx: 373.0,
+            cy: 242.5,
+            distortion: [-0.10, 0.06, 0.0, 0.0, 0.0],
+            ..true_camera()
+        };
+        let views = seen_through(&believed, 5);
+        let fixed = fit_target_extrinsics(&BOARD, &views, &truth, &TargetFitOptions::default())
+            .expect("fits");
+        let options = TargetFitOptions {
+            refine_intrinsics: Some(believed),
+            ..TargetFitOptions::default()
+        };
+        let joint = fit_target_extrinsics(&BOARD, &views, &truth, &options).expect("fits");
+        let camera = joint.camera.as_ref().expect("refined");
+        let (m, sd, t) = (&camera.model, &camera.std_dev, true_camera());
+        let error = |fit: &TargetFit| {
+            let dt = (0..3)
+                .map(|i| (fit.camera_from_rig.translation_m[i] - truth.translation_m[i]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            (angle_deg(&fit.camera_from_rig, &truth), dt)
+        };
+        let (fixed_deg, fixed_m) = error(&fixed);
+        let (joint_deg, joint_m) = error(&joint);
+        eprintln!(
+            "fx {:.2} ± {:.2} (truth {}), fy {:.2} ± {:.2} ({}), cx {:.2} ± {:.2} ({}), cy {:.2} \
+             ± {:.2} ({}), k1 {:.4} ± {:.4} ({}); corner RMS {:.3} px; extrinsics {fixed_deg:.3}° \
+             {:.2} mm off with the believed intrinsics, {joint_deg:.3}° {:.2} mm refined",
+            m.fx,
+            sd.fx,
+            t.fx,
+            m.fy,
+            sd.fy,
+            t.fy,
+            m.cx,
+            sd.cx,
+            t.cx,
+            m.cy,
+            sd.cy,
+            t.cy,
+            m.distortion[0],
+            sd.distortion[0],
+            t.distortion[0],
+            crate::calib::residual_stats(&camera.errors_px, "px").rms,
+            fixed_m * 1e3,
+            joint_m * 1e3
+        );
+        for (fit, truth, sd) in [
+            (m.fx, t.fx, sd.fx),
+            (m.fy, t.fy, sd.fy),
+            (m.cx, t.cx, sd.cx),
+            (m.cy, t.cy, sd.cy),
+        ] {
+            assert!((fit - truth).abs() < 4.0 * sd, "{fit} vs {truth} (σ {sd})");
+        }
+        assert!((m.fx / t.fx - 1.0).abs() < 2e-3 && (m.fy / t.fy - 1.0).abs() < 2e-3);
+        assert!((m.distortion[0] - t.distortion[0]).abs() < 4.0 * sd.distortion[0]);
+        assert_eq!(m.time_offset_s, believed.time_offset_s);
+        assert!(
+            fixed_deg > 0.3 && fixed_m > 0.01,
+            "the believed intrinsics hardly matter"
+        );
+        // Within the issue's targets for the extrinsics, and a fraction of the error the
+        // believed intrinsics leave.
+        assert!(
+            joint_deg < 0.2 && joint_m < 0.005,
+            "{joint_deg}° {joint_m} m"
+        );
+        assert!(joint_deg < 0.5 * fixed_deg && joint_m < 0.3 * fixed_m);
+    }
+
+    #[test]
+    fn refining_the_intrinsics_needs_every_poses_corners() {
+        let mut views = seen_through(&true_camera(), 6);
+        views[3].corners_px.pop();
+        let options = TargetFitOptions {
+            refine_intrinsics: Some(true_camera()),
+            ..TargetFitOptions::default()
+        };
+        let e = fit_target_extrinsics(&BOARD, &views, &truth(), &options).expect_err("47 corners");
+        assert!(
+            matches!(
+                e,
+                TargetError::NoCorners {
+                    pose: 3,
+                    found: 47,
+                    expected: 48
+                }
+            ),
+            "{e}"
+        );
+    }
+
     /// Over 60 seeds of [`TEN_POSES`] with 1 cm range-like noise, each laser point also
     /// turned about the tilt axis by its pose's `tilt_error(rng)` (rad): the RMS of each
     /// parameter's error over its reported σ (rx ry rz tx ty tz).
@@ -684,7 +1021,8 @@ mod tests {
                     view
                 })
                 .collect();
-            let fit = fit_target_extrinsics(&BOARD, &views, &truth, Sides::Use).expect("fits");
+            let fit = fit_target_extrinsics(&BOARD, &views, &truth, &TargetFitOptions::default())
+                .expect("fits");
             let r_fit = fit.camera_from_rig.rotation_matrix();
             let r_truth = truth.rotation_matrix();
             let m = |r: [[f64; 3]; 3]| nalgebra::Matrix3::from_fn(|i, j| r[i][j]);
@@ -730,8 +1068,8 @@ mod tests {
             .iter()
             .map(|&d| view(d, [0.0, 0.0, 0.0], 0.002))
             .collect();
-        let e =
-            fit_target_extrinsics(&BOARD, &parallel, &truth(), Sides::Use).expect_err("degenerate");
+        let e = fit_target_extrinsics(&BOARD, &parallel, &truth(), &TargetFitOptions::default())
+            .expect_err("degenerate");
         assert!(matches!(e, TargetError::Degenerate(_)), "{e}");
     }
 
@@ -739,7 +1077,8 @@ mod tests {
     fn too_few_poses_with_board_points_is_an_error() {
         let mut views = poses(0.002);
         views.truncate(2);
-        let e = fit_target_extrinsics(&BOARD, &views, &truth(), Sides::Use).expect_err("two poses");
+        let e = fit_target_extrinsics(&BOARD, &views, &truth(), &TargetFitOptions::default())
+            .expect_err("two poses");
         assert!(
             matches!(e, TargetError::TooFewPoses { usable: 2, .. }),
             "{e}"

@@ -12,7 +12,9 @@
 //!    where the scan lines cross the board's sides, those too.
 
 use crate::calib::residual_stats;
-use crate::calib::target::{BoardView, Sides, TargetError, TargetFit, fit_target_extrinsics};
+use crate::calib::target::{
+    BoardView, Sides, TargetError, TargetFit, TargetFitOptions, fit_target_extrinsics,
+};
 use crate::calib::{Board, Correspondence, ExtrinsicsError, PnpOptions, solve_pnp};
 use crate::log::LogReader;
 use crate::rig::{Calibration, Estimation, InputFile, pose_std_dev, rfc3339_utc};
@@ -31,6 +33,8 @@ pub struct TargetOptions {
     pub sweep: SweepOptions,
     /// Whether the board's sides, where the scan lines cross them, join the fit.
     pub sides: Sides,
+    /// Refine the calibration's intrinsics jointly with the extrinsics.
+    pub refine_intrinsics: bool,
 }
 
 impl TargetOptions {
@@ -41,6 +45,7 @@ impl TargetOptions {
             still_px: 1.0,
             sweep: SweepOptions::default(),
             sides: Sides::Use,
+            refine_intrinsics: false,
         }
     }
 }
@@ -184,6 +189,7 @@ pub fn calibrate_target_with(
                 .chunks(cloud.width)
                 .map(|line| line.iter().map(|p| p.map(f64::from)).collect())
                 .collect(),
+            corners_px: corners.to_vec(),
         });
     }
     let frames_with_board = seen
@@ -202,7 +208,10 @@ pub fn calibrate_target_with(
         &options.board,
         &views,
         &calibration.camera_from_rig,
-        options.sides,
+        &TargetFitOptions {
+            sides: options.sides,
+            refine_intrinsics: options.refine_intrinsics.then_some(calibration.camera),
+        },
     )?;
     Ok(TargetReport {
         fit,
