@@ -11,7 +11,7 @@ use std::sync::OnceLock;
 use common::{json_of, python, run_python_tool, scanrig};
 use scanrig::msg::sensor_msgs::{CompressedImage, Image};
 use scanrig::pipeline::process::outputs::topics;
-use scanrig::rig::Calibration;
+use scanrig::rig::{Calibration, Section};
 use serde_json::Value;
 
 /// One demo run (record + process) shared by the tests of this binary.
@@ -439,6 +439,30 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
     let planes = calibrate("planes.toml", &["--ignore-board-sides"]);
     assert_eq!(planes["method"], "target-planes+lm");
     assert!(planes["board_sides"].is_null());
+    assert!(planes["intrinsics"].is_null());
+    // Refining the intrinsics too: written into [camera] with their own estimation table,
+    // and still near the truth (the poses' boards sit near the image's centre, so the
+    // principal point is the loosest of them).
+    let joint = calibrate("joint.toml", &["--refine-intrinsics"]);
+    assert_eq!(joint["method"], "target-planes+sides+intrinsics+lm");
+    let written = Calibration::load(&work.path().join("joint.toml")).expect("written");
+    let camera = &written.camera;
+    assert_eq!(camera.fx, joint["intrinsics"]["fx"].as_f64().expect("fx"));
+    assert!(
+        (camera.fx / truth.camera.fx - 1.0).abs() < 0.002,
+        "{camera:?}"
+    );
+    assert!(
+        (camera.fy / truth.camera.fy - 1.0).abs() < 0.002,
+        "{camera:?}"
+    );
+    assert!((camera.cx - truth.camera.cx).abs() < 2.0 && (camera.cy - truth.camera.cy).abs() < 2.0);
+    let table = &written.estimation[&Section::Camera];
+    assert_eq!(table.method, "target-planes+sides+intrinsics+lm");
+    assert!(
+        table.std_dev["fx"] > 0.0 && table.residuals.rms < 0.2,
+        "{table:?}"
+    );
 }
 
 #[test]

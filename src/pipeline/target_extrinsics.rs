@@ -72,13 +72,34 @@ pub struct TargetReport {
 }
 
 impl TargetReport {
-    /// The estimation method's name: `target-planes+lm`, or `target-planes+sides+lm` when
-    /// the board's sides took part.
-    pub fn method(&self) -> &'static str {
-        match self.fit.edges {
-            Some(_) => "target-planes+sides+lm",
-            None => "target-planes+lm",
-        }
+    /// The estimation method's name: `target-planes`, then `+sides` when the board's sides
+    /// took part and `+intrinsics` when the intrinsics were refined with it, then `+lm`.
+    pub fn method(&self) -> String {
+        let sides = if self.fit.edges.is_some() {
+            "+sides"
+        } else {
+            ""
+        };
+        let intrinsics = if self.fit.camera.is_some() {
+            "+intrinsics"
+        } else {
+            ""
+        };
+        format!("target-planes{sides}{intrinsics}+lm")
+    }
+
+    /// The `[estimation.camera]` table of the refined intrinsics, if they were: the corners'
+    /// reprojection errors in px, one standard deviation per intrinsic parameter.
+    pub fn camera_estimation(&self, inputs: Vec<InputFile>, notes: String) -> Option<Estimation> {
+        let camera = self.fit.camera.as_ref()?;
+        Some(Estimation {
+            method: self.method(),
+            date: rfc3339_utc(std::time::SystemTime::now()),
+            notes,
+            inputs,
+            residuals: residual_stats(&camera.errors_px, "px"),
+            std_dev: camera.std_dev.by_name(),
+        })
     }
 
     /// The `[estimation.camera_from_rig]` table: [`Self::method`], the point-to-plane
@@ -87,7 +108,7 @@ impl TargetReport {
     pub fn estimation(&self, inputs: Vec<InputFile>, notes: String) -> Estimation {
         let fit = &self.fit;
         Estimation {
-            method: self.method().into(),
+            method: self.method(),
             date: rfc3339_utc(std::time::SystemTime::now()),
             notes,
             inputs,

@@ -57,6 +57,10 @@ pub struct ExtrinsicsArgs {
     /// board's sides (for a board in a frame or clamps, or with sides that are not straight).
     #[arg(long, requires = "board")]
     pub ignore_board_sides: bool,
+    /// With --board: refine the intrinsics jointly with the extrinsics (every pose's board
+    /// corners join the fit, its board pose a parameter) and write them into [camera].
+    #[arg(long, requires = "board")]
+    pub refine_intrinsics: bool,
     /// With --mcap: CSV with header `u,v`, the raw-image pixels of box corners clicked in a
     /// frame taken while the scene was still.
     #[arg(long, value_name = "PIXELS.csv", requires = "mcap")]
@@ -290,6 +294,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
         } else {
             Sides::Use
         },
+        refine_intrinsics: args.refine_intrinsics,
         ..TargetOptions::new(board)
     };
     let report = calibrate_target(&reader, &calibration, &options)?;
@@ -324,12 +329,31 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
         fit.points_per_pose,
         intrinsics_name(args)
     );
+    let camera_estimation = report.camera_estimation(inputs.clone(), notes.clone());
     let estimation = report.estimation(inputs, notes);
     let (residuals, std_dev) = (estimation.residuals.clone(), estimation.std_dev.clone());
     update_calibration(&args.output.output, |c| {
         c.camera_from_rig = fit.camera_from_rig;
         c.estimation.insert(Section::CameraFromRig, estimation);
+        if let (Some(refined), Some(e)) = (&fit.camera, camera_estimation) {
+            c.camera = refined.model;
+            c.estimation.insert(Section::Camera, e);
+        }
     })?;
+    let refined_json = fit.camera.as_ref().map(|r| {
+        let errors = crate::calib::residual_stats(&r.errors_px, "px");
+        json!({
+            "fx": r.model.fx,
+            "fy": r.model.fy,
+            "cx": r.model.cx,
+            "cy": r.model.cy,
+            "distortion": r.model.distortion,
+            "std_dev": r.std_dev.by_name(),
+            "mean_px": errors.mean,
+            "rms_px": errors.rms,
+            "max_px": errors.max,
+        })
+    });
     if args.output.json {
         let json = json!({
             "model": "pinhole",
@@ -350,6 +374,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
                 "crossings_per_pose": e.per_pose,
                 "rms_m": crate::calib::residual_stats(&e.residuals_m, "m").rms,
             })),
+            "intrinsics": refined_json,
             "frames_looked": report.frames_looked,
             "frames_with_board": report.frames_with_board,
             "time_offset": {
@@ -373,6 +398,22 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
             )
         );
         println!("{sides_note}");
+        if let Some(r) = &fit.camera {
+            let errors = crate::calib::residual_stats(&r.errors_px, "px");
+            println!(
+                "intrinsics refined with it: fx {:.2} ± {:.2}, fy {:.2} ± {:.2}, cx {:.2} ± {:.2}, \
+                 cy {:.2} ± {:.2} px; corners' reprojection RMS {:.3} px",
+                r.model.fx,
+                r.std_dev.fx,
+                r.model.fy,
+                r.std_dev.fy,
+                r.model.cx,
+                r.std_dev.cx,
+                r.model.cy,
+                r.std_dev.cy,
+                errors.rms
+            );
+        }
         println!("{time_offset_note}");
         println!("wrote {}", args.output.output.display());
     }
