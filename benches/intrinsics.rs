@@ -44,6 +44,7 @@ fn render_views(dir: &Path) -> Vec<PathBuf> {
                 position_m: [x, y, z],
                 rpy_deg: [90.0 - lean_deg, 0.0, -90.0 + turn_deg],
             },
+            move_s: 0.0,
         });
     }
     let mut scene = Scene::calibration_area();

@@ -47,6 +47,7 @@ fn schedule_20() -> scanrig::sim::scene::TargetSchedule {
                 position_m: [x, y, z],
                 rpy_deg: [90.0 - lean_deg, 0.0, -90.0 + turn_deg],
             },
+            move_s: 0.0,
         });
     }
     schedule

@@ -214,6 +214,54 @@ pub struct SimScan {
     pub steps: Vec<StepTruth>,
 }
 
+/// A scene as it stands at a scene time: still ([`CompiledScene`]), or moving
+/// ([`SceneTimeline`]).
+pub trait SceneAt {
+    fn at(&self, t_s: f64) -> &CompiledScene;
+}
+
+impl SceneAt for CompiledScene {
+    fn at(&self, _t_s: f64) -> &CompiledScene {
+        self
+    }
+}
+
+/// A moving scene compiled every `step_s` over a span: each time sees the compilation
+/// nearest it (a board at 0.3 m/s moves 0.15 mm in half a millisecond).
+pub struct SceneTimeline {
+    start_s: f64,
+    step_s: f64,
+    /// Compiled at `start_s + (k + ½)·step_s`.
+    scenes: Vec<CompiledScene>,
+}
+
+impl SceneTimeline {
+    /// `scene` compiled over `[start_s, start_s + span_s]` every `step_s`.
+    pub fn new(
+        scene: &crate::sim::scene::Scene,
+        start_s: f64,
+        span_s: f64,
+        step_s: f64,
+    ) -> Result<Self, crate::sim::scene::SceneError> {
+        let count = (span_s / step_s).ceil().max(1.0) as usize;
+        let scenes = (0..count)
+            .map(|k| scene.compile_at(start_s + (k as f64 + 0.5) * step_s))
+            .collect::<Result<_, _>>()?;
+        Ok(SceneTimeline {
+            start_s,
+            step_s,
+            scenes,
+        })
+    }
+}
+
+impl SceneAt for SceneTimeline {
+    fn at(&self, t_s: f64) -> &CompiledScene {
+        let k = ((t_s - self.start_s) / self.step_s).floor().max(0.0) as usize;
+        &self.scenes[k.min(self.scenes.len() - 1)]
+    }
+}
+
 /// The simulated sensor with its noise streams.
 #[derive(Debug, Clone)]
 pub struct Laser {
@@ -235,10 +283,11 @@ impl Laser {
         &self.config
     }
 
-    /// Measures one scan of `scene`; `tilt_at(t)` is the true tilt at scene time `t` seconds.
+    /// Measures one scan of `scene` (each step sees it as it stands at the step's time);
+    /// `tilt_at(t)` is the true tilt at scene time `t` seconds.
     pub fn scan(
         &mut self,
-        scene: &CompiledScene,
+        scene: &impl SceneAt,
         timing: ScanTiming,
         tilt_at: impl Fn(f64) -> f64,
     ) -> SimScan {
@@ -252,7 +301,7 @@ impl Laser {
                 let time_s = angles.step_time_s(step, timing.step0_time_s, timing.period_s);
                 let tilt_rad = tilt_at(time_s);
                 let mut rng = Rng::for_stream(&[self.seed, scan_index, u64::from(step)]);
-                self.measure_step(scene, step, time_s, tilt_rad, &mut rng)
+                self.measure_step(scene.at(time_s), step, time_s, tilt_rad, &mut rng)
             })
             .collect();
         SimScan {

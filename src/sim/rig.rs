@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::camera::{CameraRunner, SimCamera, SimCameraConfig};
-use super::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
+use super::laser::{Laser, LaserConfig, ScanTiming, SceneTimeline, UrgGeometry};
 use super::maestro::{MaestroConfig, MaestroEmulator, MaestroRunner};
 use super::scene::{CompiledScene, Scene};
 use super::servo::{ServoModel, ServoParams};
@@ -217,6 +217,9 @@ impl TiltTruth {
     }
 }
 
+/// How often a scan's scene is compiled anew while the board moves, s.
+const MOVING_STEP_S: f64 = 0.001;
+
 /// The laser looking at the scene through the true mechanics, as the URG emulator's source.
 struct SceneRanges {
     scene: Scene,
@@ -238,26 +241,35 @@ impl RangeSource for SceneRanges {
     ) -> ScanValues {
         let step0_time_s = (step0_host_ns - self.start_host_ns) as f64 * 1e-9;
         let pose = self.scene.board_pose_at(step0_time_s);
-        let compiled = match self.cache.take() {
-            Some((cached_pose, compiled)) if cached_pose == pose => compiled,
-            _ => match self.scene.compile_at(step0_time_s) {
-                Ok(compiled) => compiled,
-                Err(_) => {
-                    return ScanValues {
-                        ranges_mm: vec![0; (last_step + 1 - first_step) as usize],
-                        intensities: None,
-                    };
-                }
-            },
-        };
+        let end_pose = self.scene.board_pose_at(step0_time_s + self.period_s);
         let (tilt, start, zero) = (&self.tilt, self.start_host_ns, self.zero_rad);
         let tilt_at = |t_s: f64| tilt.at(start + (t_s * 1e9) as i64).unwrap_or(zero);
         let timing = ScanTiming {
             step0_time_s,
             period_s: self.period_s,
         };
-        let scan = self.laser.scan(&compiled, timing, tilt_at);
-        self.cache = Some((pose, compiled));
+        let not_measurable = || ScanValues {
+            ranges_mm: vec![0; (last_step + 1 - first_step) as usize],
+            intensities: None,
+        };
+        let scan = if pose == end_pose {
+            let compiled = match self.cache.take() {
+                Some((cached_pose, compiled)) if cached_pose == pose => compiled,
+                _ => match self.scene.compile_at(step0_time_s) {
+                    Ok(compiled) => compiled,
+                    Err(_) => return not_measurable(),
+                },
+            };
+            let scan = self.laser.scan(&compiled, timing, tilt_at);
+            self.cache = Some((pose, compiled));
+            scan
+        } else {
+            // The board moves during the scan: each step sees it where it is then.
+            match SceneTimeline::new(&self.scene, step0_time_s, self.period_s, MOVING_STEP_S) {
+                Ok(timeline) => self.laser.scan(&timeline, timing, tilt_at),
+                Err(_) => return not_measurable(),
+            }
+        };
         let ranges_mm = (first_step..=last_step)
             .map(|step| {
                 step.checked_sub(scan.first_step)

@@ -198,6 +198,7 @@ pub fn calibration_schedule(target: &str, start_s: f64) -> TargetSchedule {
                     // From facing the rig: roll 90° − lean tilts the front up, yaw turns it.
                     rpy_deg: [90.0 - lean_deg, 0.0, -90.0 + turn_deg],
                 },
+                move_s: 0.0,
             })
             .collect(),
     }

@@ -1,7 +1,10 @@
 //! The target schedule: a checkerboard held still at a scripted list of poses, each for its
 //! dwell time, as a person walking a board around the rig would (without the walking: the
-//! board jumps between poses, so every frame and sweep sees it still). Before the schedule
-//! starts and after it ends the board stands at its pose in the scene, out of the way.
+//! board jumps between poses, so every frame and sweep sees it still). A pose may instead
+//! be reached by moving there: over the first `move_s` of its dwell the board glides from
+//! the pose before, starting and stopping smoothly (a half cosine), which is what a
+//! camera–laser time offset shows in. Before the schedule starts and after it ends the board
+//! stands at its pose in the scene, out of the way.
 
 use serde::{Deserialize, Serialize};
 
@@ -21,12 +24,16 @@ pub struct TargetSchedule {
     pub poses: Vec<ScheduledPose>,
 }
 
-/// One still pose and how long the board stays there.
+/// One pose and how long the board stays there.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScheduledPose {
     pub dwell_s: f64,
     pub pose: Pose,
+    /// The part of the dwell spent moving here from the pose before (0: a jump; the first
+    /// pose is always jumped to), s.
+    #[serde(default)]
+    pub move_s: f64,
 }
 
 impl TargetSchedule {
@@ -59,9 +66,27 @@ impl TargetSchedule {
         })
     }
 
-    /// The target's scheduled pose at `t_s` (see [`Self::index_at`]).
+    /// The target's scheduled pose at `t_s` (see [`Self::index_at`]), on its way there while
+    /// the pose's `move_s` runs.
     pub fn pose_at(&self, t_s: f64) -> Option<Pose> {
-        self.poses.get(self.index_at(t_s)?).map(|p| p.pose)
+        let index = self.index_at(t_s)?;
+        let here = self.poses[index];
+        let into_s = t_s - self.pose_start_s(index);
+        match index.checked_sub(1) {
+            Some(before) if into_s < here.move_s => {
+                let u = into_s / here.move_s;
+                let eased = (1.0 - (std::f64::consts::PI * u).cos()) / 2.0;
+                let from = self.poses[before].pose;
+                let lerp = |a: f64, b: f64| a + eased * (b - a);
+                Some(Pose {
+                    position_m: std::array::from_fn(|k| {
+                        lerp(from.position_m[k], here.pose.position_m[k])
+                    }),
+                    rpy_deg: std::array::from_fn(|k| lerp(from.rpy_deg[k], here.pose.rpy_deg[k])),
+                })
+            }
+            _ => Some(here.pose),
+        }
     }
 
     /// Checks the values; the target's existence is checked by the scene.
@@ -72,7 +97,13 @@ impl TargetSchedule {
         check::finite("start_s", &[self.start_s])?;
         for (i, p) in self.poses.iter().enumerate() {
             check::positive("dwell_s", &[p.dwell_s])
-                .and_then(|()| p.pose.validate().map_err(|e| e.within("pose")))
+                .and_then(|()| check::non_negative("move_s", p.move_s))
+                .and_then(|()| {
+                    if p.move_s > p.dwell_s {
+                        return Err(SceneError::field("move_s", "is longer than dwell_s"));
+                    }
+                    p.pose.validate().map_err(|e| e.within("pose"))
+                })
                 .map_err(|e| e.within(&format!("pose[{i}]")))?;
         }
         Ok(())
@@ -93,6 +124,7 @@ mod tests {
                 .map(|(i, dwell_s)| ScheduledPose {
                     dwell_s,
                     pose: Pose::at([i as f64, 0.0, 0.0]),
+                    move_s: 0.0,
                 })
                 .collect(),
         }
@@ -110,6 +142,31 @@ mod tests {
         assert_eq!(s.index_at(5.5), None);
         assert_eq!(s.pose_start_s(2), 5.0);
         assert_eq!(s.pose_at(3.5).map(|p| p.position_m[0]), Some(1.0));
+    }
+
+    #[test]
+    fn a_pose_reached_by_moving_is_glided_to_smoothly() {
+        let mut s = schedule();
+        s.poses[1].move_s = 1.0;
+        s.poses[0].move_s = 0.5;
+        // The first pose is jumped to whatever its move_s.
+        assert_eq!(s.pose_at(2.0).map(|p| p.position_m[0]), Some(0.0));
+        let x = |t: f64| s.pose_at(t).expect("scheduled").position_m[0];
+        assert_eq!(x(3.0), 0.0);
+        assert!((x(3.5) - 0.5).abs() < 1e-12);
+        assert!((x(3.25) - (1.0 - std::f64::consts::FRAC_1_SQRT_2) / 2.0).abs() < 1e-12);
+        // It starts and stops gently: a hundredth of the way in, a ten-thousandth moved.
+        assert!(x(3.01) < 1e-3);
+        assert!(x(3.99) > 1.0 - 1e-3);
+        assert_eq!(x(4.0), 1.0);
+        assert_eq!(x(4.9), 1.0);
+        s.poses[2].move_s = 0.6;
+        assert_eq!(
+            s.validate()
+                .expect_err("move longer than dwell")
+                .field_path(),
+            Some("pose[2].move_s")
+        );
     }
 
     #[test]
