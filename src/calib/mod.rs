@@ -42,6 +42,7 @@ pub mod scanner;
 pub mod solve;
 pub mod stats;
 pub mod target;
+pub mod time_offset;
 pub mod views;
 pub mod zhang;
 
