@@ -47,7 +47,11 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     let info = scanrig::log::info(&dir.join("raw.mcap")).unwrap();
     assert!(info.complete && info.drops.is_empty());
     let truth = Calibration::load(&dir.join("ground_truth.toml")).unwrap();
-    assert_eq!(truth, scanrig::sim::rig::TrueRig::default().calibration());
+    let true_rig = scanrig::sim::rig::TrueRig {
+        camera_clock_offset_s: scanrig::pipeline::demo::CAMERA_CLOCK_OFFSET_S,
+        ..scanrig::sim::rig::TrueRig::default()
+    };
+    assert_eq!(truth, true_rig.calibration());
 
     // The calibration the demo made and processed with: estimated from the recording,
     // close to the truth (the targets for checkerboard intrinsics and target-based
@@ -63,6 +67,9 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     );
     assert!(e.cx_px.abs() < 0.5 && e.cy_px.abs() < 0.5, "{e:?}");
     assert!(e.rotation_deg < 0.2 && e.translation_mm < 5.0, "{e:?}");
+    // The camera's 12 ms of clock offset nobody told the recorder about, found from the
+    // board carried to and fro (σ ≈ 0.4 ms).
+    assert!(e.time_offset_ms.abs() < 2.0, "{e:?}");
     // The scanner's servo from the two nodding sessions, the lever arm held as measured:
     // the targets.
     assert!(calibrated.estimation.contains_key(&Section::Scanner));

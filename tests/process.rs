@@ -238,27 +238,30 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
         "mean x shift {mean} for +20 mm dx"
     );
     // Frames are taken at their stamp minus the calibrated offset: each sweep's image is a
-    // recorded frame, stamped on the host base 12.3 ms before its recorded stamp.
-    let recorded: std::collections::BTreeSet<i64> =
+    // recorded frame, stamped on the host base its calibration's offset before its recorded
+    // stamp (the demo's own offset, found from the moving board, ≈ 12 ms; then 12.3 ms).
+    let recorded: Vec<i64> =
         messages::<CompressedImage>(&demo.report.raw, scanrig::camera::encode::TOPIC_COMPRESSED)
             .iter()
             .map(|m| m.header.stamp.as_nanos())
             .collect();
+    let on_host = |c: &Calibration| -> std::collections::BTreeSet<i64> {
+        recorded.iter().map(|&t| c.camera.host_ns(t)).collect()
+    };
     let image_stamps = |path: &Path| -> Vec<i64> {
         messages::<Image>(path, topics::IMAGE_RECT)
             .iter()
             .map(|m| m.header.stamp.as_nanos())
             .collect()
     };
+    let demo_calibration = Calibration::load(&demo.report.calibration).expect("the demo's");
     let before = image_stamps(&demo.report.processing.outputs.processed);
     let after = image_stamps(&out_dir.join("processed.mcap"));
     assert!(!before.is_empty() && before.len() == after.len());
-    assert!(before.iter().all(|t| recorded.contains(t)), "{before:?}");
+    let (demo_host, other_host) = (on_host(&demo_calibration), on_host(&other));
+    assert!(before.iter().all(|t| demo_host.contains(t)), "{before:?}");
     for t in &after {
-        assert!(
-            recorded.contains(&(t + 12_300_000)),
-            "{t} + 12.3 ms not recorded"
-        );
+        assert!(other_host.contains(t), "{t} + 12.3 ms not recorded");
         assert!(!recorded.contains(t), "{t}: the recorded stamp itself");
     }
     if let Some(python) = python() {
@@ -369,8 +372,8 @@ fn a_paper_model_calibration_is_processed_through_its_equations() {
 /// T_cam←rig within the 0.2° and 5 mm of the truth, its standard deviations
 /// reported, the board's sides found where the scene's board has them (30 mm of margin
 /// beyond the squares, less what a beam's footprint takes), and the camera–laser time
-/// offset said to be out of the still poses' reach. With --ignore-board-sides, point-to-plane
-/// alone, and still within the targets.
+/// offset found from the board carried to and fro after the still poses. With
+/// --ignore-board-sides, point-to-plane alone, and still within the targets.
 #[test]
 fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
     let demo = demo();
@@ -397,7 +400,16 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         ];
         args.extend_from_slice(extra);
         let json = json_of(&scanrig(&args));
-        assert_eq!(json["time_offset"]["estimated"], false, "{json}");
+        // The demo's calibration has the offset from the moving board already; found again,
+        // it stays within a couple of σ of the truth.
+        assert_eq!(json["time_offset"]["estimated"], true, "{json}");
+        let offset_s = json["time_offset"]["time_offset_s"]
+            .as_f64()
+            .expect("an offset");
+        assert!(
+            (offset_s - truth.camera.time_offset_s).abs() < 0.002,
+            "{json}"
+        );
         assert!(
             json["poses"].as_array().is_some_and(|p| p.len() >= 8),
             "{json}"

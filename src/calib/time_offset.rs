@@ -24,8 +24,8 @@ use super::solve::{Loss, Problem, SolveError, SolveOptions, solve};
 use super::target::EDGE_MARGIN_M;
 use crate::rig::{RigToCamera, RigidTransform};
 
-/// Frames further apart than this do not bracket a return (a dropped frame or two is fine).
-pub const MAX_FRAME_GAP_S: f64 = 0.1;
+/// Frames further apart than this do not bracket a return: a 10 fps camera may drop one.
+pub const MAX_FRAME_GAP_S: f64 = 0.25;
 /// Search step, s.
 const SEARCH_STEP_S: f64 = 0.001;
 /// Distance from the plane beyond which a return counts as not the board's, m.
@@ -194,7 +194,7 @@ pub fn fit_time_offset(
         e => TimeOffsetError::Solve(e),
     })?;
     let std_dev_s = fit.std_dev()[0];
-    if !(std_dev_s <= options.max_std_dev_s) {
+    if std_dev_s.is_nan() || std_dev_s > options.max_std_dev_s {
         return Err(TimeOffsetError::NotObservable { std_dev_s });
     }
     Ok(TimeOffsetFit {

@@ -63,6 +63,16 @@ pub fn run() -> anyhow::Result<ExitCode> {
         e.rotation_deg,
         e.translation_mm
     );
+    match &extrinsics.time_offset {
+        Some(Ok(t)) => println!(
+            "  camera-laser time offset from the board carried to and fro: {:.2} ± {:.2} ms, {:+.2} ms off the truth",
+            report.calibrated.calibration.camera.time_offset_s * 1e3,
+            t.std_dev_s * 1e3,
+            e.time_offset_ms
+        ),
+        Some(Err(why)) => println!("  camera-laser time offset not estimated: {why}"),
+        None => println!("  camera-laser time offset not estimated: the board never moved"),
+    }
     let scanner = &report.calibrated.scanner;
     println!(
         "  scanner servo from {} sweeps at {:.0} and {:.0}°/s (lever arm as a ruler gives it, held): gain {:+.3} %, zero {:+.3}°, lag {:+.1} ms, deadband {:+.2} µs off the truth",

@@ -70,6 +70,35 @@ pub fn look_for_board(
     board: BoardSize,
     frame_step_s: f64,
 ) -> Result<BoardFrames, BoardFramesError> {
+    look(
+        reader,
+        board,
+        frame_step_s,
+        Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED]),
+    )
+}
+
+/// Looks for `board` in every frame logged in `[start_ns, end_ns)`.
+pub fn look_for_board_between(
+    reader: &LogReader,
+    board: BoardSize,
+    start_ns: u64,
+    end_ns: u64,
+) -> Result<BoardFrames, BoardFramesError> {
+    let filter = Filter {
+        start_ns: Some(start_ns),
+        end_ns: Some(end_ns),
+        ..Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED])
+    };
+    look(reader, board, 0.0, filter)
+}
+
+fn look(
+    reader: &LogReader,
+    board: BoardSize,
+    frame_step_s: f64,
+    filter: Filter,
+) -> Result<BoardFrames, BoardFramesError> {
     let step_ns = (frame_step_s.max(0.0) * 1e9) as u64;
     let mut last: Option<u64> = None;
     let mut t0: Option<u64> = None;
@@ -79,7 +108,7 @@ pub fn look_for_board(
         frames: Vec::new(),
         size: None,
     };
-    for message in reader.messages(&Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED])) {
+    for message in reader.messages(&filter) {
         let message = message?;
         let t = message.log_time_ns;
         if last.is_some_and(|l| t < l.saturating_add(step_ns)) {

@@ -8,5 +8,6 @@ pub mod inspect;
 pub mod process;
 pub mod snapshot;
 pub mod target_extrinsics;
+pub mod time_offset;
 
 pub use inspect::{Inspection, inspect};

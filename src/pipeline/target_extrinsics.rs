@@ -15,6 +15,7 @@ use crate::calib::residual_stats;
 use crate::calib::target::{
     BoardView, Sides, TargetError, TargetFit, TargetFitOptions, fit_target_extrinsics,
 };
+use crate::calib::time_offset::{TimeOffsetError, TimeOffsetFit};
 use crate::calib::{Board, Correspondence, ExtrinsicsError, PnpOptions, solve_pnp};
 use crate::log::LogReader;
 use crate::rig::{Calibration, Estimation, InputFile, pose_std_dev, rfc3339_utc};
@@ -65,6 +66,9 @@ pub struct PoseUse {
 #[derive(Debug, Clone)]
 pub struct TargetReport {
     pub fit: TargetFit,
+    /// The camera–laser time offset from the stretches where the board moved: `None` when
+    /// it never did (still poses cannot show it), else the fit or why there is none.
+    pub time_offset: Option<Result<TimeOffsetFit, TimeOffsetError>>,
     pub poses: Vec<PoseUse>,
     pub sweeps: usize,
     pub frames_looked: usize,
@@ -234,8 +238,23 @@ pub fn calibrate_target_with(
             refine_intrinsics: options.refine_intrinsics.then_some(calibration.camera),
         },
     )?;
+    // Through the intrinsics just refined, if they were.
+    let camera_calibration = Calibration {
+        camera: fit.camera.as_ref().map_or(calibration.camera, |c| c.model),
+        ..calibration.clone()
+    };
+    let time_offset = super::time_offset::estimate_time_offset(
+        reader,
+        seen,
+        &reconstruction,
+        &camera_calibration,
+        &fit.camera_from_rig,
+        &options.board,
+        options.still_px,
+    )?;
     Ok(TargetReport {
         fit,
+        time_offset,
         poses,
         sweeps: reconstruction.sweeps.len(),
         frames_looked: seen.frames.len(),

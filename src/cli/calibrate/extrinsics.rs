@@ -311,16 +311,54 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
         None if args.ignore_board_sides => "board sides ignored (--ignore-board-sides)".into(),
         None => "board sides not used: too few scan lines cross them".into(),
     };
-    // Every pose is a sweep the board stood still through, so where each sensor saw it does
-    // not depend on when: the data cannot show the camera–laser time offset.
-    let time_offset_note = format!(
-        "camera-laser time offset: not observable from still poses; [camera] time_offset_s \
-         stays {} s",
-        calibration.camera.time_offset_s
-    );
+    let old_offset_s = calibration.camera.time_offset_s;
+    let (time_offset_s, time_offset_json, time_offset_note) = match &report.time_offset {
+        Some(Ok(t)) => {
+            let offset_s = old_offset_s + t.correction_s;
+            let note = format!(
+                "camera-laser time offset from the moving board: {:.2} ± {:.2} ms ({:+.2} ms on \
+                 {:.2} ms; {} returns in {} frame intervals)",
+                offset_s * 1e3,
+                t.std_dev_s * 1e3,
+                t.correction_s * 1e3,
+                old_offset_s * 1e3,
+                t.returns,
+                t.intervals
+            );
+            let json = json!({
+                "estimated": true,
+                "time_offset_s": offset_s,
+                "correction_s": t.correction_s,
+                "std_dev_s": t.std_dev_s,
+                "returns": t.returns,
+                "frame_intervals": t.intervals,
+                "note": note,
+            });
+            (offset_s, json, note)
+        }
+        other => {
+            // Every pose is a sweep the board stood still through, so where each sensor saw
+            // it does not depend on when.
+            let why = match other {
+                Some(Err(e)) => e.to_string(),
+                _ => "not observable from still poses (move the board through the sweep to \
+                      show it)"
+                    .to_string(),
+            };
+            let note = format!(
+                "camera-laser time offset: {why}; [camera] time_offset_s stays {old_offset_s} s"
+            );
+            let json = json!({
+                "estimated": false,
+                "time_offset_s": old_offset_s,
+                "note": note,
+            });
+            (old_offset_s, json, note)
+        }
+    };
     let notes = format!(
         "{} board, {} m squares; {} still poses (sweeps {:?}) of {} sweeps; board points per \
-         pose {:?}; {sides_note}; intrinsics from {}",
+         pose {:?}; {sides_note}; {time_offset_note}; intrinsics from {}",
         board.size,
         board.square_m,
         report.poses.len(),
@@ -339,6 +377,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
             c.camera = refined.model;
             c.estimation.insert(Section::Camera, e);
         }
+        c.camera.time_offset_s = time_offset_s;
     })?;
     let refined_json = fit.camera.as_ref().map(|r| {
         let errors = crate::calib::residual_stats(&r.errors_px, "px");
@@ -377,11 +416,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
             "intrinsics": refined_json,
             "frames_looked": report.frames_looked,
             "frames_with_board": report.frames_with_board,
-            "time_offset": {
-                "estimated": false,
-                "time_offset_s": calibration.camera.time_offset_s,
-                "note": time_offset_note,
-            },
+            "time_offset": time_offset_json,
         });
         println!("{}", serde_json::to_string_pretty(&json)?);
     } else {

@@ -69,6 +69,8 @@ pub struct CalibrationErrors {
     pub servo_lag_ms: f64,
     /// The servo's deadband, µs.
     pub servo_deadband_us: f64,
+    /// The camera–laser time offset, milliseconds.
+    pub time_offset_ms: f64,
 }
 
 /// The errors of `estimated` against `truth` (signed for the intrinsics).
@@ -97,6 +99,7 @@ pub fn calibration_errors(estimated: &Calibration, truth: &Calibration) -> Calib
         servo_zero_deg: (es.servo_zero_rad - ts.servo_zero_rad).to_degrees(),
         servo_lag_ms: 1e3 * (es.servo_lag_s - ts.servo_lag_s),
         servo_deadband_us: es.servo_deadband_us - ts.servo_deadband_us,
+        time_offset_ms: 1e3 * (e.time_offset_s - t.time_offset_s),
     }
 }
 
@@ -115,7 +118,15 @@ pub struct Accuracy {
 struct SceneClock<'a> {
     scene: &'a Scene,
     epoch_host_ns: i64,
-    compiled: HashMap<Option<usize>, Option<CompiledScene>>,
+    compiled: HashMap<SceneKey, Option<CompiledScene>>,
+}
+
+/// What tells two instants' scenes apart: the target's pose index, and while it glides to
+/// that pose, the millisecond (a board at walking speed moves a millimetre in it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+struct SceneKey {
+    pose: Option<usize>,
+    gliding_ms: Option<i64>,
 }
 
 impl<'a> SceneClock<'a> {
@@ -131,15 +142,30 @@ impl<'a> SceneClock<'a> {
         (host_ns - self.epoch_host_ns) as f64 * 1e-9
     }
 
-    /// Which pose of the target holds at `host_ns` (`None`: none scheduled then).
-    fn pose_index(&self, host_ns: i64) -> Option<usize> {
+    /// Which pose of the target holds at `host_ns` (`None`: none scheduled then), and
+    /// whether the target is still gliding there.
+    fn key(&self, host_ns: i64) -> SceneKey {
         let t = self.scene_time_s(host_ns);
-        self.scene.schedule.as_ref().and_then(|s| s.index_at(t))
+        let schedule = self.scene.schedule.as_ref();
+        let pose = schedule.and_then(|s| s.index_at(t));
+        let gliding = schedule
+            .zip(pose)
+            .is_some_and(|(s, i)| s.pose_at(t) != Some(s.poses[i].pose));
+        SceneKey {
+            pose,
+            gliding_ms: gliding.then(|| (t * 1e3).round() as i64),
+        }
     }
 
+    /// The scene at `host_ns`: still poses' kept, a glide's only its latest millisecond's
+    /// (points come in time order; a glide has thousands).
     fn at(&mut self, host_ns: i64) -> Option<&CompiledScene> {
         let t = self.scene_time_s(host_ns);
-        let key = self.pose_index(host_ns);
+        let key = self.key(host_ns);
+        if key.gliding_ms.is_some() {
+            self.compiled
+                .retain(|k, _| k.gliding_ms.is_none() || *k == key);
+        }
         self.compiled
             .entry(key)
             .or_insert_with(|| self.scene.compile_at(t).ok())
@@ -162,7 +188,8 @@ pub fn measure(
     let noise = RangeNoise::URG_04LX;
     let laser_origin = [truth.scanner.dx_m, 0.0, truth.scanner.dz_m];
     let (mut distances, mut normalized) = (Vec::new(), Vec::new());
-    // The target's pose index at each sweep's start and end, by stamp.
+    // Sweeps that start and end in the same still pose (the target moves only while gliding
+    // into a pose, at its start), by stamp.
     let mut still_sweeps = std::collections::HashSet::new();
     for (_, msg) in reader.read_topic::<PointCloud2>(topics::POINTS)? {
         let Ok(cloud) = from_point_cloud2(&msg) else {
@@ -171,7 +198,8 @@ pub fn measure(
         let stamp_ns = msg.header.stamp.as_nanos();
         let times = cloud.time_s.clone().unwrap_or_default();
         let last_ns = stamp_ns + (times.iter().copied().fold(0.0f32, f32::max) as f64 * 1e9) as i64;
-        if clock.pose_index(stamp_ns) == clock.pose_index(last_ns) {
+        let (first, last) = (clock.key(stamp_ns), clock.key(last_ns));
+        if first.pose == last.pose && first.gliding_ms.is_none() && last.gliding_ms.is_none() {
             still_sweeps.insert(stamp_ns);
         }
         let returns: Vec<(i64, [f64; 3])> = cloud

@@ -17,7 +17,7 @@ use crate::pipeline::target_extrinsics::{
     TargetCalibError, TargetOptions, TargetReport, calibrate_target_with,
 };
 use crate::rig::{Calibration, InputFile, ScannerMechanics, Section};
-use crate::sim::scene::{Scene, Shape, TargetSchedule, calibration_schedule};
+use crate::sim::scene::{Pose, Scene, ScheduledPose, Shape, TargetSchedule, calibration_schedule};
 
 /// Poses of the default schedule the demo shows, each held long enough for a whole sweep.
 const POSES: usize = 8;
@@ -25,23 +25,37 @@ const POSES: usize = 8;
 const DWELL_S: f64 = 4.5;
 /// When the first pose begins, scene seconds.
 const START_S: f64 = 1.0;
+/// After the still poses the board is carried to and fro, for the camera–laser time offset:
+/// glides between these two places (distance ahead, height, lean back °), each taking this
+/// long, this many times.
+const NEAR_FAR: [(f64, f64, f64); 2] = [(1.15, 0.10, 15.0), (1.65, 0.10, 15.0)];
+const GLIDE_S: f64 = 1.5;
+const GLIDES: usize = 7;
 
-/// The default scene with a shorter schedule for the demo.
+/// The default scene with a shorter schedule for the demo: [`POSES`] still poses, then the
+/// board carried to and fro between [`NEAR_FAR`].
 pub fn demo_scene() -> Scene {
     let mut scene = Scene::calibration_area();
     if let Some(schedule) = &mut scene.schedule {
         let defaults = calibration_schedule(&schedule.target, START_S);
+        let still = defaults.poses.iter().take(POSES).map(|&p| ScheduledPose {
+            dwell_s: DWELL_S,
+            ..p
+        });
+        let glides = (0..GLIDES).map(|k| {
+            let (x, z, lean_deg) = NEAR_FAR[k % 2];
+            ScheduledPose {
+                dwell_s: GLIDE_S,
+                pose: Pose {
+                    position_m: [x, 0.0, z],
+                    rpy_deg: [90.0 - lean_deg, 0.0, -90.0],
+                },
+                move_s: GLIDE_S,
+            }
+        });
         *schedule = TargetSchedule {
             start_s: START_S,
-            poses: defaults
-                .poses
-                .into_iter()
-                .take(POSES)
-                .map(|mut p| {
-                    p.dwell_s = DWELL_S;
-                    p
-                })
-                .collect(),
+            poses: still.chain(glides).collect(),
             ..defaults
         };
     }
@@ -174,8 +188,20 @@ pub fn calibrate(
     );
     let extrinsics = calibrate_target_with(reader, &seen, &calibration, &options)?;
     calibration.camera_from_rig = extrinsics.fit.camera_from_rig;
+    let time_offset = match &extrinsics.time_offset {
+        Some(Ok(t)) => {
+            calibration.camera.time_offset_s += t.correction_s;
+            format!(
+                "camera-laser time offset {:.2} ± {:.2} ms from the moving board",
+                calibration.camera.time_offset_s * 1e3,
+                t.std_dev_s * 1e3
+            )
+        }
+        Some(Err(e)) => format!("camera-laser time offset not estimated: {e}"),
+        None => "camera-laser time offset not estimated: the board never moved".into(),
+    };
     let notes = format!(
-        "scanrig demo: {} still board poses, through the calibrated scanner",
+        "scanrig demo: {} still board poses, through the calibrated scanner; {time_offset}",
         extrinsics.poses.len()
     );
     calibration.estimation.insert(

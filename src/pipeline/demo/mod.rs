@@ -17,7 +17,7 @@ use std::time::Duration;
 use crate::pipeline::inspect::{Inspection, inspect};
 use crate::pipeline::process::{self, ProcessOptions, ProcessReport};
 use crate::record::{self, RecordOptions, RecordingSummary};
-use crate::sim::rig::{RigSimConfig, VirtualRig};
+use crate::sim::rig::{RigSimConfig, TrueRig, VirtualRig};
 
 /// What the demo made.
 #[derive(Debug)]
@@ -56,6 +56,11 @@ pub enum DemoError {
     #[error("calibrating from the recording: {0}")]
     Calibrate(#[from] calibrate::DemoCalibrationError),
 }
+
+/// How far the virtual camera's clock runs ahead of the host's, s: a latency nobody told
+/// the recorder about (its rig.toml says 0), which the calibration finds from the moving
+/// board.
+pub const CAMERA_CLOCK_OFFSET_S: f64 = 0.012;
 
 /// Seconds the demo records: the checkerboard's whole schedule and a second more.
 pub fn record_seconds(scene: &crate::sim::scene::Scene) -> f64 {
@@ -103,6 +108,10 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     let rig_config = RigSimConfig {
         dir: runtime.path().to_path_buf(),
         scene: scene.clone(),
+        truth: TrueRig {
+            camera_clock_offset_s: CAMERA_CLOCK_OFFSET_S,
+            ..TrueRig::default()
+        },
         ..RigSimConfig::default()
     };
     let rig = VirtualRig::start(rig_config)?;

@@ -1,0 +1,159 @@
+//! The camera–laser time offset from the stretches of a target recording in which the board
+//! moved ([`crate::calib::time_offset`] does the fit).
+//!
+//! 1. Motion is found in the frames the target calibration already looked at (one every
+//!    [`super::target_extrinsics::TargetOptions::frame_step_s`]): two neighbours that both
+//!    show the board, its corners more than `still_px` apart.
+//! 2. Every frame of those stretches is searched for the board, and each one found gives a
+//!    board pose (PnP through the calibration's intrinsics) at its host time; a frame without
+//!    the board, or a gap, ends a track.
+//! 3. The laser's returns during the tracks, each at its own time, and T_cam←rig from the
+//!    still poses go to the fit.
+
+use crate::calib::time_offset::{
+    BoardTrack, MAX_FRAME_GAP_S, TimeOffsetError, TimeOffsetFit, TimeOffsetOptions, TimedReturn,
+    fit_time_offset,
+};
+use crate::calib::{Board, Correspondence, PnpOptions, solve_pnp};
+use crate::log::LogReader;
+use crate::rig::{Calibration, RigToCamera};
+use crate::sweep::Reconstruction;
+
+use super::board_frames::{self, BoardFrames, BoardFramesError, SeenFrame};
+
+/// Estimates the offset, if the board moved while the camera watched it: `None` when it
+/// never did (the data cannot show the offset), else the fit or why it failed.
+pub fn estimate_time_offset(
+    reader: &LogReader,
+    seen: &BoardFrames,
+    reconstruction: &Reconstruction,
+    calibration: &Calibration,
+    camera_from_rig: &RigToCamera,
+    board: &Board,
+    still_px: f64,
+) -> Result<Option<Result<TimeOffsetFit, TimeOffsetError>>, BoardFramesError> {
+    let windows = moving_windows(&seen.frames, still_px);
+    if windows.is_empty() {
+        return Ok(None);
+    }
+    let mut tracks = Vec::new();
+    for (start_ns, end_ns) in windows {
+        let frames = board_frames::look_for_board_between(reader, board.size, start_ns, end_ns)?;
+        tracks.extend(board_tracks(&frames.frames, calibration, board));
+    }
+    let spans: Vec<(i64, i64)> = tracks
+        .iter()
+        .filter_map(|t: &BoardTrack| Some((t.frames.first()?.0, t.frames.last()?.0)))
+        .collect();
+    let margin_ns = (TimeOffsetOptions::default().search_s * 1e9) as i64;
+    let during = |t: i64| {
+        spans
+            .iter()
+            .any(|&(a, b)| (a - margin_ns..=b + margin_ns).contains(&t))
+    };
+    let mut returns = Vec::new();
+    for sweep in &reconstruction.sweeps {
+        let cloud = &sweep.cloud;
+        let Some(&first_ns) = cloud.scan_stamps_ns.first() else {
+            continue;
+        };
+        for (p, &t) in cloud.points_m.iter().zip(&cloud.time_s) {
+            let host_ns = first_ns + (f64::from(t) * 1e9) as i64;
+            if p[0].is_finite() && during(host_ns) {
+                returns.push(TimedReturn {
+                    host_ns,
+                    point_m: p.map(f64::from),
+                });
+            }
+        }
+    }
+    Ok(Some(fit_time_offset(
+        board,
+        camera_from_rig,
+        &tracks,
+        &returns,
+        &TimeOffsetOptions::default(),
+    )))
+}
+
+/// Log-time stretches between neighbouring looked-at frames that both show the board and
+/// whose corners moved more than `still_px` between them, merged where they touch.
+fn moving_windows(frames: &[SeenFrame], still_px: f64) -> Vec<(u64, u64)> {
+    let mut windows: Vec<(u64, u64)> = Vec::new();
+    for pair in frames.windows(2) {
+        let (Some(a), Some(b)) = (&pair[0].detection.corners_px, &pair[1].detection.corners_px)
+        else {
+            continue;
+        };
+        let moved = a
+            .iter()
+            .zip(b)
+            .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+            .fold(0.0, f64::max);
+        if moved <= still_px {
+            continue;
+        }
+        let (start, end) = (pair[0].log_time_ns, pair[1].log_time_ns + 1);
+        match windows.last_mut() {
+            Some(last) if last.1 >= start => last.1 = end,
+            _ => windows.push((start, end)),
+        }
+    }
+    windows
+}
+
+/// Fewest frames a track needs: a stretch of a few frames is a jump between still poses
+/// (a board put down elsewhere), not motion the frames sample.
+const MIN_TRACK_FRAMES: usize = 8;
+/// Fastest the board may move between frames and still be interpolated, m/s (a board
+/// carried at a brisk walk).
+const MAX_BOARD_SPEED_M_PER_S: f64 = 1.5;
+
+/// The board's pose in every frame that shows it, split into tracks where a frame does not,
+/// where frames are more than [`MAX_FRAME_GAP_S`] apart, or where the board jumped (moved
+/// faster than [`MAX_BOARD_SPEED_M_PER_S`]); tracks of fewer than [`MIN_TRACK_FRAMES`] are
+/// dropped.
+fn board_tracks(frames: &[SeenFrame], calibration: &Calibration, board: &Board) -> Vec<BoardTrack> {
+    let object = board.object_points();
+    let mut tracks = Vec::new();
+    let mut current = BoardTrack { frames: Vec::new() };
+    let gap_ns = (MAX_FRAME_GAP_S * 1e9) as i64;
+    for frame in frames {
+        let host_ns = calibration.camera.host_ns(frame.stamp_ns);
+        let pose = frame.detection.corners_px.as_ref().and_then(|corners| {
+            let pairs: Vec<Correspondence> = object
+                .iter()
+                .zip(corners)
+                .map(|(&[x, y], &pixel)| Correspondence {
+                    point_m: [x, y, 0.0],
+                    pixel,
+                })
+                .collect();
+            solve_pnp(&pairs, &calibration.camera, &PnpOptions::default()).ok()
+        });
+        let continues = current.frames.last().zip(pose.as_ref()).is_some_and(
+            |(&(last_ns, last_pose), pose)| {
+                let dt_s = (host_ns - last_ns) as f64 * 1e-9;
+                let moved_m = (0..3)
+                    .map(|k| {
+                        (pose.camera_from_rig.translation_m[k] - last_pose.translation_m[k]).powi(2)
+                    })
+                    .sum::<f64>()
+                    .sqrt();
+                host_ns - last_ns <= gap_ns && moved_m <= MAX_BOARD_SPEED_M_PER_S * dt_s
+            },
+        );
+        if pose.is_none() || !continues {
+            tracks.push(std::mem::replace(
+                &mut current,
+                BoardTrack { frames: Vec::new() },
+            ));
+        }
+        if let Some(pose) = pose {
+            current.frames.push((host_ns, pose.camera_from_rig));
+        }
+    }
+    tracks.push(current);
+    tracks.retain(|t| t.frames.len() >= MIN_TRACK_FRAMES);
+    tracks
+}
