@@ -110,7 +110,10 @@ Inputs:
                               beyond the printed squares is fitted too, one for all four)
                               -> [camera_from_rig], method target-planes+sides+lm
                               (target-planes+lm with --ignore-board-sides, or when too few
-                              lines cross the sides).
+                              lines cross the sides). Where the board was also carried
+                              about (towards and away from the rig while the laser swept
+                              it), the camera-laser time offset that puts every return on
+                              the board of its instant -> [camera] time_offset_s.
   --mcap FILE --corners PIXELS.csv
                               click the box corners in a camera frame (u,v) only; for each
                               pixel the tool casts its sight line through --calibration
