@@ -157,3 +157,89 @@ fn board_tracks(frames: &[SeenFrame], calibration: &Calibration, board: &Board) 
     tracks.retain(|t| t.frames.len() >= MIN_TRACK_FRAMES);
     tracks
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::calib::{BoardSize, FrameDetection};
+    use crate::rig::RigidTransform;
+
+    const BOARD: Board = Board {
+        size: BoardSize { cols: 8, rows: 6 },
+        square_m: 0.06,
+    };
+
+    /// A frame at `t_s` showing the board `distance_m` ahead of the nominal camera (or not).
+    fn frame(t_s: f64, distance_m: Option<f64>) -> SeenFrame {
+        let camera = Calibration::nominal().camera;
+        let corners = distance_m.map(|d| {
+            let pose = RigidTransform::from_rotation_matrix(
+                &[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                [-0.21, -0.15, d],
+            );
+            BOARD
+                .object_points()
+                .iter()
+                .map(|&[x, y]| camera.project(pose.apply([x, y, 0.0])).expect("in front"))
+                .collect()
+        });
+        let ns = (t_s * 1e9) as i64;
+        SeenFrame {
+            log_time_ns: ns as u64,
+            stamp_ns: ns,
+            name: format!("t{t_s:.3}s"),
+            detection: FrameDetection {
+                sharpness: 1.0,
+                corners_px: corners,
+            },
+        }
+    }
+
+    #[test]
+    fn motion_is_where_neighbouring_frames_see_the_board_move() {
+        // Still, moving for three looks, a look without the board, moving, still.
+        let distances = [1.2, 1.2, 1.3, 1.4, 1.5, 1.5, 1.5];
+        let mut frames: Vec<SeenFrame> = distances
+            .iter()
+            .enumerate()
+            .map(|(i, &d)| frame(0.25 * i as f64, Some(d)))
+            .collect();
+        frames.push(frame(1.75, None));
+        frames.push(frame(2.0, Some(1.6)));
+        frames.push(frame(2.25, Some(1.7)));
+        let windows = moving_windows(&frames, 1.0);
+        let ns = |t: f64| (t * 1e9) as u64;
+        assert_eq!(
+            windows,
+            vec![(ns(0.25), ns(1.0) + 1), (ns(2.0), ns(2.25) + 1)]
+        );
+    }
+
+    #[test]
+    fn tracks_end_where_the_board_is_missing_or_jumps() {
+        // 10 fps at 0.3 m/s, a jump of 0.3 m after frame 19, no board in frame 30.
+        let frames: Vec<SeenFrame> = (0..40)
+            .map(|i| {
+                let t = f64::from(i) * 0.1;
+                let d = 1.2 + 0.03 * f64::from(i) + if i >= 20 { 0.3 } else { 0.0 };
+                frame(t, (i != 30).then_some(d))
+            })
+            .collect();
+        let tracks = board_tracks(&frames, &Calibration::nominal(), &BOARD);
+        let lengths: Vec<usize> = tracks.iter().map(|t| t.frames.len()).collect();
+        assert_eq!(lengths, vec![20, 10, 9]);
+        let depth = |t: &BoardTrack, k: usize| t.frames[k].1.translation_m[2];
+        assert!(
+            (depth(&tracks[1], 0) - 2.1).abs() < 1e-3,
+            "{}",
+            depth(&tracks[1], 0)
+        );
+        // A stretch shorter than MIN_TRACK_FRAMES is a jump, not motion.
+        let short = board_tracks(
+            &frames[..MIN_TRACK_FRAMES - 1],
+            &Calibration::nominal(),
+            &BOARD,
+        );
+        assert!(short.is_empty());
+    }
+}
