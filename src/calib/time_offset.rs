@@ -11,8 +11,11 @@
 //! takes a jackknife over the frame intervals (a frame's pose error is shared by every return
 //! compared with it).
 //!
-//! Between frames the pose is interpolated (translation linearly, rotation by slerp); returns
-//! outside a track, or between frames further apart than [`MAX_FRAME_GAP_S`], are left out.
+//! Between frames the pose is interpolated — the translation by a cubic Hermite through the
+//! neighbouring frames (a board carried by hand speeds up and slows down; across the 0.1–0.3 s
+//! between a slow camera's frames a straight line is millimetres off), the rotation by slerp;
+//! returns outside a track, or between frames further apart than [`MAX_FRAME_GAP_S`], are
+//! left out.
 //! δ is a correction to the frames' host times: the camera's `time_offset_s` grows by it.
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -24,8 +27,9 @@ use super::solve::{Loss, Problem, SolveError, SolveOptions, solve};
 use super::target::EDGE_MARGIN_M;
 use crate::rig::{RigToCamera, RigidTransform};
 
-/// Frames further apart than this do not bracket a return: a 10 fps camera may drop one.
-pub const MAX_FRAME_GAP_S: f64 = 0.25;
+/// Frames further apart than this do not bracket a return: a 10 fps camera busy elsewhere may
+/// deliver only every third or fourth.
+pub const MAX_FRAME_GAP_S: f64 = 0.5;
 /// Search step, s.
 const SEARCH_STEP_S: f64 = 0.001;
 /// Distance from the plane beyond which a return counts as not the board's, m.
@@ -227,18 +231,36 @@ fn bracket(tracks: &[BoardTrack], host_ns: i64, delta_s: f64) -> Option<(usize, 
     })
 }
 
-/// The board's pose a fraction `u` of the way from `a` to `b`.
-fn interpolate(a: &RigidTransform, b: &RigidTransform, u: f64) -> RigidTransform {
+/// The board's pose a fraction `u` of the way from frame `i` to frame `i + 1` of `frames`.
+fn interpolate(frames: &[(i64, RigidTransform)], i: usize, u: f64) -> RigidTransform {
+    let (a, b) = (&frames[i].1, &frames[i + 1].1);
     let q = |t: &RigidTransform| {
         let [x, y, z, w] = t.rotation_xyzw;
         UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
     };
     let r = q(a).slerp(&q(b), u);
-    let (ta, tb) = (
-        Vector3::from(a.translation_m),
-        Vector3::from(b.translation_m),
-    );
-    let t = ta + (tb - ta) * u;
+    let at = |k: usize| {
+        (
+            frames[k].0 as f64 * 1e-9,
+            Vector3::from(frames[k].1.translation_m),
+        )
+    };
+    let ((t1, p1), (t2, p2)) = (at(i), at(i + 1));
+    let h = t2 - t1;
+    // Tangents by central differences where a neighbour exists, one-sided at a track's end.
+    let (t0, p0) = i.checked_sub(1).map_or((t1, p1), at);
+    let (t3, p3) = if i + 2 < frames.len() {
+        at(i + 2)
+    } else {
+        (t2, p2)
+    };
+    let m1 = (p2 - p0) / (t2 - t0);
+    let m2 = (p3 - p1) / (t3 - t1);
+    let (s2, s3) = (u * u, u * u * u);
+    let t = p1 * (2.0 * s3 - 3.0 * s2 + 1.0)
+        + m1 * (h * (s3 - 2.0 * s2 + u))
+        + p2 * (3.0 * s2 - 2.0 * s3)
+        + m2 * (h * (s3 - s2));
     let m = r.to_rotation_matrix();
     let rows = std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]));
     RigidTransform::from_rotation_matrix(&rows, [t[0], t[1], t[2]])
@@ -262,7 +284,7 @@ impl OffsetProblem<'_> {
     fn locate(&self, host_ns: i64, q: [f64; 3], delta_s: f64) -> Option<(f64, [f64; 2])> {
         let (k, i, u) = bracket(self.tracks, host_ns, delta_s)?;
         let frames = &self.tracks[k].frames;
-        let pose = interpolate(&frames[i].1, &frames[i + 1].1, u);
+        let pose = interpolate(frames, i, u);
         let [x, y, z] = pose.inverse().apply(q);
         Some((z, [x, y]))
     }
