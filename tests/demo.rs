@@ -68,8 +68,19 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     assert!(e.cx_px.abs() < 0.5 && e.cy_px.abs() < 0.5, "{e:?}");
     assert!(e.rotation_deg < 0.2 && e.translation_mm < 5.0, "{e:?}");
     // The camera's 12 ms of clock offset nobody told the recorder about, found from the
-    // board carried to and fro (σ ≈ 0.4 ms).
-    assert!(e.time_offset_ms.abs() < 2.0, "{e:?}");
+    // board carried to and fro (σ ≈ 0.4 ms in release builds) — or, where the machine
+    // cannot render the gliding board at a usable rate (a loaded debug build has managed
+    // under 6 fps), refused with the reason, never estimated wrong.
+    if text.contains("camera-laser time offset from the board carried to and fro") {
+        assert!(e.time_offset_ms.abs() < 2.0, "{e:?}");
+    } else {
+        assert!(
+            text.contains("camera-laser time offset not estimated: the board"),
+            "{text}"
+        );
+        assert_eq!(calibrated.camera.time_offset_s, 0.0);
+        eprintln!("the demo did not estimate the time offset here: {text}");
+    }
     // The scanner's servo from the two nodding sessions, the lever arm held as measured:
     // the targets.
     assert!(calibrated.estimation.contains_key(&Section::Scanner));

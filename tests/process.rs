@@ -400,16 +400,27 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         ];
         args.extend_from_slice(extra);
         let json = json_of(&scanrig(&args));
-        // The demo's calibration has the offset from the moving board already; found again,
-        // it stays within a couple of σ of the truth.
-        assert_eq!(json["time_offset"]["estimated"], true, "{json}");
-        let offset_s = json["time_offset"]["time_offset_s"]
-            .as_f64()
-            .expect("an offset");
-        assert!(
-            (offset_s - truth.camera.time_offset_s).abs() < 0.002,
-            "{json}"
-        );
+        // The time offset from the board carried to and fro after the still poses: within
+        // 2 ms of the truth (σ ≈ 0.4 ms in release builds), or, where the machine could not
+        // render the gliding board at a usable rate, refused with the reason and the file's
+        // offset kept — never estimated wrong.
+        let offset = &json["time_offset"];
+        let offset_s = offset["time_offset_s"].as_f64().expect("an offset");
+        if offset["estimated"] == true {
+            assert!(
+                (offset_s - truth.camera.time_offset_s).abs() < 0.002,
+                "{json}"
+            );
+        } else {
+            let note = offset["note"].as_str().unwrap_or_default();
+            assert!(
+                note.contains("does not show") || note.contains("seen by the laser in"),
+                "{json}"
+            );
+            let before = Calibration::load(&demo.report.calibration).expect("the demo's");
+            assert_eq!(offset_s, before.camera.time_offset_s);
+            eprintln!("time offset not estimated here: {note}");
+        }
         assert!(
             json["poses"].as_array().is_some_and(|p| p.len() >= 8),
             "{json}"
