@@ -22,7 +22,8 @@ use crate::sweep::Reconstruction;
 use super::board_frames::{self, BoardFrames, BoardFramesError, SeenFrame};
 
 /// Estimates the offset, if the board moved while the camera watched it: `None` when it
-/// never did (the data cannot show the offset), else the fit or why it failed.
+/// never did, or only jumped between still poses (the data cannot show the offset), else
+/// the fit or why it failed.
 pub fn estimate_time_offset(
     reader: &LogReader,
     seen: &BoardFrames,
@@ -40,6 +41,10 @@ pub fn estimate_time_offset(
     for (start_ns, end_ns) in windows {
         let frames = board_frames::look_for_board_between(reader, board.size, start_ns, end_ns)?;
         tracks.extend(board_tracks(&frames.frames, calibration, board));
+    }
+    // Only jumps between still poses (no stretch long enough to be motion): still poses.
+    if tracks.is_empty() {
+        return Ok(None);
     }
     let spans: Vec<(i64, i64)> = tracks
         .iter()
