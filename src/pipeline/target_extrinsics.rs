@@ -16,9 +16,9 @@ use crate::calib::target::{
     BoardView, Sides, TargetError, TargetFit, TargetFitOptions, fit_target_extrinsics,
 };
 use crate::calib::time_offset::{TimeOffsetError, TimeOffsetFit};
-use crate::calib::{Board, Correspondence, ExtrinsicsError, PnpOptions, solve_pnp};
+use crate::calib::{Board, Correspondence, ExtrinsicsError, PnpOptions, PoseFit, solve_pnp};
 use crate::log::LogReader;
-use crate::rig::{Calibration, Estimation, InputFile, pose_std_dev, rfc3339_utc};
+use crate::rig::{Calibration, CameraModel, Estimation, InputFile, pose_std_dev, rfc3339_utc};
 use crate::sweep::{SweepOptions, reconstruct};
 
 use super::board_frames::{self, BoardFrames, BoardFramesError, SeenFrame};
@@ -185,23 +185,12 @@ pub fn calibrate_target_with(
             continue;
         };
         let corners = middle.detection.corners_px.as_deref().unwrap_or_default();
-        let pairs: Vec<Correspondence> = options
-            .board
-            .object_points()
-            .iter()
-            .zip(corners)
-            .map(|(&[x, y], &pixel)| Correspondence {
-                point_m: [x, y, 0.0],
-                pixel,
-            })
-            .collect();
-        let pose =
-            solve_pnp(&pairs, &calibration.camera, &PnpOptions::default()).map_err(|source| {
-                TargetCalibError::BoardPose {
-                    frame: middle.name.clone(),
-                    source,
-                }
-            })?;
+        let pose = board_pose(&options.board, corners, &calibration.camera).map_err(|source| {
+            TargetCalibError::BoardPose {
+                frame: middle.name.clone(),
+                source,
+            }
+        })?;
         poses.push(PoseUse {
             sweep: cloud.index,
             frame: middle.name.clone(),
@@ -260,6 +249,24 @@ pub fn calibrate_target_with(
         frames_looked: seen.frames.len(),
         frames_with_board,
     })
+}
+
+/// T_cam←board from the board's detected inner corners (PnP through `camera`).
+pub(super) fn board_pose(
+    board: &Board,
+    corners_px: &[[f64; 2]],
+    camera: &CameraModel,
+) -> Result<PoseFit, ExtrinsicsError> {
+    let pairs: Vec<Correspondence> = board
+        .object_points()
+        .iter()
+        .zip(corners_px)
+        .map(|(&[x, y], &pixel)| Correspondence {
+            point_m: [x, y, 0.0],
+            pixel,
+        })
+        .collect();
+    solve_pnp(&pairs, camera, &PnpOptions::default())
 }
 
 /// The middle frame of `during` if there are at least two, all show the board, and its

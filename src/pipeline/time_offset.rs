@@ -10,11 +10,11 @@
 //! 3. The laser's returns during the tracks, each at its own time, and T_cam←rig from the
 //!    still poses go to the fit.
 
+use crate::calib::Board;
 use crate::calib::time_offset::{
     BoardTrack, MAX_FRAME_GAP_S, TimeOffsetError, TimeOffsetFit, TimeOffsetOptions, TimedReturn,
     fit_time_offset,
 };
-use crate::calib::{Board, Correspondence, PnpOptions, solve_pnp};
 use crate::log::LogReader;
 use crate::rig::{Calibration, RigToCamera};
 use crate::sweep::Reconstruction;
@@ -119,22 +119,13 @@ const MAX_BOARD_SPEED_M_PER_S: f64 = 1.5;
 /// faster than [`MAX_BOARD_SPEED_M_PER_S`]); tracks of fewer than [`MIN_TRACK_FRAMES`] are
 /// dropped.
 fn board_tracks(frames: &[SeenFrame], calibration: &Calibration, board: &Board) -> Vec<BoardTrack> {
-    let object = board.object_points();
     let mut tracks = Vec::new();
     let mut current = BoardTrack { frames: Vec::new() };
     let gap_ns = (MAX_FRAME_GAP_S * 1e9) as i64;
     for frame in frames {
         let host_ns = calibration.camera.host_ns(frame.stamp_ns);
         let pose = frame.detection.corners_px.as_ref().and_then(|corners| {
-            let pairs: Vec<Correspondence> = object
-                .iter()
-                .zip(corners)
-                .map(|(&[x, y], &pixel)| Correspondence {
-                    point_m: [x, y, 0.0],
-                    pixel,
-                })
-                .collect();
-            solve_pnp(&pairs, &calibration.camera, &PnpOptions::default()).ok()
+            super::target_extrinsics::board_pose(board, corners, &calibration.camera).ok()
         });
         let continues = current.frames.last().zip(pose.as_ref()).is_some_and(
             |(&(last_ns, last_pose), pose)| {
