@@ -30,6 +30,7 @@ fn replay(c: &mut Criterion) {
         seconds: 12.0,
         poll_hz: 100.0,
         sweep: None,
+        scene: None,
     });
     let reader = LogReader::open(&[&session.path]).expect("readable");
     let calibration = session.calibration(false);

@@ -183,15 +183,15 @@ fn calibration_sweep(truth: &TrueRig, seed: u64) -> OrganizedSweep {
     sweep
 }
 
-/// Box corners from the sweep, seeded by each true pixel's sight line through the *nominal*
+/// Box corners from the sweeps pooled, seeded by each true pixel's sight line through the *nominal*
 /// calibration (what a user has before calibrating): (extracted position, true position,
 /// true pixel) of the corners found.
 fn extracted_corners(
     truth: &TrueRig,
     corners: &[([f64; 3], [f64; 2])],
-    sweep: &OrganizedSweep,
+    sweeps: &[&OrganizedSweep],
 ) -> Vec<([f64; 3], [f64; 3], [f64; 2])> {
-    let points = calib::sweep_points(&[sweep]);
+    let returns = calib::Returns::of(sweeps);
     let nominal = Calibration {
         camera: truth.camera,
         ..Calibration::nominal()
@@ -201,7 +201,7 @@ fn extracted_corners(
         .iter()
         .filter_map(|&(true_m, pixel)| {
             let seed = CornerSeed::from_pixel(&camera, pixel)?;
-            match calib::extract_corner(&points, &seed, &CornerOptions::default()) {
+            match calib::extract_corner(&returns, &seed, &CornerOptions::default()) {
                 Ok(c) => Some((c.position_m, true_m, pixel)),
                 Err(e) => {
                     eprintln!("corner at {true_m:?} ({pixel:?}): {e}");
@@ -247,23 +247,29 @@ fn with_pixel_noise(pairs: &mut [Correspondence], seed: u64, sigma_px: f64) {
 #[test]
 fn pnp_on_box_corners_from_plane_intersections_beats_the_paper() {
     let (truth, corners) = scene_corners();
-    let sweep = calibration_sweep(&truth, 7);
-    let found = extracted_corners(&truth, &corners, &sweep);
+    // Three calibration sweeps, as a user records a still scene for a while (the CLI pools
+    // every sweep of the recording): more returns on each face, more scan lines ending at
+    // each side.
+    let sweeps: Vec<OrganizedSweep> = (7..10)
+        .map(|seed| calibration_sweep(&truth, seed))
+        .collect();
+    let found = extracted_corners(&truth, &corners, &sweeps.iter().collect::<Vec<_>>());
     let errors_mm: Vec<f64> = found
         .iter()
         .map(|(e, t, _)| 1000.0 * (Vector3::from(*e) - Vector3::from(*t)).norm())
         .collect();
     let good = errors_mm.iter().filter(|&&e| e < 15.0).count();
     eprintln!(
-        "{} corners both sensors see; {} extracted from one sweep ({} within 15 mm of the truth); \
-         3D errors mm: {:.1?}",
+        "{} corners both sensors see; {} extracted from {} sweeps ({} within 15 mm of the \
+         truth); 3D errors mm: {:.1?}",
         corners.len(),
         found.len(),
+        sweeps.len(),
         good,
         errors_mm
     );
-    assert!(found.len() >= 12, "{} corners extracted", found.len());
-    assert!(good >= 10, "{good} corners within 15 mm");
+    assert!(found.len() >= 24, "{} corners extracted", found.len());
+    assert!(good >= 20, "{good} corners within 15 mm");
     let mut pairs: Vec<Correspondence> = found
         .iter()
         .map(|&(p, _, pixel)| Correspondence { point_m: p, pixel })
@@ -304,7 +310,7 @@ fn pnp_on_box_corners_from_plane_intersections_beats_the_paper() {
         fit.quality.residuals
     );
     assert!(fit.quality.loo.mean < 2.5, "{:?}", fit.quality.loo);
-    assert!(fit.quality.errors_px.len() >= 10);
+    assert!(fit.quality.errors_px.len() >= 20);
     assert!(rot_err < 0.5, "rotation off by {rot_err}°");
     assert!(trans_err < 0.025, "translation off by {trans_err} m");
     // The reported uncertainty covers the actual error (3σ, per axis).
@@ -687,6 +693,7 @@ fn cli_finds_the_clicked_corners_in_a_recording() {
              step_deg = 2.0\nsettle_s = 0.2\nscans_per_step = 4"
                 .into(),
         ),
+        scene: None,
     });
     let dir = session.dir.path();
     let truth = session.truth.clone();

@@ -27,6 +27,7 @@ fn realistic(speed_deg_per_s: f64, seconds: f64) -> Session {
         seconds,
         poll_hz: POLL_HZ,
         sweep: Some(nodding(speed_deg_per_s)),
+        scene: None,
     })
 }
 
@@ -43,6 +44,7 @@ fn dev_record_sessions() {
             seconds: 9.0,
             poll_hz: POLL_HZ,
             sweep: Some(nodding(speed)),
+            scene: None,
         });
         std::fs::copy(&session.path, dir.join(format!("nod{speed:.0}.mcap"))).expect("copied");
         session
@@ -411,5 +413,92 @@ fn the_cli_writes_the_calibration_and_prints_json() {
     assert!(
         stderr.contains("nonexistent.mcap") && !stderr.contains("panicked"),
         "{stderr}"
+    );
+}
+
+/// Development: the two-speed fit in the default room with `$SCANRIG_DEV_VARIANT` added
+/// (comma-separated: `ceiling`, `cabinet`, `pillar`), errors and σ printed.
+#[test]
+#[ignore = "a development helper"]
+fn dev_scene_variants() {
+    use scanrig::sim::scene::{BoxShape, Paint, Plane, Pose, Scene, Shape, Surface};
+    let variant = std::env::var("SCANRIG_DEV_VARIANT").unwrap_or_default();
+    let mut scene = Scene {
+        schedule: None,
+        ..Scene::calibration_area()
+    };
+    let add = |scene: &mut Scene, name: &str, shape: Shape| {
+        scene.surfaces.push(Surface {
+            name: name.into(),
+            reflectivity: 0.8,
+            shape,
+        })
+    };
+    for v in variant.split(',') {
+        match v {
+            "ceiling" => add(
+                &mut scene,
+                "ceiling",
+                Shape::Plane(Plane {
+                    point_m: [0.0, 0.0, 1.9],
+                    normal: [0.0, 0.0, -1.0],
+                    paint: Paint::Color([220, 220, 220]),
+                }),
+            ),
+            "cabinet" => add(
+                &mut scene,
+                "cabinet",
+                Shape::Box(BoxShape {
+                    pose: Pose {
+                        position_m: [1.45, -0.2, 0.3],
+                        rpy_deg: [0.0, 0.0, 0.0],
+                    },
+                    size_m: [0.3, 0.5, 1.8],
+                    face_colors: [[150, 120, 90]; 6],
+                }),
+            ),
+            "pillar" => add(
+                &mut scene,
+                "pillar",
+                Shape::Box(BoxShape {
+                    pose: Pose {
+                        position_m: [1.2, 0.5, 0.3],
+                        rpy_deg: [0.0, 0.0, 30.0],
+                    },
+                    size_m: [0.4, 0.4, 1.8],
+                    face_colors: [[150, 150, 190]; 6],
+                }),
+            ),
+            _ => {}
+        }
+    }
+    let seconds: f64 = std::env::var("SCANRIG_DEV_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(12.0);
+    let ideal = std::env::var_os("SCANRIG_DEV_IDEAL").is_some();
+    let sessions: Vec<Session> = [30.0, 60.0]
+        .into_iter()
+        .map(|speed| {
+            record_session(&SessionConfig {
+                ideal,
+                seconds,
+                poll_hz: POLL_HZ,
+                sweep: Some(nodding(speed)),
+                scene: Some(scene.clone()),
+            })
+        })
+        .collect();
+    let readers: Vec<LogReader> = sessions
+        .iter()
+        .map(|s| LogReader::open(&[&s.path]).expect("readable"))
+        .collect();
+    let fit = calibrate_scanner(&readers, &ScannerMechanics::nominal(), &room_references())
+        .expect("calibrates");
+    let truth = sessions[0].calibration(ideal).scanner;
+    let e = errors(&fit, &truth);
+    eprintln!(
+        "variant {variant:?}: errors dx {:.2} mm, dz {:.2} mm, gain {:.3} %, zero {:.3} deg, lag {:.2} ms; σ {:?}",
+        e[0], e[1], e[2], e[3], e[4], fit.std_dev
     );
 }

@@ -29,6 +29,7 @@ fn session() -> &'static Session {
             seconds: 9.0,
             poll_hz: 1000.0,
             sweep: None,
+            scene: None,
         })
     })
 }
@@ -45,6 +46,7 @@ fn step_session() -> &'static Session {
                  step_deg = 4.0\nsettle_s = 0.1\nscans_per_step = 4"
                     .into(),
             ),
+            scene: None,
         })
     })
 }

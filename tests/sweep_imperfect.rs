@@ -19,6 +19,7 @@ fn session() -> &'static Session {
             seconds: 9.0,
             poll_hz: 100.0,
             sweep: None,
+            scene: None,
         })
     })
 }

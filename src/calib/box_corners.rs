@@ -5,7 +5,9 @@
 //! through the current (or nominal) calibration, which passes within centimetres of the true
 //! corner even when the extrinsics are off by a degree:
 //!
-//! 1. The patch: every laser point within [`CornerOptions::patch_radius_m`] of the seed.
+//! 1. The patch: every laser point within [`CornerOptions::patch_radius_m`] of an anchor,
+//!    a place where the sight line meets a surface ([`anchors`]: the near and far end of
+//!    each surface it passes, nearest first, the first that gives a corner winning).
 //! 2. Planes in the patch by sequential RANSAC (the URG's range noise, ≈ 1 % of range, is
 //!    far too large for local normals), each refined by least squares on its inliers.
 //! 3. Exclusive re-assignment: a point within the inlier band of two planes (the strip along
@@ -17,8 +19,12 @@
 //!    where extended planes happen to meet), and the one nearest the seed wins.
 //! 5. Failing that, two orthogonal faces and the end of one of them along their edge
 //!    ([`CornerKind::TwoPlanesAndEnd`]): with the laser and camera both near the boxes' top
-//!    height, the side of a box turned by 15–20° is nearly edge-on to the laser, so most of a
-//!    scene's corners show only a front face plus the top (or the floor).
+//!    height, the side of a box turned by 15–20° is nearly edge-on to the laser, so many of
+//!    a scene's corners show only a front face plus the top (or the floor). The end is
+//!    where the face's scan lines leave it, each half a beam step past its last return
+//!    ([`face_end_from_crossings`]): unbiased, and better with every sweep pooled. (Points
+//!    without their scan lines fall back to the outermost returns, biased inward by a
+//!    fraction of a step and outward by mixed returns: 2–4 cm seen on the virtual rig.)
 //!
 //! The sight line also gates the result: a corner more than
 //! [`CornerOptions::max_seed_angle_deg`] off it is not the one clicked (a box's back corner
@@ -126,7 +132,7 @@ impl Default for CornerOptions {
             patch_radius_m: 0.25,
             noise_floor_m: 0.010,
             noise_fraction: 0.010,
-            inlier_sigmas: 2.5,
+            inlier_sigmas: 2.0,
             min_plane_points: 25,
             max_planes: 6,
             ransac_iterations: 200,
@@ -235,12 +241,23 @@ pub enum CornerError {
     Inconsistent { spread_m: f64, max_m: f64 },
 }
 
-/// Where along the seed the corner is: for a ray, the nearest laser points within
-/// `anchor_radius_m` of it (their 2nd percentile along the ray, so a stray return in front
-/// does not decide) — the first surface the sight line meets, not what lies behind it.
-fn anchor(points: &[[f64; 3]], seed: &CornerSeed, options: &CornerOptions) -> Option<Vector3<f64>> {
+/// Returns along a sight line farther apart than this belong to different surfaces, m.
+const SURFACE_GAP_M: f64 = 0.10;
+/// Two anchors nearer than this are one, m.
+const SAME_ANCHOR_M: f64 = 0.05;
+/// Returns a surface along the sight line needs to be tried.
+const MIN_SURFACE_RETURNS: usize = 5;
+
+/// Where along the seed the corner may be. For a ray: the laser points within
+/// `anchor_radius_m` of it, grouped into the surfaces the sight line passes (gaps of more
+/// than [`SURFACE_GAP_M`] along it), each surface's near and far end (its 2nd and 98th
+/// percentile along the ray, so a stray return does not decide), nearest first. The first
+/// surface is usually the corner; but the sight line to a box's back corner skims its top
+/// face from the front edge on, a few centimetres above it, so the corner is that surface's
+/// far end, and a front face the line passes beside is not where the corner is at all.
+fn anchors(points: &[[f64; 3]], seed: &CornerSeed, options: &CornerOptions) -> Vec<Vector3<f64>> {
     match *seed {
-        CornerSeed::Point(p) => Some(Vector3::from(p)),
+        CornerSeed::Point(p) => vec![Vector3::from(p)],
         CornerSeed::Ray {
             origin_m,
             direction,
@@ -252,25 +269,86 @@ fn anchor(points: &[[f64; 3]], seed: &CornerSeed, options: &CornerOptions) -> Op
                 .map(|&p| (Vector3::from(p) - o).dot(&d))
                 .filter(|&s| s > 0.0)
                 .collect();
-            if along.is_empty() {
-                return None;
-            }
             along.sort_by(f64::total_cmp);
-            let s = along[along.len() / 50];
-            Some(o + s * d)
+            let mut anchors: Vec<f64> = Vec::new();
+            let mut push = |s: f64| {
+                if anchors.last().is_none_or(|&a| s - a > SAME_ANCHOR_M) {
+                    anchors.push(s);
+                }
+            };
+            for surface in along.chunk_by(|a, b| b - a <= SURFACE_GAP_M) {
+                if surface.len() >= MIN_SURFACE_RETURNS {
+                    let last = surface.len() - 1;
+                    push(surface[last / 50]);
+                    push(surface[last - last / 50]);
+                }
+            }
+            anchors.into_iter().map(|s| o + s * d).collect()
         }
     }
 }
 
-/// Every return of `sweeps`, pooled (rig frame, m): planes fitted to several sweeps of a still
-/// scene average their noise down.
-pub fn sweep_points(sweeps: &[&OrganizedSweep]) -> Vec<[f64; 3]> {
-    sweeps
-        .iter()
-        .flat_map(|s| s.points_m.iter())
-        .filter(|p| p.iter().all(|v| v.is_finite()))
-        .map(|p| p.map(f64::from))
-        .collect()
+/// Laser returns to find corners in (rig frame, m), with where the scanner took each when
+/// known — its sweep, scan line and step — so a face's end can be found scan line by scan
+/// line ([`face_end_from_crossings`]).
+#[derive(Debug, Clone, Default)]
+pub struct Returns<'a> {
+    points: Vec<[f64; 3]>,
+    /// Per point: (sweep, row, column) in `sweeps`; empty when the points came unordered.
+    cells: Vec<(usize, usize, usize)>,
+    sweeps: Vec<&'a OrganizedSweep>,
+}
+
+impl<'a> Returns<'a> {
+    /// Every return of `sweeps`, pooled: planes fitted to several sweeps of a still scene
+    /// average their noise down.
+    pub fn of(sweeps: &[&'a OrganizedSweep]) -> Self {
+        let mut returns = Returns {
+            sweeps: sweeps.to_vec(),
+            ..Returns::default()
+        };
+        for (k, sweep) in sweeps.iter().enumerate() {
+            for (i, p) in sweep.points_m.iter().enumerate() {
+                if p.iter().all(|v| v.is_finite()) && sweep.width > 0 {
+                    returns.points.push(p.map(f64::from));
+                    returns.cells.push((k, i / sweep.width, i % sweep.width));
+                }
+            }
+        }
+        returns
+    }
+
+    /// Points without their scan lines (faces then end at their outermost returns).
+    pub fn unordered(points: Vec<[f64; 3]>) -> Self {
+        Returns {
+            points,
+            ..Returns::default()
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// The point at `(row, column)` of sweep `sweep`, if the grid has that cell and a return
+    /// there: `None` outside the grid, `Some(None)` for a step without a return.
+    fn at(&self, sweep: usize, row: isize, column: isize) -> Option<Option<Vector3<f64>>> {
+        let s = self.sweeps.get(sweep)?;
+        let (row, column) = (usize::try_from(row).ok()?, usize::try_from(column).ok()?);
+        if column >= s.width {
+            return None;
+        }
+        let p = s.points_m.get(row * s.width + column)?;
+        Some(
+            p.iter()
+                .all(|v| v.is_finite())
+                .then(|| Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))),
+        )
+    }
 }
 
 /// How far apart the corners found in single sweeps may be for [`extract_corner_verified`]
@@ -284,16 +362,15 @@ pub const MAX_SWEEP_SPREAD_M: f64 = 0.05;
 /// [`MAX_SWEEP_SPREAD_M`], so a corner whose planes are not really seen (or a box that
 /// moved) is rejected instead of entering the fit.
 pub fn extract_corner_verified(
-    sweeps: &[Vec<[f64; 3]>],
+    sweeps: &[&OrganizedSweep],
     seed: &CornerSeed,
     options: &CornerOptions,
 ) -> Result<ExtractedCorner, CornerError> {
-    let pooled: Vec<[f64; 3]> = sweeps.iter().flatten().copied().collect();
-    let corner = extract_corner(&pooled, seed, options)?;
+    let corner = extract_corner(&Returns::of(sweeps), seed, options)?;
     if sweeps.len() >= 2 {
         let singles: Vec<Vector3<f64>> = sweeps
             .iter()
-            .filter_map(|s| extract_corner(s, seed, options).ok())
+            .filter_map(|s| extract_corner(&Returns::of(&[*s]), seed, options).ok())
             .map(|c| Vector3::from(c.position_m))
             .collect();
         let spread_m = singles
@@ -310,24 +387,43 @@ pub fn extract_corner_verified(
     Ok(corner)
 }
 
-/// Finds the box corner nearest `seed` in `points` (see the module docs).
+/// Finds the box corner nearest `seed` in `points` (see the module docs): the one found
+/// around the nearest of its anchors ([`anchors`]) that gives one — the camera sees the
+/// corner, so it is the first along the sight line, and the room's corners behind it line
+/// up with it as well; failing all, why the nearest anchor gave none.
 pub fn extract_corner(
-    points: &[[f64; 3]],
+    returns: &Returns,
     seed: &CornerSeed,
     options: &CornerOptions,
 ) -> Result<ExtractedCorner, CornerError> {
-    let Some(anchor) = anchor(points, seed, options) else {
-        return Err(CornerError::TooFewPoints {
-            found: 0,
-            needed: 3 * options.min_plane_points,
-            radius_m: options.anchor_radius_m,
-        });
-    };
-    let patch: Vec<[f64; 3]> = points
-        .iter()
-        .copied()
-        .filter(|&p| (Vector3::from(p) - anchor).norm() <= options.patch_radius_m)
+    let mut first_error = None;
+    for anchor in anchors(&returns.points, seed, options) {
+        match corner_near(returns, anchor, seed, options) {
+            Ok(corner) => return Ok(corner),
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    Err(first_error.unwrap_or(CornerError::TooFewPoints {
+        found: 0,
+        needed: 3 * options.min_plane_points,
+        radius_m: options.anchor_radius_m,
+    }))
+}
+
+/// The corner nearest `seed` among the faces around `anchor`.
+fn corner_near(
+    returns: &Returns,
+    anchor: Vector3<f64>,
+    seed: &CornerSeed,
+    options: &CornerOptions,
+) -> Result<ExtractedCorner, CornerError> {
+    // Indices into `returns` of the patch's points.
+    let in_patch: Vec<usize> = (0..returns.len())
+        .filter(|&i| (Vector3::from(returns.points[i]) - anchor).norm() <= options.patch_radius_m)
         .collect();
+    let patch: Vec<[f64; 3]> = in_patch.iter().map(|&i| returns.points[i]).collect();
     let needed = 3 * options.min_plane_points;
     if patch.len() < needed {
         return Err(CornerError::TooFewPoints {
@@ -430,7 +526,8 @@ pub fn extract_corner(
                 continue;
             };
             let foot = inverse * Vector3::new(a.plane.offset_m, b.plane.offset_m, e.dot(&anchor));
-            let mut ends = Vec::new();
+            // Each face's end on the anchor's side, with its variance along the edge.
+            let mut ends: Vec<(f64, f64)> = Vec::new();
             for s in [a, b] {
                 let mut along: Vec<f64> = s
                     .members
@@ -443,21 +540,49 @@ pub fn extract_corner(
                 along.sort_by(f64::total_cmp);
                 // The end on the anchor's side (the anchor is at 0 along the edge); the third
                 // outermost return, so that one stray point does not decide.
-                let end = if along[along.len() / 2] < 0.0 {
+                let outward = if along[along.len() / 2] < 0.0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+                let outermost = if outward > 0.0 {
                     along[along.len() - 3]
                 } else {
                     along[2]
                 };
-                let at = foot + end * e;
+                let at = foot + outermost * e;
                 // A face that reaches the patch's rim (the floor) does not end here.
-                if anchor_distance([at[0], at[1], at[2]]) < options.patch_radius_m - 0.03 {
-                    ends.push(end);
+                if anchor_distance([at[0], at[1], at[2]]) >= options.patch_radius_m - 0.03 {
+                    continue;
                 }
+                let members: Vec<usize> = s.members.iter().map(|&k| in_patch[k]).collect();
+                let face = FaceEnd {
+                    plane: &s.plane,
+                    foot,
+                    edge: e * outward,
+                    near_m: outermost * outward,
+                    band_m: band,
+                };
+                ends.push(
+                    face_end_from_crossings(returns, &members, &face)
+                        .map(|(end, sd)| (end * outward, sd * sd))
+                        .unwrap_or_else(|| {
+                            // Without scan lines: a fraction of the beam spacing (0.35° at
+                            // the corner's range), a conservative allowance for the
+                            // outermost return's inset and mixed returns.
+                            (
+                                outermost,
+                                (0.3 * at.norm() * 0.352_f64.to_radians()).powi(2),
+                            )
+                        }),
+                );
             }
             if ends.is_empty() {
                 continue;
             }
-            let end = ends.iter().sum::<f64>() / ends.len() as f64;
+            // Inverse-variance mean of the faces' ends.
+            let weight: f64 = ends.iter().map(|(_, v)| 1.0 / v).sum();
+            let end = ends.iter().map(|(x, v)| x / v).sum::<f64>() / weight;
             let x = foot + end * e;
             let position_m = [x[0], x[1], x[2]];
             let distance = seed.distance_m(position_m);
@@ -466,15 +591,11 @@ pub fn extract_corner(
             {
                 continue;
             }
-            // Across the edge: the two planes' offsets; along it: a fraction of the beam
-            // spacing (0.35° at the corner's range), a conservative allowance for the
-            // outermost return's inset and mixed returns.
-            let range = x.norm();
-            let along_sd = 0.3 * range * 0.352_f64.to_radians();
+            // Across the edge: the two planes' offsets; along it: the end's.
             let va = a.plane.variance_at_m2(position_m);
             let vb = b.plane.variance_at_m2(position_m);
             let cov = inverse
-                * Matrix3::from_diagonal(&Vector3::new(va, vb, along_sd.powi(2)))
+                * Matrix3::from_diagonal(&Vector3::new(va, vb, 1.0 / weight))
                 * inverse.transpose();
             best = Some(ExtractedCorner {
                 position_m,
@@ -489,6 +610,103 @@ pub fn extract_corner(
         planes: planes.len(),
         max_m: options.max_seed_distance_m,
     })
+}
+
+/// A face whose end along an edge is sought: its plane, the edge's foot near the anchor,
+/// the edge direction pointing outward (towards the end) and the outermost return's place
+/// along it (m from the foot), and the inlier band.
+struct FaceEnd<'p> {
+    plane: &'p FittedPlane,
+    foot: Vector3<f64>,
+    edge: Vector3<f64>,
+    near_m: f64,
+    band_m: f64,
+}
+
+/// Crossings farther than this from the outermost return are other boundaries, m.
+const CROSSING_REACH_M: f64 = 0.05;
+/// Crossings a face's end needs.
+const MIN_CROSSINGS: usize = 3;
+
+/// Where a face ends along its edge, found scan line by scan line: every return of the face
+/// whose next beam — along its scan line or across scan lines — misses the face (no return,
+/// or one behind the face's plane) while the beam before it is on the face puts the boundary
+/// half a step past it. The step is taken on the plane between the two beams' sight lines
+/// (from the rig's origin, close enough to the laser's for a half step), so the range noise
+/// does not enter, and the crossing's error is uniform over one step: σ = |step·edge|/√12.
+/// A crossing counts when its step runs along the edge (it crosses the boundary sought, not
+/// the face's sides) and lies within [`CROSSING_REACH_M`] of the outermost return; the end
+/// is their median-centred mean (m along the edge, outward) with its σ. `None` without
+/// scan lines or with fewer than [`MIN_CROSSINGS`].
+fn face_end_from_crossings(
+    returns: &Returns,
+    members: &[usize],
+    face: &FaceEnd,
+) -> Option<(f64, f64)> {
+    if returns.cells.is_empty() {
+        return None;
+    }
+    let n = Vector3::from(face.plane.normal);
+    let on_plane = |p: Vector3<f64>| -> Option<Vector3<f64>> {
+        let d = p.normalize();
+        let cos = n.dot(&d);
+        (cos.abs() > 0.1).then(|| d * (face.plane.offset_m / cos))
+    };
+    let cells: std::collections::HashSet<(usize, usize, usize)> =
+        members.iter().map(|&i| returns.cells[i]).collect();
+    let member = |s: usize, r: isize, c: isize| {
+        usize::try_from(r)
+            .ok()
+            .zip(usize::try_from(c).ok())
+            .is_some_and(|(r, c)| cells.contains(&(s, r, c)))
+    };
+    let mut crossings: Vec<(f64, f64)> = Vec::new();
+    for &i in members {
+        let (s, row, column) = returns.cells[i];
+        let (row, column) = (row as isize, column as isize);
+        for (dr, dc) in [(0, 1), (0, -1), (1, 0), (-1, 0)] {
+            if !member(s, row - dr, column - dc) || member(s, row + dr, column + dc) {
+                continue;
+            }
+            let missed = match returns.at(s, row + dr, column + dc) {
+                None => continue,
+                Some(None) => true,
+                Some(Some(next)) => {
+                    on_plane(next).is_some_and(|hit| next.norm() > hit.norm() + face.band_m)
+                }
+            };
+            let previous = returns.at(s, row - dr, column - dc).flatten();
+            let (Some(this), Some(previous)) = (
+                on_plane(Vector3::from(returns.points[i])),
+                previous.and_then(on_plane),
+            ) else {
+                continue;
+            };
+            let step = this - previous;
+            let along_step = step.dot(&face.edge);
+            if !missed || along_step < 0.5 * step.norm() {
+                continue;
+            }
+            let crossing = (this + 0.5 * step - face.foot).dot(&face.edge);
+            if (crossing - face.near_m).abs() <= CROSSING_REACH_M {
+                crossings.push((crossing, along_step));
+            }
+        }
+    }
+    if crossings.len() < MIN_CROSSINGS {
+        return None;
+    }
+    crossings.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let median = crossings[crossings.len() / 2].0;
+    let widest = crossings.iter().map(|c| c.1).fold(0.0, f64::max);
+    let kept: Vec<&(f64, f64)> = crossings
+        .iter()
+        .filter(|c| (c.0 - median).abs() <= widest)
+        .collect();
+    let k = kept.len() as f64;
+    let end = kept.iter().map(|c| c.0).sum::<f64>() / k;
+    let variance = kept.iter().map(|c| c.1 * c.1 / 12.0).sum::<f64>() / (k * k);
+    Some((end, variance.sqrt()))
 }
 
 /// Whether a corner `distance` from the seed is near enough to it.
@@ -804,8 +1022,12 @@ mod tests {
                 [d[0], d[1], d[2]]
             },
         };
-        let corner =
-            extract_corner(&corner_cloud(c), &seed, &CornerOptions::default()).expect("corner");
+        let corner = extract_corner(
+            &Returns::unordered(corner_cloud(c)),
+            &seed,
+            &CornerOptions::default(),
+        )
+        .expect("corner");
         let err = (Vector3::from(corner.position_m) - Vector3::from(c)).norm();
         assert!(err < 2e-3, "{:?} vs {c:?}", corner.position_m);
         assert!(corner.std_dev_m() > 0.0 && corner.std_dev_m() < 0.01);
@@ -819,8 +1041,12 @@ mod tests {
             .into_iter()
             .filter(|p| p[2] < c[2] - 0.006)
             .collect();
-        let corner =
-            extract_corner(&pts, &CornerSeed::Point(c), &CornerOptions::default()).expect("two");
+        let corner = extract_corner(
+            &Returns::unordered(pts.clone()),
+            &CornerSeed::Point(c),
+            &CornerOptions::default(),
+        )
+        .expect("two");
         assert_eq!(corner.kind, CornerKind::TwoPlanesAndEnd, "{corner:?}");
         let err = (Vector3::from(corner.position_m) - Vector3::from(c)).norm();
         assert!(err < 0.015, "{:?}", corner.position_m);
@@ -833,8 +1059,12 @@ mod tests {
             .into_iter()
             .filter(|p| (p[0] - c[0]).abs() < 0.01)
             .collect();
-        let e = extract_corner(&pts, &CornerSeed::Point(c), &CornerOptions::default())
-            .expect_err("one face");
+        let e = extract_corner(
+            &Returns::unordered(pts.clone()),
+            &CornerSeed::Point(c),
+            &CornerOptions::default(),
+        )
+        .expect_err("one face");
         assert!(
             matches!(
                 e,
@@ -842,8 +1072,12 @@ mod tests {
             ),
             "{e}"
         );
-        let e = extract_corner(&[], &CornerSeed::Point(c), &CornerOptions::default())
-            .expect_err("empty");
+        let e = extract_corner(
+            &Returns::default(),
+            &CornerSeed::Point(c),
+            &CornerOptions::default(),
+        )
+        .expect_err("empty");
         assert!(
             matches!(e, CornerError::TooFewPoints { found: 0, .. }),
             "{e}"

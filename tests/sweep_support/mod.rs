@@ -25,6 +25,8 @@ pub struct SessionConfig {
     pub poll_hz: f64,
     /// Replaces the `[sweep]` table of `tools/rig.sim.toml` when given (its body).
     pub sweep: Option<String>,
+    /// The scene (still); `None`: the default scene with its checkerboard parked.
+    pub scene: Option<Scene>,
 }
 
 /// A recording and what the simulator knew while making it.
@@ -61,10 +63,10 @@ pub fn record_session(config: &SessionConfig) -> Session {
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = tempfile::tempdir().expect("temp dir");
-    let scene = Scene {
+    let scene = config.scene.clone().unwrap_or_else(|| Scene {
         schedule: None,
         ..Scene::calibration_area()
-    };
+    });
     let rig = VirtualRig::start(RigSimConfig {
         scene: scene.clone(),
         ideal: config.ideal,

@@ -533,8 +533,7 @@ fn corner_pairs(
     )?;
     let clouds: Vec<&crate::sweep::OrganizedSweep> =
         reconstruction.sweeps.iter().map(|s| &s.cloud).collect();
-    let per_sweep: Vec<Vec<[f64; 3]>> = clouds.iter().map(|c| calib::sweep_points(&[*c])).collect();
-    if per_sweep.iter().all(Vec::is_empty) {
+    if calib::Returns::of(&clouds).is_empty() {
         bail!("the recording has no laser points in any sweep");
     }
     let camera = RigCamera::from_calibration(&calibration);
@@ -545,7 +544,7 @@ fn corner_pairs(
             eprintln!("corner {i} at {pixel:?}: outside the lens model, skipped");
             continue;
         };
-        match calib::extract_corner_verified(&per_sweep, &seed, &options) {
+        match calib::extract_corner_verified(&clouds, &seed, &options) {
             Ok(corner) => {
                 let duplicate = pairs.iter().position(|p| {
                     let d: f64 = (0..3)

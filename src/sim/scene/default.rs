@@ -5,9 +5,13 @@
 //!
 //! Layout (rig frame, metres): the tilt axis is 0.60 m above the floor (floor at z = −0.60),
 //! the back wall 3.60 m ahead, side walls 2.20 m to either side; nothing behind the rig, so
-//! backward beams see only the side walls or nothing. Seven boxes 0.25–0.55 m tall stand
-//! 1.8–3.1 m ahead within ±30° of the camera axis, so their top faces lie below the camera
-//! (0.70 m above the floor) and the laser (≈ 0.6 m) and their corners are seen by both.
+//! backward beams see only the side walls or nothing. Seven boxes 0.25–0.40 m tall stand
+//! 1.8–3.1 m ahead within ±30° of the camera axis, so their top faces lie 0.2–0.35 m below
+//! the camera (0.70 m above the floor) and the laser (≈ 0.6 m), and each is turned by 20–45°
+//! against its line of sight, so both its front faces are seen: their corners with the floor
+//! and the top are three faces meeting, as box corners for calibration should be. (Taller
+//! boxes turned square to the rig showed the laser one face and a grazing top: 14 of 35
+//! visible corners came out of a sweep, 11 of them right.)
 
 use super::{
     BoxShape, Checkerboard, Paint, Plane, Pose, Rectangle, Rgb, Scene, ScheduledPose, Shape, Stand,
@@ -37,13 +41,13 @@ pub const SCHEDULE_START_S: f64 = 8.0;
 
 /// Boxes on the floor: (name, centre x, centre y, size x/y/z, yaw in degrees).
 const BOXES: [(&str, f64, f64, [f64; 3], f64); 7] = [
-    ("box-a", 1.90, 0.55, [0.40, 0.50, 0.45], 15.0),
-    ("box-b", 2.05, -0.45, [0.50, 0.40, 0.35], -20.0),
-    ("box-c", 2.70, 0.05, [0.45, 0.45, 0.55], 30.0),
-    ("box-d", 2.90, 1.20, [0.40, 0.60, 0.30], -10.0),
-    ("box-e", 3.00, -1.25, [0.60, 0.40, 0.40], 25.0),
-    ("box-f", 2.40, 1.60, [0.35, 0.35, 0.25], 40.0),
-    ("box-g", 2.35, -1.05, [0.30, 0.30, 0.50], -35.0),
+    ("box-a", 1.90, 0.55, [0.40, 0.50, 0.35], -29.0),
+    ("box-b", 2.05, -0.45, [0.50, 0.40, 0.30], 33.0),
+    ("box-c", 2.70, 0.05, [0.45, 0.45, 0.40], -44.0),
+    ("box-d", 2.90, 1.20, [0.40, 0.60, 0.30], -23.0),
+    ("box-e", 3.00, -1.25, [0.60, 0.40, 0.35], 22.0),
+    ("box-f", 2.40, 1.60, [0.35, 0.35, 0.25], -11.0),
+    ("box-g", 2.35, -1.05, [0.30, 0.30, 0.35], 21.0),
 ];
 
 impl Scene {
