@@ -320,22 +320,16 @@ fn board_points(
 
 /// A board pose as parameters: rotation vector (board → camera), translation.
 fn pose_params(pose: &RigidTransform) -> [f64; 6] {
-    let r = pose.rotation_matrix();
-    let w = Rotation3::from_matrix(&nalgebra::Matrix3::from_fn(|i, j| r[i][j])).scaled_axis();
+    let w = pose.rotation().scaled_axis();
     let t = pose.translation_m;
     [w[0], w[1], w[2], t[0], t[1], t[2]]
 }
 
 fn pose_from_params(p: &[f64]) -> RigidTransform {
-    RigidTransform::from_rotation_matrix(
-        &rows(&Rotation3::new(Vector3::new(p[0], p[1], p[2]))),
+    RigidTransform::from_rotation(
+        &Rotation3::new(Vector3::new(p[0], p[1], p[2])),
         [p[3], p[4], p[5]],
     )
-}
-
-fn rows(r: &Rotation3<f64>) -> [[f64; 3]; 3] {
-    let m = r.matrix();
-    std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]))
 }
 
 /// The residuals' units: each group is divided by its own, so that each weighs by what it
@@ -487,13 +481,10 @@ impl TargetProblem {
 
     /// The estimate for parameters `[ω, δt, …]`.
     fn transform(&self, params: &[f64]) -> RigToCamera {
-        let r0 = self.start.rotation_matrix();
-        let r0 = nalgebra::Matrix3::from_fn(|i, j| r0[i][j]);
         let delta = Rotation3::from_scaled_axis(Vector3::new(params[0], params[1], params[2]));
-        let r = Rotation3::from_matrix_unchecked(delta.matrix() * r0);
         let t0 = self.start.translation_m;
-        RigidTransform::from_rotation_matrix(
-            &rows(&r),
+        RigidTransform::from_rotation(
+            &(delta * self.start.rotation()),
             [t0[0] + params[3], t0[1] + params[4], t0[2] + params[5]],
         )
     }
@@ -1023,11 +1014,7 @@ mod tests {
                 .collect();
             let fit = fit_target_extrinsics(&BOARD, &views, &truth, &TargetFitOptions::default())
                 .expect("fits");
-            let r_fit = fit.camera_from_rig.rotation_matrix();
-            let r_truth = truth.rotation_matrix();
-            let m = |r: [[f64; 3]; 3]| nalgebra::Matrix3::from_fn(|i, j| r[i][j]);
-            let delta = Rotation3::from_matrix(&(m(r_fit) * m(r_truth).transpose()));
-            let w = delta.scaled_axis();
+            let w = (fit.camera_from_rig.rotation() * truth.rotation().inverse()).scaled_axis();
             for axis in 0..3 {
                 let rotation = w[axis].to_degrees() / fit.rotation_std_deg[axis];
                 let translation = (fit.camera_from_rig.translation_m[axis]

@@ -261,9 +261,7 @@ fn interpolate(frames: &[(i64, RigidTransform)], i: usize, u: f64) -> RigidTrans
         + m1 * (h * (s3 - 2.0 * s2 + u))
         + p2 * (3.0 * s2 - 2.0 * s3)
         + m2 * (h * (s3 - s2));
-    let m = r.to_rotation_matrix();
-    let rows = std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]));
-    RigidTransform::from_rotation_matrix(&rows, [t[0], t[1], t[2]])
+    RigidTransform::from_rotation(&r.to_rotation_matrix(), [t[0], t[1], t[2]])
 }
 
 impl OffsetProblem<'_> {
@@ -361,9 +359,7 @@ mod tests {
     fn pose_at(t_s: f64, amplitude_m: f64) -> RigidTransform {
         let distance = 1.4 + amplitude_m * (std::f64::consts::TAU * t_s / 3.0).sin();
         let lean = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), 20f64.to_radians());
-        let m = lean.matrix();
-        let rows = std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]));
-        RigidTransform::from_rotation_matrix(&rows, [-0.21, -0.12, distance])
+        RigidTransform::from_rotation(&lean, [-0.21, -0.12, distance])
     }
 
     /// Frames every 1/30 s for 6 s stamped `late_s` late; scans every 25 ms, each beam at its

@@ -115,6 +115,19 @@ impl RigidTransform {
         ]
     }
 
+    /// The rotation as nalgebra's, for solvers that parametrise it.
+    pub fn rotation(&self) -> nalgebra::Rotation3<f64> {
+        let r = self.rotation_matrix();
+        nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_fn(|i, j| r[i][j]))
+    }
+
+    /// Builds a transform from nalgebra's rotation (a solver's) and a translation.
+    pub fn from_rotation(r: &nalgebra::Rotation3<f64>, translation_m: [f64; 3]) -> Self {
+        let m = r.matrix();
+        let rows = std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]));
+        Self::from_rotation_matrix(&rows, translation_m)
+    }
+
     /// Maps a point from the source frame to the target frame: R·p + t.
     pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
         let rp = mat_vec(&self.rotation_matrix(), p);
