@@ -21,7 +21,7 @@ use scanrig::camera::PixelEncoding;
 use scanrig::geometry::RigCamera;
 use scanrig::sim::camera::{SimCamera, SimCameraConfig};
 use scanrig::sim::rig::TrueRig;
-use scanrig::sim::scene::{Pose, Scene, ScheduledPose, calibration_schedule};
+use scanrig::sim::scene::{Scene, intrinsics_schedule};
 
 const BOARD: Board = Board {
     size: BoardSize { cols: 8, rows: 6 },
@@ -30,23 +30,7 @@ const BOARD: Board = Board {
 
 /// The 20 poses of tests/calib_intrinsics.rs, rendered with realistic noise into `dir`.
 fn render_views(dir: &Path) -> Vec<PathBuf> {
-    let mut schedule = calibration_schedule("board", 10.0);
-    schedule.poses[9].pose.position_m[2] += 0.12;
-    for (x, y, z, lean_deg, turn_deg) in [
-        (1.05, 0.22, 0.22, 20.0, -30.0),
-        (1.05, -0.22, 0.22, -20.0, 30.0),
-        (1.10, 0.22, -0.08, -25.0, -20.0),
-        (1.10, -0.22, -0.08, 25.0, 20.0),
-    ] {
-        schedule.poses.push(ScheduledPose {
-            dwell_s: 5.0,
-            pose: Pose {
-                position_m: [x, y, z],
-                rpy_deg: [90.0 - lean_deg, 0.0, -90.0 + turn_deg],
-            },
-            move_s: 0.0,
-        });
-    }
+    let schedule = intrinsics_schedule("board", 10.0);
     let mut scene = Scene::calibration_area();
     scene.schedule = Some(schedule.clone());
     let mut config = SimCameraConfig::new(RigCamera::from_calibration(

@@ -17,7 +17,7 @@ use scanrig::geometry::RigCamera;
 use scanrig::rig::CameraModel;
 use scanrig::sim::camera::{SimCamera, SimCameraConfig};
 use scanrig::sim::rig::TrueRig;
-use scanrig::sim::scene::{Pose, Scene, ScheduledPose, Shape, calibration_schedule};
+use scanrig::sim::scene::{Scene, Shape, intrinsics_schedule};
 
 /// One rendered view: the image (mono, row-major) and where the truth projects the corners.
 struct Rendered {
@@ -25,32 +25,6 @@ struct Rendered {
     height: u32,
     gray: Vec<u8>,
     truth_px: Vec<[f64; 2]>,
-}
-
-/// The 16 poses of the default schedule plus 4 that put the board into the image's corners,
-/// where distortion is strongest.
-fn schedule_20() -> scanrig::sim::scene::TargetSchedule {
-    let mut schedule = calibration_schedule("board", 10.0);
-    // In pose 9 a box hides the board's lower corner from the camera (the detector rightly
-    // finds no full grid there): lift the board clear of it.
-    schedule.poses[9].pose.position_m[2] += 0.12;
-    // (distance ahead, offset left, height, lean back °, turn left °), as the default's.
-    for (x, y, z, lean_deg, turn_deg) in [
-        (1.05, 0.22, 0.22, 20.0, -30.0),
-        (1.05, -0.22, 0.22, -20.0, 30.0),
-        (1.10, 0.22, -0.08, -25.0, -20.0),
-        (1.10, -0.22, -0.08, 25.0, 20.0),
-    ] {
-        schedule.poses.push(ScheduledPose {
-            dwell_s: 5.0,
-            pose: Pose {
-                position_m: [x, y, z],
-                rpy_deg: [90.0 - lean_deg, 0.0, -90.0 + turn_deg],
-            },
-            move_s: 0.0,
-        });
-    }
-    schedule
 }
 
 fn true_camera() -> RigCamera {
@@ -62,7 +36,7 @@ fn views() -> &'static [Rendered] {
     static VIEWS: OnceLock<Vec<Rendered>> = OnceLock::new();
     VIEWS.get_or_init(|| {
         let mut scene = Scene::calibration_area();
-        let schedule = schedule_20();
+        let schedule = intrinsics_schedule("board", 10.0);
         scene.schedule = Some(schedule.clone());
         let camera = true_camera();
         let mut config = SimCameraConfig::new(camera);

@@ -195,16 +195,42 @@ pub fn calibration_schedule(target: &str, start_s: f64) -> TargetSchedule {
         start_s,
         poses: POSES
             .iter()
-            .map(|&(x, y, z, lean_deg, turn_deg)| ScheduledPose {
-                dwell_s: 5.0,
-                pose: Pose {
-                    position_m: [x, y, z],
-                    // From facing the rig: roll 90° − lean tilts the front up, yaw turns it.
-                    rpy_deg: [90.0 - lean_deg, 0.0, -90.0 + turn_deg],
-                },
-                move_s: 0.0,
-            })
+            .map(|&(x, y, z, lean_deg, turn_deg)| still_board([x, y, z], lean_deg, turn_deg))
             .collect(),
+    }
+}
+
+/// [`calibration_schedule`] plus four poses that put the board into the image's corners,
+/// where distortion is strongest: the 20 views the intrinsics are tested and benchmarked
+/// on. Pose 9 is lifted by 12 cm, clear of the boxes for the whole board.
+pub fn intrinsics_schedule(target: &str, start_s: f64) -> TargetSchedule {
+    let mut schedule = calibration_schedule(target, start_s);
+    schedule.poses[9].pose.position_m[2] += 0.12;
+    // (distance ahead, offset left, height, lean back °, turn left °), as the default's.
+    for (x, y, z, lean_deg, turn_deg) in [
+        (1.05, 0.22, 0.22, 20.0, -30.0),
+        (1.05, -0.22, 0.22, -20.0, 30.0),
+        (1.10, 0.22, -0.08, -25.0, -20.0),
+        (1.10, -0.22, -0.08, 25.0, 20.0),
+    ] {
+        schedule
+            .poses
+            .push(still_board([x, y, z], lean_deg, turn_deg));
+    }
+    schedule
+}
+
+/// The board standing still for 5 s at `position_m`, leaning back by `lean_deg` and turned
+/// left by `turn_deg` from facing the rig.
+fn still_board(position_m: [f64; 3], lean_deg: f64, turn_deg: f64) -> ScheduledPose {
+    ScheduledPose {
+        dwell_s: 5.0,
+        pose: Pose {
+            position_m,
+            // From facing the rig: roll 90° − lean tilts the front up, yaw turns it.
+            rpy_deg: [90.0 - lean_deg, 0.0, -90.0 + turn_deg],
+        },
+        move_s: 0.0,
     }
 }
 

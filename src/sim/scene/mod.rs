@@ -42,7 +42,7 @@ mod trace;
 mod truth;
 mod visibility;
 
-pub use default::{FLOOR_Z_M, SCHEDULE_START_S, calibration_schedule};
+pub use default::{FLOOR_Z_M, SCHEDULE_START_S, calibration_schedule, intrinsics_schedule};
 pub use error::{SceneError, SceneErrorKind};
 pub use file::SCENE_FORMAT_VERSION;
 pub use paint::{Paint, Rgb, Texture};
