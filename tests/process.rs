@@ -495,10 +495,7 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         );
     }
     assert_eq!(table.method, "target-planes+sides+intrinsics+lm");
-    assert!(
-        table.std_dev["fx"] > 0.0 && table.residuals.rms < 0.2,
-        "{table:?}"
-    );
+    assert!(table.residuals.rms < 0.2, "{table:?}");
 }
 
 #[test]

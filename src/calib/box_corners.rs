@@ -351,6 +351,27 @@ impl<'a> Returns<'a> {
     }
 }
 
+/// The returns of a recording's sweeps, pooled and one by one, gathered once for every
+/// corner looked for in them ([`extract_corner_verified`]).
+#[derive(Debug, Clone)]
+pub struct SweepReturns<'a> {
+    pooled: Returns<'a>,
+    single: Vec<Returns<'a>>,
+}
+
+impl<'a> SweepReturns<'a> {
+    pub fn of(sweeps: &[&'a OrganizedSweep]) -> Self {
+        SweepReturns {
+            pooled: Returns::of(sweeps),
+            single: sweeps.iter().map(|s| Returns::of(&[*s])).collect(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pooled.is_empty()
+    }
+}
+
 /// How far apart the corners found in single sweeps may be for [`extract_corner_verified`]
 /// to trust the pooled one, m. Generous: in a live recording of the virtual rig, replayed
 /// with its true calibration, rising and falling sweeps put the same corner 2.5–3.5 cm
@@ -362,15 +383,16 @@ pub const MAX_SWEEP_SPREAD_M: f64 = 0.05;
 /// [`MAX_SWEEP_SPREAD_M`], so a corner whose planes are not really seen (or a box that
 /// moved) is rejected instead of entering the fit.
 pub fn extract_corner_verified(
-    sweeps: &[&OrganizedSweep],
+    sweeps: &SweepReturns,
     seed: &CornerSeed,
     options: &CornerOptions,
 ) -> Result<ExtractedCorner, CornerError> {
-    let corner = extract_corner(&Returns::of(sweeps), seed, options)?;
-    if sweeps.len() >= 2 {
+    let corner = extract_corner(&sweeps.pooled, seed, options)?;
+    if sweeps.single.len() >= 2 {
         let singles: Vec<Vector3<f64>> = sweeps
+            .single
             .iter()
-            .filter_map(|s| extract_corner(&Returns::of(&[*s]), seed, options).ok())
+            .filter_map(|s| extract_corner(s, seed, options).ok())
             .map(|c| Vector3::from(c.position_m))
             .collect();
         let spread_m = singles

@@ -61,7 +61,7 @@ pub use stats::residual_stats;
 
 pub use box_corners::{
     CornerError, CornerKind, CornerOptions, CornerSeed, ExtractedCorner, FittedPlane,
-    MAX_SWEEP_SPREAD_M, Returns, extract_corner, extract_corner_verified,
+    MAX_SWEEP_SPREAD_M, Returns, SweepReturns, extract_corner, extract_corner_verified,
 };
 pub use dlt::{ProjectionFit, ProjectionStdDev, fit_projection};
 pub use extrinsics::{ExtrinsicsError, FitQuality};

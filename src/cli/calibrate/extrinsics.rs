@@ -533,7 +533,8 @@ fn corner_pairs(
     )?;
     let clouds: Vec<&crate::sweep::OrganizedSweep> =
         reconstruction.sweeps.iter().map(|s| &s.cloud).collect();
-    if calib::Returns::of(&clouds).is_empty() {
+    let returns = calib::SweepReturns::of(&clouds);
+    if returns.is_empty() {
         bail!("the recording has no laser points in any sweep");
     }
     let camera = RigCamera::from_calibration(&calibration);
@@ -544,7 +545,7 @@ fn corner_pairs(
             eprintln!("corner {i} at {pixel:?}: outside the lens model, skipped");
             continue;
         };
-        match calib::extract_corner_verified(&clouds, &seed, &options) {
+        match calib::extract_corner_verified(&returns, &seed, &options) {
             Ok(corner) => {
                 let duplicate = pairs.iter().position(|p| {
                     let d: f64 = (0..3)
