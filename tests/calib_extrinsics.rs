@@ -12,8 +12,8 @@ use common::{json_of, scanrig};
 
 use nalgebra::{Matrix3, Vector3};
 use scanrig::calib::{
-    self, CornerOptions, CornerSeed, Correspondence, ExtrinsicsError, PnpOptions, fit_paper_model,
-    fit_projection, rig_to_paper_mm, solve_pnp,
+    self, ClickOutcome, CornerOptions, Correspondence, ExtrinsicsError, PnpOptions,
+    fit_paper_model, fit_projection, rig_to_paper_mm, solve_pnp,
 };
 use scanrig::calib::{Loss, PaperFit};
 use scanrig::geometry::{LaserPose, RigCamera};
@@ -22,10 +22,9 @@ use scanrig::sim::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
 use scanrig::sim::rig::TrueRig;
 use scanrig::sim::rng::Rng;
 use scanrig::sim::scene::Scene;
-use scanrig::sweep::OrganizedSweep;
-
-/// `calibrate extrinsics --mcap --corners`' default RANSAC threshold.
-const EXTRACTED_INLIER_PX: f64 = 4.0;
+use scanrig::sim::urg::profile::Model;
+use scanrig::sweep::filter::{Beam, RangeFilter};
+use scanrig::sweep::{OrganizedSweep, SweepOptions};
 
 fn paper() -> PaperModel {
     PaperModel {
@@ -134,13 +133,19 @@ fn scene_corners() -> (TrueRig, SceneCorners) {
 }
 
 /// One slow sweep of the default scene ray-cast through the true mechanics with the URG's
-/// realistic noise (range noise ≈ 1 % of range, quantisation, mixed pixels): tilt from −28°
-/// to +6° at 6°/s, one scan per 25 ms — a calibration sweep, slower than a survey sweep.
+/// realistic noise (range noise ≈ 1 % of range, quantisation, mixed pixels), through
+/// replay's range filters (the mixed returns at depth edges dropped): tilt from −28° to +6°
+/// at 6°/s, one scan per 25 ms — a calibration sweep, slower than a survey sweep.
 fn calibration_sweep(truth: &TrueRig, seed: u64) -> OrganizedSweep {
     let geometry = UrgGeometry::UBG_04LX_F01;
     let mechanics = truth.mechanics();
     let mut laser = Laser::new(LaserConfig::new(geometry, mechanics), seed);
     let scene = Scene::calibration_area().compile_at(0.0).expect("scene");
+    // Replay's filters: error codes, and the mixed returns at depth edges dropped.
+    let filter = RangeFilter::new(
+        &Model::Ubg04lxF01.profile().parameters(),
+        &SweepOptions::default(),
+    );
     let (from, to, rate, period) = (
         (-28_f64).to_radians(),
         6_f64.to_radians(),
@@ -167,14 +172,12 @@ fn calibration_sweep(truth: &TrueRig, seed: u64) -> OrganizedSweep {
         sweep
             .scan_stamps_ns
             .push((timing.step0_time_s * 1e9) as i64);
-        for (step, &range_mm) in scan.steps.iter().zip(&scan.ranges_mm) {
-            let point = match step.error {
-                Some(_) => [f32::NAN; 3],
-                None => {
-                    let p = LaserPose::new(&mechanics, step.tilt_rad)
-                        .point_m(f64::from(range_mm) / 1000.0, step.beam_angle_rad);
-                    p.map(|v| v as f32)
-                }
+        for (step, beam) in scan.steps.iter().zip(filter.classify(&scan.ranges_mm)) {
+            let point = match beam {
+                Beam::Range(range_m) => LaserPose::new(&mechanics, step.tilt_rad)
+                    .point_m(range_m, step.beam_angle_rad)
+                    .map(|v| v as f32),
+                _ => [f32::NAN; 3],
             };
             sweep.points_m.push(point);
             sweep.time_s.push(step.time_s as f32);
@@ -183,30 +186,41 @@ fn calibration_sweep(truth: &TrueRig, seed: u64) -> OrganizedSweep {
     sweep
 }
 
-/// Box corners from the sweeps pooled, seeded by each true pixel's sight line through the *nominal*
-/// calibration (what a user has before calibrating): (extracted position, true position,
-/// true pixel) of the corners found.
+/// Box corners from the sweeps, as `calibrate extrinsics --corners` finds them: clicked at
+/// `corners`' pixels, the sight lines cast first through the *nominal* calibration (what a
+/// user has before calibrating), then through the pose of that first round: (extracted
+/// position, true position, clicked pixel) of the corners found.
 fn extracted_corners(
     truth: &TrueRig,
     corners: &[([f64; 3], [f64; 2])],
     sweeps: &[&OrganizedSweep],
 ) -> Vec<([f64; 3], [f64; 3], [f64; 2])> {
-    let returns = calib::Returns::of(sweeps);
+    let returns = calib::SweepReturns::of(sweeps);
     let nominal = Calibration {
         camera: truth.camera,
         ..Calibration::nominal()
     };
-    let camera = RigCamera::from_calibration(&nominal);
+    let pixels: Vec<[f64; 2]> = corners.iter().map(|c| c.1).collect();
+    let pnp = PnpOptions {
+        inlier_px: calib::EXTRACTED_CORNER_INLIER_PX,
+        ..PnpOptions::default()
+    };
+    let found = calib::find_clicked_corners(
+        &returns,
+        &pixels,
+        &RigCamera::from_calibration(&nominal),
+        &CornerOptions::default(),
+        &pnp,
+    );
+    assert!(found.reseeded);
     corners
         .iter()
-        .filter_map(|&(true_m, pixel)| {
-            let seed = CornerSeed::from_pixel(&camera, pixel)?;
-            match calib::extract_corner(&returns, &seed, &CornerOptions::default()) {
-                Ok(c) => Some((c.position_m, true_m, pixel)),
-                Err(e) => {
-                    eprintln!("corner at {true_m:?} ({pixel:?}): {e}");
-                    None
-                }
+        .zip(&found.outcomes)
+        .filter_map(|(&(true_m, pixel), outcome)| match outcome {
+            ClickOutcome::Found(c) => Some((c.position_m, true_m, pixel)),
+            other => {
+                eprintln!("corner at {true_m:?} ({pixel:?}): {other:?}");
+                None
             }
         })
         .collect()
@@ -253,7 +267,14 @@ fn pnp_on_box_corners_from_plane_intersections_beats_the_paper() {
     let sweeps: Vec<OrganizedSweep> = (7..10)
         .map(|seed| calibration_sweep(&truth, seed))
         .collect();
-    let found = extracted_corners(&truth, &corners, &sweeps.iter().collect::<Vec<_>>());
+    // Clicked with a sub-pixel corner picker's 0.3 px noise.
+    let mut clicked: Vec<Correspondence> = corners
+        .iter()
+        .map(|&(point_m, pixel)| Correspondence { point_m, pixel })
+        .collect();
+    with_pixel_noise(&mut clicked, 3, 0.3);
+    let clicked: Vec<([f64; 3], [f64; 2])> = clicked.iter().map(|c| (c.point_m, c.pixel)).collect();
+    let found = extracted_corners(&truth, &clicked, &sweeps.iter().collect::<Vec<_>>());
     let errors_mm: Vec<f64> = found
         .iter()
         .map(|(e, t, _)| 1000.0 * (Vector3::from(*e) - Vector3::from(*t)).norm())
@@ -269,16 +290,14 @@ fn pnp_on_box_corners_from_plane_intersections_beats_the_paper() {
         errors_mm
     );
     assert!(found.len() >= 24, "{} corners extracted", found.len());
-    assert!(good >= 20, "{good} corners within 15 mm");
-    let mut pairs: Vec<Correspondence> = found
+    assert!(good >= 22, "{good} corners within 15 mm");
+    let pairs: Vec<Correspondence> = found
         .iter()
         .map(|&(p, _, pixel)| Correspondence { point_m: p, pixel })
         .collect();
-    with_pixel_noise(&mut pairs, 3, 0.3);
-    // The CLI's threshold for extracted corners (a corner at the wrong depth on the same
-    // sight line can be within OpenCV's 8 px of a slightly bent pose).
+    // The CLI's threshold for extracted corners.
     let options = PnpOptions {
-        inlier_px: EXTRACTED_INLIER_PX,
+        inlier_px: calib::EXTRACTED_CORNER_INLIER_PX,
         ..PnpOptions::default()
     };
     let fit = solve_pnp(&pairs, &truth.camera, &options).expect("pnp");
@@ -310,7 +329,12 @@ fn pnp_on_box_corners_from_plane_intersections_beats_the_paper() {
         fit.quality.residuals
     );
     assert!(fit.quality.loo.mean < 2.5, "{:?}", fit.quality.loo);
-    assert!(fit.quality.errors_px.len() >= 20);
+    // The 24 corners from plane intersections, every one kept by PnP.
+    assert!(
+        fit.quality.errors_px.len() >= 24,
+        "{} corners kept",
+        fit.quality.errors_px.len()
+    );
     assert!(rot_err < 0.5, "rotation off by {rot_err}°");
     assert!(trans_err < 0.025, "translation off by {trans_err} m");
     // The reported uncertainty covers the actual error (3σ, per axis).
@@ -767,13 +791,13 @@ fn cli_finds_the_clicked_corners_in_a_recording() {
         "reported σ: rotation {} deg, translation {} m",
         json["rotation_std_dev_deg"], json["translation_std_dev_m"]
     );
-    // A live recording (real time, so not bit-reproducible) and only the corners that show
-    // two or three faces to the laser: about 10 pairs, so the pose is known to a degree or
-    // so (the ray-cast test above measures the accuracy; this one the flow).
-    assert!(pairs.len() >= 8, "{} pairs", pairs.len());
-    assert!(num(&json, "inliers") >= 7.0, "{json}");
-    assert!(num(&json, "mean_px") < 2.5, "{json}");
-    assert!(rot < 3.0 && trans < 0.1, "{rot}° {trans} m");
+    // A live recording (real time, so not bit-reproducible): 29 of the 39 clicks found and
+    // kept in one run; the 24 corners from plane intersections below 1.5 px, the pose
+    // within what the ray-cast test above allows.
+    assert!(pairs.len() >= 24, "{} pairs", pairs.len());
+    assert!(num(&json, "inliers") >= 24.0, "{json}");
+    assert!(num(&json, "mean_px") < 1.5, "{json}");
+    assert!(rot < 0.5 && trans < 0.025, "{rot}° {trans} m");
     let inputs = &written.estimation[&Section::CameraFromRig].inputs;
     assert!(
         inputs.iter().any(|i| i.file == "session.mcap"),

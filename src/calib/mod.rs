@@ -60,8 +60,9 @@ pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
 
 pub use box_corners::{
-    CornerError, CornerKind, CornerOptions, CornerSeed, ExtractedCorner, FittedPlane,
-    MAX_SWEEP_SPREAD_M, Returns, SweepReturns, extract_corner, extract_corner_verified,
+    ClickOutcome, ClickedCorners, CornerError, CornerKind, CornerOptions, CornerSeed,
+    EXTRACTED_CORNER_INLIER_PX, ExtractedCorner, FittedPlane, MAX_SWEEP_SPREAD_M, Returns,
+    SweepReturns, extract_corner, extract_corner_verified, find_clicked_corners,
 };
 pub use dlt::{ProjectionFit, ProjectionStdDev, fit_projection};
 pub use extrinsics::{ExtrinsicsError, FitQuality};

@@ -13,7 +13,7 @@ use serde_json::{Value, json};
 
 use super::{CalibrationOutput, update_calibration};
 use crate::calib::{
-    self, CornerOptions, CornerSeed, Correspondence, FitQuality, Loss, PaperFit, PnpOptions,
+    self, ClickOutcome, CornerOptions, Correspondence, FitQuality, Loss, PaperFit, PnpOptions,
     PoseFit, ProjectionFit,
 };
 use crate::geometry::RigCamera;
@@ -119,12 +119,16 @@ Inputs:
                               pixel the tool casts its sight line through --calibration
                               (nominal is close enough: it passes within centimetres of the
                               corner), fits planes by RANSAC to the laser points of all sweeps
-                              within 0.25 m of that line, and takes the meeting point of three
-                              mutually orthogonal planes that all reach it. A click with no
-                              such corner nearby, or one the sweeps found one by one disagree
-                              on by more than 2.5 cm, is reported and skipped; the PnP RANSAC
-                              and a leave-one-out check then reject any pair that disagrees
-                              with the rest. --write-pairs
+                              within 0.25 m of that line (faces vertical or horizontal within
+                              20 deg), and takes the meeting point of three mutually
+                              orthogonal planes that all reach it, else of two and where one
+                              ends, else where two sides of one face's outline meet (a top
+                              seen alone). The pose PnP solves from these re-draws every sight
+                              line and the corners are looked for again, the gate a third as
+                              wide. A click with no such corner nearby, or one the sweeps
+                              found one by one disagree on by more than 5 cm, is reported
+                              and skipped; the PnP RANSAC and a leave-one-out check then
+                              reject any pair that disagrees with the rest. --write-pairs
                               saves what was used, to inspect or to re-run with --pairs.
 
 Models:
@@ -191,9 +195,11 @@ pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
         }
         (ExtrinsicsModel::Pinhole, Some(camera)) => {
             let options = PnpOptions {
-                inlier_px: args
-                    .inlier_px
-                    .unwrap_or(if args.pairs.is_some() { 8.0 } else { 4.0 }),
+                inlier_px: args.inlier_px.unwrap_or(if args.pairs.is_some() {
+                    PnpOptions::default().inlier_px
+                } else {
+                    calib::EXTRACTED_CORNER_INLIER_PX
+                }),
                 loss,
                 ..PnpOptions::default()
             };
@@ -538,40 +544,35 @@ fn corner_pairs(
         bail!("the recording has no laser points in any sweep");
     }
     let camera = RigCamera::from_calibration(&calibration);
-    let options = CornerOptions::default();
-    let mut pairs: Vec<Correspondence> = Vec::new();
-    for (i, &pixel) in pixels.iter().enumerate() {
-        let Some(seed) = CornerSeed::from_pixel(&camera, pixel) else {
-            eprintln!("corner {i} at {pixel:?}: outside the lens model, skipped");
-            continue;
-        };
-        match calib::extract_corner_verified(&returns, &seed, &options) {
-            Ok(corner) => {
-                let duplicate = pairs.iter().position(|p| {
-                    let d: f64 = (0..3)
-                        .map(|k| (p.point_m[k] - corner.position_m[k]).powi(2))
-                        .sum();
-                    d.sqrt() < 0.02
-                });
-                if let Some(j) = duplicate {
-                    eprintln!(
-                        "corner {i} at {pixel:?}: the same 3D corner as an earlier click ({j}), skipped"
-                    );
-                    continue;
-                }
-                pairs.push(Correspondence {
-                    point_m: corner.position_m,
-                    pixel,
-                });
+    let pnp = PnpOptions {
+        inlier_px: args.inlier_px.unwrap_or(calib::EXTRACTED_CORNER_INLIER_PX),
+        ..PnpOptions::default()
+    };
+    let found =
+        calib::find_clicked_corners(&returns, &pixels, &camera, &CornerOptions::default(), &pnp);
+    for (i, (outcome, pixel)) in found.outcomes.iter().zip(&pixels).enumerate() {
+        match outcome {
+            ClickOutcome::Found(_) => {}
+            ClickOutcome::OutsideLens => {
+                eprintln!("corner {i} at {pixel:?}: outside the lens model, skipped")
             }
-            Err(e) => eprintln!("corner {i} at {pixel:?}: {e}; skipped"),
+            ClickOutcome::Duplicate { of } => eprintln!(
+                "corner {i} at {pixel:?}: the same 3D corner as an earlier click ({of}), skipped"
+            ),
+            ClickOutcome::Missed(e) => eprintln!("corner {i} at {pixel:?}: {e}; skipped"),
         }
     }
+    let pairs = found.pairs(&pixels);
     eprintln!(
-        "{} of {} clicked corners found in {} sweeps",
+        "{} of {} clicked corners found in {} sweeps{}",
         pairs.len(),
         pixels.len(),
-        clouds.len()
+        clouds.len(),
+        if found.reseeded {
+            " (sight lines re-drawn through the pose of a first round)"
+        } else {
+            ""
+        }
     );
     if let Some(path) = &args.write_pairs {
         calib::write_pairs(path, &pairs)?;

@@ -9,7 +9,9 @@
 //!    a place where the sight line meets a surface ([`anchors`]: the near and far end of
 //!    each surface it passes, nearest first, the first that gives a corner winning).
 //! 2. Planes in the patch by sequential RANSAC (the URG's range noise, ≈ 1 % of range, is
-//!    far too large for local normals), each refined by least squares on its inliers.
+//!    far too large for local normals), each refined by least squares on its inliers; only
+//!    planes within [`CornerOptions::upright_within_deg`] of vertical or horizontal are
+//!    faces (a box's top and front near their edge otherwise fit one "roof" plane).
 //! 3. Exclusive re-assignment: a point within the inlier band of two planes (the strip along
 //!    an edge) is dropped from both, and each plane is refitted on the points only it
 //!    explains — otherwise the strip of a perpendicular face biases the fit towards it.
@@ -25,6 +27,12 @@
 //!    ([`face_end_from_crossings`]): unbiased, and better with every sweep pooled. (Points
 //!    without their scan lines fall back to the outermost returns, biased inward by a
 //!    fraction of a step and outward by mixed returns: 2–4 cm seen on the virtual rig.)
+//! 6. Failing that, one face alone ([`CornerKind::FaceOutline`], [`outline`]): where two
+//!    perpendicular straight sides of its outline meet — a back corner seen only over the
+//!    box's top.
+//!
+//! [`find_clicked_corners`] ([`clicked`]) runs this for a list of clicked pixels in two
+//! rounds, the second seeded through the pose of the first.
 //!
 //! The sight line also gates the result: a corner more than
 //! [`CornerOptions::max_seed_angle_deg`] off it is not the one clicked (a box's back corner
@@ -35,10 +43,19 @@
 //! its centroid (S the in-plane scatter), and the three offsets map to the point through the
 //! inverse of the normals' matrix.
 
+mod clicked;
+mod crossings;
+mod outline;
+
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
 use super::extrinsics::SplitMix;
 use crate::sweep::OrganizedSweep;
+pub use clicked::{
+    ClickOutcome, ClickedCorners, EXTRACTED_CORNER_INLIER_PX, RESEEDED_SEED_ANGLE_DEG,
+    RESEEDED_SEED_DISTANCE_M, find_clicked_corners,
+};
+use crossings::{FaceEnd, face_end_from_crossings};
 
 /// Where to look for a corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,8 +138,26 @@ pub struct CornerOptions {
     /// corners that line up in the image.
     pub max_seed_distance_m: f64,
     pub max_seed_angle_deg: f64,
+    /// Faces are within this many degrees of vertical or horizontal in the rig frame (boxes
+    /// standing on a level floor, the rig standing about level): a plane at another angle is
+    /// not a face. Near a box's top edge the points of its top and its front face, both
+    /// within the inlier band of the range noise, otherwise fit a "roof" plane across the
+    /// two (seen on the default scene: the top corners of boxes turned 45°). `None` for
+    /// targets standing askew.
+    pub upright_within_deg: Option<f64>,
     /// Random stream of RANSAC.
     pub seed: u64,
+}
+
+impl CornerOptions {
+    /// Whether a plane with unit normal `n` may be a face ([`Self::upright_within_deg`]).
+    fn allows_face_normal(&self, n: &Vector3<f64>) -> bool {
+        self.upright_within_deg.is_none_or(|deg| {
+            let (sin, cos) = deg.to_radians().sin_cos();
+            let vertical = n[2].abs();
+            vertical >= cos || vertical <= sin
+        })
+    }
 }
 
 impl Default for CornerOptions {
@@ -139,6 +174,7 @@ impl Default for CornerOptions {
             orthogonality_tolerance_deg: 20.0,
             max_seed_distance_m: 0.15,
             max_seed_angle_deg: 1.5,
+            upright_within_deg: Some(20.0),
             seed: 0xc0_27e5,
         }
     }
@@ -186,10 +222,12 @@ pub enum CornerKind {
     ThreePlanes,
     /// Only two faces are seen (the third is edge-on to the laser, as the side of a box
     /// facing the rig often is): the corner is on their edge line, where the face that
-    /// ends there ends — the outermost of its returns along the edge. Many scan rows cross
-    /// that boundary at random phases, so the outermost return lies within a small fraction
-    /// of the beam spacing of it.
+    /// ends there ends — where its scan lines leave it ([`crossings`]).
     TwoPlanesAndEnd,
+    /// One face only (a box's top seen over it, its sides facing away or hidden by a nearer
+    /// box): the corner where two perpendicular straight sides of the face's outline meet,
+    /// the outline traced by where the scan lines leave the face ([`outline`]).
+    FaceOutline,
 }
 
 /// A corner found in the laser points.
@@ -250,11 +288,14 @@ const MIN_SURFACE_RETURNS: usize = 5;
 
 /// Where along the seed the corner may be. For a ray: the laser points within
 /// `anchor_radius_m` of it, grouped into the surfaces the sight line passes (gaps of more
-/// than [`SURFACE_GAP_M`] along it), each surface's near and far end (its 2nd and 98th
-/// percentile along the ray, so a stray return does not decide), nearest first. The first
-/// surface is usually the corner; but the sight line to a box's back corner skims its top
-/// face from the front edge on, a few centimetres above it, so the corner is that surface's
-/// far end, and a front face the line passes beside is not where the corner is at all.
+/// than [`SURFACE_GAP_M`] along it), each surface's near end, its return nearest the line
+/// and its far end (the ends its 2nd and 98th percentile along the ray, so a stray return
+/// does not decide), nearest first. The first surface is usually the corner; but the sight
+/// line to a box's back corner skims its top face from the front edge on, a few centimetres
+/// above it, so the corner is that surface's far end; the line to a bottom corner passes the
+/// floor in front and the face above within the radius, the corner between their ends, where
+/// the line meets them; and a front face the line passes beside is not where the corner is
+/// at all.
 fn anchors(points: &[[f64; 3]], seed: &CornerSeed, options: &CornerOptions) -> Vec<Vector3<f64>> {
     match *seed {
         CornerSeed::Point(p) => vec![Vector3::from(p)],
@@ -263,24 +304,28 @@ fn anchors(points: &[[f64; 3]], seed: &CornerSeed, options: &CornerOptions) -> V
             direction,
         } => {
             let (o, d) = (Vector3::from(origin_m), Vector3::from(direction));
-            let mut along: Vec<f64> = points
+            // (along the ray, off it) of the returns near it.
+            let mut near: Vec<(f64, f64)> = points
                 .iter()
-                .filter(|&&p| seed.distance_m(p) <= options.anchor_radius_m)
-                .map(|&p| (Vector3::from(p) - o).dot(&d))
-                .filter(|&s| s > 0.0)
+                .map(|&p| ((Vector3::from(p) - o).dot(&d), seed.distance_m(p)))
+                .filter(|&(s, off)| s > 0.0 && off <= options.anchor_radius_m)
                 .collect();
-            along.sort_by(f64::total_cmp);
+            near.sort_by(|a, b| a.0.total_cmp(&b.0));
             let mut anchors: Vec<f64> = Vec::new();
-            let mut push = |s: f64| {
-                if anchors.last().is_none_or(|&a| s - a > SAME_ANCHOR_M) {
-                    anchors.push(s);
-                }
-            };
-            for surface in along.chunk_by(|a, b| b - a <= SURFACE_GAP_M) {
+            for surface in near.chunk_by(|a, b| b.0 - a.0 <= SURFACE_GAP_M) {
                 if surface.len() >= MIN_SURFACE_RETURNS {
                     let last = surface.len() - 1;
-                    push(surface[last / 50]);
-                    push(surface[last - last / 50]);
+                    let nearest = surface
+                        .iter()
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .map_or(surface[0].0, |n| n.0);
+                    let mut ends = [surface[last / 50].0, nearest, surface[last - last / 50].0];
+                    ends.sort_by(f64::total_cmp);
+                    for s in ends {
+                        if anchors.last().is_none_or(|&a| s - a > SAME_ANCHOR_M) {
+                            anchors.push(s);
+                        }
+                    }
                 }
             }
             anchors.into_iter().map(|s| o + s * d).collect()
@@ -389,10 +434,11 @@ pub fn extract_corner_verified(
 ) -> Result<ExtractedCorner, CornerError> {
     let corner = extract_corner(&sweeps.pooled, seed, options)?;
     if sweeps.single.len() >= 2 {
+        let near_pooled = CornerSeed::Point(corner.position_m);
         let singles: Vec<Vector3<f64>> = sweeps
             .single
             .iter()
-            .filter_map(|s| extract_corner(s, seed, options).ok())
+            .filter_map(|s| extract_corner(s, &near_pooled, options).ok())
             .map(|c| Vector3::from(c.position_m))
             .collect();
         let spread_m = singles
@@ -467,11 +513,6 @@ fn corner_near(
             rms_m = s.plane.rms_m,
             "plane near the corner seed"
         );
-    }
-    if planes.len() < 2 {
-        return Err(CornerError::TooFewPlanes {
-            planes: planes.len(),
-        });
     }
     let max_dot = options.orthogonality_tolerance_deg.to_radians().sin();
     let reach = 4.0 * band;
@@ -628,107 +669,39 @@ fn corner_near(
             });
         }
     }
-    best.ok_or(CornerError::NoCorner {
-        planes: planes.len(),
-        max_m: options.max_seed_distance_m,
-    })
-}
-
-/// A face whose end along an edge is sought: its plane, the edge's foot near the anchor,
-/// the edge direction pointing outward (towards the end) and the outermost return's place
-/// along it (m from the foot), and the inlier band.
-struct FaceEnd<'p> {
-    plane: &'p FittedPlane,
-    foot: Vector3<f64>,
-    edge: Vector3<f64>,
-    near_m: f64,
-    band_m: f64,
-}
-
-/// Crossings farther than this from the outermost return are other boundaries, m.
-const CROSSING_REACH_M: f64 = 0.05;
-/// Crossings a face's end needs.
-const MIN_CROSSINGS: usize = 3;
-
-/// Where a face ends along its edge, found scan line by scan line: every return of the face
-/// whose next beam — along its scan line or across scan lines — misses the face (no return,
-/// or one behind the face's plane) while the beam before it is on the face puts the boundary
-/// half a step past it. The step is taken on the plane between the two beams' sight lines
-/// (from the rig's origin, close enough to the laser's for a half step), so the range noise
-/// does not enter, and the crossing's error is uniform over one step: σ = |step·edge|/√12.
-/// A crossing counts when its step runs along the edge (it crosses the boundary sought, not
-/// the face's sides) and lies within [`CROSSING_REACH_M`] of the outermost return; the end
-/// is their median-centred mean (m along the edge, outward) with its σ. `None` without
-/// scan lines or with fewer than [`MIN_CROSSINGS`].
-fn face_end_from_crossings(
-    returns: &Returns,
-    members: &[usize],
-    face: &FaceEnd,
-) -> Option<(f64, f64)> {
-    if returns.cells.is_empty() {
-        return None;
+    if let Some(best) = best {
+        return Ok(best);
     }
-    let n = Vector3::from(face.plane.normal);
-    let on_plane = |p: Vector3<f64>| -> Option<Vector3<f64>> {
-        let d = p.normalize();
-        let cos = n.dot(&d);
-        (cos.abs() > 0.1).then(|| d * (face.plane.offset_m / cos))
-    };
-    let cells: std::collections::HashSet<(usize, usize, usize)> =
-        members.iter().map(|&i| returns.cells[i]).collect();
-    let member = |s: usize, r: isize, c: isize| {
-        usize::try_from(r)
-            .ok()
-            .zip(usize::try_from(c).ok())
-            .is_some_and(|(r, c)| cells.contains(&(s, r, c)))
-    };
-    let mut crossings: Vec<(f64, f64)> = Vec::new();
-    for &i in members {
-        let (s, row, column) = returns.cells[i];
-        let (row, column) = (row as isize, column as isize);
-        for (dr, dc) in [(0, 1), (0, -1), (1, 0), (-1, 0)] {
-            if !member(s, row - dr, column - dc) || member(s, row + dr, column + dc) {
-                continue;
-            }
-            let missed = match returns.at(s, row + dr, column + dc) {
-                None => continue,
-                Some(None) => true,
-                Some(Some(next)) => {
-                    on_plane(next).is_some_and(|hit| next.norm() > hit.norm() + face.band_m)
-                }
-            };
-            let previous = returns.at(s, row - dr, column - dc).flatten();
-            let (Some(this), Some(previous)) = (
-                on_plane(Vector3::from(returns.points[i])),
-                previous.and_then(on_plane),
-            ) else {
-                continue;
-            };
-            let step = this - previous;
-            let along_step = step.dot(&face.edge);
-            if !missed || along_step < 0.5 * step.norm() {
-                continue;
-            }
-            let crossing = (this + 0.5 * step - face.foot).dot(&face.edge);
-            if (crossing - face.near_m).abs() <= CROSSING_REACH_M {
-                crossings.push((crossing, along_step));
-            }
-        }
-    }
-    if crossings.len() < MIN_CROSSINGS {
-        return None;
-    }
-    crossings.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let median = crossings[crossings.len() / 2].0;
-    let widest = crossings.iter().map(|c| c.1).fold(0.0, f64::max);
-    let kept: Vec<&(f64, f64)> = crossings
+    // One face and two sides of its outline.
+    let outlined = planes
         .iter()
-        .filter(|c| (c.0 - median).abs() <= widest)
-        .collect();
-    let k = kept.len() as f64;
-    let end = kept.iter().map(|c| c.0).sum::<f64>() / k;
-    let variance = kept.iter().map(|c| c.1 * c.1 / 12.0).sum::<f64>() / (k * k);
-    Some((end, variance.sqrt()))
+        .filter_map(|s| {
+            let members: Vec<usize> = s.members.iter().map(|&k| in_patch[k]).collect();
+            outline::outline_corner(
+                returns,
+                &members,
+                &s.plane,
+                band,
+                anchor,
+                options.max_seed_distance_m,
+            )
+        })
+        .map(|c| (seed.distance_m(c.position_m), c))
+        .filter(|(distance, c)| seed_allows(seed, c.position_m, *distance, options))
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    match outlined {
+        Some((distance, corner)) => Ok(ExtractedCorner {
+            seed_distance_m: distance,
+            ..corner
+        }),
+        None if planes.len() < 2 => Err(CornerError::TooFewPlanes {
+            planes: planes.len(),
+        }),
+        None => Err(CornerError::NoCorner {
+            planes: planes.len(),
+            max_m: options.max_seed_distance_m,
+        }),
+    }
 }
 
 /// Whether a corner `distance` from the seed is near enough to it.
@@ -768,6 +741,9 @@ fn segment(patch: &[[f64; 3]], band: f64, options: &CornerOptions) -> Vec<Segmen
                 continue;
             }
             let n = n.normalize();
+            if !options.allows_face_normal(&n) {
+                continue;
+            }
             let d = n.dot(&p);
             let cost: f64 = free
                 .iter()
@@ -1102,6 +1078,91 @@ mod tests {
         .expect_err("empty");
         assert!(
             matches!(e, CornerError::TooFewPoints { found: 0, .. }),
+            "{e}"
+        );
+    }
+
+    /// A box 0.4 × 0.4 × 0.3 m on the floor (z = −0.6), its front face at x = 1.8, swept
+    /// from above at the scanner's spacing (0.352° along a scan line, 0.15° between lines),
+    /// with a deterministic ripple on the ranges: an organized sweep.
+    fn box_sweep() -> OrganizedSweep {
+        let (top, floor) = (-0.3, -0.6);
+        let (x0, x1, y0, y1) = (1.8, 2.2, -0.3, 0.1);
+        let hit = |d: Vector3<f64>| -> Option<f64> {
+            let on_top = top / d[2];
+            let p = d * on_top;
+            if (x0..=x1).contains(&p[0]) && (y0..=y1).contains(&p[1]) {
+                return Some(on_top);
+            }
+            let on_front = x0 / d[0];
+            let q = d * on_front;
+            if (y0..=y1).contains(&q[1]) && (floor..=top).contains(&q[2]) {
+                return Some(on_front);
+            }
+            let on_floor = floor / d[2];
+            (on_floor < 4.0).then_some(on_floor)
+        };
+        let (rows, width) = (120, 80);
+        let mut points_m = Vec::new();
+        for r in 0..rows {
+            let tilt = (-15.0 + 0.15 * f64::from(r)).to_radians();
+            for c in 0..width {
+                let beam = (-14.0 + 0.352 * f64::from(c)).to_radians();
+                let d = Vector3::new(beam.cos() * tilt.cos(), beam.sin(), beam.cos() * tilt.sin());
+                let point = hit(d).map_or([f32::NAN; 3], |range| {
+                    let ripple = 0.002 * (f64::from(r * 7 + c * 13) * 0.37).sin();
+                    (d * (range + ripple)).map(|v| v as f32).into()
+                });
+                points_m.push(point);
+            }
+        }
+        OrganizedSweep {
+            index: 0,
+            width: width as usize,
+            first_step: 0,
+            scan_stamps_ns: vec![0; rows as usize],
+            time_s: vec![0.0; points_m.len()],
+            points_m,
+            intensity: None,
+        }
+    }
+
+    #[test]
+    fn a_top_seen_alone_has_its_corner_where_two_sides_of_its_outline_meet() {
+        let sweep = box_sweep();
+        let returns = Returns::of(&[&sweep]);
+        // The back corner: the laser sees only the top there (its sides face away).
+        let back = [2.2, 0.1, -0.3];
+        let corner = extract_corner(
+            &returns,
+            &CornerSeed::Point(back),
+            &CornerOptions::default(),
+        )
+        .expect("the top's corner");
+        assert_eq!(corner.kind, CornerKind::FaceOutline, "{corner:?}");
+        let err = (Vector3::from(corner.position_m) - Vector3::from(back)).norm();
+        assert!(err < 0.01, "{:?} off by {err} m", corner.position_m);
+        // Its σ is that of the outline's crossings (a few mm), not zero and not a shrug.
+        let sd = corner.std_dev_m();
+        assert!((0.0005..0.01).contains(&sd), "σ {sd} m");
+        // Without scan lines the same points give no outline.
+        let unordered: Vec<[f64; 3]> = sweep
+            .points_m
+            .iter()
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .map(|p| p.map(f64::from))
+            .collect();
+        let e = extract_corner(
+            &Returns::unordered(unordered),
+            &CornerSeed::Point(back),
+            &CornerOptions::default(),
+        )
+        .expect_err("no outline without scan lines");
+        assert!(
+            matches!(
+                e,
+                CornerError::NoCorner { .. } | CornerError::TooFewPlanes { .. }
+            ),
             "{e}"
         );
     }
