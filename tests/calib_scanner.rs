@@ -417,7 +417,11 @@ fn the_cli_writes_the_calibration_and_prints_json() {
 }
 
 /// Development: the two-speed fit in the default room with `$SCANRIG_DEV_VARIANT` added
-/// (comma-separated: `ceiling`, `cabinet`, `pillar`), errors and σ printed.
+/// (comma-separated: `ceiling`, `cabinet`, `pillar`), errors and σ printed. Knobs:
+/// `$SCANRIG_DEV_SECONDS` per session (12), `$SCANRIG_DEV_RANGE_DEG` of the nodding (40),
+/// `$SCANRIG_DEV_IDEAL` (any value: the ideal rig), and the fit's `$SCANRIG_DEV_MAX_POINTS`
+/// (comma-separated: one fit each, on the same sessions), `$SCANRIG_DEV_BORDER`,
+/// `$SCANRIG_DEV_OBJECT` cells.
 #[test]
 #[ignore = "a development helper"]
 fn dev_scene_variants() {
@@ -477,6 +481,10 @@ fn dev_scene_variants() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(12.0);
     let ideal = std::env::var_os("SCANRIG_DEV_IDEAL").is_some();
+    let range_deg: f64 = std::env::var("SCANRIG_DEV_RANGE_DEG")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(40.0);
     let sessions: Vec<Session> = [30.0, 60.0]
         .into_iter()
         .map(|speed| {
@@ -484,7 +492,11 @@ fn dev_scene_variants() {
                 ideal,
                 seconds,
                 poll_hz: POLL_HZ,
-                sweep: Some(nodding(speed)),
+                sweep: Some(
+                    nodding(speed)
+                        .replace("-40.0", &format!("{:.1}", -range_deg))
+                        .replace("= 40.0", &format!("= {range_deg:.1}")),
+                ),
                 scene: Some(scene.clone()),
             })
         })
@@ -493,12 +505,39 @@ fn dev_scene_variants() {
         .iter()
         .map(|s| LogReader::open(&[&s.path]).expect("readable"))
         .collect();
-    let fit = calibrate_scanner(&readers, &ScannerMechanics::nominal(), &room_references())
-        .expect("calibrates");
-    let truth = sessions[0].calibration(ideal).scanner;
-    let e = errors(&fit, &truth);
-    eprintln!(
-        "variant {variant:?}: errors dx {:.2} mm, dz {:.2} mm, gain {:.3} %, zero {:.3} deg, lag {:.2} ms; σ {:?}",
-        e[0], e[1], e[2], e[3], e[4], fit.std_dev
-    );
+    let env = |name: &str| {
+        std::env::var(name)
+            .ok()
+            .and_then(|s| s.parse::<usize>().ok())
+    };
+    let max_points = std::env::var("SCANRIG_DEV_MAX_POINTS").unwrap_or_else(|_| "3000".into());
+    for max in max_points
+        .split(',')
+        .filter_map(|v| v.parse::<usize>().ok())
+    {
+        let mut options = room_references();
+        options.max_points_per_segment = max;
+        if let Some(v) = env("SCANRIG_DEV_BORDER") {
+            options.border_cells = v;
+        }
+        if let Some(v) = env("SCANRIG_DEV_OBJECT") {
+            options.object_cells = v;
+        }
+        let fit = calibrate_scanner(&readers, &ScannerMechanics::nominal(), &options)
+            .expect("calibrates");
+        let truth = sessions[0].calibration(ideal).scanner;
+        let e = errors(&fit, &truth);
+        eprintln!(
+            "max {max}: beams {} points {}: errors dx {:.2} mm, dz {:.2} mm, gain {:.3} %, zero {:.3} deg, lag {:.2} ms; σ dx {:.2} dz {:.2} mm",
+            fit.beams,
+            fit.points,
+            e[0],
+            e[1],
+            e[2],
+            e[3],
+            e[4],
+            fit.std_dev["dx_m"] * 1e3,
+            fit.std_dev["dz_m"] * 1e3
+        );
+    }
 }

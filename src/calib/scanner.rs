@@ -231,6 +231,9 @@ pub struct ScannerOptions {
     /// out of the fit.
     pub object_cells: usize,
     /// Points (averaged runs) per plane segment of one sweep at most (an even subsample).
+    /// High enough to keep every run of a wall or floor segment: at 300 the 2 × 12 s ±40°
+    /// sessions of the virtual rig kept 54k of the segments' 85k beams, σ(dx) 4.0 mm against
+    /// 3.1 mm with all of them, for a few seconds more of fitting.
     pub max_points_per_segment: usize,
     /// Cauchy loss scale, in units of each point's noise across its surface: points off the
     /// surface by several σ (the foot of a box standing on the floor, within the segmentation's
@@ -268,7 +271,7 @@ impl Default for ScannerOptions {
             block_beams: 12,
             border_cells: 3,
             object_cells: 8,
-            max_points_per_segment: 300,
+            max_points_per_segment: 3000,
             cauchy_sigmas: 2.5,
             gate_sigmas: 3.0,
             rounds: 2,
