@@ -421,7 +421,8 @@ fn the_cli_writes_the_calibration_and_prints_json() {
 /// `$SCANRIG_DEV_SECONDS` per session (12), `$SCANRIG_DEV_RANGE_DEG` of the nodding (40),
 /// `$SCANRIG_DEV_IDEAL` (any value: the ideal rig), and the fit's `$SCANRIG_DEV_MAX_POINTS`
 /// (comma-separated: one fit each, on the same sessions), `$SCANRIG_DEV_BORDER`,
-/// `$SCANRIG_DEV_OBJECT` cells.
+/// `$SCANRIG_DEV_OBJECT` cells, `$SCANRIG_DEV_HOLD_SERVO` (lag and deadband held at the
+/// truth).
 #[test]
 #[ignore = "a development helper"]
 fn dev_scene_variants() {
@@ -523,12 +524,20 @@ fn dev_scene_variants() {
         if let Some(v) = env("SCANRIG_DEV_OBJECT") {
             options.object_cells = v;
         }
-        let fit = calibrate_scanner(&readers, &ScannerMechanics::nominal(), &options)
-            .expect("calibrates");
         let truth = sessions[0].calibration(ideal).scanner;
+        let mut start = ScannerMechanics::nominal();
+        if std::env::var_os("SCANRIG_DEV_HOLD_SERVO").is_some() {
+            options.hold = vec![
+                MechanicsParameter::ServoLag,
+                MechanicsParameter::ServoDeadband,
+            ];
+            start.servo_lag_s = truth.servo_lag_s;
+            start.servo_deadband_us = truth.servo_deadband_us;
+        }
+        let fit = calibrate_scanner(&readers, &start, &options).expect("calibrates");
         let e = errors(&fit, &truth);
         eprintln!(
-            "max {max}: beams {} points {}: errors dx {:.2} mm, dz {:.2} mm, gain {:.3} %, zero {:.3} deg, lag {:.2} ms; σ dx {:.2} dz {:.2} mm",
+            "max {max}: beams {} points {}: errors dx {:.2} mm, dz {:.2} mm, gain {:.3} %, zero {:.3} deg, lag {:.2} ms; σ dx {:.2} dz {:.2} mm; deadband {:.2} (true {:.2}) us",
             fit.beams,
             fit.points,
             e[0],
@@ -537,7 +546,9 @@ fn dev_scene_variants() {
             e[3],
             e[4],
             fit.std_dev["dx_m"] * 1e3,
-            fit.std_dev["dz_m"] * 1e3
+            fit.std_dev["dz_m"] * 1e3,
+            fit.mechanics.servo_deadband_us,
+            truth.servo_deadband_us
         );
     }
 }
