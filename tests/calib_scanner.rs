@@ -417,12 +417,13 @@ fn the_cli_writes_the_calibration_and_prints_json() {
 }
 
 /// Development: the two-speed fit in the default room with `$SCANRIG_DEV_VARIANT` added
-/// (comma-separated: `ceiling`, `cabinet`, `pillar`), errors and σ printed. Knobs:
+/// (comma-separated: `ceiling`, `cabinet`, `pillar`; `no-boxes` takes the boxes out), errors
+/// and σ printed. Knobs:
 /// `$SCANRIG_DEV_SECONDS` per session (12), `$SCANRIG_DEV_RANGE_DEG` of the nodding (40),
 /// `$SCANRIG_DEV_IDEAL` (any value: the ideal rig), and the fit's `$SCANRIG_DEV_MAX_POINTS`
 /// (comma-separated: one fit each, on the same sessions), `$SCANRIG_DEV_BORDER`,
-/// `$SCANRIG_DEV_OBJECT` cells, `$SCANRIG_DEV_HOLD_SERVO` (lag and deadband held at the
-/// truth).
+/// `$SCANRIG_DEV_OBJECT` cells, `$SCANRIG_DEV_MERGE_MM` (segments' merge offset),
+/// `$SCANRIG_DEV_HOLD_SERVO` (lag and deadband held at the truth).
 #[test]
 #[ignore = "a development helper"]
 fn dev_scene_variants() {
@@ -474,6 +475,7 @@ fn dev_scene_variants() {
                     face_colors: [[150, 150, 190]; 6],
                 }),
             ),
+            "no-boxes" => scene.surfaces.retain(|s| !matches!(s.shape, Shape::Box(_))),
             _ => {}
         }
     }
@@ -523,6 +525,9 @@ fn dev_scene_variants() {
         }
         if let Some(v) = env("SCANRIG_DEV_OBJECT") {
             options.object_cells = v;
+        }
+        if let Some(v) = env("SCANRIG_DEV_MERGE_MM") {
+            options.merge_offset_m = v as f64 / 1000.0;
         }
         let truth = sessions[0].calibration(ideal).scanner;
         let mut start = ScannerMechanics::nominal();
