@@ -603,15 +603,10 @@ fn corner_near(
                 along.sort_by(f64::total_cmp);
                 // The end on the anchor's side (the anchor is at 0 along the edge); the third
                 // outermost return, so that one stray point does not decide.
-                let outward = if along[along.len() / 2] < 0.0 {
-                    1.0
+                let (outward, outermost) = if along[along.len() / 2] < 0.0 {
+                    (1.0, along[along.len() - 3])
                 } else {
-                    -1.0
-                };
-                let outermost = if outward > 0.0 {
-                    along[along.len() - 3]
-                } else {
-                    along[2]
+                    (-1.0, along[2])
                 };
                 let at = foot + outermost * e;
                 // A face that reaches the patch's rim (the floor) does not end here.

@@ -24,9 +24,9 @@ const QUADRANT_REACH_M: f64 = 0.10;
 /// Line hypotheses tried.
 const HYPOTHESES: usize = 400;
 
-/// The corner of the face `members` (indices into `returns`) on `plane` nearest `anchor`
-/// where two perpendicular straight sides of its outline meet, within `reach_m` of the
-/// anchor; `None` without scan lines or without such a pair of sides.
+/// The corner of the face `members` (indices into `returns`) on `plane` where the
+/// best-supported pair of perpendicular straight sides of its outline meets within `reach_m`
+/// of `anchor`; `None` without scan lines or without such a pair of sides.
 ///
 /// Each crossing lies within half a step of its side (uniformly, along the step), so a side
 /// is the line within that tolerance of the most crossings; the two sides are fitted
@@ -77,9 +77,9 @@ pub(super) fn outline_corner(
     for _ in 0..3 {
         sides = sides.refit(&flat, tolerance)?;
     }
-    sides
-        .valid(&flat, &frame, returns, members, plane, tolerance)
-        .then_some(())?;
+    if !sides.valid(&flat, &frame, returns, members, plane, tolerance) {
+        return None;
+    }
     let corner = frame.to_3d(sides.corner);
     let var_along = |indices: &[usize], across: Vector2<f64>| {
         indices
@@ -242,13 +242,11 @@ impl Sides {
         }
         let across = perpendicular(direction);
         let corner = m1 + (m2 - m1).dot(&direction) * direction;
-        let first: Vec<usize> = (0..flat.len())
-            .filter(|&i| (flat[i].point - corner).dot(&across).abs() < tolerance)
-            .collect();
-        let second: Vec<usize> = (0..flat.len())
-            .filter(|&i| {
-                (flat[i].point - corner).dot(&direction).abs() < tolerance && !first.contains(&i)
-            })
+        let (first, rest): (Vec<usize>, Vec<usize>) =
+            (0..flat.len()).partition(|&i| (flat[i].point - corner).dot(&across).abs() < tolerance);
+        let second: Vec<usize> = rest
+            .into_iter()
+            .filter(|&i| (flat[i].point - corner).dot(&direction).abs() < tolerance)
             .collect();
         (first.len() >= MIN_SIDE_CROSSINGS && second.len() >= MIN_SIDE_CROSSINGS).then_some(Sides {
             direction,
