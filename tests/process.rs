@@ -406,10 +406,18 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         // offset kept — never estimated wrong.
         let offset = &json["time_offset"];
         let offset_s = offset["time_offset_s"].as_f64().expect("an offset");
+        let written = Calibration::load(&out_path).expect("written");
+        let table = &written.estimation[&Section::CameraFromRig].std_dev;
         if offset["estimated"] == true {
             assert!(
                 (offset_s - truth.camera.time_offset_s).abs() < 0.002,
                 "{json}"
+            );
+            // Its σ is in the file's estimation table, as in the JSON.
+            assert_eq!(
+                table.get("time_offset_s").copied(),
+                offset["std_dev_s"].as_f64(),
+                "{table:?}"
             );
         } else {
             let note = offset["note"].as_str().unwrap_or_default();
@@ -419,13 +427,13 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
             );
             let before = Calibration::load(&demo.report.calibration).expect("the demo's");
             assert_eq!(offset_s, before.camera.time_offset_s);
+            assert!(!table.contains_key("time_offset_s"), "{table:?}");
             eprintln!("time offset not estimated here: {note}");
         }
         assert!(
             json["poses"].as_array().is_some_and(|p| p.len() >= 8),
             "{json}"
         );
-        let written = Calibration::load(&out_path).expect("written");
         let (fit, true_pose) = (written.camera_from_rig, truth.camera_from_rig);
         let translation_mm = 1000.0
             * (0..3)
