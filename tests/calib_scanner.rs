@@ -417,8 +417,8 @@ fn the_cli_writes_the_calibration_and_prints_json() {
 }
 
 /// Development: the two-speed fit in the default room with `$SCANRIG_DEV_VARIANT` added
-/// (comma-separated: `ceiling`, `cabinet`, `pillar`; `no-boxes` takes the boxes out), errors
-/// and σ printed. Knobs:
+/// (comma-separated: `ceiling`, `cabinet`, `pillar`; `no-boxes` takes the boxes out,
+/// `tall-boxes` makes them 2.5 m tall), errors and σ printed. Knobs:
 /// `$SCANRIG_DEV_SECONDS` per session (12), `$SCANRIG_DEV_RANGE_DEG` of the nodding (40),
 /// `$SCANRIG_DEV_IDEAL` (any value: the ideal rig), and the fit's `$SCANRIG_DEV_MAX_POINTS`
 /// (comma-separated: one fit each, on the same sessions), `$SCANRIG_DEV_BORDER`,
@@ -476,6 +476,16 @@ fn dev_scene_variants() {
                 }),
             ),
             "no-boxes" => scene.surfaces.retain(|s| !matches!(s.shape, Shape::Box(_))),
+            "tall-boxes" => {
+                // The boxes' faces, 2.5 m tall: no tops in view.
+                for surface in &mut scene.surfaces {
+                    if let Shape::Box(b) = &mut surface.shape {
+                        let grow = 2.5 - b.size_m[2];
+                        b.size_m[2] = 2.5;
+                        b.pose.position_m[2] += grow / 2.0;
+                    }
+                }
+            }
             _ => {}
         }
     }
