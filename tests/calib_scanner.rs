@@ -423,6 +423,7 @@ fn the_cli_writes_the_calibration_and_prints_json() {
 /// `$SCANRIG_DEV_IDEAL` (any value: the ideal rig), and the fit's `$SCANRIG_DEV_MAX_POINTS`
 /// (comma-separated: one fit each, on the same sessions), `$SCANRIG_DEV_BORDER`,
 /// `$SCANRIG_DEV_OBJECT` cells, `$SCANRIG_DEV_MERGE_MM` (segments' merge offset),
+/// `$SCANRIG_DEV_VEIL` (`SIGMAS,EDGE_RATIO` of replay's veil filter),
 /// `$SCANRIG_DEV_HOLD_SERVO` (lag and deadband held at the truth).
 #[test]
 #[ignore = "a development helper"]
@@ -535,6 +536,13 @@ fn dev_scene_variants() {
         }
         if let Some(v) = env("SCANRIG_DEV_OBJECT") {
             options.object_cells = v;
+        }
+        if let Ok(v) = std::env::var("SCANRIG_DEV_VEIL") {
+            let (sigmas, ratio) = v.split_once(',').expect("SIGMAS,EDGE_RATIO");
+            options.sweep.veil = Some(scanrig::sweep::VeilFilter {
+                sigmas: sigmas.parse().expect("sigmas"),
+                edge_ratio: ratio.parse().expect("edge ratio"),
+            });
         }
         if let Some(v) = env("SCANRIG_DEV_MERGE_MM") {
             options.merge_offset_m = v as f64 / 1000.0;
