@@ -6,8 +6,9 @@
 //! corner even when the extrinsics are off by a degree:
 //!
 //! 1. The patch: every laser point within [`CornerOptions::patch_radius_m`] of an anchor,
-//!    a place where the sight line meets a surface ([`anchors`]: the near and far end of
-//!    each surface it passes, nearest first, the first that gives a corner winning).
+//!    a place where the sight line meets a surface ([`anchors`]: the near end, the return
+//!    nearest the line and the far end of each surface it passes, nearest first, the first
+//!    that gives a corner winning).
 //! 2. Planes in the patch by sequential RANSAC (the URG's range noise, ≈ 1 % of range, is
 //!    far too large for local normals), each refined by least squares on its inliers; only
 //!    planes within [`CornerOptions::upright_within_deg`] of vertical or horizontal are
