@@ -490,15 +490,9 @@ fn dev_scene_variants() {
             _ => {}
         }
     }
-    let seconds: f64 = std::env::var("SCANRIG_DEV_SECONDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(12.0);
+    let seconds: f64 = dev_env("SCANRIG_DEV_SECONDS").unwrap_or(12.0);
     let ideal = std::env::var_os("SCANRIG_DEV_IDEAL").is_some();
-    let range_deg: f64 = std::env::var("SCANRIG_DEV_RANGE_DEG")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(40.0);
+    let range_deg: f64 = dev_env("SCANRIG_DEV_RANGE_DEG").unwrap_or(40.0);
     let sessions: Vec<Session> = [30.0, 60.0]
         .into_iter()
         .map(|speed| {
@@ -519,11 +513,6 @@ fn dev_scene_variants() {
         .iter()
         .map(|s| LogReader::open(&[&s.path]).expect("readable"))
         .collect();
-    let env = |name: &str| {
-        std::env::var(name)
-            .ok()
-            .and_then(|s| s.parse::<usize>().ok())
-    };
     let max_points = std::env::var("SCANRIG_DEV_MAX_POINTS").unwrap_or_else(|_| "3000".into());
     for max in max_points
         .split(',')
@@ -531,10 +520,10 @@ fn dev_scene_variants() {
     {
         let mut options = room_references();
         options.max_points_per_segment = max;
-        if let Some(v) = env("SCANRIG_DEV_BORDER") {
+        if let Some(v) = dev_env("SCANRIG_DEV_BORDER") {
             options.border_cells = v;
         }
-        if let Some(v) = env("SCANRIG_DEV_OBJECT") {
+        if let Some(v) = dev_env("SCANRIG_DEV_OBJECT") {
             options.object_cells = v;
         }
         if let Ok(v) = std::env::var("SCANRIG_DEV_VEIL") {
@@ -544,8 +533,8 @@ fn dev_scene_variants() {
                 edge_ratio: ratio.parse().expect("edge ratio"),
             });
         }
-        if let Some(v) = env("SCANRIG_DEV_MERGE_MM") {
-            options.merge_offset_m = v as f64 / 1000.0;
+        if let Some(mm) = dev_env::<f64>("SCANRIG_DEV_MERGE_MM") {
+            options.merge_offset_m = mm / 1000.0;
         }
         let truth = sessions[0].calibration(ideal).scanner;
         let mut start = ScannerMechanics::nominal();
@@ -574,4 +563,9 @@ fn dev_scene_variants() {
             truth.servo_deadband_us
         );
     }
+}
+
+/// `$name` parsed, if set and valid (the development helpers' knobs).
+fn dev_env<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|s| s.parse().ok())
 }

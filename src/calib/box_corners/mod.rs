@@ -1142,14 +1142,8 @@ mod tests {
         let sd = corner.std_dev_m();
         assert!((0.0005..0.01).contains(&sd), "σ {sd} m");
         // Without scan lines the same points give no outline.
-        let unordered: Vec<[f64; 3]> = sweep
-            .points_m
-            .iter()
-            .filter(|p| p.iter().all(|v| v.is_finite()))
-            .map(|p| p.map(f64::from))
-            .collect();
         let e = extract_corner(
-            &Returns::unordered(unordered),
+            &Returns::unordered(returns.points.clone()),
             &CornerSeed::Point(back),
             &CornerOptions::default(),
         )

@@ -77,7 +77,14 @@ pub(super) fn outline_corner(
     for _ in 0..3 {
         sides = sides.refit(&flat, tolerance)?;
     }
-    if !sides.valid(&flat, &frame, returns, members, plane, tolerance) {
+    // The face's returns placed by their sight lines (the range noise would move them
+    // across a face seen at grazing incidence by centimetres).
+    let face: Vec<Vector2<f64>> = members
+        .iter()
+        .filter_map(|&i| sight_line_on_plane(plane, Vector3::from(returns.points[i])))
+        .map(|p| frame.to_2d(p))
+        .collect();
+    if !sides.valid(&flat, &face, tolerance) {
         return None;
     }
     let corner = frame.to_3d(sides.corner);
@@ -257,16 +264,9 @@ impl Sides {
     }
 
     /// An L: each side's crossings run one way from the corner, over
-    /// [`MIN_SIDE_LENGTH_M`] at least, and the face lies in the quadrant they open.
-    fn valid(
-        &self,
-        flat: &[FlatCrossing],
-        frame: &PlaneFrame,
-        returns: &Returns,
-        members: &[usize],
-        plane: &FittedPlane,
-        tolerance: f64,
-    ) -> bool {
+    /// [`MIN_SIDE_LENGTH_M`] at least, and the face (its returns in plane coordinates) lies
+    /// in the quadrant they open.
+    fn valid(&self, flat: &[FlatCrossing], face: &[Vector2<f64>], tolerance: f64) -> bool {
         let ray = |indices: &[usize], along: Vector2<f64>| -> Option<Vector2<f64>> {
             let t: Vec<f64> = indices
                 .iter()
@@ -284,12 +284,9 @@ impl Sides {
         ) else {
             return false;
         };
-        // The face's returns placed by their sight lines (the range noise would move them
-        // across a face seen at grazing incidence by centimetres).
-        let near: Vec<Vector2<f64>> = members
+        let near: Vec<Vector2<f64>> = face
             .iter()
-            .filter_map(|&i| sight_line_on_plane(plane, Vector3::from(returns.points[i])))
-            .map(|p| frame.to_2d(p) - self.corner)
+            .map(|p| p - self.corner)
             .filter(|d| d.norm() <= QUADRANT_REACH_M)
             .collect();
         let inside = near
