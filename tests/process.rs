@@ -403,7 +403,8 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         // The time offset from the board carried to and fro after the still poses: within
         // 2 ms of the truth (σ ≈ 0.4 ms in release builds), or, where the machine could not
         // render the gliding board at a usable rate, refused with the reason and the file's
-        // offset kept — never estimated wrong.
+        // offset kept (the frames too sparse to follow the glide, or too few of them to
+        // show the offset) — never estimated wrong.
         let offset = &json["time_offset"];
         let offset_s = offset["time_offset_s"].as_f64().expect("an offset");
         let written = Calibration::load(&out_path).expect("written");
@@ -422,7 +423,9 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         } else {
             let note = offset["note"].as_str().unwrap_or_default();
             assert!(
-                note.contains("does not show") || note.contains("seen by the laser in"),
+                note.contains("does not show")
+                    || note.contains("seen by the laser in")
+                    || note.contains("followed moving in"),
                 "{json}"
             );
             let before = Calibration::load(&demo.report.calibration).expect("the demo's");

@@ -101,6 +101,15 @@ pub enum TimeOffsetError {
     )]
     TooLittleMotion { intervals: usize },
     #[error(
+        "the board was followed moving in at most {longest_frames} frames in a row; timing its \
+         motion needs {needed} (still poses cannot show the offset: carry the board through \
+         the sweep for a few seconds, slowly enough for the camera to follow it)"
+    )]
+    TooFewFrames {
+        longest_frames: usize,
+        needed: usize,
+    },
+    #[error(
         "the board's motion does not show the time offset (σ {:.1} ms): move it towards and \
          away from the rig, or turn it, while the laser sweeps it",
         std_dev_s * 1e3

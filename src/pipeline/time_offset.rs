@@ -22,8 +22,8 @@ use crate::sweep::Reconstruction;
 use super::board_frames::{self, BoardFrames, BoardFramesError, SeenFrame};
 
 /// Estimates the offset, if the board moved while the camera watched it: `None` when it
-/// never did, or only jumped between still poses (the data cannot show the offset), else
-/// the fit or why it failed.
+/// never did (the data cannot show the offset), else the fit or why there is none (among
+/// the reasons: it only jumped between still poses).
 pub fn estimate_time_offset(
     reader: &LogReader,
     seen: &BoardFrames,
@@ -42,10 +42,10 @@ pub fn estimate_time_offset(
         let frames = board_frames::look_for_board_between(reader, board.size, start_ns, end_ns)?;
         tracks.extend(board_tracks(&frames.frames, calibration, board));
     }
-    // Only jumps between still poses (no stretch long enough to be motion): still poses.
-    if tracks.is_empty() {
-        return Ok(None);
-    }
+    let tracks = match timeable(tracks) {
+        Ok(tracks) => tracks,
+        Err(e) => return Ok(Some(Err(e))),
+    };
     let spans: Vec<(i64, i64)> = tracks
         .iter()
         .filter_map(|t: &BoardTrack| Some((t.frames.first()?.0, t.frames.last()?.0)))
@@ -150,8 +150,24 @@ fn board_tracks(frames: &[SeenFrame], calibration: &Calibration, board: &Board) 
         }
     }
     tracks.push(current);
-    tracks.retain(|t| t.frames.len() >= MIN_TRACK_FRAMES);
+    tracks.retain(|t| !t.frames.is_empty());
     tracks
+}
+
+/// The tracks long enough to time the board's motion by ([`MIN_TRACK_FRAMES`]), or, if
+/// none is, why not: the board only jumped between still poses, or the camera's frames were
+/// too sparse to follow its motion (a loaded machine rendering the virtual rig's glide at a
+/// few frames per second) — the data cannot tell which, and the message names both.
+fn timeable(mut tracks: Vec<BoardTrack>) -> Result<Vec<BoardTrack>, TimeOffsetError> {
+    let longest_frames = tracks.iter().map(|t| t.frames.len()).max().unwrap_or(0);
+    tracks.retain(|t| t.frames.len() >= MIN_TRACK_FRAMES);
+    if tracks.is_empty() {
+        return Err(TimeOffsetError::TooFewFrames {
+            longest_frames,
+            needed: MIN_TRACK_FRAMES,
+        });
+    }
+    Ok(tracks)
 }
 
 #[cfg(test)]
@@ -230,12 +246,23 @@ mod tests {
             "{}",
             depth(&tracks[1], 0)
         );
-        // A stretch shorter than MIN_TRACK_FRAMES is a jump, not motion.
+        assert_eq!(timeable(tracks).map(|t| t.len()), Ok(3));
+        // A stretch shorter than MIN_TRACK_FRAMES is a jump, not motion: refused, with the
+        // longest stretch followed.
         let short = board_tracks(
             &frames[..MIN_TRACK_FRAMES - 1],
             &Calibration::nominal(),
             &BOARD,
         );
-        assert!(short.is_empty());
+        let refused = timeable(short).map(|t| t.len());
+        assert_eq!(
+            refused,
+            Err(TimeOffsetError::TooFewFrames {
+                longest_frames: MIN_TRACK_FRAMES - 1,
+                needed: MIN_TRACK_FRAMES
+            })
+        );
+        let message = refused.unwrap_err().to_string();
+        assert!(message.starts_with("the board was followed"), "{message}");
     }
 }

@@ -350,8 +350,8 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
             // it does not depend on when.
             let why = match other {
                 Some(Err(e)) => e.to_string(),
-                _ => "not observable from still poses (move the board through the sweep to \
-                      show it)"
+                _ => "not observable: the board never moved in the frames looked at (still \
+                      poses cannot show it; carry the board through the sweep)"
                     .to_string(),
             };
             let note = format!(
