@@ -30,6 +30,10 @@ use crate::rig::{RigToCamera, RigidTransform};
 /// Frames further apart than this do not bracket a return: a 10 fps camera busy elsewhere may
 /// deliver only every third or fourth.
 pub const MAX_FRAME_GAP_S: f64 = 0.5;
+/// Fewest frames a track of the board's motion needs: a stretch of a few frames is a jump
+/// between still poses (a board put down elsewhere), or frames too sparse to sample the
+/// motion.
+pub const MIN_TRACK_FRAMES: usize = 8;
 /// Search step, s.
 const SEARCH_STEP_S: f64 = 0.001;
 /// Distance from the plane beyond which a return counts as not the board's, m.
@@ -102,13 +106,10 @@ pub enum TimeOffsetError {
     TooLittleMotion { intervals: usize },
     #[error(
         "the board was followed moving in at most {longest_frames} frames in a row; timing its \
-         motion needs {needed} (still poses cannot show the offset: carry the board through \
+         motion needs {MIN_TRACK_FRAMES} (still poses cannot show the offset: carry the board through \
          the sweep for a few seconds, slowly enough for the camera to follow it)"
     )]
-    TooFewFrames {
-        longest_frames: usize,
-        needed: usize,
-    },
+    TooFewFrames { longest_frames: usize },
     #[error(
         "the board's motion does not show the time offset (σ {:.1} ms): move it towards and \
          away from the rig, or turn it, while the laser sweeps it",

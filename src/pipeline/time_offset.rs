@@ -12,8 +12,8 @@
 
 use crate::calib::Board;
 use crate::calib::time_offset::{
-    BoardTrack, MAX_FRAME_GAP_S, TimeOffsetError, TimeOffsetFit, TimeOffsetOptions, TimedReturn,
-    fit_time_offset,
+    BoardTrack, MAX_FRAME_GAP_S, MIN_TRACK_FRAMES, TimeOffsetError, TimeOffsetFit,
+    TimeOffsetOptions, TimedReturn, fit_time_offset,
 };
 use crate::log::LogReader;
 use crate::rig::{Calibration, RigToCamera};
@@ -107,17 +107,13 @@ fn moving_windows(frames: &[SeenFrame], still_px: f64) -> Vec<(u64, u64)> {
     windows
 }
 
-/// Fewest frames a track needs: a stretch of a few frames is a jump between still poses
-/// (a board put down elsewhere), not motion the frames sample.
-const MIN_TRACK_FRAMES: usize = 8;
 /// Fastest the board may move between frames and still be interpolated, m/s (a board
 /// carried at a brisk walk).
 const MAX_BOARD_SPEED_M_PER_S: f64 = 1.5;
 
 /// The board's pose in every frame that shows it, split into tracks where a frame does not,
 /// where frames are more than [`MAX_FRAME_GAP_S`] apart, or where the board jumped (moved
-/// faster than [`MAX_BOARD_SPEED_M_PER_S`]); tracks of fewer than [`MIN_TRACK_FRAMES`] are
-/// dropped.
+/// faster than [`MAX_BOARD_SPEED_M_PER_S`]); [`timeable`] keeps those long enough.
 fn board_tracks(frames: &[SeenFrame], calibration: &Calibration, board: &Board) -> Vec<BoardTrack> {
     let mut tracks = Vec::new();
     let mut current = BoardTrack { frames: Vec::new() };
@@ -162,10 +158,7 @@ fn timeable(mut tracks: Vec<BoardTrack>) -> Result<Vec<BoardTrack>, TimeOffsetEr
     let longest_frames = tracks.iter().map(|t| t.frames.len()).max().unwrap_or(0);
     tracks.retain(|t| t.frames.len() >= MIN_TRACK_FRAMES);
     if tracks.is_empty() {
-        return Err(TimeOffsetError::TooFewFrames {
-            longest_frames,
-            needed: MIN_TRACK_FRAMES,
-        });
+        return Err(TimeOffsetError::TooFewFrames { longest_frames });
     }
     Ok(tracks)
 }
@@ -258,8 +251,7 @@ mod tests {
         assert_eq!(
             refused,
             Err(TimeOffsetError::TooFewFrames {
-                longest_frames: MIN_TRACK_FRAMES - 1,
-                needed: MIN_TRACK_FRAMES
+                longest_frames: MIN_TRACK_FRAMES - 1
             })
         );
         let message = refused.unwrap_err().to_string();
