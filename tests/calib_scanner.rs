@@ -21,14 +21,23 @@ fn nodding(speed_deg_per_s: f64) -> String {
 /// Servo polls per second in calibration sessions.
 const POLL_HZ: f64 = 1000.0;
 
-fn realistic(speed_deg_per_s: f64, seconds: f64) -> Session {
+/// A session on the realistic rig nodding at `speed_deg_per_s` for `seconds` in `scene`.
+fn record(speed_deg_per_s: f64, seconds: f64, scene: Scene) -> Session {
     record_session(&SessionConfig {
         ideal: false,
         seconds,
         poll_hz: POLL_HZ,
         sweep: Some(nodding(speed_deg_per_s)),
-        scene: None,
+        scene: Some(scene),
     })
+}
+
+/// The default room, its checkerboard parked.
+fn default_room() -> Scene {
+    Scene {
+        schedule: None,
+        ..Scene::calibration_area()
+    }
 }
 
 /// Records the two sessions into `$SCANRIG_DEV_DIR` for working on the estimator by hand (on
@@ -62,12 +71,33 @@ use scanrig::calib::scanner::{
 };
 use scanrig::log::LogReader;
 use scanrig::rig::{Calibration, ScannerMechanics, Section};
+use scanrig::sim::scene::Scene;
 use scanrig::sweep::SweepError;
 
-/// One session nodding at 30°/s and one at 60°/s, 12 s each, recorded once for every test.
+/// One session nodding at 30°/s and one at 60°/s, 12 s each, in the default room, recorded
+/// once for every test.
 fn sessions() -> &'static [Session; 2] {
     static SESSIONS: OnceLock<[Session; 2]> = OnceLock::new();
-    SESSIONS.get_or_init(|| [realistic(30.0, 12.0), realistic(60.0, 12.0)])
+    SESSIONS.get_or_init(|| [30.0, 60.0].map(|speed| record(speed, 12.0, default_room())))
+}
+
+/// The two sessions of [`sessions`] recorded facing a room's corner
+/// ([`Scene::room_corner`]) instead.
+fn corner_sessions() -> &'static [Session; 2] {
+    static SESSIONS: OnceLock<[Session; 2]> = OnceLock::new();
+    SESSIONS.get_or_init(|| [30.0, 60.0].map(|speed| record(speed, 12.0, Scene::room_corner())))
+}
+
+/// The fit of [`corner_sessions`] from the nominal mechanics, computed once.
+fn corner_fit() -> &'static ScannerFit {
+    static FIT: OnceLock<ScannerFit> = OnceLock::new();
+    FIT.get_or_init(|| {
+        fit_sessions(
+            corner_sessions(),
+            &ScannerMechanics::nominal(),
+            &room_references(),
+        )
+    })
 }
 
 /// The room's references: the floor level, the walls plumb.
@@ -80,7 +110,15 @@ fn room_references() -> ScannerOptions {
 }
 
 fn fit_both(start: &ScannerMechanics, options: &ScannerOptions) -> ScannerFit {
-    let readers: Vec<LogReader> = sessions()
+    fit_sessions(sessions(), start, options)
+}
+
+fn fit_sessions(
+    sessions: &[Session],
+    start: &ScannerMechanics,
+    options: &ScannerOptions,
+) -> ScannerFit {
+    let readers: Vec<LogReader> = sessions
         .iter()
         .map(|s| LogReader::open(&[&s.path]).expect("readable"))
         .collect();
@@ -199,14 +237,19 @@ fn the_lever_arm_from_planes_is_unbiased_within_its_standard_deviation() {
     }
 }
 
-/// The issue's accuracy targets from the nominal start. Not met for the lever arm: it comes
-/// out unbiased (`the_lever_arm_from_planes_is_unbiased_within_its_standard_deviation`) but
-/// 24 s of ±40° sweeps of this room hold dx and dz only to σ ≈ 4–6 mm (flagged as weak, see
-/// `every_parameter_is_within_its_target_or_flagged`); the servo terms meet theirs.
+/// The issue's accuracy targets from the nominal drawing, in the scene the calibration guide
+/// asks for: a room's corner seen across its diagonal, where every parameter is estimated
+/// and none is flagged. (In the default room, whose back wall stands square to the rig, the
+/// lever arm is held only to σ ≈ 4–6 mm and flagged: see
+/// `every_parameter_is_within_its_target_or_flagged`.)
 #[test]
-#[ignore = "not met: dx, dz unbiased but σ ≈ 4–6 mm from this room's planes, above the 3 mm target"]
-fn mechanics_within_the_issue_targets() {
-    assert_within_targets(two_speed_fit());
+fn mechanics_within_the_issue_targets_in_a_room_corner() {
+    let fit = corner_fit();
+    assert!(fit.warnings.is_empty(), "{:#?}", fit.warnings);
+    for parameter in MechanicsParameter::ALL {
+        assert!(fit.estimated.contains(&parameter), "{parameter} held");
+    }
+    assert_within_targets(fit, &corner_sessions()[0].calibration(false).scanner);
 }
 
 /// The issue's targets with the lever arm measured with a ruler (truth + 1 mm, − 1 mm) and
@@ -232,12 +275,11 @@ fn servo_within_the_issue_targets_with_a_measured_lever_arm() {
             .iter()
             .any(|w| w.parameter == MechanicsParameter::Dz && w.kind == WarningKind::NotEstimated)
     );
-    assert_within_targets(&fit);
+    assert_within_targets(&fit, &sessions()[0].calibration(false).scanner);
 }
 
-fn assert_within_targets(fit: &ScannerFit) {
-    let truth = sessions()[0].calibration(false).scanner;
-    let e = errors(fit, &truth);
+fn assert_within_targets(fit: &ScannerFit, truth: &ScannerMechanics) {
+    let e = errors(fit, truth);
     eprintln!("errors {e:?}; warnings {:#?}", fit.warnings);
     assert!(e[0].abs() < 3.0, "dx {} mm", e[0]);
     assert!(e[1].abs() < 3.0, "dz {} mm", e[1]);
@@ -416,9 +458,10 @@ fn the_cli_writes_the_calibration_and_prints_json() {
     );
 }
 
-/// Development: the two-speed fit in the default room with `$SCANRIG_DEV_VARIANT` added
-/// (comma-separated: `ceiling`, `cabinet`, `pillar`; `no-boxes` takes the boxes out,
-/// `tall-boxes` makes them 2.5 m tall), errors and σ printed. Knobs:
+/// Development: the two-speed fit in the default room (`corner` in `$SCANRIG_DEV_VARIANT`:
+/// the room's corner) with `$SCANRIG_DEV_VARIANT` added (comma-separated: `ceiling`,
+/// `cabinet`, `pillar`; `no-boxes` takes the boxes out, `tall-boxes` makes them 2.5 m tall),
+/// errors and σ printed. Knobs:
 /// `$SCANRIG_DEV_SECONDS` per session (12), `$SCANRIG_DEV_RANGE_DEG` of the nodding (40),
 /// `$SCANRIG_DEV_IDEAL` (any value: the ideal rig), and the fit's `$SCANRIG_DEV_MAX_POINTS`
 /// (comma-separated: one fit each, on the same sessions), `$SCANRIG_DEV_BORDER`,
@@ -428,11 +471,12 @@ fn the_cli_writes_the_calibration_and_prints_json() {
 #[test]
 #[ignore = "a development helper"]
 fn dev_scene_variants() {
-    use scanrig::sim::scene::{BoxShape, Paint, Plane, Pose, Scene, Shape, Surface};
+    use scanrig::sim::scene::{BoxShape, Paint, Plane, Pose, Shape, Surface};
     let variant = std::env::var("SCANRIG_DEV_VARIANT").unwrap_or_default();
-    let mut scene = Scene {
-        schedule: None,
-        ..Scene::calibration_area()
+    let mut scene = if variant.split(',').any(|v| v == "corner") {
+        Scene::room_corner()
+    } else {
+        default_room()
     };
     let add = |scene: &mut Scene, name: &str, shape: Shape| {
         scene.surfaces.push(Surface {

@@ -12,6 +12,10 @@
 //! and the top are three faces meeting, as box corners for calibration should be. (Taller
 //! boxes turned square to the rig showed the laser one face and a grazing top: 14 of 35
 //! visible corners came out of a sweep, 11 of them right.)
+//!
+//! The scanner-calibration scene ([`Scene::room_corner`]) is the same floor and two walls
+//! meeting ahead of the rig at 45° to its axis: walls seen obliquely show the lever arm apart
+//! from the servo's gain, a wall square to the rig does not.
 
 use super::{
     BoxShape, Checkerboard, Paint, Plane, Pose, Rectangle, Rgb, Scene, ScheduledPose, Shape, Stand,
@@ -25,6 +29,10 @@ pub const FLOOR_Z_M: f64 = -0.60;
 const BACK_WALL_X_M: f64 = 3.60;
 /// Distance from the tilt axis to either side wall.
 const SIDE_WALL_Y_M: f64 = 2.20;
+/// How far ahead of the tilt axis the corner of [`Scene::room_corner`] stands: its walls
+/// come within 1.8 m of the rig, where the URG's range noise is under 2 cm, and fill its
+/// whole field of view.
+pub const ROOM_CORNER_APEX_M: f64 = 2.5;
 /// Posters hang this far in front of the wall, so they are not coplanar with it: a paper
 /// poster's millimetre. (At 5 mm the scanner calibration took the posters for a bend in the
 /// wall and the servo gain came out 0.4 % high, even on the ideal rig.)
@@ -51,22 +59,35 @@ const BOXES: [(&str, f64, f64, [f64; 3], f64); 7] = [
 ];
 
 impl Scene {
+    /// The scanner-calibration scene: a room's corner seen across its diagonal — the floor
+    /// and two walls turned 45° either way, meeting [`ROOM_CORNER_APEX_M`] ahead; nothing
+    /// else (see the calibration guide in the README for why a corner).
+    pub fn room_corner() -> Scene {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        Scene {
+            surfaces: vec![
+                floor(),
+                wall(
+                    "left-wall",
+                    [ROOM_CORNER_APEX_M, 0.0, 0.0],
+                    [-h, -h, 0.0],
+                    [180, 190, 200],
+                ),
+                wall(
+                    "right-wall",
+                    [ROOM_CORNER_APEX_M, 0.0, 0.0],
+                    [-h, h, 0.0],
+                    [185, 200, 180],
+                ),
+            ],
+            schedule: None,
+        }
+    }
+
     /// The default scene, with [`calibration_schedule`] moving its checkerboard.
     pub fn calibration_area() -> Scene {
         let mut surfaces = vec![
-            surface(
-                "floor",
-                0.6,
-                Shape::Plane(Plane {
-                    point_m: [0.0, 0.0, FLOOR_Z_M],
-                    normal: [0.0, 0.0, 1.0],
-                    paint: Paint::Texture(Texture::Blocks {
-                        cell_m: 0.5,
-                        seed: 1,
-                        colors: vec![[110, 105, 100], [125, 120, 112], [98, 95, 92]],
-                    }),
-                }),
-            ),
+            floor(),
             wall(
                 "back-wall",
                 [BACK_WALL_X_M, 0.0, 0.0],
@@ -240,6 +261,23 @@ fn surface(name: &str, reflectivity: f64, shape: Shape) -> Surface {
         reflectivity,
         shape,
     }
+}
+
+/// The floor, [`FLOOR_Z_M`] below the tilt axis, in half-metre tiles.
+fn floor() -> Surface {
+    surface(
+        "floor",
+        0.6,
+        Shape::Plane(Plane {
+            point_m: [0.0, 0.0, FLOOR_Z_M],
+            normal: [0.0, 0.0, 1.0],
+            paint: Paint::Texture(Texture::Blocks {
+                cell_m: 0.5,
+                seed: 1,
+                colors: vec![[110, 105, 100], [125, 120, 112], [98, 95, 92]],
+            }),
+        }),
+    )
 }
 
 fn wall(name: &str, point_m: [f64; 3], normal: [f64; 3], color: Rgb) -> Surface {

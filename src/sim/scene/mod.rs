@@ -42,7 +42,9 @@ mod trace;
 mod truth;
 mod visibility;
 
-pub use default::{FLOOR_Z_M, SCHEDULE_START_S, calibration_schedule, intrinsics_schedule};
+pub use default::{
+    FLOOR_Z_M, ROOM_CORNER_APEX_M, SCHEDULE_START_S, calibration_schedule, intrinsics_schedule,
+};
 pub use error::{SceneError, SceneErrorKind};
 pub use file::SCENE_FORMAT_VERSION;
 pub use paint::{Paint, Rgb, Texture};
