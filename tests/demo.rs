@@ -81,9 +81,10 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
         assert_eq!(calibrated.camera.time_offset_s, 0.0);
         eprintln!("the demo did not estimate the time offset here: {text}");
     }
-    // The scanner's servo from the two nodding sessions, the lever arm held as measured:
-    // the targets.
+    // The scanner's mechanics from the two nodding sessions of a room's corner: the issue's
+    // targets.
     assert!(calibrated.estimation.contains_key(&Section::Scanner));
+    assert!(e.dx_mm.abs() < 3.0 && e.dz_mm.abs() < 3.0, "{e:?}");
     assert!(e.servo_gain_percent.abs() < 0.5, "{e:?}");
     assert!(e.servo_zero_deg.abs() < 0.2, "{e:?}");
     assert!(e.servo_lag_ms.abs() < 5.0, "{e:?}");

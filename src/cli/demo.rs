@@ -75,7 +75,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
     }
     let scanner = &report.calibrated.scanner;
     println!(
-        "  scanner servo from {} sweeps at {:.0} and {:.0}°/s (lever arm as a ruler gives it, held): gain {:+.3} %, zero {:+.3}°, lag {:+.1} ms, deadband {:+.2} µs off the truth",
+        "  scanner mechanics from {} sweeps of a room's corner at {:.0} and {:.0}°/s: dx {:+.1} mm, dz {:+.1} mm, gain {:+.3} %, zero {:+.3}°, lag {:+.1} ms, deadband {:+.2} µs off the truth",
         scanner.sweeps,
         scanner
             .speeds_deg_per_s
@@ -83,6 +83,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
             .copied()
             .unwrap_or(f64::NAN),
         scanner.speeds_deg_per_s.last().copied().unwrap_or(f64::NAN),
+        e.dx_mm,
+        e.dz_mm,
         e.servo_gain_percent,
         e.servo_zero_deg,
         e.servo_lag_ms,

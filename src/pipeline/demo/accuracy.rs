@@ -61,6 +61,9 @@ pub struct CalibrationErrors {
     pub rotation_deg: f64,
     /// |t_estimated − t_true| of T_cam←rig, millimetres.
     pub translation_mm: f64,
+    /// The lever arm, millimetres.
+    pub dx_mm: f64,
+    pub dz_mm: f64,
     /// The servo's gain, relative, %.
     pub servo_gain_percent: f64,
     /// The servo's zero, degrees.
@@ -95,6 +98,8 @@ pub fn calibration_errors(estimated: &Calibration, truth: &Calibration) -> Calib
                 estimated.camera_from_rig.translation_m,
                 truth.camera_from_rig.translation_m,
             ),
+        dx_mm: 1e3 * (es.dx_m - ts.dx_m),
+        dz_mm: 1e3 * (es.dz_m - ts.dz_m),
         servo_gain_percent: 100.0 * (es.servo_gain_rad_per_us / ts.servo_gain_rad_per_us - 1.0),
         servo_zero_deg: (es.servo_zero_rad - ts.servo_zero_rad).to_degrees(),
         servo_lag_ms: 1e3 * (es.servo_lag_s - ts.servo_lag_s),

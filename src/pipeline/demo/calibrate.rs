@@ -1,12 +1,10 @@
 //! The demo calibrates its rig from its recordings, as the README's calibration guide has a
-//! user do: the scanner's servo from two nodding sessions at two speeds, the lever arm as
-//! measured with a ruler (the truth to the millimetre) and held; intrinsics from the
+//! user do: the scanner's mechanics from two nodding sessions of a room's corner at two
+//! speeds; intrinsics from the
 //! checkerboard's still poses (the sharpest frame of each); then T_cam←rig from the same
 //! poses seen by both sensors, through the calibrated scanner.
 
-use crate::calib::scanner::{
-    MechanicsParameter, ScannerError, ScannerFit, ScannerOptions, calibrate_scanner,
-};
+use crate::calib::scanner::{ScannerError, ScannerFit, ScannerOptions, calibrate_scanner};
 use crate::calib::{
     self, Board, BoardSize, CalibError, FrameDetection, IntrinsicsOptions, IntrinsicsResult,
     SelectOptions, View,
@@ -107,44 +105,29 @@ pub enum DemoCalibrationError {
 pub struct Recordings {
     /// The session with the checkerboard's still poses.
     pub target: (LogReader, InputFile),
-    /// The nodding sessions at two speeds of the still room.
+    /// The nodding sessions at two speeds of a room's corner.
     pub scanner: Vec<LogReader>,
     pub scanner_inputs: Vec<InputFile>,
 }
 
-/// The lever arm a ruler gives: `truth`'s to the millimetre.
-fn measured_lever_arm(truth: &ScannerMechanics) -> ScannerMechanics {
-    let to_mm = |m: f64| (m * 1e3).round() / 1e3;
-    ScannerMechanics {
-        dx_m: to_mm(truth.dx_m),
-        dz_m: to_mm(truth.dz_m),
-        ..ScannerMechanics::nominal()
-    }
-}
-
-/// The scanner's servo from the nodding sessions, from the nominal servo and the measured
-/// lever arm (held), the floor level and the walls plumb.
-fn calibrate_servo(
-    sessions: &[LogReader],
-    truth: &ScannerMechanics,
-) -> Result<ScannerFit, ScannerError> {
+/// The scanner's mechanics from the nodding sessions, from the nominal drawing, the floor
+/// level and the walls plumb.
+fn calibrate_mechanics(sessions: &[LogReader]) -> Result<ScannerFit, ScannerError> {
     let options = ScannerOptions {
         floor_level: true,
         walls_plumb: true,
-        hold: vec![MechanicsParameter::Dx, MechanicsParameter::Dz],
         ..ScannerOptions::default()
     };
-    calibrate_scanner(sessions, &measured_lever_arm(truth), &options)
+    calibrate_scanner(sessions, &ScannerMechanics::nominal(), &options)
 }
 
-/// Calibrates the scanner, the camera and T_cam←rig from the demo's `recordings` of
-/// `scene`, starting from the nominal rig and the lever arm a ruler gives on `truth`.
+/// Calibrates the scanner, the camera and T_cam←rig from the demo's `recordings` (the
+/// target's of `scene`), starting from the nominal rig.
 pub fn calibrate(
     recordings: &Recordings,
     scene: &Scene,
-    truth: &Calibration,
 ) -> Result<DemoCalibration, DemoCalibrationError> {
-    let scanner = calibrate_servo(&recordings.scanner, &truth.scanner)?;
+    let scanner = calibrate_mechanics(&recordings.scanner)?;
     let (reader, input) = (&recordings.target.0, recordings.target.1.clone());
     let board = scene_board(scene).ok_or(DemoCalibrationError::NoBoard)?;
     let options = TargetOptions::new(board);

@@ -2,8 +2,9 @@
 //!
 //! It starts the whole virtual rig in a private runtime folder (so it never disturbs a
 //! `scanrig sim` already running), records a few sweeps with the checkerboard's poses
-//! through the real recorder into `raw.mcap` and then the still room nodding at two speeds
-//! (`scanner_30dps.mcap`, `scanner_60dps.mcap`), writes the rig's ground-truth calibration
+//! through the real recorder into `raw.mcap`, then, with the rig carried into a room's
+//! corner, the still corner nodding at two speeds (`scanner_30dps.mcap`,
+//! `scanner_60dps.mcap`), writes the rig's ground-truth calibration
 //! beside them, calibrates from the recordings ([`calibrate`]), processes `raw.mcap` with
 //! that calibration into the outputs of `scanrig process` in the same folder, and measures
 //! them against the ground truth ([`accuracy`]).
@@ -18,6 +19,7 @@ use crate::pipeline::inspect::{Inspection, inspect};
 use crate::pipeline::process::{self, ProcessOptions, ProcessReport};
 use crate::record::{self, RecordOptions, RecordingSummary};
 use crate::sim::rig::{RigSimConfig, TrueRig, VirtualRig};
+use crate::sim::scene::Scene;
 
 /// What the demo made.
 #[derive(Debug)]
@@ -129,16 +131,12 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
         stop: None,
     };
     let recording = record::record(&options);
-    // The still room after the board's schedule (it is parked again), for the scanner.
-    let scanner_sessions = recording
-        .as_ref()
-        .ok()
-        .map(|_| record_scanner_sessions(rig.paths(), runtime.path(), dir));
     let epoch_host_ns = rig.epoch_host_ns();
-    let truth = rig.truth().calibration();
+    let true_rig = rig.truth().clone();
+    let truth = true_rig.calibration();
     rig.stop()?;
     let recording = recording?;
-    let scanner_paths = scanner_sessions.unwrap_or_else(|| Ok(Vec::new()))?;
+    let scanner_paths = record_scanner_sessions(&true_rig, runtime.path(), dir)?;
     let inspection = inspect(&raw)?;
     let open = |path: &PathBuf| -> Result<_, DemoError> {
         Ok((
@@ -157,7 +155,7 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
         scanner,
         scanner_inputs,
     };
-    let calibrated = calibrate::calibrate(&recordings, &scene, &truth)?;
+    let calibrated = calibrate::calibrate(&recordings, &scene)?;
     calibrated.calibration.save(&calibration)?;
 
     let mut process_options =
@@ -195,9 +193,32 @@ fn scanner_session_path(dir: &Path, speed_deg_per_s: f64) -> PathBuf {
     dir.join(format!("scanner_{speed_deg_per_s:.0}dps.mcap"))
 }
 
-/// Records the still room nodding at each of [`SCANNER_SPEEDS_DEG_PER_S`] as the README's
-/// calibration guide asks (±40°, the servo polled at 1 kHz, no camera), into `dir`.
+/// Records a room's corner ([`Scene::room_corner`]) nodding at each of
+/// [`SCANNER_SPEEDS_DEG_PER_S`] as the README's calibration guide asks (±40°, the servo
+/// polled at 1 kHz, no camera), into `dir`, on a virtual rig of the same unit as `truth`
+/// carried into that corner.
 fn record_scanner_sessions(
+    truth: &TrueRig,
+    runtime: &Path,
+    dir: &Path,
+) -> Result<Vec<PathBuf>, DemoError> {
+    let links = runtime.join("corner");
+    std::fs::create_dir_all(&links).map_err(io(&links))?;
+    let rig = VirtualRig::start(RigSimConfig {
+        dir: links,
+        scene: Scene::room_corner(),
+        truth: truth.clone(),
+        camera_rate_hz: 0.0,
+        ..RigSimConfig::default()
+    })?;
+    let sessions = record_nodding(rig.paths(), runtime, dir);
+    rig.stop()?;
+    sessions
+}
+
+/// Records the rig at `paths` nodding at each of [`SCANNER_SPEEDS_DEG_PER_S`] for
+/// [`SCANNER_SESSION_S`], into `dir`.
+fn record_nodding(
     paths: &crate::sim::rig::RigPaths,
     runtime: &Path,
     dir: &Path,
@@ -217,7 +238,7 @@ fn record_scanner_sessions(
                 config,
                 output: output.clone(),
                 note: Some(format!(
-                    "scanrig demo: the still room nodding at {speed:.0}°/s"
+                    "scanrig demo: a room's corner nodding at {speed:.0}°/s"
                 )),
                 duration: Some(Duration::from_secs_f64(SCANNER_SESSION_S)),
                 sweeps: None,
