@@ -137,6 +137,73 @@ fn sim_writes_its_ground_truth() {
     );
 }
 
+/// The built-in room corner (`--scene room-corner`): every return of an ideal sweep on its
+/// floor or one of its two walls, each seen at length.
+#[test]
+fn sim_snapshot_of_the_built_in_room_corner() {
+    use scanrig::sim::scene::{FLOOR_Z_M, ROOM_CORNER_APEX_M};
+    let dir = tempfile::tempdir().unwrap();
+    let out = scanrig(&[
+        "sim",
+        "--ideal",
+        "--scene",
+        "room-corner",
+        "snapshot",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let ply = std::fs::read(dir.path().join("snapshot.ply")).unwrap();
+    let mut on = [0usize; 3];
+    for [x, y, z] in ply_points(&ply) {
+        let off = [
+            (z - FLOOR_Z_M).abs(),
+            (x + y - ROOM_CORNER_APEX_M).abs() * std::f64::consts::FRAC_1_SQRT_2,
+            (x - y - ROOM_CORNER_APEX_M).abs() * std::f64::consts::FRAC_1_SQRT_2,
+        ];
+        let (surface, distance) = off
+            .iter()
+            .copied()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        assert!(
+            distance < 0.005,
+            "({x}, {y}, {z}) on none of the corner's surfaces"
+        );
+        on[surface] += 1;
+    }
+    assert!(
+        on.iter().all(|&n| n > 5_000),
+        "floor, left, right wall: {on:?}"
+    );
+}
+
+/// The x, y, z of every vertex of a binary little-endian PLY whose first three properties
+/// are them, as floats.
+fn ply_points(ply: &[u8]) -> Vec<[f64; 3]> {
+    let end = b"end_header\n";
+    let body = ply.windows(end.len()).position(|w| w == end).unwrap() + end.len();
+    let header = String::from_utf8_lossy(&ply[..body]);
+    let stride: usize = header
+        .lines()
+        .filter_map(|l| l.strip_prefix("property "))
+        .map(|p| match p.split_whitespace().next() {
+            Some("float") => 4,
+            Some("uchar") => 1,
+            other => panic!("property type {other:?}"),
+        })
+        .sum();
+    ply[body..]
+        .chunks_exact(stride)
+        .map(|r| {
+            std::array::from_fn(|k| {
+                f64::from(f32::from_le_bytes(r[4 * k..4 * k + 4].try_into().unwrap()))
+            })
+        })
+        .collect()
+}
+
 #[test]
 fn sim_snapshot_renders_a_frame_and_casts_a_sweep() {
     let dir = tempfile::tempdir().unwrap();

@@ -44,7 +44,8 @@ pub struct SimArgs {
     /// Print the device paths (and, at exit, what each emulator sent) as JSON.
     #[arg(long, global = true)]
     pub json: bool,
-    /// Scene file (TOML, see the sim::scene docs); default: the calibration area.
+    /// The scene: a built-in one, `calibration-area` (the default) or `room-corner` (for
+    /// scanner calibration), or a scene file (TOML, see the sim::scene docs).
     #[arg(long)]
     pub scene: Option<PathBuf>,
     /// Seed of every random process (noise, faults).

@@ -9,6 +9,7 @@ use std::time::Duration;
 use anyhow::Context;
 
 use crate::sim::pty::runtime_dir;
+use crate::sim::scene::{BUILTIN_SCENES, Scene, SceneError};
 use crate::sim::urg::serve::{DEFAULT_TCP_PORT, Endpoint, HostClock, serve_pty, serve_tcp};
 use crate::sim::urg::{EmulatorConfig, Model, UrgEmulator};
 
@@ -70,7 +71,6 @@ fn tcp_addr(text: &str) -> anyhow::Result<SocketAddr> {
 /// `scanrig sim`: the whole virtual rig until Ctrl-C or SIGTERM.
 pub fn run_rig(args: &super::args::SimArgs) -> anyhow::Result<ExitCode> {
     use crate::sim::rig::{RigSimConfig, VirtualRig};
-    use crate::sim::scene::Scene;
     let stop = super::stop_on_signals()?;
     let unplugs = args
         .unplug
@@ -82,8 +82,8 @@ pub fn run_rig(args: &super::args::SimArgs) -> anyhow::Result<ExitCode> {
         ideal: args.ideal,
         ..RigSimConfig::default()
     };
-    if let Some(path) = &args.scene {
-        config.scene = Scene::load(path)?;
+    if let Some(arg) = &args.scene {
+        config.scene = scene_arg(arg)?;
     }
     if args.faults {
         config.urg_faults = crate::sim::urg::FaultConfig {
@@ -206,6 +206,17 @@ pub fn run_maestro(json: bool) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `--scene`: a built-in scene's name, else a scene file.
+fn scene_arg(arg: &std::path::Path) -> Result<Scene, SceneError> {
+    match BUILTIN_SCENES
+        .iter()
+        .find(|(name, _)| arg.as_os_str() == *name)
+    {
+        Some((_, scene)) => Ok(scene()),
+        None => Scene::load(arg),
+    }
+}
+
 /// `scanrig sim snapshot [--out DIR]`: one rendered frame and one sweep of the scene.
 pub fn run_snapshot(
     args: &super::args::SimArgs,
@@ -216,8 +227,8 @@ pub fn run_snapshot(
         ideal: args.ideal,
         ..Default::default()
     };
-    if let Some(path) = &args.scene {
-        config.scene = crate::sim::scene::Scene::load(path)?;
+    if let Some(arg) = &args.scene {
+        config.scene = scene_arg(arg)?;
     }
     let snapshot = crate::pipeline::snapshot::snapshot(&config, out)?;
     println!(

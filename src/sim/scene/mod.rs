@@ -43,7 +43,8 @@ mod truth;
 mod visibility;
 
 pub use default::{
-    FLOOR_Z_M, ROOM_CORNER_APEX_M, SCHEDULE_START_S, calibration_schedule, intrinsics_schedule,
+    BUILTIN_SCENES, FLOOR_Z_M, ROOM_CORNER_APEX_M, SCHEDULE_START_S, calibration_schedule,
+    intrinsics_schedule,
 };
 pub use error::{SceneError, SceneErrorKind};
 pub use file::SCENE_FORMAT_VERSION;
