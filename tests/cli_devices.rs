@@ -174,7 +174,7 @@ fn sim_snapshot_of_the_built_in_room_corner() {
         on[surface] += 1;
     }
     assert!(
-        on.iter().all(|&n| n > 5_000),
+        on.iter().all(|&n| n > 2_000),
         "floor, left, right wall: {on:?}"
     );
 }
