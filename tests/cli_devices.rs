@@ -179,6 +179,26 @@ fn sim_snapshot_of_the_built_in_room_corner() {
     );
 }
 
+#[test]
+fn sim_names_a_scene_it_does_not_know() {
+    let out = scanrig(&[
+        "sim",
+        "--scene",
+        "room-corer",
+        "snapshot",
+        "--out",
+        "/nonexistent",
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(
+            "--scene room-corer: neither a built-in scene (calibration-area, room-corner) nor a file"
+        ),
+        "{stderr}"
+    );
+}
+
 /// The x, y, z of every vertex of a binary little-endian PLY whose first three properties
 /// are them, as floats.
 fn ply_points(ply: &[u8]) -> Vec<[f64; 3]> {

@@ -12,7 +12,7 @@
 //!    large planes ([`super::planes`]); the segments of all sweeps and recordings are merged
 //!    into the scene's planes (the scene is still, so one wall is one plane in every sweep);
 //! 3. fits the mechanics and the planes (nuisance parameters) together by point-to-plane
-//!    Levenberg–Marquardt over the re-mapped beams ([`super::solve`], Huber loss, residuals in
+//!    Levenberg–Marquardt over the re-mapped beams ([`super::solve`], Cauchy loss, residuals in
 //!    units of the range noise σ(ρ)), then segments again with the fitted mechanics and fits
 //!    once more, so the segmentation is not held back by the nominal start.
 //!
@@ -33,6 +33,13 @@
 //! lowest large horizontal plane) is taken as level — its normal fixed along z — and zero is
 //! estimated against it; a rig standing tilted on a level floor then puts its own tilt into
 //! zero. Without it zero keeps its start value and a warning says so.
+//!
+//! The scene decides how well the lever arm shows. A wall square to the rig at distance D
+//! bends over a sweep by dx·(1 − cos φ) ≈ dx·φ²/2 and, for a gain error ε, by D·ε·φ²: one
+//! curve, so such a wall cannot tell 3 mm of dx from 0.04 % of gain at 3.6 m. Walls seen
+//! obliquely spread each scan's points over many distances, where the gain's bend grows
+//! and the lever arm's does not: facing a room's corner ([`crate::sim::scene::Scene::room_corner`] on the
+//! virtual rig) the fit holds dx and dz within a millimetre, the default room only to a few.
 //!
 //! Details that matter on real data:
 //!

@@ -9,7 +9,7 @@ use std::time::Duration;
 use anyhow::Context;
 
 use crate::sim::pty::runtime_dir;
-use crate::sim::scene::{BUILTIN_SCENES, Scene, SceneError};
+use crate::sim::scene::Scene;
 use crate::sim::urg::serve::{DEFAULT_TCP_PORT, Endpoint, HostClock, serve_pty, serve_tcp};
 use crate::sim::urg::{EmulatorConfig, Model, UrgEmulator};
 
@@ -207,14 +207,17 @@ pub fn run_maestro(json: bool) -> anyhow::Result<ExitCode> {
 }
 
 /// `--scene`: a built-in scene's name, else a scene file.
-fn scene_arg(arg: &std::path::Path) -> Result<Scene, SceneError> {
-    match BUILTIN_SCENES
-        .iter()
-        .find(|(name, _)| arg.as_os_str() == *name)
-    {
-        Some((_, scene)) => Ok(scene()),
-        None => Scene::load(arg),
+fn scene_arg(arg: &std::path::Path) -> anyhow::Result<Scene> {
+    if let Some(scene) = arg.to_str().and_then(Scene::builtin) {
+        return Ok(scene);
     }
+    if !arg.exists() {
+        anyhow::bail!(
+            "--scene {}: neither a built-in scene (calibration-area, room-corner) nor a file",
+            arg.display()
+        );
+    }
+    Ok(Scene::load(arg)?)
 }
 
 /// `scanrig sim snapshot [--out DIR]`: one rendered frame and one sweep of the scene.

@@ -58,13 +58,17 @@ const BOXES: [(&str, f64, f64, [f64; 3], f64); 7] = [
     ("box-g", 2.35, -1.05, [0.30, 0.30, 0.35], 21.0),
 ];
 
-/// The built-in scenes by the names `scanrig sim --scene` takes.
-pub const BUILTIN_SCENES: [(&str, fn() -> Scene); 2] = [
-    ("calibration-area", Scene::calibration_area),
-    ("room-corner", Scene::room_corner),
-];
-
 impl Scene {
+    /// The built-in scene of the name `scanrig sim --scene` takes: `calibration-area`
+    /// ([`Scene::calibration_area`]) or `room-corner` ([`Scene::room_corner`]).
+    pub fn builtin(name: &str) -> Option<Scene> {
+        match name {
+            "calibration-area" => Some(Scene::calibration_area()),
+            "room-corner" => Some(Scene::room_corner()),
+            _ => None,
+        }
+    }
+
     /// The scanner-calibration scene: a room's corner seen across its diagonal — the floor
     /// and two walls turned 45° either way, meeting [`ROOM_CORNER_APEX_M`] ahead; nothing
     /// else (see the calibration guide in the README for why a corner).

@@ -43,8 +43,7 @@ mod truth;
 mod visibility;
 
 pub use default::{
-    BUILTIN_SCENES, FLOOR_Z_M, ROOM_CORNER_APEX_M, SCHEDULE_START_S, calibration_schedule,
-    intrinsics_schedule,
+    FLOOR_Z_M, ROOM_CORNER_APEX_M, SCHEDULE_START_S, calibration_schedule, intrinsics_schedule,
 };
 pub use error::{SceneError, SceneErrorKind};
 pub use file::SCENE_FORMAT_VERSION;
