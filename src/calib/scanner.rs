@@ -38,8 +38,9 @@
 //! bends over a sweep by dx·(1 − cos φ) ≈ dx·φ²/2 and, for a gain error ε, by D·ε·φ²: one
 //! curve, so such a wall cannot tell 3 mm of dx from 0.04 % of gain at 3.6 m. Walls seen
 //! obliquely spread each scan's points over many distances, where the gain's bend grows
-//! and the lever arm's does not: facing a room's corner ([`crate::sim::scene::Scene::room_corner`] on the
-//! virtual rig) the fit holds dx and dz within a millimetre, the default room only to a few.
+//! and the lever arm's does not: facing a room's corner
+//! ([`crate::sim::scene::Scene::room_corner`] on the virtual rig) the fit holds dx and dz
+//! within a millimetre, the default room only to a few.
 //!
 //! Details that matter on real data:
 //!

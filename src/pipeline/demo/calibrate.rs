@@ -1,8 +1,7 @@
 //! The demo calibrates its rig from its recordings, as the README's calibration guide has a
 //! user do: the scanner's mechanics from two nodding sessions of a room's corner at two
-//! speeds; intrinsics from the
-//! checkerboard's still poses (the sharpest frame of each); then T_cam←rig from the same
-//! poses seen by both sensors, through the calibrated scanner.
+//! speeds; intrinsics from the checkerboard's still poses (the sharpest frame of each); then
+//! T_cam←rig from the same poses seen by both sensors, through the calibrated scanner.
 
 use crate::calib::scanner::{ScannerError, ScannerFit, ScannerOptions, calibrate_scanner};
 use crate::calib::{

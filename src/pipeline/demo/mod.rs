@@ -4,10 +4,10 @@
 //! `scanrig sim` already running), records a few sweeps with the checkerboard's poses
 //! through the real recorder into `raw.mcap`, then, with the rig carried into a room's
 //! corner, the still corner nodding at two speeds (`scanner_30dps.mcap`,
-//! `scanner_60dps.mcap`), writes the rig's ground-truth calibration
-//! beside them, calibrates from the recordings ([`calibrate`]), processes `raw.mcap` with
-//! that calibration into the outputs of `scanrig process` in the same folder, and measures
-//! them against the ground truth ([`accuracy`]).
+//! `scanner_60dps.mcap`), writes the rig's ground-truth calibration beside them, calibrates
+//! from the recordings ([`calibrate`]), processes `raw.mcap` with that calibration into the
+//! outputs of `scanrig process` in the same folder, and measures them against the ground
+//! truth ([`accuracy`]).
 
 pub mod accuracy;
 pub mod calibrate;
