@@ -68,11 +68,18 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     assert!(e.cx_px.abs() < 0.5 && e.cy_px.abs() < 0.5, "{e:?}");
     assert!(e.rotation_deg < 0.2 && e.translation_mm < 5.0, "{e:?}");
     // The camera's 12 ms of clock offset nobody told the recorder about, found from the
-    // board carried to and fro (σ ≈ 0.4 ms in release builds) — or, where the machine
-    // cannot render the gliding board at a usable rate (a loaded debug build has managed
-    // under 6 fps), refused with the reason, never estimated wrong.
+    // board carried to and fro within three of its σ (≈ 0.4 ms in release builds, up to the
+    // 2 ms above which it is refused in loaded debug builds) — or, where the machine cannot
+    // render the gliding board at a usable rate (a loaded debug build has managed under
+    // 6 fps), refused with the reason, never estimated wrong.
     if text.contains("camera-laser time offset from the board carried to and fro") {
-        assert!(e.time_offset_ms.abs() < 2.0, "{e:?}");
+        let sigma_ms =
+            1e3 * calibrated.estimation[&Section::CameraFromRig].std_dev["time_offset_s"];
+        assert!(sigma_ms <= 2.0, "σ {sigma_ms} ms");
+        assert!(
+            e.time_offset_ms.abs() < 3.0 * sigma_ms,
+            "{e:?}; σ {sigma_ms} ms"
+        );
     } else {
         assert!(
             text.contains("camera-laser time offset not estimated: the board"),

@@ -62,6 +62,10 @@ pub struct PoseUse {
     pub board_mean_px: f64,
 }
 
+/// The key of the camera–laser time offset's σ (s) in `[estimation.camera_from_rig]
+/// std_dev`, where a moving board showed it.
+pub const TIME_OFFSET_STD_DEV: &str = "time_offset_s";
+
 /// What the target calibration found.
 #[derive(Debug, Clone)]
 pub struct TargetReport {
@@ -108,16 +112,22 @@ impl TargetReport {
 
     /// The `[estimation.camera_from_rig]` table: [`Self::method`], the point-to-plane
     /// residuals in m, one standard deviation per rotation axis (deg) and translation axis
-    /// (m).
+    /// (m), and the camera–laser time offset's ([`TIME_OFFSET_STD_DEV`], s) where the moving
+    /// board showed it: the offset is this run's estimate too, so the file says how well it
+    /// is known, not only the notes.
     pub fn estimation(&self, inputs: Vec<InputFile>, notes: String) -> Estimation {
         let fit = &self.fit;
+        let mut std_dev = pose_std_dev(fit.rotation_std_deg, fit.translation_std_m);
+        if let Some(Ok(t)) = &self.time_offset {
+            std_dev.insert(TIME_OFFSET_STD_DEV.into(), t.std_dev_s);
+        }
         Estimation {
             method: self.method(),
             date: rfc3339_utc(std::time::SystemTime::now()),
             notes,
             inputs,
             residuals: residual_stats(&fit.residuals_m, "m"),
-            std_dev: pose_std_dev(fit.rotation_std_deg, fit.translation_std_m),
+            std_dev,
         }
     }
 }

@@ -377,14 +377,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
         intrinsics_name(args)
     );
     let camera_estimation = report.camera_estimation(inputs.clone(), notes.clone());
-    let mut estimation = report.estimation(inputs, notes);
-    // The time offset is this run's estimate too: its σ goes beside the pose's, so the file
-    // says how well the offset is known, not only the notes.
-    if let Some(Ok(t)) = &report.time_offset {
-        estimation
-            .std_dev
-            .insert(TIME_OFFSET_STD_DEV.into(), t.std_dev_s);
-    }
+    let estimation = report.estimation(inputs, notes);
     let (residuals, std_dev) = (estimation.residuals.clone(), estimation.std_dev.clone());
     update_calibration(&args.output.output, |c| {
         c.camera_from_rig = fit.camera_from_rig;
@@ -523,10 +516,6 @@ fn image_size(args: &ExtrinsicsArgs) -> anyhow::Result<[u32; 2]> {
     };
     Ok([camera.width, camera.height])
 }
-
-/// The key of the camera–laser time offset's σ (s) in `[estimation.camera_from_rig]
-/// std_dev`, where a moving board showed it.
-const TIME_OFFSET_STD_DEV: &str = "time_offset_s";
 
 /// The --mcap --corners flow (see the long help).
 fn corner_pairs(

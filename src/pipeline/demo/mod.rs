@@ -186,8 +186,9 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DemoError {
 
 /// The nodding speeds of the scanner sessions, °/s: two, so lag and deadband separate.
 const SCANNER_SPEEDS_DEG_PER_S: [f64; 2] = [30.0, 60.0];
-/// Seconds of each scanner session: three sweeps and more at the slow speed.
-const SCANNER_SESSION_S: f64 = 10.0;
+/// Seconds of each scanner session: four sweeps and more at the slow speed (at 10 s, over
+/// five demo runs, dx came out +0.5 to +1.75 mm off the truth).
+const SCANNER_SESSION_S: f64 = 12.0;
 
 fn scanner_session_path(dir: &Path, speed_deg_per_s: f64) -> PathBuf {
     dir.join(format!("scanner_{speed_deg_per_s:.0}dps.mcap"))
