@@ -1,6 +1,6 @@
 //! Camera intrinsics from checkerboard views: Zhang's closed form ([`super::zhang`]), then
-//! Levenberg–Marquardt over every view at once through [`super::solve`] with the plumb_bob
-//! model, as OpenCV's `calibrateCamera` and Bouguet's toolbox do.
+//! Levenberg–Marquardt over every view at once through [`super::solve`](mod@super::solve)
+//! with the plumb_bob model, as OpenCV's `calibrateCamera` and Bouguet's toolbox do.
 //!
 //! * [`Board`]: the target (inner-corner grid and square size); its corners lie at
 //!   (col·s, row·s, 0) in the board's frame, row by row — the order

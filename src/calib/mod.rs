@@ -2,9 +2,11 @@
 //! scanner mechanics. Every estimator returns `rig` types plus the
 //! [`Estimation`](crate::rig::Estimation) table the calibration file stores beside them.
 //!
-//! * [`solve`]: the nonlinear least-squares engine every method shares — Levenberg–Marquardt
-//!   (the `levenberg-marquardt` crate) with robust losses by iterative reweighting, and the
-//!   parameter covariance σ²·(JᵀWJ)⁻¹ that becomes the standard deviations in the file.
+//! * [`solve`](mod@solve): the nonlinear least-squares engine every method shares —
+//!   Levenberg–Marquardt (the `levenberg-marquardt` crate) with robust losses by iterative
+//!   reweighting, and the parameter covariance (σ̂²·(JᵀJ)⁻¹, Huber's M-estimator form for
+//!   robust losses, a jackknife over clusters of shared error) that becomes the standard
+//!   deviations in the file.
 //! * [`target`]: T_cam←rig from checkerboard poses seen by both sensors (point-to-plane).
 //! * [`detect_board`] ([`chessboard`]): the inner-corner grid of a checkerboard, sub-pixel.
 //! * [`calibrate_intrinsics`] ([`intrinsics`], with [`zhang`]'s closed form): camera

@@ -12,9 +12,10 @@
 //!    large planes ([`super::planes`]); the segments of all sweeps and recordings are merged
 //!    into the scene's planes (the scene is still, so one wall is one plane in every sweep);
 //! 3. fits the mechanics and the planes (nuisance parameters) together by point-to-plane
-//!    Levenberg–Marquardt over the re-mapped beams ([`super::solve`], Cauchy loss, residuals in
-//!    units of the range noise σ(ρ)), then segments again with the fitted mechanics and fits
-//!    once more, so the segmentation is not held back by the nominal start.
+//!    Levenberg–Marquardt over the re-mapped beams ([`super::solve`](mod@super::solve),
+//!    Cauchy loss, residuals in units of the range noise σ(ρ)), then segments again with the
+//!    fitted mechanics and fits once more, so the segmentation is not held back by the
+//!    nominal start.
 //!
 //! The servo model fitted is the rig's (`crate::rig::ScannerMechanics`), φ = gain·(aim − 1500
 //! µs) + zero, the aim being the pulse at t − lag through the deadband hysteresis h

@@ -1,4 +1,4 @@
-//! The command-line front end: parsing ([`args`]) and printing only; the work is done by the
+//! The command-line front end: parsing (`args`) and printing only; the work is done by the
 //! library modules. It lives in the library so its output formatting is unit-testable; like a
 //! binary it reports errors through `anyhow`.
 //!

@@ -9,7 +9,7 @@
 //! * [`DepthView`]: a depth map in metres; its `/camera/depth` `32FC1` message, and
 //!   [`depth_png`], the 16-bit millimetre PNG.
 //! * [`camera_info`], [`tf`]: `/camera/camera_info` and the `/tf_static`, `/tf` entries.
-//! * `rerun` (feature `rerun`, on by default): [`RerunExporter`], the .rrd file or live
+//! * `rerun` (feature `rerun`, on by default): `rerun::RerunExporter`, the .rrd file or live
 //!   viewer.
 //!
 //! Encoders are pure (values in, bytes or messages out); the `write_*` functions add only the

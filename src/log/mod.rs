@@ -1,5 +1,5 @@
 //! MCAP recording files: writing ([`LogWriter`]), reading ([`LogReader`]), the `info` report
-//! ([`info`]) and salvaging files cut short ([`recover`]).
+//! ([`info()`]) and salvaging files cut short ([`recover()`]).
 //!
 //! Every file is an MCAP of the `ros2` profile: schema encoding `ros2msg` with the texts of
 //! `schemas/`, message encoding `cdr`, zstd chunks. Times are `u64` nanoseconds on the host

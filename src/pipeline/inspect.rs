@@ -1,4 +1,4 @@
-//! `scanrig info`'s report: the file report of [`crate::log::info`], plus the clock-sync
+//! `scanrig info`'s report: the file report of [`crate::log::info()`], plus the clock-sync
 //! quality of recordings that carry `/urg/clock` TM1 samples.
 
 use std::path::Path;

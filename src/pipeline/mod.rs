@@ -1,4 +1,4 @@
-//! The jobs users run, wiring the modules together: [`inspect`] (what `scanrig info` shows)
+//! The jobs users run, wiring the modules together: [`inspect()`] (what `scanrig info` shows)
 //! [`process`] (a recording and a calibration into processed outputs), [`demo`] (the pipeline
 //! on the virtual rig) and [`snapshot`] (what the virtual rig sees).
 

@@ -6,7 +6,7 @@
 //! corner even when the extrinsics are off by a degree:
 //!
 //! 1. The patch: every laser point within [`CornerOptions::patch_radius_m`] of an anchor,
-//!    a place where the sight line meets a surface ([`anchors`]: the near end, the return
+//!    a place where the sight line meets a surface (`anchors`: the near end, the return
 //!    nearest the line and the far end of each surface it passes, nearest first, the first
 //!    that gives a corner winning).
 //! 2. Planes in the patch by sequential RANSAC (the URG's range noise, ≈ 1 % of range, is
@@ -25,14 +25,14 @@
 //!    height, the side of a box turned by 15–20° is nearly edge-on to the laser, so many of
 //!    a scene's corners show only a front face plus the top (or the floor). The end is
 //!    where the face's scan lines leave it, each half a beam step past its last return
-//!    ([`face_end_from_crossings`]): unbiased, and better with every sweep pooled. (Points
+//!    (`face_end_from_crossings`): unbiased, and better with every sweep pooled. (Points
 //!    without their scan lines fall back to the outermost returns, biased inward by a
 //!    fraction of a step and outward by mixed returns: 2–4 cm seen on the virtual rig.)
-//! 6. Failing that, one face alone ([`CornerKind::FaceOutline`], [`outline`]): where two
+//! 6. Failing that, one face alone ([`CornerKind::FaceOutline`], `outline`): where two
 //!    perpendicular straight sides of its outline meet — a back corner seen only over the
 //!    box's top.
 //!
-//! [`find_clicked_corners`] ([`clicked`]) runs this for a list of clicked pixels in two
+//! [`find_clicked_corners`] (`clicked`) runs this for a list of clicked pixels in two
 //! rounds, the second seeded through the pose of the first.
 //!
 //! The sight line also gates the result: a corner more than
@@ -223,11 +223,11 @@ pub enum CornerKind {
     ThreePlanes,
     /// Only two faces are seen (the third is edge-on to the laser, as the side of a box
     /// facing the rig often is): the corner is on their edge line, where the face that
-    /// ends there ends — where its scan lines leave it ([`crossings`]).
+    /// ends there ends — where its scan lines leave it (`crossings`).
     TwoPlanesAndEnd,
     /// One face only (a box's top seen over it, its sides facing away or hidden by a nearer
     /// box): the corner where two perpendicular straight sides of the face's outline meet,
-    /// the outline traced by where the scan lines leave the face ([`outline`]).
+    /// the outline traced by where the scan lines leave the face (`outline`).
     FaceOutline,
 }
 
@@ -336,7 +336,7 @@ fn anchors(points: &[[f64; 3]], seed: &CornerSeed, options: &CornerOptions) -> V
 
 /// Laser returns to find corners in (rig frame, m), with where the scanner took each when
 /// known — its sweep, scan line and step — so a face's end can be found scan line by scan
-/// line ([`face_end_from_crossings`]).
+/// line (`face_end_from_crossings`).
 #[derive(Debug, Clone, Default)]
 pub struct Returns<'a> {
     points: Vec<[f64; 3]>,
@@ -457,7 +457,7 @@ pub fn extract_corner_verified(
 }
 
 /// Finds the box corner nearest `seed` in `points` (see the module docs): the one found
-/// around the nearest of its anchors ([`anchors`]) that gives one — the camera sees the
+/// around the nearest of its anchors (`anchors`) that gives one — the camera sees the
 /// corner, so it is the first along the sight line, and the room's corners behind it line
 /// up with it as well; failing all, why the nearest anchor gave none.
 pub fn extract_corner(

@@ -29,8 +29,8 @@ const NEAR_FAR: [(f64, f64, f64); 2] = [(1.15, 0.10, 15.0), (1.65, 0.10, 15.0)];
 const GLIDE_S: f64 = 1.5;
 const GLIDES: usize = 7;
 
-/// The default scene with a shorter schedule for the demo: [`POSES`] still poses, then the
-/// board carried to and fro between [`NEAR_FAR`].
+/// The default scene with a shorter schedule for the demo: `POSES` still poses, then the
+/// board carried to and fro between `NEAR_FAR`.
 pub fn demo_scene() -> Scene {
     let mut scene = Scene::calibration_area();
     if let Some(schedule) = &mut scene.schedule {
