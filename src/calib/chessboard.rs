@@ -148,16 +148,20 @@ impl Plane {
         let total: f32 = kernel.iter().sum();
         let kernel: Vec<f32> = kernel.iter().map(|k| k / total).collect();
         let (w, h) = (self.width as isize, self.height as isize);
+        // Rows padded with their end values, so both passes run the same tap-by-tap loop over
+        // whole rows (which vectorises), the taps added in the same order as per pixel.
         let mut tmp = vec![0.0f32; self.data.len()];
+        let mut padded = vec![0.0f32; (w + 2 * radius) as usize];
         for y in 0..h {
             let row = &self.data[(y * w) as usize..((y + 1) * w) as usize];
-            for x in 0..w {
-                let mut s = 0.0;
-                for (k, &kv) in kernel.iter().enumerate() {
-                    let xi = (x + k as isize - radius).clamp(0, w - 1);
-                    s += kv * row[xi as usize];
+            for (i, p) in padded.iter_mut().enumerate() {
+                *p = row[(i as isize - radius).clamp(0, w - 1) as usize];
+            }
+            let dst = &mut tmp[(y * w) as usize..((y + 1) * w) as usize];
+            for (k, &kv) in kernel.iter().enumerate() {
+                for (d, s) in dst.iter_mut().zip(&padded[k..]) {
+                    *d += kv * s;
                 }
-                tmp[(y * w + x) as usize] = s;
             }
         }
         let mut out = vec![0.0f32; self.data.len()];

@@ -23,7 +23,7 @@ use std::collections::BTreeMap;
 use nalgebra::{DMatrix, Matrix3, Rotation3, Vector3};
 
 use super::chessboard::BoardSize;
-use super::solve::{Loss, Problem, SolveError, SolveOptions, solve};
+use super::solve::{BlockLayout, Loss, Problem, SolveError, SolveOptions, solve};
 use super::stats::residual_stats;
 use super::zhang::{self, ZhangError};
 use crate::rig::{CameraModel, DistortionModel, Estimation, InputFile, rfc3339_utc};
@@ -613,6 +613,17 @@ impl Problem for Reprojection<'_> {
 
     fn group_size(&self) -> usize {
         2
+    }
+
+    /// The intrinsics are shared, each view's pose moves only that view's corners.
+    fn blocks(&self) -> Option<BlockLayout> {
+        Some(BlockLayout {
+            shared: INTRINSICS,
+            block_size: PER_VIEW,
+            group_blocks: (0..self.views.len())
+                .flat_map(|v| std::iter::repeat_n(v, self.object.len()))
+                .collect(),
+        })
     }
 
     /// Central differences exploiting the structure: a view's pose moves only that view's

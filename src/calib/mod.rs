@@ -58,7 +58,7 @@ pub use scanner::{
     MechanicsParameter, ObservabilityWarning, ScannerError, ScannerFit, ScannerOptions,
     WarningKind, calibrate_scanner,
 };
-pub use solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
+pub use solve::{BlockLayout, Fit, Loss, Problem, SolveError, SolveOptions, solve};
 pub use stats::residual_stats;
 
 pub use box_corners::{

@@ -18,10 +18,21 @@
 //!
 //! Robust losses act per *group* of residuals (a pixel's u and v together), so one bad
 //! correspondence is down-weighted as a whole, not one axis at a time.
+//!
+//! A problem whose parameters split into a few shared ones and many small independent blocks
+//! says so ([`Problem::blocks`]), and each Levenberg–Marquardt step then eliminates the blocks
+//! (`blocks`: the Schur complement) instead of factoring the whole Jacobian; the covariance
+//! is the same dense one either way.
+
+mod blocks;
+
+use std::cell::Cell;
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 use rayon::prelude::*;
+
+pub use blocks::BlockLayout;
 
 /// A model to fit: parameters in, residuals out.
 pub trait Problem: Sync {
@@ -55,6 +66,14 @@ pub trait Problem: Sync {
     /// take a jackknife over the clusters into account ([`Fit::std_dev`]). `None` (the
     /// default): every group's error is its own.
     fn clusters(&self) -> Option<Vec<usize>> {
+        None
+    }
+
+    /// How the parameters split into shared ones and independent blocks, where they do (a
+    /// camera's intrinsics and one pose per view): Levenberg–Marquardt then eliminates the
+    /// blocks at every step ([`BlockLayout`]) instead of factoring the whole Jacobian. `None`
+    /// (the default): the dense solver.
+    fn blocks(&self) -> Option<BlockLayout> {
         None
     }
 }
@@ -165,7 +184,7 @@ pub struct Fit {
     /// One standard deviation per parameter from a jackknife over the problem's
     /// [`Problem::clusters`] (`None` without clusters, or when one cannot be left out).
     pub cluster_std_dev: Option<Vec<f64>>,
-    /// Residual evaluations spent (Jacobian columns included).
+    /// Residual evaluations spent, a Jacobian counted as the 2·p of central differences.
     pub evaluations: usize,
 }
 
@@ -220,22 +239,18 @@ pub fn solve<P: Problem>(
         options.max_reweights.max(1)
     };
     for _ in 0..rounds {
-        let weighted = Weighted {
-            problem,
-            weights: &weights,
-            group,
-            params: DVector::from_column_slice(&params),
-            evaluations: 0,
+        let (next, spent) = match problem.blocks() {
+            Some(layout) => blocks::minimize(
+                problem,
+                &layout,
+                &weights,
+                group,
+                &params,
+                options.tolerance,
+            )?,
+            None => minimize_dense(problem, &weights, group, &params, options.tolerance)?,
         };
-        let (done, report) = LevenbergMarquardt::new()
-            .with_ftol(options.tolerance)
-            .with_xtol(options.tolerance)
-            .minimize(weighted);
-        evaluations += done.evaluations + report.number_of_evaluations;
-        if report.termination.was_usage_issue() {
-            return Err(SolveError::Failed(format!("{:?}", report.termination)));
-        }
-        let next: Vec<f64> = done.params.iter().copied().collect();
+        evaluations += spent;
         if next.iter().any(|p| !p.is_finite()) {
             return Err(SolveError::NotFinite { at: "fitted" });
         }
@@ -263,7 +278,7 @@ pub fn solve<P: Problem>(
     }
     let residuals = evaluate(problem, &params);
     let jacobian = weighted_jacobian(problem, &params, &weights, group);
-    evaluations += 2 * parameters + 1;
+    evaluations += jacobian_cost(parameters) + 1;
     let (covariance, sigma) = covariance(&jacobian, &residuals, &weights, group, options.loss)?;
     let cluster_std_dev = problem.clusters().and_then(|labels| {
         cluster_jackknife_std_dev(&jacobian, &residuals, &weights, options.loss, &labels)
@@ -343,6 +358,55 @@ fn cluster_jackknife_std_dev(
     });
     let covariance = spread * ((clusters - 1.0) / clusters);
     Some((0..p).map(|i| covariance[(i, i)].max(0.0).sqrt()).collect())
+}
+
+/// Levenberg–Marquardt by the `levenberg-marquardt` crate (MINPACK's pivoted QR of the
+/// whole Jacobian); returns the parameters and the evaluations spent.
+fn minimize_dense<P: Problem>(
+    problem: &P,
+    weights: &[f64],
+    group: usize,
+    start: &[f64],
+    tolerance: f64,
+) -> Result<(Vec<f64>, usize), SolveError> {
+    let weighted = Weighted {
+        problem,
+        weights,
+        group,
+        params: DVector::from_column_slice(start),
+        jacobians: Cell::new(0),
+    };
+    let (done, report) = LevenbergMarquardt::new()
+        .with_ftol(tolerance)
+        .with_xtol(tolerance)
+        .minimize(weighted);
+    if report.termination.was_usage_issue() {
+        return Err(SolveError::Failed(format!("{:?}", report.termination)));
+    }
+    let evaluations =
+        report.number_of_evaluations + done.jacobians.get() * jacobian_cost(start.len());
+    Ok((done.params.iter().copied().collect(), evaluations))
+}
+
+/// What [`Fit::evaluations`] counts for one Jacobian: the 2·p residual evaluations of central
+/// differences (an analytic Jacobian costs less, but the count stays comparable).
+fn jacobian_cost(parameters: usize) -> usize {
+    2 * parameters
+}
+
+/// The residuals at `params`, each scaled by √weight of its group; `None` where one is not
+/// finite.
+fn weighted_residuals<P: Problem>(
+    problem: &P,
+    params: &[f64],
+    weights: &[f64],
+    group: usize,
+) -> Option<Vec<f64>> {
+    let mut residuals = evaluate(problem, params);
+    for (values, &w) in residuals.chunks_mut(group).zip(weights) {
+        values.iter_mut().for_each(|v| *v *= w.sqrt());
+    }
+    residuals.iter().all(|v| v.is_finite()).then_some(residuals)
 }
 
 fn evaluate<P: Problem>(problem: &P, params: &[f64]) -> Vec<f64> {
@@ -445,9 +509,14 @@ fn weighted_jacobian<P: Problem>(
     let mut jacobian = problem
         .jacobian(params)
         .unwrap_or_else(|| numeric_jacobian(problem, params));
-    for (row, mut values) in jacobian.row_iter_mut().enumerate() {
-        let w = weights.get(row / group).copied().unwrap_or(1.0).sqrt();
-        values *= w;
+    if weights.iter().any(|&w| w != 1.0) {
+        // Column by column: the matrix is column-major, and a row walk strides through it.
+        let row_scale = DVector::from_fn(jacobian.nrows(), |row, _| {
+            weights.get(row / group).copied().unwrap_or(1.0).sqrt()
+        });
+        for mut column in jacobian.column_iter_mut() {
+            column.component_mul_assign(&row_scale);
+        }
     }
     jacobian
 }
@@ -478,7 +547,8 @@ struct Weighted<'a, P> {
     weights: &'a [f64],
     group: usize,
     params: DVector<f64>,
-    evaluations: usize,
+    /// Jacobians computed, for [`Fit::evaluations`].
+    jacobians: Cell<usize>,
 }
 
 impl<P: Problem> LeastSquaresProblem<f64, Dyn, Dyn> for Weighted<'_, P> {
@@ -495,22 +565,17 @@ impl<P: Problem> LeastSquaresProblem<f64, Dyn, Dyn> for Weighted<'_, P> {
     }
 
     fn residuals(&self) -> Option<DVector<f64>> {
-        let raw = evaluate(self.problem, self.params.as_slice());
-        if raw.iter().any(|r| !r.is_finite()) {
-            return None;
-        }
-        let weighted = raw.iter().enumerate().map(|(i, r)| {
-            r * self
-                .weights
-                .get(i / self.group)
-                .copied()
-                .unwrap_or(1.0)
-                .sqrt()
-        });
-        Some(DVector::from_iterator(raw.len(), weighted))
+        weighted_residuals(
+            self.problem,
+            self.params.as_slice(),
+            self.weights,
+            self.group,
+        )
+        .map(DVector::from_vec)
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
+        self.jacobians.set(self.jacobians.get() + 1);
         let j = weighted_jacobian(
             self.problem,
             self.params.as_slice(),
