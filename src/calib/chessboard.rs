@@ -159,9 +159,7 @@ impl Plane {
             }
             let dst = &mut tmp[(y * w) as usize..((y + 1) * w) as usize];
             for (k, &kv) in kernel.iter().enumerate() {
-                for (d, s) in dst.iter_mut().zip(&padded[k..]) {
-                    *d += kv * s;
-                }
+                add_scaled(dst, &padded[k..], kv);
             }
         }
         let mut out = vec![0.0f32; self.data.len()];
@@ -169,10 +167,7 @@ impl Plane {
             for (k, &kv) in kernel.iter().enumerate() {
                 let yi = (y + k as isize - radius).clamp(0, h - 1);
                 let src = &tmp[(yi * w) as usize..((yi + 1) * w) as usize];
-                let dst = &mut out[(y * w) as usize..((y + 1) * w) as usize];
-                for (d, s) in dst.iter_mut().zip(src) {
-                    *d += kv * s;
-                }
+                add_scaled(&mut out[(y * w) as usize..((y + 1) * w) as usize], src, kv);
             }
         }
         Plane {
@@ -195,6 +190,14 @@ impl Plane {
             }
         }
         g
+    }
+}
+
+/// `dst += weight · src` over `dst`'s length: one tap of a blur over a whole row, in a loop
+/// that vectorises.
+fn add_scaled(dst: &mut [f32], src: &[f32], weight: f32) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d += weight * s;
     }
 }
 

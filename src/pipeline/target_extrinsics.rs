@@ -64,7 +64,7 @@ pub struct PoseUse {
 
 /// The key of the camera–laser time offset's σ (s) in `[estimation.camera_from_rig]
 /// std_dev`, where a moving board showed it.
-pub const TIME_OFFSET_STD_DEV: &str = "time_offset_s";
+const TIME_OFFSET_STD_DEV: &str = "time_offset_s";
 
 /// What the target calibration found.
 #[derive(Debug, Clone)]
@@ -112,7 +112,7 @@ impl TargetReport {
 
     /// The `[estimation.camera_from_rig]` table: [`Self::method`], the point-to-plane
     /// residuals in m, one standard deviation per rotation axis (deg) and translation axis
-    /// (m), and the camera–laser time offset's ([`TIME_OFFSET_STD_DEV`], s) where the moving
+    /// (m), and the camera–laser time offset's (`time_offset_s`, s) where the moving
     /// board showed it: the offset is this run's estimate too, so the file says how well it
     /// is known, not only the notes.
     pub fn estimation(&self, inputs: Vec<InputFile>, notes: String) -> Estimation {

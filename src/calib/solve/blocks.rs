@@ -124,6 +124,12 @@ pub(super) fn minimize<P: Problem>(
     Ok((params, evaluations))
 }
 
+/// The damping's weight D for a parameter whose JᵀJ diagonal is `diagonal`: the diagonal
+/// itself (Marquardt), kept above zero so a parameter the residuals do not see is damped.
+fn damping_scale(diagonal: f64) -> f64 {
+    diagonal.max(f64::MIN_POSITIVE)
+}
+
 fn squared_norm(values: &[f64]) -> f64 {
     values.iter().map(|v| v * v).sum()
 }
@@ -149,14 +155,11 @@ impl Normal {
     ) -> Self {
         let (s, b) = (layout.shared, layout.block_size);
         let count = layout.blocks();
-        let mut normal = Normal {
-            diagonal: Vec::new(),
-            shared: DMatrix::zeros(s, s),
-            coupling: vec![DMatrix::zeros(s, b); count],
-            blocks: vec![DMatrix::zeros(b, b); count],
-            shared_gradient: DVector::zeros(s),
-            block_gradients: vec![DVector::zeros(b); count],
-        };
+        let mut shared = DMatrix::zeros(s, s);
+        let mut coupling = vec![DMatrix::zeros(s, b); count];
+        let mut blocks = vec![DMatrix::zeros(b, b); count];
+        let mut shared_gradient = DVector::zeros(s);
+        let mut block_gradients = vec![DVector::zeros(b); count];
         let mut a = DVector::zeros(s);
         let mut c = DVector::zeros(b);
         for (row, &r) in residuals.iter().enumerate() {
@@ -168,17 +171,24 @@ impl Normal {
             c.iter_mut()
                 .enumerate()
                 .for_each(|(i, v)| *v = jacobian[(row, at + i)]);
-            normal.shared.ger(1.0, &a, &a, 1.0);
-            normal.coupling[k].ger(1.0, &a, &c, 1.0);
-            normal.blocks[k].ger(1.0, &c, &c, 1.0);
-            normal.shared_gradient.axpy(r, &a, 1.0);
-            normal.block_gradients[k].axpy(r, &c, 1.0);
+            shared.ger(1.0, &a, &a, 1.0);
+            coupling[k].ger(1.0, &a, &c, 1.0);
+            blocks[k].ger(1.0, &c, &c, 1.0);
+            shared_gradient.axpy(r, &a, 1.0);
+            block_gradients[k].axpy(r, &c, 1.0);
         }
-        normal.diagonal = std::iter::once(&normal.shared)
-            .chain(&normal.blocks)
+        let diagonal = std::iter::once(&shared)
+            .chain(&blocks)
             .flat_map(|m| (0..m.nrows()).map(move |i| m[(i, i)]))
             .collect();
-        normal
+        Normal {
+            diagonal,
+            shared,
+            coupling,
+            blocks,
+            shared_gradient,
+            block_gradients,
+        }
     }
 
     fn gradient(&self) -> impl Iterator<Item = f64> + '_ {
@@ -206,7 +216,7 @@ impl Normal {
             .diagonal
             .iter()
             .zip(step.iter())
-            .map(|(d, v)| d.max(f64::MIN_POSITIVE) * v * v)
+            .map(|(&d, v)| damping_scale(d) * v * v)
             .sum();
         -along_gradient + lambda * damped
     }
@@ -217,7 +227,7 @@ impl Normal {
         let damp = |m: &DMatrix<f64>| {
             let mut d = m.clone();
             for i in 0..d.nrows() {
-                d[(i, i)] += lambda * m[(i, i)].max(f64::MIN_POSITIVE);
+                d[(i, i)] += lambda * damping_scale(m[(i, i)]);
             }
             d
         };

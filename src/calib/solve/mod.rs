@@ -238,16 +238,12 @@ pub fn solve<P: Problem>(
     } else {
         options.max_reweights.max(1)
     };
+    let layout = problem.blocks();
     for _ in 0..rounds {
-        let (next, spent) = match problem.blocks() {
-            Some(layout) => blocks::minimize(
-                problem,
-                &layout,
-                &weights,
-                group,
-                &params,
-                options.tolerance,
-            )?,
+        let (next, spent) = match &layout {
+            Some(layout) => {
+                blocks::minimize(problem, layout, &weights, group, &params, options.tolerance)?
+            }
             None => minimize_dense(problem, &weights, group, &params, options.tolerance)?,
         };
         evaluations += spent;
