@@ -17,7 +17,7 @@ use rayon::ThreadPool;
 use scanrig::fuse::{
     FuseOptions, MeshRule, Projector, Rectifier, TimedFrame, dense_depth_map, fuse_sweep,
 };
-use scanrig::sim::scene::Scene;
+use scanrig_sim::scene::Scene;
 
 fn fuse(c: &mut Criterion) {
     let (camera, mechanics) = fuse_support::nominal_rig();

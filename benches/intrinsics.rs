@@ -14,14 +14,14 @@ use std::time::{Duration, Instant};
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use rayon::prelude::*;
-use scanrig::calib::{
+use scanrig_calib::{
     Board, BoardSize, IntrinsicsOptions, View, calibrate_intrinsics, detect_board,
 };
-use scanrig::camera::PixelEncoding;
-use scanrig::geometry::RigCamera;
-use scanrig::sim::camera::{SimCamera, SimCameraConfig};
-use scanrig::sim::rig::TrueRig;
-use scanrig::sim::scene::{Scene, intrinsics_schedule};
+use scanrig_core::geometry::RigCamera;
+use scanrig_devices::camera::PixelEncoding;
+use scanrig_sim::camera::{SimCamera, SimCameraConfig};
+use scanrig_sim::rig::TrueRig;
+use scanrig_sim::scene::{Scene, intrinsics_schedule};
 
 const BOARD: Board = Board {
     size: BoardSize { cols: 8, rows: 6 },

@@ -4,9 +4,9 @@
 //! room for the camera renderer.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use scanrig::rig::ScannerMechanics;
-use scanrig::sim::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
-use scanrig::sim::scene::Scene;
+use scanrig_core::rig::ScannerMechanics;
+use scanrig_sim::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
+use scanrig_sim::scene::Scene;
 
 fn scans(c: &mut Criterion) {
     let scene = Scene::calibration_area()

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use enumset::enum_set;
-use scanrig::log::{Filter, LogReader, LogWriter, MessageTimes, WriterOptions};
+use scanrig_log::{Filter, LogReader, LogWriter, MessageTimes, WriterOptions};
 
 struct Case {
     name: &'static str,
@@ -62,7 +62,7 @@ fn write_scanrig(path: &Path, case: &Case) {
         ..WriterOptions::default()
     };
     let writer = LogWriter::create(path, options).unwrap();
-    let schema = scanrig::msg::definition("scanrig_msgs/msg/ScipFrame").unwrap();
+    let schema = scanrig_log::msg::definition("scanrig_msgs/msg/ScipFrame").unwrap();
     let channel = writer
         .add_raw_channel(
             "/urg/scip",
@@ -87,7 +87,7 @@ fn write_bare(path: &Path, case: &Case) {
         .chunk_size(Some(4 << 20))
         .create(BufWriter::new(File::create(path).unwrap()))
         .unwrap();
-    let schema = scanrig::msg::definition("scanrig_msgs/msg/ScipFrame").unwrap();
+    let schema = scanrig_log::msg::definition("scanrig_msgs/msg/ScipFrame").unwrap();
     let schema_id = writer
         .add_schema("scanrig_msgs/msg/ScipFrame", "ros2msg", schema.as_bytes())
         .unwrap();

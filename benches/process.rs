@@ -10,8 +10,8 @@ mod interleave;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use interleave::interleaved;
-use scanrig::log::{Filter, LogReader};
-use scanrig::pipeline::process::{ProcessOptions, ProcessReport, process};
+use scanrig::jobs::process::{ProcessOptions, ProcessReport, process};
+use scanrig_log::{Filter, LogReader};
 
 /// Reads and decompresses every message (no decoding): the baseline.
 fn read_all(path: &std::path::Path) -> usize {
@@ -34,7 +34,7 @@ fn process_once(raw: &std::path::Path, calibration: &std::path::Path) -> Process
 
 fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().expect("temp dir");
-    let demo = scanrig::pipeline::demo::run(&dir.path().join("demo")).expect("the demo runs");
+    let demo = scanrig_cli::demo::run(&dir.path().join("demo")).expect("the demo runs");
     let (raw, calibration) = (demo.raw.clone(), demo.calibration.clone());
     let one_thread = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

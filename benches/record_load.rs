@@ -15,8 +15,8 @@ use std::io::BufWriter;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use scanrig::log::{Filter, LogReader};
-use scanrig::sim::rig::{RigSimConfig, TrueRig, VirtualRig};
+use scanrig_log::{Filter, LogReader};
+use scanrig_sim::rig::{RigSimConfig, TrueRig, VirtualRig};
 
 const SECONDS: f64 = 6.0;
 
@@ -65,7 +65,7 @@ fn main() {
     let camera = rig.camera().map(|c| c.report());
     rig.stop().unwrap();
 
-    let info = scanrig::log::info(&out).unwrap();
+    let info = scanrig_log::info(&out).unwrap();
     println!("recorder exit: {status}");
     println!(
         "recorded {:.1} s: {} messages, {:.1} MiB on disk",

@@ -11,8 +11,8 @@
 //!   cameras at 60 fps need it under ~8 ms.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use scanrig::sim::camera::{RayMode, Renderer, SimCamera, SimCameraConfig};
-use scanrig::sim::scene::{SCHEDULE_START_S, Scene};
+use scanrig_sim::camera::{RayMode, Renderer, SimCamera, SimCameraConfig};
+use scanrig_sim::scene::{SCHEDULE_START_S, Scene};
 
 fn render(c: &mut Criterion) {
     let scene = Scene::calibration_area();

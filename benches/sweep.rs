@@ -13,8 +13,8 @@ use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use interleave::interleaved;
-use scanrig::log::LogReader;
-use scanrig::sweep::{Replay, SweepOptions, reconstruct};
+use scanrig_log::LogReader;
+use scanrig_sweep::{Replay, SweepOptions, reconstruct};
 use sweep_support::{SessionConfig, record_session};
 
 fn options(parallel: bool) -> SweepOptions {

@@ -14,12 +14,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use scanrig::clock::HostClock;
-use scanrig::sim::pty::Pty;
-use scanrig::sim::urg::serve::{self, Endpoint as SimEndpoint};
-use scanrig::sim::urg::{EmulatorConfig, UrgEmulator};
-use scanrig::urg::device::{Endpoint, UrgDriver};
-use scanrig::urg::scip::{Command, Decoder, Event, TimeMode};
+use scanrig_core::clock::HostClock;
+use scanrig_sim::pty::Pty;
+use scanrig_sim::urg::serve::{self, Endpoint as SimEndpoint};
+use scanrig_sim::urg::{EmulatorConfig, UrgEmulator};
+use scanrig_urg::device::{Endpoint, UrgDriver};
+use scanrig_urg::scip::{Command, Decoder, Event, TimeMode};
 
 /// A recorded-looking stream: the emulator's MD output for `scans` scans.
 fn md_stream(scans: usize) -> Vec<u8> {

@@ -1,24 +1,7 @@
-//! scanrig records and reprocesses data from a low-cost 3D scanning rig: a Hokuyo URG 2D laser
-//! range finder nodded by a hobby servo, plus a colour camera.
-//!
-//! Data flows one way through the modules (see `DESIGN.md` in the shared docs):
-//! devices → [`record`] → raw MCAP ([`log`], [`msg`]) → [`sweep`] → [`calib`] / [`fuse`] →
-//! processed outputs ([`export`]). [`sim`] is the virtual rig that speaks the real wire
-//! protocols, used as the test bench and the demo.
+//! The `scanrig` command line ([`cli`]) and the jobs that need the virtual rig: the demo
+//! ([`demo`]) and the snapshot of what the rig sees ([`snapshot`]). Only this package depends
+//! on `scanrig-sim`; the library crates never do.
 
-pub mod calib;
-pub mod camera;
 pub mod cli;
-pub mod clock;
-pub mod export;
-pub mod fuse;
-pub mod geometry;
-pub mod log;
-pub mod msg;
-pub mod pipeline;
-pub mod record;
-pub mod rig;
-pub mod servo;
-pub mod sim;
-pub mod sweep;
-pub mod urg;
+pub mod demo;
+pub mod snapshot;

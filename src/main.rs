@@ -1,5 +1,5 @@
-//! The `scanrig` binary: a thin front end over [`scanrig::cli`].
+//! The `scanrig` binary: a thin front end over [`scanrig_cli::cli`].
 
 fn main() -> std::process::ExitCode {
-    scanrig::cli::main()
+    scanrig_cli::cli::main()
 }

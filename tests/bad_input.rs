@@ -6,9 +6,9 @@ mod common;
 use std::collections::BTreeMap;
 
 use common::*;
-use scanrig::log::{Filter, LogError, LogReader, LogWriter, MessageTimes, WriterOptions};
-use scanrig::msg::sensor_msgs::LaserScan;
-use scanrig::msg::std_msgs::Header;
+use scanrig_log::msg::sensor_msgs::LaserScan;
+use scanrig_log::msg::std_msgs::Header;
+use scanrig_log::{Filter, LogError, LogReader, LogWriter, MessageTimes, WriterOptions};
 
 fn stderr_of(args: &[&str]) -> (Option<i32>, String) {
     let out = scanrig(args);
@@ -99,7 +99,7 @@ fn a_schema_that_does_not_match_its_messages_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("lying.mcap");
     let writer = LogWriter::create(&path, WriterOptions::default()).unwrap();
-    let schema = scanrig::msg::definition("sensor_msgs/msg/LaserScan").unwrap();
+    let schema = scanrig_log::msg::definition("sensor_msgs/msg/LaserScan").unwrap();
     let channel = writer
         .add_raw_channel(
             "/urg/scan",
@@ -109,7 +109,7 @@ fn a_schema_that_does_not_match_its_messages_is_an_error() {
         )
         .unwrap();
     // A Header's bytes on a LaserScan channel.
-    let bytes = scanrig::msg::encode(&Header::new(5, "laser")).unwrap();
+    let bytes = scanrig_log::msg::encode(&Header::new(5, "laser")).unwrap();
     let times = MessageTimes {
         log_time_ns: T0_NS,
         publish_time_ns: T0_NS,
@@ -159,7 +159,7 @@ fn a_torn_file_without_summary_is_read_up_to_the_tear() {
 fn a_broken_calibration_file_is_named_with_its_field() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("calibration.toml");
-    let good = scanrig::rig::Calibration::nominal()
+    let good = scanrig_core::rig::Calibration::nominal()
         .to_toml_string()
         .unwrap();
     let cases = [
@@ -177,7 +177,7 @@ fn a_broken_calibration_file_is_named_with_its_field() {
     for (text, field) in cases {
         assert_ne!(text, good, "the edit for {field} must change the file");
         std::fs::write(&path, &text).unwrap();
-        let err = scanrig::rig::Calibration::load(&path)
+        let err = scanrig_core::rig::Calibration::load(&path)
             .unwrap_err()
             .to_string();
         assert!(

@@ -11,20 +11,20 @@ use std::path::Path;
 use common::{json_of, scanrig};
 
 use nalgebra::{Matrix3, Vector3};
-use scanrig::calib::{
-    self, ClickOutcome, CornerOptions, Correspondence, ExtrinsicsError, PnpOptions,
+use scanrig_calib::{
+    self as calib, ClickOutcome, CornerOptions, Correspondence, ExtrinsicsError, PnpOptions,
     fit_paper_model, fit_projection, rig_to_paper_mm, solve_pnp,
 };
-use scanrig::calib::{Loss, PaperFit};
-use scanrig::geometry::{LaserPose, RigCamera};
-use scanrig::rig::{Calibration, PaperModel, RigToCamera, Section};
-use scanrig::sim::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
-use scanrig::sim::rig::TrueRig;
-use scanrig::sim::rng::Rng;
-use scanrig::sim::scene::Scene;
-use scanrig::sim::urg::profile::Model;
-use scanrig::sweep::filter::{Beam, RangeFilter};
-use scanrig::sweep::{OrganizedSweep, SweepOptions};
+use scanrig_calib::{Loss, PaperFit};
+use scanrig_core::geometry::{LaserPose, RigCamera};
+use scanrig_core::numerics::rng::Rng;
+use scanrig_core::rig::{Calibration, PaperModel, RigToCamera, Section};
+use scanrig_sim::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
+use scanrig_sim::rig::TrueRig;
+use scanrig_sim::scene::Scene;
+use scanrig_sim::urg::profile::Model;
+use scanrig_sweep::filter::{Beam, RangeFilter};
+use scanrig_sweep::{OrganizedSweep, SweepOptions};
 
 fn paper() -> PaperModel {
     PaperModel {
@@ -557,7 +557,7 @@ fn cli_pinhole_with_intrinsics_writes_camera_from_rig_and_json() {
     assert_eq!(est.inputs[0].file, "pairs.csv");
     assert_eq!(
         est.inputs[0].sha256,
-        scanrig::rig::sha256_hex(&std::fs::read(&pairs).expect("read"))
+        scanrig_core::rig::sha256_hex(&std::fs::read(&pairs).expect("read"))
     );
     assert_eq!(est.residuals.unit, "px");
     assert!(

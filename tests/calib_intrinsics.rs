@@ -1,5 +1,5 @@
 //! Camera intrinsics on the virtual rig: checkerboard views rendered through the *true*
-//! camera with realistic sensor noise, calibrated by `scanrig::calib`, compared with the
+//! camera with realistic sensor noise, calibrated by `scanrig_calib`, compared with the
 //! truth and with OpenCV's `calibrateCamera` on the same images.
 
 mod common;
@@ -9,15 +9,15 @@ use common::{python, run_python_tool};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use scanrig::calib::{
+use scanrig_calib::{
     Board, BoardSize, CalibError, IntrinsicsOptions, View, calibrate_intrinsics, detect_board,
 };
-use scanrig::camera::PixelEncoding;
-use scanrig::geometry::RigCamera;
-use scanrig::rig::CameraModel;
-use scanrig::sim::camera::{SimCamera, SimCameraConfig};
-use scanrig::sim::rig::TrueRig;
-use scanrig::sim::scene::{Scene, Shape, intrinsics_schedule};
+use scanrig_core::geometry::RigCamera;
+use scanrig_core::rig::CameraModel;
+use scanrig_devices::camera::PixelEncoding;
+use scanrig_sim::camera::{SimCamera, SimCameraConfig};
+use scanrig_sim::rig::TrueRig;
+use scanrig_sim::scene::{Scene, Shape, intrinsics_schedule};
 
 /// One rendered view: the image (mono, row-major) and where the truth projects the corners.
 struct Rendered {
@@ -361,7 +361,7 @@ fn cli_calibrates_a_folder_of_rendered_pngs_and_updates_the_file() {
     let paths = write_views(&images);
     let output = dir.path().join("calibration.toml");
     // An existing file: its other sections must survive.
-    let mut existing = scanrig::rig::Calibration::nominal();
+    let mut existing = scanrig_core::rig::Calibration::nominal();
     existing.scanner.dx_m = 0.0935;
     existing.camera.time_offset_s = 0.012;
     existing.save(&output).expect("save");
@@ -396,7 +396,7 @@ fn cli_calibrates_a_folder_of_rendered_pngs_and_updates_the_file() {
     assert_eq!(report["views"].as_array().map(Vec::len), Some(20));
     assert!(report["views"][0]["rms_px"].as_f64().is_some());
 
-    let saved = scanrig::rig::Calibration::load(&output).expect("load");
+    let saved = scanrig_core::rig::Calibration::load(&output).expect("load");
     assert_eq!(saved.camera.fx, f("fx"));
     assert_eq!(
         saved.camera.distortion[0],
@@ -407,13 +407,13 @@ fn cli_calibrates_a_folder_of_rendered_pngs_and_updates_the_file() {
         "the clock offset is not the board's"
     );
     assert_eq!(saved.scanner.dx_m, 0.0935, "other sections are kept");
-    let est = &saved.estimation[&scanrig::rig::Section::Camera];
+    let est = &saved.estimation[&scanrig_core::rig::Section::Camera];
     assert_eq!(est.method, "zhang+lm");
     assert_eq!(est.residuals.unit, "px");
     assert!((est.residuals.rms - f("rms_px")).abs() < 1e-9);
     assert_eq!(est.inputs.len(), 20);
     let first = std::fs::read(&paths[0]).expect("image");
-    assert_eq!(est.inputs[0].sha256, scanrig::rig::sha256_hex(&first));
+    assert_eq!(est.inputs[0].sha256, scanrig_core::rig::sha256_hex(&first));
     assert!(est.std_dev["fx"] > 0.0);
     assert!(overlay.join("view_00_overlay.png").is_file());
 
@@ -494,8 +494,8 @@ const RECORDED_POSES: usize = 10;
 /// frames at 5 Hz per pose, one frame in motion between poses (the next pose's image,
 /// shifted as if still moving).
 fn write_recording(path: &Path) {
-    use scanrig::log::{LogWriter, MessageTimes, WriterOptions};
-    use scanrig::msg::sensor_msgs::Image;
+    use scanrig_log::msg::sensor_msgs::Image;
+    use scanrig_log::{LogWriter, MessageTimes, WriterOptions};
     let writer = LogWriter::create(path, WriterOptions::default()).expect("writer");
     let channel = writer
         .add_channel::<Image>("/camera/image_raw")
@@ -573,11 +573,11 @@ fn cli_picks_one_frame_per_still_pose_from_a_recording() {
     let truth = true_camera().model;
     let fx = report["fx"].as_f64().expect("fx");
     assert!((fx - truth.fx).abs() < 0.002 * truth.fx, "{report}");
-    let saved = scanrig::rig::Calibration::load(&output).expect("load");
-    let est = &saved.estimation[&scanrig::rig::Section::Camera];
+    let saved = scanrig_core::rig::Calibration::load(&output).expect("load");
+    let est = &saved.estimation[&scanrig_core::rig::Section::Camera];
     assert_eq!(est.inputs.len(), 1);
     assert_eq!(
         est.inputs[0].sha256,
-        scanrig::rig::sha256_hex(&std::fs::read(&mcap).expect("mcap"))
+        scanrig_core::rig::sha256_hex(&std::fs::read(&mcap).expect("mcap"))
     );
 }

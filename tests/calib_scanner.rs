@@ -66,13 +66,13 @@ fn dev_record_sessions() {
 
 use std::sync::OnceLock;
 
-use scanrig::calib::scanner::{
+use scanrig_calib::scanner::{
     MechanicsParameter, ScannerError, ScannerFit, ScannerOptions, WarningKind, calibrate_scanner,
 };
-use scanrig::log::LogReader;
-use scanrig::rig::{Calibration, ScannerMechanics, Section};
-use scanrig::sim::scene::Scene;
-use scanrig::sweep::SweepError;
+use scanrig_core::rig::{Calibration, ScannerMechanics, Section};
+use scanrig_log::LogReader;
+use scanrig_sim::scene::Scene;
+use scanrig_sweep::SweepError;
 
 /// One session nodding at 30°/s and one at 60°/s, 12 s each, in the default room, recorded
 /// once for every test.
@@ -471,7 +471,7 @@ fn the_cli_writes_the_calibration_and_prints_json() {
 #[test]
 #[ignore = "a development helper"]
 fn dev_scene_variants() {
-    use scanrig::sim::scene::{BoxShape, Paint, Plane, Pose, Shape, Surface};
+    use scanrig_sim::scene::{BoxShape, Paint, Plane, Pose, Shape, Surface};
     let variant = std::env::var("SCANRIG_DEV_VARIANT").unwrap_or_default();
     let mut scene = if variant.split(',').any(|v| v == "corner") {
         Scene::room_corner()
@@ -572,7 +572,7 @@ fn dev_scene_variants() {
         }
         if let Ok(v) = std::env::var("SCANRIG_DEV_VEIL") {
             let (sigmas, ratio) = v.split_once(',').expect("SIGMAS,EDGE_RATIO");
-            options.sweep.veil = Some(scanrig::sweep::VeilFilter {
+            options.sweep.veil = Some(scanrig_sweep::VeilFilter {
                 sigmas: sigmas.parse().expect("sigmas"),
                 edge_ratio: ratio.parse().expect("edge ratio"),
             });

@@ -9,10 +9,10 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use common::*;
-use scanrig::clock::HostClock;
-use scanrig::servo::device::{DeviceConfig, MaestroDevice, open_serial};
-use scanrig::sim::urg::serve::{self, Endpoint};
-use scanrig::sim::urg::{EmulatorConfig, UrgEmulator};
+use scanrig_core::clock::HostClock;
+use scanrig_devices::servo::device::{DeviceConfig, MaestroDevice, open_serial};
+use scanrig_sim::urg::serve::{self, Endpoint};
+use scanrig_sim::urg::{EmulatorConfig, UrgEmulator};
 
 fn urg_over_tcp() -> (serve::Runner, String) {
     let clock = HostClock::start();
@@ -118,10 +118,11 @@ fn sim_writes_its_ground_truth() {
             .success()
     );
     assert!(child.wait().unwrap().success());
-    let calibration = scanrig::rig::Calibration::load(&truth.join("calibration.toml")).unwrap();
+    let calibration =
+        scanrig_core::rig::Calibration::load(&truth.join("calibration.toml")).unwrap();
     assert_eq!(
         calibration,
-        scanrig::sim::rig::TrueRig::default().calibration()
+        scanrig_sim::rig::TrueRig::default().calibration()
     );
     let scene: toml::Value =
         toml::from_str(&std::fs::read_to_string(truth.join("scene_truth.toml")).unwrap()).unwrap();
@@ -141,7 +142,7 @@ fn sim_writes_its_ground_truth() {
 /// floor or one of its two walls, each seen at length.
 #[test]
 fn sim_snapshot_of_the_built_in_room_corner() {
-    use scanrig::sim::scene::{FLOOR_Z_M, ROOM_CORNER_APEX_M};
+    use scanrig_sim::scene::{FLOOR_Z_M, ROOM_CORNER_APEX_M};
     let dir = tempfile::tempdir().unwrap();
     let out = scanrig(&[
         "sim",

@@ -4,14 +4,14 @@
 //! truth, the online one within 2 ms after its first 10 s, and nothing may jump across a
 //! 24-bit counter wrap.
 
-use scanrig::clock::{
+use scanrig_core::clock::{
     ClockSample, OfflineClock, OfflineConfig, OnlineClock, OnlineConfig, ScanArrival,
 };
-use scanrig::sim::rng::Rng;
-use scanrig::sim::urg::{ClockConfig, EmulatorConfig, UrgEmulator};
-use scanrig::urg::device::stream_every_step;
-use scanrig::urg::scip::{Command, Decoder, Event, Tag, TimeMode};
-use scanrig::urg::scip::{Parameters, Reply};
+use scanrig_core::numerics::rng::Rng;
+use scanrig_sim::urg::{ClockConfig, EmulatorConfig, UrgEmulator};
+use scanrig_urg::device::stream_every_step;
+use scanrig_urg::scip::{Command, Decoder, Event, Tag, TimeMode};
+use scanrig_urg::scip::{Parameters, Reply};
 
 const MS: i64 = 1_000_000;
 

@@ -4,8 +4,8 @@
 
 use std::process::Command;
 
-use scanrig::pipeline::demo::accuracy::calibration_errors;
-use scanrig::rig::{Calibration, Section};
+use scanrig_cli::demo::accuracy::calibration_errors;
+use scanrig_core::rig::{Calibration, Section};
 
 #[test]
 fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
@@ -44,12 +44,12 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
         "stale outputs removed"
     );
 
-    let info = scanrig::log::info(&dir.join("raw.mcap")).unwrap();
+    let info = scanrig_log::info(&dir.join("raw.mcap")).unwrap();
     assert!(info.complete && info.drops.is_empty());
     let truth = Calibration::load(&dir.join("ground_truth.toml")).unwrap();
-    let true_rig = scanrig::sim::rig::TrueRig {
-        camera_clock_offset_s: scanrig::pipeline::demo::CAMERA_CLOCK_OFFSET_S,
-        ..scanrig::sim::rig::TrueRig::default()
+    let true_rig = scanrig_sim::rig::TrueRig {
+        camera_clock_offset_s: scanrig_cli::demo::CAMERA_CLOCK_OFFSET_S,
+        ..scanrig_sim::rig::TrueRig::default()
     };
     assert_eq!(truth, true_rig.calibration());
 
@@ -96,10 +96,10 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     assert!(e.servo_zero_deg.abs() < 0.2, "{e:?}");
     assert!(e.servo_lag_ms.abs() < 5.0, "{e:?}");
     for session in ["scanner_30dps.mcap", "scanner_60dps.mcap"] {
-        assert!(scanrig::log::info(&dir.join(session)).unwrap().complete);
+        assert!(scanrig_log::info(&dir.join(session)).unwrap().complete);
     }
 
-    let processed = scanrig::log::info(&dir.join("processed.mcap")).unwrap();
+    let processed = scanrig_log::info(&dir.join("processed.mcap")).unwrap();
     assert!(processed.complete);
     for topic in ["/sweep/points", "/camera/depth", "/camera/image_rect"] {
         assert!(

@@ -9,9 +9,9 @@ use std::path::Path;
 
 use common::{python, run_python_tool};
 use scanrig::export::{SweepCloud, pcd, ply, pointcloud2};
-use scanrig::log::{LogWriter, MessageTimes, WriterOptions};
-use scanrig::msg::sensor_msgs::{PointCloud2, PointField};
-use scanrig::sweep::OrganizedSweep;
+use scanrig_log::msg::sensor_msgs::{PointCloud2, PointField};
+use scanrig_log::{LogWriter, MessageTimes, WriterOptions};
+use scanrig_sweep::OrganizedSweep;
 use serde_json::json;
 
 /// A 3-scan × 4-beam sweep on a tilted wall, with holes at (0, 2) and (2, 0), intensities,
@@ -155,9 +155,9 @@ fn open3d_reads_ply_and_pcd_with_colours() {
 mod rerun_file {
     use super::*;
     use scanrig::export::{DepthView, RerunExporter, RerunTarget};
-    use scanrig::msg::sensor_msgs::Image;
-    use scanrig::msg::std_msgs::Header;
-    use scanrig::rig::{CameraModel, RigidTransform};
+    use scanrig_core::rig::{CameraModel, RigidTransform};
+    use scanrig_log::msg::sensor_msgs::Image;
+    use scanrig_log::msg::std_msgs::Header;
 
     #[test]
     fn rerun_verifies_the_rrd_and_reads_back_every_entity() {

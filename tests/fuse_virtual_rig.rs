@@ -9,9 +9,9 @@ use scanrig::fuse::{
     DepthMap, FramePolicy, FuseError, FuseOptions, Fusion, Projector, Rectifier, TimedFrame,
     fuse_sweep,
 };
-use scanrig::geometry::{RigCamera, vec3};
-use scanrig::rig::{CameraModel, PaperModel};
-use scanrig::sim::scene::{CompiledScene, Ray, Scene, SurfaceId};
+use scanrig_core::geometry::{RigCamera, vec3};
+use scanrig_core::rig::{CameraModel, PaperModel};
+use scanrig_sim::scene::{CompiledScene, Ray, Scene, SurfaceId};
 
 /// Tilts of the test sweeps: 80 scans from 20° down to 14° up (0.43° apart).
 const TILTS_RAD: [f64; 2] = [-0.35, 0.25];

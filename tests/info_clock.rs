@@ -3,10 +3,10 @@
 mod common;
 
 use common::*;
-use scanrig::log::{LogWriter, MessageTimes, WriterOptions};
-use scanrig::msg::builtin_interfaces::Time;
-use scanrig::msg::scanrig_msgs::ClockSample;
-use scanrig::msg::std_msgs::Header;
+use scanrig_log::msg::builtin_interfaces::Time;
+use scanrig_log::msg::scanrig_msgs::ClockSample;
+use scanrig_log::msg::std_msgs::Header;
+use scanrig_log::{LogWriter, MessageTimes, WriterOptions};
 
 #[test]
 fn info_reports_drift_and_residuals_of_the_tm1_samples() {

@@ -6,10 +6,10 @@
 mod common;
 
 use common::*;
-use scanrig::log::{self, Filter, LogReader};
-use scanrig::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
-use scanrig::msg::sensor_msgs::{CameraInfo, LaserScan, PointCloud2};
-use scanrig::msg::tf2_msgs::TfMessage;
+use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
+use scanrig_log::msg::sensor_msgs::{CameraInfo, LaserScan, PointCloud2};
+use scanrig_log::msg::tf2_msgs::TfMessage;
+use scanrig_log::{self as log, Filter, LogReader};
 
 #[test]
 fn every_type_reads_back_through_the_reader_api() {
@@ -119,7 +119,7 @@ fn a_file_written_by_another_program_is_read() {
     let Some(python) = python() else { return };
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("foreign.mcap");
-    let schemas = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas");
+    let schemas = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/log/schemas");
     run_python_tool(&python, "write_with_mcap_ros2.py", &[&path, &schemas]);
 
     let info = log::info(&path).unwrap();

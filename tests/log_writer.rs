@@ -6,11 +6,11 @@ mod common;
 use std::time::Duration;
 
 use common::*;
-use scanrig::log::{
+use scanrig_log::msg::scanrig_msgs::ScipFrame;
+use scanrig_log::msg::std_msgs::Header;
+use scanrig_log::{
     Filter, LogError, LogReader, LogWriter, MessageTimes, Rotation, WriterOptions, walk,
 };
-use scanrig::msg::scanrig_msgs::ScipFrame;
-use scanrig::msg::std_msgs::Header;
 
 fn frame(sequence: u64, bytes: usize) -> ScipFrame {
     ScipFrame {
@@ -67,7 +67,7 @@ fn rotation_by_size_splits_without_loss_or_duplicates() {
     assert_eq!(parts[0].file_name().unwrap(), "rec_0001.mcap");
     assert_eq!(parts[1].file_name().unwrap(), "rec_0002.mcap");
     for part in &parts {
-        let info = scanrig::log::info(part).unwrap();
+        let info = scanrig_log::info(part).unwrap();
         assert!(info.complete, "{part:?}");
         assert_eq!(info.metadata.len(), 1, "every part carries the metadata");
     }

@@ -9,16 +9,16 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use common::{json_of, python, run_python_tool, scanrig};
-use scanrig::msg::sensor_msgs::{CompressedImage, Image};
-use scanrig::pipeline::process::outputs::topics;
-use scanrig::rig::{Calibration, Section};
+use scanrig::jobs::process::outputs::topics;
+use scanrig_core::rig::{Calibration, Section};
+use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
 use serde_json::Value;
 
 /// One demo run (record + process) shared by the tests of this binary.
 struct Demo {
     _dir: tempfile::TempDir,
     dir: PathBuf,
-    report: scanrig::pipeline::demo::DemoReport,
+    report: scanrig_cli::demo::DemoReport,
 }
 
 fn demo() -> &'static Demo {
@@ -26,7 +26,7 @@ fn demo() -> &'static Demo {
     DEMO.get_or_init(|| {
         let tmp = tempfile::tempdir().expect("temp dir");
         let dir = tmp.path().join("demo");
-        let report = scanrig::pipeline::demo::run(&dir).expect("the demo runs");
+        let report = scanrig_cli::demo::run(&dir).expect("the demo runs");
         Demo {
             _dir: tmp,
             dir,
@@ -36,7 +36,7 @@ fn demo() -> &'static Demo {
 }
 
 fn sha256(path: &Path) -> String {
-    scanrig::pipeline::process::HashedFile::read(path)
+    scanrig::jobs::process::HashedFile::read(path)
         .expect("readable")
         .sha256
 }
@@ -61,8 +61,8 @@ fn process_json(raw: &Path, calibration: &Path, out_dir: &Path) -> Value {
 }
 
 /// Every message of `topic` in `path`.
-fn messages<T: scanrig::msg::RosMessage>(path: &Path, topic: &str) -> Vec<T> {
-    scanrig::log::LogReader::open(&[path])
+fn messages<T: scanrig_log::msg::RosMessage>(path: &Path, topic: &str) -> Vec<T> {
+    scanrig_log::LogReader::open(&[path])
         .expect("readable")
         .read_topic::<T>(topic)
         .expect("decodes")
@@ -73,9 +73,9 @@ fn messages<T: scanrig::msg::RosMessage>(path: &Path, topic: &str) -> Vec<T> {
 
 /// Sweep `index` of `dir`'s processed.mcap.
 fn processed_sweep(dir: &Path, index: usize) -> scanrig::export::pointcloud2::DecodedCloud {
-    let reader = scanrig::log::LogReader::open(&[dir.join("processed.mcap")]).unwrap();
+    let reader = scanrig_log::LogReader::open(&[dir.join("processed.mcap")]).unwrap();
     let (_, msg) = reader
-        .read_topic::<scanrig::msg::sensor_msgs::PointCloud2>("/sweep/points")
+        .read_topic::<scanrig_log::msg::sensor_msgs::PointCloud2>("/sweep/points")
         .unwrap()
         .into_iter()
         .nth(index)
@@ -240,11 +240,13 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
     // Frames are taken at their stamp minus the calibrated offset: each sweep's image is a
     // recorded frame, stamped on the host base its calibration's offset before its recorded
     // stamp (the demo's own offset, found from the moving board, ≈ 12 ms; then 12.3 ms).
-    let recorded: Vec<i64> =
-        messages::<CompressedImage>(&demo.report.raw, scanrig::camera::encode::TOPIC_COMPRESSED)
-            .iter()
-            .map(|m| m.header.stamp.as_nanos())
-            .collect();
+    let recorded: Vec<i64> = messages::<CompressedImage>(
+        &demo.report.raw,
+        scanrig_devices::camera::encode::TOPIC_COMPRESSED,
+    )
+    .iter()
+    .map(|m| m.header.stamp.as_nanos())
+    .collect();
     let on_host = |c: &Calibration| -> std::collections::BTreeSet<i64> {
         recorded.iter().map(|&t| c.camera.host_ns(t)).collect()
     };
@@ -283,12 +285,12 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
 /// within the paper model's few pixels.
 #[test]
 fn a_paper_model_calibration_is_processed_through_its_equations() {
-    use scanrig::calib::{Correspondence, fit_paper_model};
-    use scanrig::rig::Section;
+    use scanrig_calib::{Correspondence, fit_paper_model};
+    use scanrig_core::rig::Section;
     let demo = demo();
     let work = tempfile::tempdir().expect("temp dir");
     let full = Calibration::load(&demo.report.calibration).expect("the demo's calibration");
-    let camera = scanrig::geometry::RigCamera::from_calibration(&full);
+    let camera = scanrig_core::geometry::RigCamera::from_calibration(&full);
     let pairs: Vec<Correspondence> = (0..9)
         .flat_map(|i| (0..9).flat_map(move |j| (0..5).map(move |k| (i, j, k))))
         .filter_map(|(i, j, k)| {
@@ -590,23 +592,23 @@ fn bad_requests_fail_with_a_clear_message_and_leave_everything_in_place() {
 fn a_time_range_keeps_only_the_sweeps_that_start_inside_it() {
     let demo = demo();
     let work = tempfile::tempdir().expect("temp dir");
-    let mut options = scanrig::pipeline::process::ProcessOptions::new(
+    let mut options = scanrig::jobs::process::ProcessOptions::new(
         vec![demo.report.raw.clone()],
         demo.report.calibration.clone(),
         work.path().join("range"),
     );
     options.start_s = Some(1.0);
     options.end_s = Some(5.0);
-    let report = scanrig::pipeline::process::process(&options).expect("processes");
+    let report = scanrig::jobs::process::process(&options).expect("processes");
     let all = demo.report.processing.sweeps;
     assert!(
         report.sweeps >= 1 && report.sweeps < all,
         "{} of {all} sweeps",
         report.sweeps
     );
-    let reader = scanrig::log::LogReader::open(&[&report.outputs.processed]).unwrap();
+    let reader = scanrig_log::LogReader::open(&[&report.outputs.processed]).unwrap();
     let stamps: Vec<i64> = reader
-        .read_topic::<scanrig::msg::sensor_msgs::PointCloud2>("/sweep/points")
+        .read_topic::<scanrig_log::msg::sensor_msgs::PointCloud2>("/sweep/points")
         .unwrap()
         .iter()
         .map(|(_, m)| m.header.stamp.as_nanos())

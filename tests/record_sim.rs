@@ -10,8 +10,8 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use common::*;
-use scanrig::log::{Filter, LogReader};
-use scanrig::msg::scanrig_msgs::ScipFrame;
+use scanrig_log::msg::scanrig_msgs::ScipFrame;
+use scanrig_log::{Filter, LogReader};
 
 const BIN: &str = env!("CARGO_BIN_EXE_scanrig");
 
@@ -151,7 +151,7 @@ fn a_minute_on_the_virtual_rig_matches_what_the_emulators_sent() {
     );
     assert_eq!(count(&out, "/urg/scan") as u64, scans);
 
-    let info = scanrig::log::info(&out).unwrap();
+    let info = scanrig_log::info(&out).unwrap();
     let rate = |topic: &str| {
         info.topics
             .iter()
@@ -171,7 +171,7 @@ fn a_minute_on_the_virtual_rig_matches_what_the_emulators_sent() {
         "30 sweeps a minute, start and end"
     );
     assert!(info.complete && info.drops.is_empty());
-    let clock = scanrig::pipeline::inspect(&out)
+    let clock = scanrig::jobs::inspect(&out)
         .unwrap()
         .clock
         .expect("clock samples");
@@ -248,7 +248,7 @@ fn unplugged_devices_come_back_and_garbage_is_survived() {
         text.contains("GAP: urg absent") && text.contains("GAP: servo absent"),
         "{text}"
     );
-    let info = scanrig::log::info(&out).unwrap();
+    let info = scanrig_log::info(&out).unwrap();
     let gaps = info
         .metadata
         .iter()
@@ -310,7 +310,7 @@ fn a_full_disk_stops_the_recording_cleanly() {
         String::from_utf8_lossy(&result.stderr)
     );
     assert!(stdout.contains("disk full"), "{stdout}");
-    let info = scanrig::log::info(&copy).unwrap();
+    let info = scanrig_log::info(&copy).unwrap();
     assert!(info.complete, "the file was finished: {:?}", info.damage);
     assert!(
         info.duration_s < 100.0 && info.messages > 1000,
@@ -322,8 +322,8 @@ fn a_full_disk_stops_the_recording_cleanly() {
 
 #[test]
 fn a_camera_that_stalls_costs_only_its_frames() {
-    use scanrig::camera::socket::{Delivery, FrameServer};
-    use scanrig::camera::{Frame, PixelEncoding};
+    use scanrig_devices::camera::socket::{Delivery, FrameServer};
+    use scanrig_devices::camera::{Frame, PixelEncoding};
     let dir = tempfile::tempdir().unwrap();
     let socket = dir.path().join("stalling.sock");
     let mut server = FrameServer::bind(&socket).unwrap();
@@ -341,7 +341,7 @@ fn a_camera_that_stalls_costs_only_its_frames() {
     let feeder = std::thread::spawn(move || {
         let mut sent = 0;
         let mut sequence = 0;
-        let clock = scanrig::clock::HostClock::start();
+        let clock = scanrig_core::clock::HostClock::start();
         let deadline = std::time::Instant::now() + Duration::from_secs(8);
         while sent < 10 && std::time::Instant::now() < deadline {
             if sent == 5 {
@@ -384,7 +384,7 @@ fn a_camera_that_stalls_costs_only_its_frames() {
         10,
         "every frame sent was recorded"
     );
-    let info = scanrig::log::info(&out).unwrap();
+    let info = scanrig_log::info(&out).unwrap();
     let topic = |name: &str| {
         info.topics
             .iter()

@@ -7,10 +7,10 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use common::*;
-use scanrig::log::walk::{Walked, Walker};
-use scanrig::log::{Filter, LogReader, LogWriter, MessageTimes, WriterOptions};
-use scanrig::msg::scanrig_msgs::ScipFrame;
-use scanrig::msg::std_msgs::Header;
+use scanrig_log::msg::scanrig_msgs::ScipFrame;
+use scanrig_log::msg::std_msgs::Header;
+use scanrig_log::walk::{Walked, Walker};
+use scanrig_log::{Filter, LogReader, LogWriter, MessageTimes, WriterOptions};
 
 /// Where each message's chunk ends, and where the data section ends, in a finished file.
 struct Layout {
@@ -186,7 +186,7 @@ fn recover_keeps_metadata_and_attachments_that_survived() {
     assert_eq!(report["messages"], 300);
     assert_eq!(report["metadata"], 1);
     assert_eq!(report["attachments"], 1);
-    let info = scanrig::log::info(&output).unwrap();
+    let info = scanrig_log::info(&output).unwrap();
     assert_eq!(info.metadata[0].entries["note"], "cut me");
     assert_eq!(info.attachments[0].name, "rig.toml");
     assert_eq!(info.profile, "ros2");

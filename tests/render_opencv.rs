@@ -5,12 +5,12 @@
 mod common;
 
 use common::*;
-use scanrig::camera::PixelEncoding;
-use scanrig::geometry::RigCamera;
-use scanrig::rig::Calibration;
-use scanrig::sim::camera::{SimCamera, SimCameraConfig};
-use scanrig::sim::rig::TrueRig;
-use scanrig::sim::scene::{Scene, Shape};
+use scanrig_core::geometry::RigCamera;
+use scanrig_core::rig::Calibration;
+use scanrig_devices::camera::PixelEncoding;
+use scanrig_sim::camera::{SimCamera, SimCameraConfig};
+use scanrig_sim::rig::TrueRig;
+use scanrig_sim::scene::{Scene, Shape};
 
 #[test]
 fn opencv_finds_the_corners_where_the_truth_projects() {

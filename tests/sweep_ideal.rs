@@ -15,8 +15,8 @@ mod sweep_support;
 
 use std::sync::OnceLock;
 
-use scanrig::log::LogReader;
-use scanrig::sweep::{
+use scanrig_log::LogReader;
+use scanrig_sweep::{
     ClockSource, Reconstruction, SplitSource, SweepError, SweepOptions, reconstruct,
 };
 use sweep_support::*;
@@ -221,8 +221,8 @@ fn the_pp_metadata_stands_in_for_a_lost_pp_reply() {
     // keeps it.
     let rec = replay(&session.path, &SweepOptions::default()).expect("replays");
     let path = session.dir.path().join("pp_in_metadata_only.mcap");
-    let writer = scanrig::log::LogWriter::create(&path, Default::default()).expect("created");
-    let info = scanrig::log::info(&session.path).expect("info");
+    let writer = scanrig_log::LogWriter::create(&path, Default::default()).expect("created");
+    let info = scanrig_log::info(&session.path).expect("info");
     let urg = info
         .metadata
         .iter()
@@ -231,7 +231,7 @@ fn the_pp_metadata_stands_in_for_a_lost_pp_reply() {
     writer
         .write_metadata("scanrig.urg", urg.entries.clone())
         .expect("metadata");
-    use scanrig::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
+    use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
     copy_topic::<ScipFrame>(&session.path, &writer, "/urg/scip", |f| {
         !f.data.starts_with(b"PP")
     });
@@ -240,7 +240,7 @@ fn the_pp_metadata_stands_in_for_a_lost_pp_reply() {
     copy_topic::<SweepEvent>(&session.path, &writer, "/rig/sweep", |_| true);
     writer.finish().expect("finished");
     let from_metadata = replay(&path, &SweepOptions::default()).expect("replays");
-    let geometry = |p: &scanrig::urg::scip::Parameters| {
+    let geometry = |p: &scanrig_urg::scip::Parameters| {
         (
             p.model.clone(),
             p.dmin_mm,

@@ -7,8 +7,8 @@ mod sweep_support;
 
 use std::sync::OnceLock;
 
-use scanrig::log::LogReader;
-use scanrig::sweep::{RangeNoise, Reconstruction, SweepOptions, reconstruct};
+use scanrig_log::LogReader;
+use scanrig_sweep::{RangeNoise, Reconstruction, SweepOptions, reconstruct};
 use sweep_support::*;
 
 fn session() -> &'static Session {
@@ -154,9 +154,9 @@ fn error_codes_never_become_points() {
 /// hysteresis (`servo_deadband_us`) both put it where it is.
 #[test]
 fn rising_and_falling_sweeps_put_the_floor_at_the_same_height() {
-    use scanrig::sim::scene::FLOOR_Z_M;
+    use scanrig_sim::scene::FLOOR_Z_M;
     let session = session();
-    let bias = |calibration: &scanrig::rig::Calibration| {
+    let bias = |calibration: &scanrig_core::rig::Calibration| {
         let reader = LogReader::open(&[&session.path]).expect("readable");
         let rec = reconstruct(&reader, calibration, &SweepOptions::default()).expect("replays");
         // Mean signed height above the floor of floor points (the floor their nearest
@@ -182,8 +182,8 @@ fn rising_and_falling_sweeps_put_the_floor_at_the_same_height() {
         [sum[0] / count[0] as f64, sum[1] / count[1] as f64]
     };
     let truth = session.calibration(false);
-    let without = bias(&scanrig::rig::Calibration {
-        scanner: scanrig::rig::ScannerMechanics {
+    let without = bias(&scanrig_core::rig::Calibration {
+        scanner: scanrig_core::rig::ScannerMechanics {
             servo_deadband_us: 0.0,
             ..truth.scanner
         },

@@ -4,10 +4,10 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use scanrig::clock::HostClock;
-use scanrig::sim::urg::serve::{self, Endpoint as SimEndpoint, Runner};
-use scanrig::sim::urg::{EmulatorConfig, FaultConfig, UrgEmulator};
-use scanrig::urg::device::{Endpoint, UrgDriver, UrgError, stream_every_step};
+use scanrig_core::clock::HostClock;
+use scanrig_sim::urg::serve::{self, Endpoint as SimEndpoint, Runner};
+use scanrig_sim::urg::{EmulatorConfig, FaultConfig, UrgEmulator};
+use scanrig_urg::device::{Endpoint, UrgDriver, UrgError, stream_every_step};
 
 fn start(config: EmulatorConfig, tcp: bool) -> (Runner, HostClock) {
     let clock = HostClock::start();

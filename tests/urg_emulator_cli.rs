@@ -5,7 +5,7 @@ use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use scanrig::urg::scip::{Decoder, Event, Parameters};
+use scanrig_urg::scip::{Decoder, Event, Parameters};
 
 #[test]
 fn serves_the_stable_link_until_sigterm() {

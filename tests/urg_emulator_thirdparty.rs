@@ -5,15 +5,15 @@ mod common;
 
 use std::path::Path;
 
-use scanrig::sim::urg::serve::{Endpoint, HostClock, serve_tcp};
-use scanrig::sim::urg::{EmulatorConfig, UrgEmulator};
+use scanrig_sim::urg::serve::{Endpoint, HostClock, serve_tcp};
+use scanrig_sim::urg::{EmulatorConfig, UrgEmulator};
 
 #[test]
 fn hokuyolx_reads_the_tcp_emulator() {
     let Some(python) = common::python() else {
         return;
     };
-    let clock: HostClock = std::sync::Arc::new(scanrig::clock::HostClock::start());
+    let clock: HostClock = std::sync::Arc::new(scanrig_core::clock::HostClock::start());
     let emulator = UrgEmulator::in_room(EmulatorConfig::default(), clock.now_ns()).unwrap();
     let runner = serve_tcp(emulator, clock, "127.0.0.1:0".parse().unwrap()).unwrap();
     let Endpoint::Tcp(addr) = runner.endpoint() else {

@@ -1,9 +1,9 @@
-//! `scanrig demo`: runs [`crate::pipeline::demo`] and says what it made and how to open it.
+//! `scanrig demo`: runs [`crate::demo`] and says what it made and how to open it.
 
 use std::path::Path;
 use std::process::ExitCode;
 
-use crate::pipeline::demo;
+use crate::demo;
 
 pub fn run() -> anyhow::Result<ExitCode> {
     let dir = Path::new("recordings/demo");
@@ -23,8 +23,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
         "  {} messages: {} laser scans, {} servo polls, {} sweeps; {} dropped",
         info.messages, rec.laser.scans, rec.servo_polls, rec.sweeps, rec.dropped
     );
-    let truth_period_ms = crate::sim::rig::TrueRig::default().scan_period_ms
-        / (1.0 + crate::sim::rig::TrueRig::default().urg_clock.drift);
+    let truth_period_ms = scanrig_sim::rig::TrueRig::default().scan_period_ms
+        / (1.0 + scanrig_sim::rig::TrueRig::default().urg_clock.drift);
     if let Some(period) = rec.scan_period_s {
         println!(
             "  scan period measured {:.3} ms from the sensor's timestamps (true {:.3} ms on the host clock)",
@@ -59,7 +59,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
     println!(
         "  camera-from-rig from {} still board poses seen by both sensors: point-to-plane RMS {:.1} mm; {:.3}° and {:.1} mm off the truth",
         extrinsics.poses.len(),
-        crate::calib::residual_stats(&extrinsics.fit.residuals_m, "m").rms * 1e3,
+        scanrig_calib::residual_stats(&extrinsics.fit.residuals_m, "m").rms * 1e3,
         e.rotation_deg,
         e.translation_mm
     );

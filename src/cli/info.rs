@@ -1,17 +1,17 @@
-//! `scanrig info`: prints [`crate::log::info`] reports; exits 3 when a file is damaged.
+//! `scanrig info`: prints [`scanrig_log::info`] reports; exits 3 when a file is damaged.
 
 use std::fmt::Write as _;
 use std::process::ExitCode;
 use std::time::{Duration, SystemTime};
 
 use super::args::InfoArgs;
-use crate::log::FileInfo;
-use crate::pipeline::{self, Inspection};
+use scanrig::jobs::{self, Inspection};
+use scanrig_log::FileInfo;
 
 pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
     let mut reports = Vec::with_capacity(args.files.len());
     for file in &args.files {
-        reports.push(pipeline::inspect(file)?);
+        reports.push(jobs::inspect(file)?);
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&reports)?);

@@ -1,8 +1,8 @@
-//! `scanrig process`: runs [`crate::pipeline::process`] and prints its report.
+//! `scanrig process`: runs [`scanrig::jobs::process`] and prints its report.
 
 use std::process::ExitCode;
 
-use crate::pipeline::process::{ProcessOptions, ProcessReport, process};
+use scanrig::jobs::process::{ProcessOptions, ProcessReport, process};
 
 use super::args::ProcessArgs;
 
@@ -29,7 +29,7 @@ pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
 
 #[cfg(feature = "rerun")]
 fn set_live(options: &mut ProcessOptions, args: &ProcessArgs) -> anyhow::Result<()> {
-    use crate::export::RerunTarget;
+    use scanrig::export::RerunTarget;
     options.live = match (&args.connect, args.spawn) {
         (Some(addr), _) => Some(RerunTarget::Connect(addr.clone())),
         (None, true) => Some(RerunTarget::Spawn),

@@ -1,11 +1,11 @@
-//! `scanrig record`: runs [`crate::record::record`] and reports how it went.
+//! `scanrig record`: runs [`scanrig::record::record`] and reports how it went.
 
 use std::process::ExitCode;
 use std::time::Duration;
 
 use super::EXIT_DATA_LOST;
 use super::args::RecordArgs;
-use crate::record::{self, RecordOptions};
+use scanrig::record::{self, RecordOptions};
 
 pub fn run(args: &RecordArgs) -> anyhow::Result<ExitCode> {
     let options = RecordOptions {

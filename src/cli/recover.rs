@@ -1,10 +1,10 @@
-//! `scanrig recover`: runs [`crate::log::recover`] and maps its report to the exit status.
+//! `scanrig recover`: runs [`scanrig_log::recover`] and maps its report to the exit status.
 
 use std::process::ExitCode;
 
 use super::EXIT_DATA_LOST;
 use super::args::RecoverArgs;
-use crate::log;
+use scanrig_log as log;
 
 pub fn run(args: &RecoverArgs) -> anyhow::Result<ExitCode> {
     let report = log::recover(&args.input, &args.output)?;

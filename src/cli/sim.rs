@@ -8,16 +8,16 @@ use std::time::Duration;
 
 use anyhow::Context;
 
-use crate::sim::pty::runtime_dir;
-use crate::sim::scene::Scene;
-use crate::sim::urg::serve::{DEFAULT_TCP_PORT, Endpoint, HostClock, serve_pty, serve_tcp};
-use crate::sim::urg::{EmulatorConfig, Model, UrgEmulator};
+use scanrig_sim::pty::runtime_dir;
+use scanrig_sim::scene::Scene;
+use scanrig_sim::urg::serve::{DEFAULT_TCP_PORT, Endpoint, HostClock, serve_pty, serve_tcp};
+use scanrig_sim::urg::{EmulatorConfig, Model, UrgEmulator};
 
 pub fn run_urg(tcp: Option<&str>, profile: &str, json: bool) -> anyhow::Result<ExitCode> {
     let model: Model = profile.parse()?;
     let stop = super::stop_on_signals()?;
 
-    let clock: HostClock = std::sync::Arc::new(crate::clock::HostClock::start());
+    let clock: HostClock = std::sync::Arc::new(scanrig_core::clock::HostClock::start());
     let config = EmulatorConfig {
         model,
         ..EmulatorConfig::default()
@@ -70,7 +70,7 @@ fn tcp_addr(text: &str) -> anyhow::Result<SocketAddr> {
 
 /// `scanrig sim`: the whole virtual rig until Ctrl-C or SIGTERM.
 pub fn run_rig(args: &super::args::SimArgs) -> anyhow::Result<ExitCode> {
-    use crate::sim::rig::{RigSimConfig, VirtualRig};
+    use scanrig_sim::rig::{RigSimConfig, VirtualRig};
     let stop = super::stop_on_signals()?;
     let unplugs = args
         .unplug
@@ -86,7 +86,7 @@ pub fn run_rig(args: &super::args::SimArgs) -> anyhow::Result<ExitCode> {
         config.scene = scene_arg(arg)?;
     }
     if args.faults {
-        config.urg_faults = crate::sim::urg::FaultConfig {
+        config.urg_faults = scanrig_sim::urg::FaultConfig {
             seed: args.seed,
             flip_byte_probability: 1e-5,
             drop_byte_probability: 1e-5,
@@ -94,7 +94,7 @@ pub fn run_rig(args: &super::args::SimArgs) -> anyhow::Result<ExitCode> {
             max_delay_ns: 5_000_000,
             garbage_probability: 0.01,
             max_garbage_len: 32,
-            ..crate::sim::urg::FaultConfig::default()
+            ..scanrig_sim::urg::FaultConfig::default()
         };
     }
     let scene = config.scene.clone();
@@ -178,8 +178,8 @@ fn parse_unplug(text: &str) -> anyhow::Result<(String, Duration, Duration)> {
 /// `scanrig sim maestro`: the servo controller emulator alone (an HS-422 on channel 0) on a
 /// pseudo-terminal behind `<runtime dir>/maestro`, until Ctrl-C or SIGTERM.
 pub fn run_maestro(json: bool) -> anyhow::Result<ExitCode> {
-    use crate::sim::maestro::{MaestroConfig, MaestroEmulator, MaestroRunner};
-    use crate::sim::servo::{ServoModel, ServoParams};
+    use scanrig_sim::maestro::{MaestroConfig, MaestroEmulator, MaestroRunner};
+    use scanrig_sim::servo::{ServoModel, ServoParams};
     let stop = super::stop_on_signals()?;
     let mut emulator = MaestroEmulator::new(MaestroConfig::default())?;
     emulator.attach_servo(0, ServoModel::new(ServoParams::hs422())?)?;
@@ -225,7 +225,7 @@ pub fn run_snapshot(
     args: &super::args::SimArgs,
     out: &std::path::Path,
 ) -> anyhow::Result<ExitCode> {
-    let mut config = crate::sim::rig::RigSimConfig {
+    let mut config = scanrig_sim::rig::RigSimConfig {
         seed: args.seed,
         ideal: args.ideal,
         ..Default::default()
@@ -233,7 +233,7 @@ pub fn run_snapshot(
     if let Some(arg) = &args.scene {
         config.scene = scene_arg(arg)?;
     }
-    let snapshot = crate::pipeline::snapshot::snapshot(&config, out)?;
+    let snapshot = crate::snapshot::snapshot(&config, out)?;
     println!(
         "{}: the camera's view (752×480, through the true lens)",
         snapshot.frame.display()

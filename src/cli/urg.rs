@@ -6,9 +6,9 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 
 use super::args::{UrgArgs, UrgCommand};
-use crate::clock::HostClock;
-use crate::urg::device::{Endpoint, PeriodEstimator, UrgDriver, stream_every_step};
-use crate::urg::scip::{Range, SensorInfo};
+use scanrig_core::clock::HostClock;
+use scanrig_urg::device::{Endpoint, PeriodEstimator, UrgDriver, stream_every_step};
+use scanrig_urg::scip::{Range, SensorInfo};
 
 pub fn run(command: &UrgCommand) -> anyhow::Result<ExitCode> {
     match command {

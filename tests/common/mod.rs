@@ -5,16 +5,18 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use scanrig::log::{LogWriter, MessageTimes, WriterOptions};
-use scanrig::msg::builtin_interfaces::Time;
-use scanrig::msg::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
-use scanrig::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoCommand, ServoState, SweepEvent};
-use scanrig::msg::sensor_msgs::{
+use scanrig_log::msg::builtin_interfaces::Time;
+use scanrig_log::msg::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
+use scanrig_log::msg::scanrig_msgs::{
+    ClockSample, ScipFrame, ServoCommand, ServoState, SweepEvent,
+};
+use scanrig_log::msg::sensor_msgs::{
     CameraInfo, CompressedImage, Image, JointState, LaserScan, PointCloud2, PointField,
     RegionOfInterest,
 };
-use scanrig::msg::std_msgs::Header;
-use scanrig::msg::tf2_msgs::TfMessage;
+use scanrig_log::msg::std_msgs::Header;
+use scanrig_log::msg::tf2_msgs::TfMessage;
+use scanrig_log::{LogWriter, MessageTimes, WriterOptions};
 use serde::Serialize;
 
 /// A recording start time on the host base: 2026-12-14T09:00:00Z.
@@ -243,7 +245,7 @@ pub struct SampleRecording {
     pub expected: Vec<(String, String, serde_json::Value)>,
 }
 
-fn put<T: scanrig::msg::RosMessage + Serialize>(
+fn put<T: scanrig_log::msg::RosMessage + Serialize>(
     writer: &LogWriter,
     expected: &mut Vec<(String, String, serde_json::Value)>,
     topic: &str,

@@ -5,15 +5,15 @@
 #![allow(dead_code)]
 
 use image::RgbImage;
-use scanrig::geometry::{LaserPose, RigCamera, Vec3};
-use scanrig::rig::{Calibration, ScannerMechanics};
-use scanrig::sim::camera::{SimCamera, SimCameraConfig};
-use scanrig::sim::laser::UrgGeometry;
-use scanrig::sim::rng::Rng;
-use scanrig::sim::scene::{
+use scanrig_core::geometry::{LaserPose, RigCamera, Vec3};
+use scanrig_core::numerics::rng::Rng;
+use scanrig_core::rig::{Calibration, ScannerMechanics};
+use scanrig_sim::camera::{SimCamera, SimCameraConfig};
+use scanrig_sim::laser::UrgGeometry;
+use scanrig_sim::scene::{
     CompiledScene, Paint, Plane, Pose, Ray, Rectangle, Rgb, Scene, Shape, Surface, SurfaceId,
 };
-use scanrig::sweep::OrganizedSweep;
+use scanrig_sweep::OrganizedSweep;
 
 pub const RED: Rgb = [200, 40, 40];
 pub const GREEN: Rgb = [40, 170, 60];

@@ -6,15 +6,15 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use scanrig::log::{LogWriter, MessageTimes, WriterOptions};
-use scanrig::msg::RosMessage;
-use scanrig::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
 use scanrig::record::{RecordOptions, record};
-use scanrig::rig::Calibration;
-use scanrig::sim::rig::{RigSimConfig, TrueRig, VirtualRig};
-use scanrig::sim::scene::{CompiledScene, Scene};
-use scanrig::sweep::{Reconstruction, Sweep};
-use scanrig::urg::scip::Reply;
+use scanrig_core::rig::Calibration;
+use scanrig_log::msg::RosMessage;
+use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
+use scanrig_log::{LogWriter, MessageTimes, WriterOptions};
+use scanrig_sim::rig::{RigSimConfig, TrueRig, VirtualRig};
+use scanrig_sim::scene::{CompiledScene, Scene};
+use scanrig_sweep::{Reconstruction, Sweep};
+use scanrig_urg::scip::Reply;
 
 /// How to record.
 #[derive(Debug, Clone)]
@@ -121,7 +121,7 @@ pub fn record_session(config: &SessionConfig) -> Session {
 
 /// The raw range values of every recorded scan, by `/urg/scip` sequence number.
 pub fn raw_scans(path: &Path) -> HashMap<u64, Vec<u32>> {
-    let reader = scanrig::log::LogReader::open(&[path]).expect("readable");
+    let reader = scanrig_log::LogReader::open(&[path]).expect("readable");
     reader
         .read_topic::<ScipFrame>("/urg/scip")
         .expect("frames")
@@ -208,7 +208,7 @@ pub fn copy_topic<T: RosMessage>(
     topic: &str,
     keep: impl Fn(&T) -> bool,
 ) {
-    let reader = scanrig::log::LogReader::open(&[from]).expect("readable");
+    let reader = scanrig_log::LogReader::open(&[from]).expect("readable");
     let messages = reader.read_topic::<T>(topic).expect("decodes");
     let channel = writer.add_channel::<T>(topic).expect("channel");
     for (log_time_ns, message) in messages.into_iter().filter(|(_, m)| keep(m)) {

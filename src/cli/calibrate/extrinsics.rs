@@ -12,12 +12,12 @@ use clap::{ArgGroup, Args, ValueEnum};
 use serde_json::{Value, json};
 
 use super::{CalibrationOutput, update_calibration};
-use crate::calib::{
-    self, ClickOutcome, CornerOptions, Correspondence, FitQuality, Loss, PaperFit, PnpOptions,
-    PoseFit, ProjectionFit,
+use scanrig_calib::{
+    self as calib, ClickOutcome, CornerOptions, Correspondence, FitQuality, Loss, PaperFit,
+    PnpOptions, PoseFit, ProjectionFit,
 };
-use crate::geometry::RigCamera;
-use crate::rig::{
+use scanrig_core::geometry::RigCamera;
+use scanrig_core::rig::{
     Calibration, CameraModel, Estimation, InputFile, Section, pose_std_dev, rfc3339_utc,
 };
 
@@ -279,8 +279,8 @@ pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
 
 /// `--mcap --board`: T_cam←rig from checkerboard poses seen by both sensors.
 fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<ExitCode> {
-    use crate::calib::target::Sides;
-    use crate::pipeline::target_extrinsics::{TargetOptions, calibrate_target};
+    use scanrig::jobs::target_extrinsics::{TargetOptions, calibrate_target};
+    use scanrig_calib::target::Sides;
     if !(board.square_m.is_finite() && board.square_m > 0.0) {
         bail!(
             "--square must be a positive length in metres, got {}",
@@ -296,7 +296,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
         inputs.push(InputFile::from_path(path)?);
         calibration.camera = load_intrinsics(path)?;
     }
-    let reader = crate::log::LogReader::open(&args.mcap)?;
+    let reader = scanrig_log::LogReader::open(&args.mcap)?;
     let options = TargetOptions {
         sides: if args.ignore_board_sides {
             Sides::Ignore
@@ -315,7 +315,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
             e.offset_m * 1e3,
             e.offset_std_m * 1e3,
             e.residuals_m.len(),
-            crate::calib::residual_stats(&e.residuals_m, "m").rms * 1e3
+            scanrig_calib::residual_stats(&e.residuals_m, "m").rms * 1e3
         ),
         None if args.ignore_board_sides => "board sides ignored (--ignore-board-sides)".into(),
         None => "board sides not used: too few scan lines cross them".into(),
@@ -389,7 +389,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
         c.camera.time_offset_s = time_offset_s;
     })?;
     let refined_json = fit.camera.as_ref().map(|r| {
-        let errors = crate::calib::residual_stats(&r.errors_px, "px");
+        let errors = scanrig_calib::residual_stats(&r.errors_px, "px");
         json!({
             "fx": r.model.fx,
             "fy": r.model.fy,
@@ -420,7 +420,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
                 "offset_m": e.offset_m,
                 "offset_std_dev_m": e.offset_std_m,
                 "crossings_per_pose": e.per_pose,
-                "rms_m": crate::calib::residual_stats(&e.residuals_m, "m").rms,
+                "rms_m": scanrig_calib::residual_stats(&e.residuals_m, "m").rms,
             })),
             "intrinsics": refined_json,
             "frames_looked": report.frames_looked,
@@ -443,7 +443,7 @@ fn run_target(args: &ExtrinsicsArgs, board: calib::Board) -> anyhow::Result<Exit
         );
         println!("{sides_note}");
         if let Some(r) = &fit.camera {
-            let errors = crate::calib::residual_stats(&r.errors_px, "px");
+            let errors = scanrig_calib::residual_stats(&r.errors_px, "px");
             println!(
                 "intrinsics refined with it: fx {:.2} ± {:.2}, fy {:.2} ± {:.2}, cx {:.2} ± {:.2}, \
                  cy {:.2} ± {:.2} px; corners' reprojection RMS {:.3} px",
@@ -531,13 +531,13 @@ fn corner_pairs(
         inputs.push(InputFile::from_path(path)?);
     }
     let calibration = start_calibration(args)?;
-    let reader = crate::log::LogReader::open(&args.mcap)?;
-    let reconstruction = crate::sweep::reconstruct(
+    let reader = scanrig_log::LogReader::open(&args.mcap)?;
+    let reconstruction = scanrig_sweep::reconstruct(
         &reader,
         &calibration,
-        &crate::sweep::SweepOptions::default(),
+        &scanrig_sweep::SweepOptions::default(),
     )?;
-    let clouds: Vec<&crate::sweep::OrganizedSweep> =
+    let clouds: Vec<&scanrig_sweep::OrganizedSweep> =
         reconstruction.sweeps.iter().map(|s| &s.cloud).collect();
     let returns = calib::SweepReturns::of(&clouds);
     if returns.is_empty() {
@@ -733,7 +733,7 @@ fn paper_summary(fit: &PaperFit, n: usize) -> String {
     )
 }
 
-fn pose_lines(t: &crate::rig::RigToCamera, rot_sd: [f64; 3], t_sd: [f64; 3]) -> String {
+fn pose_lines(t: &scanrig_core::rig::RigToCamera, rot_sd: [f64; 3], t_sd: [f64; 3]) -> String {
     format!(
         "  rotation_xyzw = [{:.6}, {:.6}, {:.6}, {:.6}]  (± [{:.3}, {:.3}, {:.3}] deg)\n  \
          translation_m = [{:.4}, {:.4}, {:.4}]  (± [{:.4}, {:.4}, {:.4}] m)\n",

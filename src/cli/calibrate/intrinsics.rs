@@ -14,13 +14,13 @@ use image::{GrayImage, Rgb, RgbImage};
 use serde_json::json;
 
 use super::{CalibrationOutput, update_calibration};
-use crate::calib::{
-    self, Board, BoardSize, CalibError, FrameDetection, IntrinsicsOptions, IntrinsicsResult,
-    SelectOptions, View,
+use scanrig::jobs::board_frames;
+use scanrig_calib::{
+    self as calib, Board, BoardSize, CalibError, FrameDetection, IntrinsicsOptions,
+    IntrinsicsResult, SelectOptions, View,
 };
-use crate::log::LogReader;
-use crate::pipeline::board_frames;
-use crate::rig::{InputFile, Section};
+use scanrig_core::rig::{InputFile, Section};
+use scanrig_log::LogReader;
 
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["images", "mcap"])))]
@@ -119,7 +119,7 @@ pub fn run(args: &IntrinsicsArgs) -> anyhow::Result<ExitCode> {
     );
     let estimation = result.estimation(inputs, notes);
     update_calibration(&args.output.output, |c| {
-        c.camera = crate::rig::CameraModel {
+        c.camera = scanrig_core::rig::CameraModel {
             time_offset_s: c.camera.time_offset_s,
             ..result.camera
         };

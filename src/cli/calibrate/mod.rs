@@ -1,5 +1,5 @@
 //! `scanrig calibrate intrinsics|extrinsics|scanner`: each method parses its inputs, runs the
-//! estimator of [`crate::calib`], updates the calibration file and prints a summary (or, with
+//! estimator of [`scanrig_calib`], updates the calibration file and prints a summary (or, with
 //! `--json`, one object).
 
 mod extrinsics;
@@ -12,7 +12,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 
-use crate::rig::Calibration;
+use scanrig_core::rig::Calibration;
 
 #[derive(Debug, Subcommand)]
 pub enum CalibrateCommand {

@@ -1,5 +1,5 @@
 //! `scanrig calibrate scanner`: the scanner mechanics from the planes of recorded sweeps
-//! ([`crate::calib::scanner`]), written into `[scanner]` and `[estimation.scanner]`.
+//! ([`scanrig_calib::scanner`]), written into `[scanner]` and `[estimation.scanner]`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -8,9 +8,9 @@ use anyhow::Context;
 use clap::Args;
 
 use super::{CalibrationOutput, update_calibration};
-use crate::calib::scanner::{MechanicsParameter, ScannerFit, ScannerOptions, calibrate_scanner};
-use crate::log::LogReader;
-use crate::rig::{Calibration, InputFile, ScannerMechanics, Section};
+use scanrig_calib::scanner::{MechanicsParameter, ScannerFit, ScannerOptions, calibrate_scanner};
+use scanrig_core::rig::{Calibration, InputFile, ScannerMechanics, Section};
+use scanrig_log::LogReader;
 
 #[derive(Debug, Args)]
 pub struct ScannerArgs {

@@ -1,0 +1,3 @@
+//! Numerics shared by the sweep builder, the calibrations and the virtual rig.
+
+pub mod rng;

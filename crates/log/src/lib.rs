@@ -1,0 +1,126 @@
+//! MCAP recording files: writing ([`LogWriter`]), reading ([`LogReader`]), the `info` report
+//! ([`info()`]) and salvaging files cut short ([`recover()`]).
+//!
+//! Every file is an MCAP of the `ros2` profile: schema encoding `ros2msg` with the texts of
+//! `schemas/`, message encoding `cdr`, zstd chunks. Times are `u64` nanoseconds on the host
+//! base (the recording's monotonic clock mapped to the Unix epoch, see the data contract).
+//!
+//! [`walk`] is the damage-tolerant record walk under `info`, `recover` and the reader's
+//! fallback for files without a summary.
+
+pub mod info;
+pub mod msg;
+pub mod reader;
+pub mod recover;
+pub mod walk;
+pub mod writer;
+
+use std::path::PathBuf;
+
+pub use info::{FileInfo, info};
+pub use reader::{Filter, LogReader, LoggedMessage};
+pub use recover::{RecoveryReport, recover};
+pub use walk::Damage;
+pub use writer::{Channel, ChannelId, LogWriter, MessageTimes, Rotation, WriterOptions};
+
+/// The MCAP profile of every file scanrig writes.
+pub const PROFILE: &str = "ros2";
+/// Schema encoding of the `ros2` profile.
+pub const SCHEMA_ENCODING: &str = "ros2msg";
+/// Message encoding of the `ros2` profile.
+pub const MESSAGE_ENCODING: &str = "cdr";
+
+/// Metadata record names of the data contract.
+/// The raw recording topics of the data contract (DESIGN.md, "Data contract"). Camera topics
+/// are [`scanrig_devices::camera::encode::TOPIC_RAW`] and `TOPIC_COMPRESSED`, next to their encoder.
+pub mod topics {
+    /// Every SCIP reply as read (authoritative).
+    pub const SCIP: &str = "/urg/scip";
+    /// Decoded scans for viewers.
+    pub const SCAN: &str = "/urg/scan";
+    /// TM1 exchanges.
+    pub const CLOCK: &str = "/urg/clock";
+    /// Every command sent to the servo controller.
+    pub const SERVO_COMMAND: &str = "/servo/command";
+    /// Polled servo positions.
+    pub const SERVO_STATE: &str = "/servo/state";
+    /// The tilt for viewers.
+    pub const JOINT_STATES: &str = "/servo/joint_states";
+    /// rig→laser per servo sample.
+    pub const TF: &str = "/tf";
+    /// Sweep start/end events.
+    pub const SWEEP: &str = "/rig/sweep";
+}
+
+pub mod metadata {
+    /// Tool version, start time, host, rig config, operator note, clock base.
+    pub const RECORDING: &str = "scanrig.recording";
+    /// The URG's VV/PP/II fields.
+    pub const URG: &str = "scanrig.urg";
+    /// Messages the recorder dropped, per topic (`topic` → count as decimal text).
+    pub const DROPS: &str = "scanrig.drops";
+    /// Inputs, calibration and parameters of a processed file.
+    pub const PROVENANCE: &str = "scanrig.provenance";
+}
+
+/// Why reading or writing a recording failed. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LogError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {reason}")]
+    NotMcap {
+        path: PathBuf,
+        reason: walk::NotMcap,
+    },
+    #[error("{path}: already exists; scanrig does not overwrite recordings (choose another name)")]
+    Exists { path: PathBuf },
+    #[error("{path}: {source}")]
+    Mcap {
+        path: PathBuf,
+        source: mcap::McapError,
+    },
+    #[error("{path}: {damage} (try `scanrig recover`)")]
+    Damaged { path: PathBuf, damage: Damage },
+    #[error(
+        "{path}: message on {topic} at log time {log_time_ns} ns has schema {found:?}, not {expected}"
+    )]
+    SchemaMismatch {
+        path: PathBuf,
+        topic: String,
+        log_time_ns: u64,
+        expected: &'static str,
+        found: String,
+    },
+    #[error("{path}: message on {topic} at log time {log_time_ns} ns: {source}")]
+    Decode {
+        path: PathBuf,
+        topic: String,
+        log_time_ns: u64,
+        source: crate::msg::CdrError,
+    },
+    #[error(transparent)]
+    Schema(#[from] crate::msg::SchemaError),
+    #[error(
+        "{path}: writing stopped after an earlier error ({reason}); what was flushed before it is on disk"
+    )]
+    Poisoned { path: PathBuf, reason: String },
+}
+
+/// Maps a whole file read-only. Recordings can be far larger than memory; the map lets the
+/// OS page them in as they are read.
+pub(crate) fn map_file(path: &std::path::Path) -> Result<memmap2::Mmap, LogError> {
+    let io_error = |source| LogError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(io_error)?;
+    // SAFETY: the map is only read. A file changed underneath (a recording still being
+    // written) changes bytes we read, never memory safety: nothing holds references into it
+    // across a change, and every length read from it is bounds-checked.
+    unsafe { memmap2::Mmap::map(&file) }.map_err(io_error)
+}

@@ -1,0 +1,102 @@
+//! Colouring: each return takes the colour of the raw-image pixel it projects to, sampled
+//! bilinearly, when the camera sees it there ([`super::occlusion`]) and its row has a frame.
+
+use image::RgbImage;
+use rayon::prelude::*;
+
+use super::frames::FrameChoice;
+use super::occlusion::{OcclusionTest, Sight};
+use super::projector::Projector;
+use scanrig_core::geometry::Vec3;
+
+/// What happened to the returns of a sweep; `coloured + occluded + outside_image + no_frame
+/// = points`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct ColourCounts {
+    /// Cells that hold a return.
+    pub points: usize,
+    /// Returns given a colour.
+    pub coloured: usize,
+    /// Returns hidden from the camera by a nearer surface.
+    pub occluded: usize,
+    /// Returns behind the camera, past the lens model's fold, or off the image.
+    pub outside_image: usize,
+    /// Returns whose row had no frame near enough in time.
+    pub no_frame: usize,
+}
+
+impl std::ops::AddAssign for ColourCounts {
+    fn add_assign(&mut self, other: ColourCounts) {
+        self.points += other.points;
+        self.coloured += other.coloured;
+        self.occluded += other.occluded;
+        self.outside_image += other.outside_image;
+        self.no_frame += other.no_frame;
+    }
+}
+
+/// One colour per cell (`None`: no return, or see [`ColourCounts`]), rows in parallel.
+pub(crate) fn colour_cells(
+    points: &[Option<Vec3>],
+    width: usize,
+    frames: &[&RgbImage],
+    choice: &FrameChoice,
+    projector: &Projector,
+    occlusion: &OcclusionTest,
+) -> (Vec<Option<[u8; 3]>>, ColourCounts) {
+    let mut colours = vec![None; points.len()];
+    let counts = colours
+        .par_chunks_mut(width.max(1))
+        .zip(points.par_chunks(width.max(1)))
+        .enumerate()
+        .map(|(row, (out, row_points))| {
+            let frame = choice
+                .per_row
+                .get(row)
+                .copied()
+                .flatten()
+                .and_then(|i| frames.get(i));
+            let mut counts = ColourCounts::default();
+            for (colour, point) in out.iter_mut().zip(row_points) {
+                let Some(p) = *point else { continue };
+                counts.points += 1;
+                let Some(image) = frame else {
+                    counts.no_frame += 1;
+                    continue;
+                };
+                *colour = colour_point(p, image, projector, occlusion, &mut counts);
+            }
+            counts
+        })
+        .reduce(ColourCounts::default, |mut a, b| {
+            a += b;
+            a
+        });
+    (colours, counts)
+}
+
+fn colour_point(
+    p: Vec3,
+    image: &RgbImage,
+    projector: &Projector,
+    occlusion: &OcclusionTest,
+    counts: &mut ColourCounts,
+) -> Option<[u8; 3]> {
+    let raw = projector
+        .project_raw(p)
+        .filter(|q| projector.contains_pixel(q.pixel));
+    let (Some(raw), Some(rect)) = (raw, projector.project_rectified(p)) else {
+        counts.outside_image += 1;
+        return None;
+    };
+    if occlusion.sight(rect.pixel, rect.depth_m) == Sight::Occluded {
+        counts.occluded += 1;
+        return None;
+    }
+    let colour = super::sample::bilinear(image, raw.pixel);
+    match colour {
+        Some(_) => counts.coloured += 1,
+        None => counts.outside_image += 1,
+    }
+    colour
+}

@@ -1,0 +1,175 @@
+//! [`fuse_sweep`]: one sweep and the frames around it → colours, counts, depth maps.
+//!
+//! The steps, each in its own module: pick frames by time ([`super::frames`]); project every
+//! return; mesh and rasterise the dense depth map ([`super::mesh`]), which is also the
+//! z-buffer of the occlusion test ([`super::occlusion`]); splat the sparse map; colour the
+//! returns ([`super::colour`]). The still rig makes the geometry one for all frames, so the
+//! depth maps are computed once per sweep whatever the frame policy. Rectified images are
+//! not made here: a frame may colour several sweeps, so the caller rectifies each used frame
+//! once with a [`super::Rectifier`].
+
+use image::RgbImage;
+
+use super::FuseError;
+use super::colour::{ColourCounts, colour_cells};
+use super::depth_map::{DepthMap, pixel_count};
+use super::frames::{FrameChoice, FramePolicy, choose_frames};
+use super::mesh::{self, MeshRule};
+use super::occlusion::{OcclusionRule, OcclusionTest};
+use super::projector::Projector;
+use scanrig_sweep::OrganizedSweep;
+
+/// A camera frame: its capture stamp on the host base (ns) and its raw RGB image.
+#[derive(Debug, Clone, Copy)]
+pub struct TimedFrame<'a> {
+    pub stamp_ns: i64,
+    pub image: &'a RgbImage,
+}
+
+/// How to fuse; the defaults suit the URG at 0.4–0.7° spacing and a camera ~0.1 m from it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FuseOptions {
+    pub frame_policy: FramePolicy,
+    /// Largest |frame stamp − wanted time| for a frame to be used; `None`: any.
+    pub max_frame_gap_ns: Option<u64>,
+    pub mesh: MeshRule,
+    pub occlusion: OcclusionRule,
+}
+
+impl FuseOptions {
+    /// Checks every option; errors name the field (`mesh.max_edge_fraction`).
+    pub fn validate(&self) -> Result<(), FuseError> {
+        self.mesh.validate()?;
+        self.occlusion.validate()
+    }
+}
+
+/// What [`fuse_sweep`] makes of a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fusion {
+    /// One per cell of the sweep, row-major; `None`: no return, or not coloured (see
+    /// `counts`).
+    pub colours: Vec<Option<[u8; 3]>>,
+    pub counts: ColourCounts,
+    /// The meshed sweep's depth, aligned to the rectified image (raw for the paper model).
+    /// Pixels within the silhouette guard's radius of a nearer surface are NaN (see
+    /// [`OcclusionRule`]): the mesh there may be a surface hidden behind the nearer one's
+    /// unmeshed border.
+    pub depth: DepthMap,
+    /// Each return alone at its rounded pixel, same alignment.
+    pub sparse_depth: DepthMap,
+    /// The frame each row was coloured from.
+    pub frames: FrameChoice,
+    /// The silhouette guard's radius used, px (measured unless set in the options).
+    pub silhouette_radius_px: u32,
+}
+
+/// Fuses `sweep` with `frames` through `projector`.
+///
+/// No frames, or none near enough in time, is not an error: the returns stay uncoloured
+/// and are counted in `no_frame`, and the depth maps are still made. Errors: a frame whose
+/// size is not the projector's, a sweep whose arrays do not fill its grid, options out of
+/// range, an unusable image size.
+pub fn fuse_sweep(
+    sweep: &OrganizedSweep,
+    frames: &[TimedFrame],
+    projector: &Projector,
+    options: &FuseOptions,
+) -> Result<Fusion, FuseError> {
+    options.validate()?;
+    mesh::check_shape(sweep)?;
+    pixel_count(projector.width(), projector.height())?;
+    for (i, frame) in frames.iter().enumerate() {
+        let (width, height) = frame.image.dimensions();
+        if (width, height) != (projector.width(), projector.height()) {
+            return Err(FuseError::ImageSize {
+                frame: i,
+                width,
+                height,
+                expected_width: projector.width(),
+                expected_height: projector.height(),
+            });
+        }
+    }
+    let (rows, width) = (sweep.rows(), sweep.width);
+    let stamps: Vec<i64> = frames.iter().map(|f| f.stamp_ns).collect();
+    let choice = choose_frames(
+        &stamps,
+        &sweep.scan_stamps_ns,
+        options.frame_policy,
+        options.max_frame_gap_ns,
+    );
+
+    let points = mesh::points_f64(sweep);
+    let vertices = mesh::screen_vertices(&points, projector);
+    // Drawn with a margin so points the raw image sees beyond the rectified one are tested.
+    let margin = projector.raw_view_margin_px();
+    let canvas = mesh::dense_depth(
+        &points,
+        &vertices,
+        rows,
+        width,
+        projector,
+        &options.mesh,
+        margin,
+    )?;
+    let sparse_depth = mesh::sparse_depth(&vertices, projector)?;
+    let silhouette_radius_px = match options.occlusion.silhouette_radius_px {
+        Some(r) => r,
+        None => {
+            let spacing =
+                mesh::sample_spacing_px(&points, &vertices, rows, width, projector, &options.mesh);
+            spacing.ceil() as u32
+        }
+    };
+    let images: Vec<&RgbImage> = frames.iter().map(|f| f.image).collect();
+    let (colours, counts, depth) = {
+        let occlusion =
+            OcclusionTest::new(&canvas, margin, options.occlusion, silhouette_radius_px);
+        let (colours, counts) =
+            colour_cells(&points, width, &images, &choice, projector, &occlusion);
+        let depth = occlusion.cleaned_depth(projector.width(), projector.height());
+        (colours, counts, depth)
+    };
+    Ok(Fusion {
+        colours,
+        counts,
+        depth,
+        sparse_depth,
+        frames: choice,
+        silhouette_radius_px,
+    })
+}
+
+/// The dense depth map of `sweep` alone — the meshed returns, rasterised — without the
+/// silhouette cleaning [`fuse_sweep`] applies (which needs the guard radius); for depth
+/// without colour.
+pub fn dense_depth_map(
+    sweep: &OrganizedSweep,
+    projector: &Projector,
+    rule: &MeshRule,
+) -> Result<DepthMap, FuseError> {
+    rule.validate()?;
+    mesh::check_shape(sweep)?;
+    let points = mesh::points_f64(sweep);
+    let vertices = mesh::screen_vertices(&points, projector);
+    mesh::dense_depth(
+        &points,
+        &vertices,
+        sweep.rows(),
+        sweep.width,
+        projector,
+        rule,
+        0,
+    )
+}
+
+/// The sparse depth map of `sweep`: each return at its rounded pixel, nearest wins.
+pub fn sparse_depth_map(
+    sweep: &OrganizedSweep,
+    projector: &Projector,
+) -> Result<DepthMap, FuseError> {
+    mesh::check_shape(sweep)?;
+    let points = mesh::points_f64(sweep);
+    mesh::sparse_depth(&mesh::screen_vertices(&points, projector), projector)
+}

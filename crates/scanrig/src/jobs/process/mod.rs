@@ -1,0 +1,472 @@
+//! `scanrig process`: a raw recording and a calibration into the processed outputs.
+//!
+//! The raw files are only read. The steps:
+//!
+//! 1. Hash the inputs and the calibration ([`provenance`]) — the processed file names both.
+//! 2. Prepare the replay ([`scanrig_sweep::Replay`]): decode `/urg/scip`, the clock, the
+//!    servo record, the sweep spans; keep the spans inside `--start`/`--end`.
+//! 3. Sweep by sweep — in parallel batches (rayon), written in order — rebuild the sweep,
+//!    fuse it with its camera frame, and write it into every output ([`outputs`]).
+//! 4. Finish the files and report what was made and how fast.
+//!
+//! `--start` and `--end` are seconds after the recording's first scan; a sweep is kept when
+//! its first ray lies in `[start, end)`.
+
+pub mod frames;
+pub mod outputs;
+pub mod provenance;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::export::cloud::stored_colours;
+use crate::fuse::{self, ColourCounts, FuseOptions, Projector, Rectifier, TimedFrame};
+use scanrig_core::rig::Calibration;
+use scanrig_devices::camera::rgb::RecordedImage;
+use scanrig_log::LogReader;
+use scanrig_sweep::{BeamCounts, ClockSource, Replay, Sweep, SweepOptions};
+
+pub use outputs::{OutputPaths, ProcessedSweep};
+pub use provenance::{HashedFile, Provenance};
+
+/// A sweep is coloured only from frames within this time of it: a still rig barely changes
+/// in a second, while a frame from minutes away (the camera stalled) could show anything.
+pub const DEFAULT_MAX_FRAME_GAP_NS: u64 = 1_000_000_000;
+
+/// What to process and how.
+#[derive(Debug, Clone)]
+pub struct ProcessOptions {
+    /// The parts of one recording.
+    pub inputs: Vec<PathBuf>,
+    pub calibration: PathBuf,
+    pub output_dir: PathBuf,
+    /// Seconds after the first scan.
+    pub start_s: Option<f64>,
+    pub end_s: Option<f64>,
+    pub pcd: bool,
+    pub depth_png: bool,
+    /// A live viewer besides `scan.rrd`.
+    #[cfg(feature = "rerun")]
+    pub live: Option<crate::export::RerunTarget>,
+    pub sweep: SweepOptions,
+    pub fuse: FuseOptions,
+    /// Draw a progress bar on stderr (when it is a terminal).
+    pub progress: bool,
+}
+
+impl ProcessOptions {
+    /// Defaults for everything but the files.
+    pub fn new(inputs: Vec<PathBuf>, calibration: PathBuf, output_dir: PathBuf) -> Self {
+        ProcessOptions {
+            inputs,
+            calibration,
+            output_dir,
+            start_s: None,
+            end_s: None,
+            pcd: false,
+            depth_png: false,
+            #[cfg(feature = "rerun")]
+            live: None,
+            sweep: SweepOptions::default(),
+            fuse: FuseOptions {
+                max_frame_gap_ns: Some(DEFAULT_MAX_FRAME_GAP_NS),
+                ..FuseOptions::default()
+            },
+            progress: false,
+        }
+    }
+}
+
+/// What `process` made.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ProcessReport {
+    pub outputs: OutputPaths,
+    pub sweeps: usize,
+    /// Returns written (cells with a point).
+    pub points: usize,
+    /// Returns that took a colour from the camera, and why the others did not.
+    pub colour: ColourCounts,
+    /// Why cells are empty, over all sweeps.
+    pub counts: BeamCounts,
+    /// Camera frames used (one per sweep that had one).
+    pub frames_used: usize,
+    pub period_s: f64,
+    pub clock: ClockSource,
+    pub projection: String,
+    pub calibration_sha256: String,
+    /// Host-base ns of the recording's first scan: time 0 of `--start` / `--end`.
+    pub first_scan_ns: i64,
+    /// Bytes of raw input read.
+    pub input_bytes: u64,
+    /// Wall time of the whole job, s.
+    pub elapsed_s: f64,
+}
+
+impl ProcessReport {
+    /// The fraction of returns that were coloured.
+    pub fn coloured_fraction(&self) -> f64 {
+        self.colour.coloured as f64 / self.points.max(1) as f64
+    }
+
+    /// Returns written per second of wall time.
+    pub fn points_per_s(&self) -> f64 {
+        self.points as f64 / self.elapsed_s.max(1e-9)
+    }
+}
+
+/// Why processing failed. Every variant names the file or the setting at fault.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ProcessError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Log(#[from] scanrig_log::LogError),
+    #[error(transparent)]
+    Sweep(#[from] scanrig_sweep::SweepError),
+    #[error("{0}")]
+    Calibration(#[from] scanrig_core::rig::Error),
+    #[error(transparent)]
+    Export(#[from] crate::export::ExportError),
+    #[error(
+        "{}: exists; process never overwrites results — choose another output folder or remove it",
+        path.display()
+    )]
+    OutputExists { path: PathBuf },
+    #[error("{}: is an input; the raw recording is never written", path.display())]
+    OutputIsInput { path: PathBuf },
+    #[error(
+        "--start {start_s:?} s / --end {end_s:?} s: no sweep starts in that range (the recording's sweeps start between {first_s:.1} s and {last_s:.1} s)"
+    )]
+    NoSweepsInRange {
+        start_s: Option<f64>,
+        end_s: Option<f64>,
+        first_s: f64,
+        last_s: f64,
+    },
+    #[error("{files}: no sweep in the recording", files = scanrig_sweep::Files(.0.clone()))]
+    NoSweeps(Vec<PathBuf>),
+    #[error("camera frame stamped {stamp_ns} ns on {topic}: {source}")]
+    Frame {
+        topic: &'static str,
+        stamp_ns: i64,
+        source: scanrig_devices::camera::encode::EncodeError,
+    },
+    #[error("sweep {sweep}: {source}")]
+    Fuse {
+        sweep: u32,
+        source: crate::fuse::FuseError,
+    },
+    #[error("the calibration's camera: {0}")]
+    Camera(crate::fuse::FuseError),
+}
+
+/// Runs the job; see the module docs.
+pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> {
+    let started = Instant::now();
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ProcessError::Io { path, source }
+    };
+    let paths = OutputPaths::new(&options.output_dir, options.pcd, options.depth_png);
+    refuse_inputs_as_outputs(&options.inputs, &paths)?;
+    let calibration_bytes =
+        std::fs::read(&options.calibration).map_err(io(&options.calibration))?;
+    let (calibration, calibration_sha256) = Calibration::load_with_sha256(&options.calibration)?;
+    // The inputs are hashed for the provenance on a thread of their own while the replay
+    // reads them: hashing 200 MB costs about as much as reading it.
+    let (inputs, prepared) = std::thread::scope(|scope| {
+        let hashing = scope.spawn(|| {
+            options
+                .inputs
+                .iter()
+                .map(|p| HashedFile::read(p).map_err(io(p)))
+                .collect::<Result<Vec<_>, _>>()
+        });
+        let prepared = LogReader::open(&options.inputs)
+            .map_err(ProcessError::from)
+            .and_then(|reader| {
+                let replay = Replay::prepare(&reader, &calibration, &options.sweep)?;
+                Ok((reader, replay))
+            });
+        let inputs = hashing
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (inputs, prepared)
+    });
+    let inputs = inputs?;
+    let (reader, replay) = prepared?;
+    let (first_scan_ns, selected) = select_spans(&replay, options)?;
+
+    options.fuse.validate().map_err(ProcessError::Camera)?;
+    let projector = Projector::from_calibration(&calibration);
+    let rectifier = match &projector {
+        Projector::Camera(camera) => {
+            Some(Rectifier::new(&camera.model).map_err(ProcessError::Camera)?)
+        }
+        Projector::Paper { .. } => None,
+    };
+    let projection = projector.describe();
+    let provenance = Provenance {
+        inputs,
+        calibration: options.calibration.clone(),
+        calibration_sha256: calibration_sha256.clone(),
+        parameters: serde_json::json!({
+            "start_s": options.start_s,
+            "end_s": options.end_s,
+            "sweep": options.sweep,
+            "fuse": format!("{:?}", options.fuse),
+        }),
+        projection: projection.clone(),
+    };
+    std::fs::create_dir_all(&options.output_dir).map_err(io(&options.output_dir))?;
+    let mut outputs = outputs::Outputs::create(
+        paths,
+        &calibration,
+        &calibration_bytes,
+        projector.rectified_model(),
+        &provenance,
+        #[cfg(feature = "rerun")]
+        options.live.clone(),
+    )?;
+
+    let spans: Vec<_> = selected.iter().map(|&i| replay.spans()[i]).collect();
+    let frames = frames::gather(
+        &reader,
+        &spans,
+        options.fuse.frame_policy,
+        options.fuse.max_frame_gap_ns,
+        &calibration.camera,
+    )?;
+    let fusing = Fusing {
+        projector: &projector,
+        rectifier: rectifier.as_ref(),
+        options: &options.fuse,
+    };
+
+    let bar = progress_bar(selected.len() as u64, options.progress);
+    let batch = (2 * rayon::current_num_threads()).max(1);
+    let jobs: Vec<(usize, &frames::SweepFrames)> = selected.iter().copied().zip(&frames).collect();
+    // The writer (MCAP chunks, PLY/PCD/PNG files, rerun) runs on its own thread while rayon
+    // builds and fuses the next batch; one batch waits between them at most.
+    let (sender, receiver) = crossbeam_channel::bounded::<Vec<(ProcessedSweep, ColourCounts)>>(1);
+    let camera_from_rig = calibration.camera_from_rig;
+    let (outputs, totals) = std::thread::scope(|scope| {
+        let bar = &bar;
+        let writer = scope.spawn(move || -> Result<_, ProcessError> {
+            let mut totals = Totals::default();
+            for built in receiver {
+                for (processed, counts) in &built {
+                    outputs.write_sweep(processed, &camera_from_rig)?;
+                    totals.add(processed, *counts);
+                }
+                bar.inc(built.len() as u64);
+            }
+            Ok((outputs, totals))
+        });
+        for batch_jobs in jobs.chunks(batch) {
+            let built: Vec<(ProcessedSweep, ColourCounts)> = batch_jobs
+                .par_iter()
+                .filter_map(|&(i, frames)| replay.build(i).map(|sweep| fusing.fuse(sweep, frames)))
+                .collect::<Result<_, _>>()?;
+            if sender.send(built).is_err() {
+                break; // the writer stopped on an error, which its join returns
+            }
+        }
+        drop(sender);
+        writer
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })?;
+    let Totals {
+        sweeps,
+        points,
+        colour,
+        counts: report_counts,
+        frames_used,
+    } = totals;
+    bar.finish_and_clear();
+    let tilts: Vec<(i64, f64)> = replay.tilt_samples().collect();
+    let residuals: Vec<(i64, f64)> = replay.scan_clock_residuals().collect();
+    outputs.write_series(&tilts, &residuals)?;
+    let outputs = outputs.finish()?;
+    Ok(ProcessReport {
+        outputs,
+        sweeps,
+        points,
+        colour,
+        counts: report_counts,
+        frames_used,
+        period_s: replay.period_s(),
+        clock: replay.clock(),
+        projection,
+        calibration_sha256,
+        first_scan_ns,
+        input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// What the written sweeps add up to.
+#[derive(Default)]
+struct Totals {
+    sweeps: usize,
+    points: usize,
+    colour: ColourCounts,
+    counts: BeamCounts,
+    frames_used: usize,
+}
+
+impl Totals {
+    fn add(&mut self, processed: &ProcessedSweep, colour: ColourCounts) {
+        self.sweeps += 1;
+        self.points += processed.sweep.counts.points;
+        self.colour += colour;
+        self.frames_used += usize::from(processed.image.is_some());
+        self.counts += processed.sweep.counts;
+    }
+}
+
+/// What every sweep is fused with.
+struct Fusing<'a> {
+    projector: &'a Projector,
+    /// `None` under the paper model, which has no distortion-free camera to rectify to.
+    rectifier: Option<&'a Rectifier>,
+    options: &'a FuseOptions,
+}
+
+impl Fusing<'_> {
+    /// Colours `sweep` from its frames and makes its depth map and output image (the frame
+    /// used at the sweep's middle, rectified).
+    fn fuse(
+        &self,
+        sweep: Sweep,
+        frames: &frames::SweepFrames,
+    ) -> Result<(ProcessedSweep, ColourCounts), ProcessError> {
+        let decoded: Vec<(i64, image::RgbImage)> = frames
+            .frames
+            .iter()
+            .map(|(at_ns, f)| Ok((*at_ns, decode(f)?)))
+            .collect::<Result<_, ProcessError>>()?;
+        let timed: Vec<TimedFrame> = decoded
+            .iter()
+            .map(|(stamp_ns, image)| TimedFrame {
+                stamp_ns: *stamp_ns,
+                image,
+            })
+            .collect();
+        let fusion = fuse::fuse_sweep(&sweep.cloud, &timed, self.projector, self.options).map_err(
+            |source| ProcessError::Fuse {
+                sweep: sweep.cloud.index,
+                source,
+            },
+        )?;
+        let middle = fusion
+            .frames
+            .per_row
+            .get(sweep.cloud.rows() / 2)
+            .copied()
+            .flatten();
+        let image = match (middle, decoded.get(middle.unwrap_or(usize::MAX))) {
+            (Some(_), Some((stamp_ns, raw))) => Some((
+                *stamp_ns,
+                match self.rectifier {
+                    Some(r) => r.rectify(raw).map_err(|source| ProcessError::Fuse {
+                        sweep: sweep.cloud.index,
+                        source,
+                    })?,
+                    None => raw.clone(),
+                },
+            )),
+            _ => None,
+        };
+        let depth = image.as_ref().map(|_| fusion.depth);
+        let counts = fusion.counts;
+        Ok((
+            ProcessedSweep {
+                colours: Some(stored_colours(&fusion.colours)),
+                sweep,
+                image,
+                depth,
+            },
+            counts,
+        ))
+    }
+}
+
+fn decode(frame: &RecordedImage) -> Result<image::RgbImage, ProcessError> {
+    frame.to_rgb().map_err(|source| ProcessError::Frame {
+        topic: frame.topic(),
+        stamp_ns: frame.stamp_ns(),
+        source,
+    })
+}
+
+/// The indices of the sweeps whose first ray is inside the requested time range.
+fn select_spans(
+    replay: &Replay,
+    options: &ProcessOptions,
+) -> Result<(i64, Vec<usize>), ProcessError> {
+    let spans = replay.spans();
+    let Some(t0_ns) = replay.scan_clock_residuals().next().map(|(t, _)| t) else {
+        return Err(ProcessError::NoSweeps(options.inputs.clone()));
+    };
+    let seconds = |ns: i64| (ns - t0_ns) as f64 * 1e-9;
+    let inside = |s: f64| {
+        options.start_s.is_none_or(|start| s >= start) && options.end_s.is_none_or(|end| s < end)
+    };
+    let selected: Vec<usize> = (0..spans.len())
+        .filter(|&i| inside(seconds(spans[i].start_ns)))
+        .collect();
+    if selected.is_empty() {
+        let (Some(first), Some(last)) = (spans.first(), spans.last()) else {
+            return Err(ProcessError::NoSweeps(options.inputs.clone()));
+        };
+        return Err(ProcessError::NoSweepsInRange {
+            start_s: options.start_s,
+            end_s: options.end_s,
+            first_s: seconds(first.start_ns),
+            last_s: seconds(last.start_ns),
+        });
+    }
+    Ok((t0_ns, selected))
+}
+
+/// The raw recording is never written: refuse outputs that are inputs.
+fn refuse_inputs_as_outputs(inputs: &[PathBuf], paths: &OutputPaths) -> Result<(), ProcessError> {
+    let canonical = |p: &Path| std::fs::canonicalize(p).ok();
+    let Some(processed) = paths
+        .processed
+        .parent()
+        .and_then(canonical)
+        .zip(paths.processed.file_name())
+        .map(|(dir, name)| dir.join(name))
+    else {
+        return Ok(());
+    };
+    match inputs
+        .iter()
+        .find(|p| canonical(p).as_ref() == Some(&processed))
+    {
+        Some(path) => Err(ProcessError::OutputIsInput { path: path.clone() }),
+        None => Ok(()),
+    }
+}
+
+fn progress_bar(len: u64, visible: bool) -> indicatif::ProgressBar {
+    if !visible {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} processing [{bar:30}] {pos}/{len} sweeps, {per_sec}, {eta} left",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}

@@ -1,0 +1,280 @@
+//! Everything `process` writes, sweep by sweep: `processed.mcap`, `scan.rrd` (and a live
+//! viewer), `ply/`, and with their flags `pcd/` and `depth/`.
+
+use std::path::{Path, PathBuf};
+
+use crate::export::{self, DepthView, SweepCloud, camera_info, depth_png, pcd, ply, tf};
+use crate::fuse::DepthMap;
+use scanrig_core::rig::{Calibration, CameraModel, ScannerMechanics};
+use scanrig_log::msg::sensor_msgs::{CameraInfo, Image, PointCloud2};
+use scanrig_log::msg::std_msgs::Header;
+use scanrig_log::msg::tf2_msgs::TfMessage;
+use scanrig_log::{Channel, LogWriter, MessageTimes, WriterOptions, metadata};
+use scanrig_sweep::Sweep;
+
+use super::ProcessError;
+use super::provenance::Provenance;
+
+/// The processed file's writer: zstd level 1, not the recorder's 3. Its clouds, images and
+/// depth maps are made again from the raw file at will, and level 3 spends most of the
+/// writer's time compressing them (level 1: a few per cent larger, about twice as fast).
+fn processed_writer_options() -> WriterOptions {
+    WriterOptions {
+        zstd_level: Some(1),
+        ..WriterOptions::default()
+    }
+}
+
+/// The output topics of the data contract.
+pub mod topics {
+    pub const POINTS: &str = "/sweep/points";
+    pub const DEPTH: &str = "/camera/depth";
+    pub const IMAGE_RECT: &str = "/camera/image_rect";
+    pub const CAMERA_INFO: &str = "/camera/camera_info";
+    pub const TF_STATIC: &str = "/tf_static";
+    pub const TF: &str = "/tf";
+}
+
+/// Where each output goes inside OUT_DIR.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct OutputPaths {
+    pub processed: PathBuf,
+    /// `scan.rrd`; `None` in a build without the `rerun` feature.
+    pub rrd: Option<PathBuf>,
+    pub ply: PathBuf,
+    pub pcd: Option<PathBuf>,
+    pub depth: Option<PathBuf>,
+}
+
+impl OutputPaths {
+    /// The layout of DESIGN.md under `dir`.
+    pub fn new(dir: &Path, pcd: bool, depth_png: bool) -> Self {
+        OutputPaths {
+            processed: dir.join("processed.mcap"),
+            rrd: cfg!(feature = "rerun").then(|| dir.join("scan.rrd")),
+            ply: dir.join("ply"),
+            pcd: pcd.then(|| dir.join("pcd")),
+            depth: depth_png.then(|| dir.join("depth")),
+        }
+    }
+
+    /// Every path this run would write, so none is overwritten by accident.
+    fn existing(&self) -> Option<&Path> {
+        [Some(&self.processed), self.rrd.as_ref(), Some(&self.ply)]
+            .into_iter()
+            .flatten()
+            .chain(self.pcd.iter())
+            .chain(self.depth.iter())
+            .map(PathBuf::as_path)
+            .find(|p| p.exists())
+    }
+}
+
+/// One sweep and what fusion made of it, ready to write.
+#[derive(Debug)]
+pub struct ProcessedSweep {
+    pub sweep: Sweep,
+    /// Per-cell colours as stored ([`export::cloud::stored_colours`]), when fused.
+    pub colours: Option<Vec<[u8; 3]>>,
+    /// The camera frame used, its capture stamp, rectified (or raw under the paper model).
+    pub image: Option<(i64, image::RgbImage)>,
+    /// The dense depth map aligned to `image`.
+    pub depth: Option<DepthMap>,
+}
+
+/// The open outputs.
+pub struct Outputs {
+    paths: OutputPaths,
+    writer: LogWriter,
+    points: Channel<PointCloud2>,
+    depth: Channel<Image>,
+    image: Channel<Image>,
+    camera_info: Channel<CameraInfo>,
+    tf_static: Channel<TfMessage>,
+    tf: Channel<TfMessage>,
+    /// The camera model `image` and `depth` follow (rectified: no distortion); `None` under
+    /// the paper model, which has no pinhole to describe them.
+    image_camera: Option<CameraModel>,
+    mechanics: ScannerMechanics,
+    #[cfg(feature = "rerun")]
+    rerun: Vec<export::RerunExporter>,
+    tf_static_written: bool,
+}
+
+impl Outputs {
+    /// Creates the folders and files, writes the provenance record, attaches the
+    /// calibration, and opens the rerun targets (`scan.rrd` plus `live`, when given).
+    pub fn create(
+        paths: OutputPaths,
+        calibration: &Calibration,
+        calibration_bytes: &[u8],
+        image_camera: Option<CameraModel>,
+        provenance: &Provenance,
+        #[cfg(feature = "rerun")] live: Option<export::RerunTarget>,
+    ) -> Result<Self, ProcessError> {
+        if let Some(path) = paths.existing() {
+            return Err(ProcessError::OutputExists {
+                path: path.to_path_buf(),
+            });
+        }
+        for dir in [Some(&paths.ply), paths.pcd.as_ref(), paths.depth.as_ref()]
+            .into_iter()
+            .flatten()
+        {
+            std::fs::create_dir_all(dir).map_err(|source| ProcessError::Io {
+                path: dir.clone(),
+                source,
+            })?;
+        }
+        let writer = LogWriter::create(&paths.processed, processed_writer_options())?;
+        writer.write_metadata(metadata::PROVENANCE, provenance.entries())?;
+        writer.attach("calibration.toml", "application/toml", 0, calibration_bytes)?;
+        #[cfg(feature = "rerun")]
+        let rerun = {
+            let mut targets: Vec<export::RerunTarget> = paths
+                .rrd
+                .iter()
+                .cloned()
+                .map(export::RerunTarget::File)
+                .collect();
+            targets.extend(live);
+            let mut exporters = Vec::with_capacity(targets.len());
+            for target in targets {
+                let exporter = export::RerunExporter::open(target)?;
+                if let Some(camera) = &image_camera {
+                    exporter.log_camera(camera, &calibration.camera_from_rig)?;
+                }
+                exporters.push(exporter);
+            }
+            exporters
+        };
+        Ok(Outputs {
+            points: writer.add_channel(topics::POINTS)?,
+            depth: writer.add_channel(topics::DEPTH)?,
+            image: writer.add_channel(topics::IMAGE_RECT)?,
+            camera_info: writer.add_channel(topics::CAMERA_INFO)?,
+            tf_static: writer.add_channel(topics::TF_STATIC)?,
+            tf: writer.add_channel(topics::TF)?,
+            writer,
+            paths,
+            image_camera,
+            mechanics: calibration.scanner,
+            #[cfg(feature = "rerun")]
+            rerun,
+            tf_static_written: false,
+        })
+    }
+
+    /// Writes one sweep into every output.
+    pub fn write_sweep(
+        &mut self,
+        processed: &ProcessedSweep,
+        camera_from_rig: &scanrig_core::rig::RigToCamera,
+    ) -> Result<(), ProcessError> {
+        let sweep = &processed.sweep;
+        let cloud = SweepCloud::new(&sweep.cloud, processed.colours.as_deref())?;
+        let start_ns = sweep.cloud.start_ns().unwrap_or_default();
+        if !self.tf_static_written {
+            let msg = TfMessage {
+                transforms: vec![tf::rig_to_camera(camera_from_rig, start_ns)],
+            };
+            self.writer.write(self.tf_static, times(start_ns), &msg)?;
+            self.tf_static_written = true;
+        }
+        for (&stamp_ns, tilt) in sweep.cloud.scan_stamps_ns.iter().zip(&sweep.scan_tilts_rad) {
+            if let Some(tilt_rad) = tilt {
+                let msg = TfMessage {
+                    transforms: vec![tf::rig_to_laser(&self.mechanics, *tilt_rad, stamp_ns)],
+                };
+                self.writer.write(self.tf, times(stamp_ns), &msg)?;
+            }
+        }
+        let points = export::pointcloud2::to_point_cloud2(&cloud)?;
+        self.writer.write(self.points, times(start_ns), &points)?;
+        let name = format!("sweep_{:04}", sweep.cloud.index);
+        ply::write_ply(&self.paths.ply.join(format!("{name}.ply")), &cloud)?;
+        if let Some(dir) = &self.paths.pcd {
+            pcd::write_pcd(&dir.join(format!("{name}.pcd")), &cloud)?;
+        }
+        if let Some((stamp_ns, rgb)) = &processed.image {
+            if let Some(camera) = &self.image_camera {
+                let info = camera_info::camera_info(camera, *stamp_ns);
+                self.writer
+                    .write(self.camera_info, times(*stamp_ns), &info)?;
+            }
+            let image = rgb_message(*stamp_ns, rgb);
+            self.writer.write(self.image, times(*stamp_ns), &image)?;
+            #[cfg(feature = "rerun")]
+            for rerun in &self.rerun {
+                rerun.log_image(&image)?;
+            }
+            if let Some(depth) = &processed.depth {
+                let view = DepthView::new(depth.width, depth.height, &depth.depth_m)?;
+                self.writer
+                    .write(self.depth, times(*stamp_ns), &view.to_image_msg(*stamp_ns))?;
+                if let Some(dir) = &self.paths.depth {
+                    depth_png::write_depth_png(&dir.join(format!("{name}.png")), &view)?;
+                }
+                #[cfg(feature = "rerun")]
+                for rerun in &self.rerun {
+                    rerun.log_depth(*stamp_ns, &view)?;
+                }
+            }
+        }
+        #[cfg(feature = "rerun")]
+        for rerun in &self.rerun {
+            rerun.log_sweep(&cloud)?;
+        }
+        Ok(())
+    }
+
+    /// The time series of the viewer: the servo's tilt and the scan clock's residuals.
+    #[cfg_attr(not(feature = "rerun"), allow(unused_variables))]
+    pub fn write_series(
+        &self,
+        tilts: &[(i64, f64)],
+        clock_residuals: &[(i64, f64)],
+    ) -> Result<(), ProcessError> {
+        #[cfg(feature = "rerun")]
+        for rerun in &self.rerun {
+            for &(stamp_ns, tilt_rad) in tilts {
+                rerun.log_tilt(stamp_ns, tilt_rad)?;
+            }
+            for &(stamp_ns, residual_s) in clock_residuals {
+                rerun.log_clock_residual("urg", stamp_ns, residual_s)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Finalises the MCAP (summary, index) and the rerun recordings.
+    pub fn finish(self) -> Result<OutputPaths, ProcessError> {
+        self.writer.finish()?;
+        #[cfg(feature = "rerun")]
+        for rerun in self.rerun {
+            rerun.finish()?;
+        }
+        Ok(self.paths)
+    }
+}
+
+fn times(stamp_ns: i64) -> MessageTimes {
+    let ns = stamp_ns.max(0) as u64;
+    MessageTimes {
+        log_time_ns: ns,
+        publish_time_ns: ns,
+    }
+}
+
+/// `sensor_msgs/Image` `rgb8` of a packed RGB image, frame `camera_optical`.
+fn rgb_message(stamp_ns: i64, rgb: &image::RgbImage) -> Image {
+    Image {
+        header: Header::new(stamp_ns, export::frame::CAMERA_OPTICAL),
+        height: rgb.height(),
+        width: rgb.width(),
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: 3 * rgb.width(),
+        data: rgb.as_raw().clone(),
+    }
+}

@@ -1,0 +1,85 @@
+//! What a processed file was made from: the `scanrig.provenance` metadata record.
+//!
+//! Inputs and calibration are identified by SHA-256 of their bytes, so a processed file can be
+//! traced to the exact raw recording and calibration that made it, even after renames.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use scanrig_core::rig::{rfc3339_utc, sha256_file};
+
+/// A file identified by content.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct HashedFile {
+    pub file: PathBuf,
+    pub sha256: String,
+    pub bytes: u64,
+}
+
+impl HashedFile {
+    /// Hashes `path` ([`sha256_file`]).
+    pub fn read(path: &Path) -> std::io::Result<Self> {
+        let (sha256, bytes) = sha256_file(path)?;
+        Ok(HashedFile {
+            file: path.to_path_buf(),
+            sha256,
+            bytes,
+        })
+    }
+}
+
+/// The `scanrig.provenance` record's content.
+#[derive(Debug, Clone, Serialize)]
+pub struct Provenance {
+    pub inputs: Vec<HashedFile>,
+    pub calibration: PathBuf,
+    pub calibration_sha256: String,
+    /// The processing parameters, as JSON (sweep and fusion options, time range).
+    pub parameters: serde_json::Value,
+    /// How points were projected into the camera (pinhole model, or the paper's eq. 4–5).
+    pub projection: String,
+}
+
+impl Provenance {
+    /// The metadata entries: every value is text (MCAP metadata is a string map); lists and
+    /// parameters are JSON.
+    pub fn entries(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            ("tool".into(), "scanrig".into()),
+            ("tool_version".into(), env!("CARGO_PKG_VERSION").into()),
+            (
+                "processed_at".into(),
+                rfc3339_utc(std::time::SystemTime::now()),
+            ),
+            // Plain data (paths, strings, integers) always serialises.
+            (
+                "inputs".into(),
+                serde_json::to_string(&self.inputs).unwrap_or_default(),
+            ),
+            ("calibration".into(), self.calibration.display().to_string()),
+            ("calibration_sha256".into(), self.calibration_sha256.clone()),
+            ("parameters".into(), self.parameters.to_string()),
+            ("projection".into(), self.projection.clone()),
+        ])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hashes_by_content() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("a.bin");
+        std::fs::write(&path, b"abc").expect("written");
+        let hashed = HashedFile::read(&path).expect("hashed");
+        assert_eq!(
+            hashed.sha256,
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+        assert_eq!(hashed.bytes, 3);
+    }
+}

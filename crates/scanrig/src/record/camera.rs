@@ -1,0 +1,155 @@
+//! The camera thread: frames from the configured source, stored as delivered or compressed,
+//! queued for the writer — the only data the recorder may drop when the disk falls behind.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use super::Gap;
+use super::config::CameraConfig;
+use super::presence::Presence;
+use super::sink::{Item, SinkHandle};
+use scanrig_core::clock::HostClock;
+use scanrig_devices::camera::encode::{self, Storage, StoredImage};
+use scanrig_devices::camera::folder::{FolderCamera, FolderConfig};
+use scanrig_devices::camera::socket::{SocketCamera, SocketCameraConfig};
+use scanrig_devices::camera::{CameraError, CameraSource};
+
+/// What the camera thread needs.
+pub struct CameraContext {
+    pub config: CameraConfig,
+    pub clock: HostClock,
+    pub sink: SinkHandle,
+    pub stop: Arc<AtomicBool>,
+}
+
+/// What the camera thread did.
+#[derive(Debug, Default)]
+pub struct CameraReport {
+    pub frames: u64,
+    pub source: Option<String>,
+    pub gaps: Vec<Gap>,
+    pub errors: u64,
+    pub last_error: Option<String>,
+}
+
+/// The storage the config asks for.
+pub fn storage(config: &CameraConfig) -> Storage {
+    match config.storage.as_str() {
+        "png" => Storage::Png,
+        "jpeg" => Storage::Jpeg {
+            quality: config.jpeg_quality,
+        },
+        _ => Storage::Raw,
+    }
+}
+
+/// Opens the configured source.
+pub fn open(config: &CameraConfig, clock: HostClock) -> Result<Box<dyn CameraSource>, CameraError> {
+    let path = || {
+        config.path.clone().ok_or_else(|| CameraError::Config {
+            camera: config.source.clone(),
+            reason: "camera.path is required for this source".into(),
+        })
+    };
+    match config.source.as_str() {
+        "socket" => Ok(Box::new(SocketCamera::connect(SocketCameraConfig {
+            path: path()?,
+            camera_minus_host_ns: (config.clock_offset_s * 1e9) as i64,
+        })?)),
+        "folder" => Ok(Box::new(FolderCamera::open(
+            FolderConfig {
+                dir: path()?,
+                rate_hz: config.rate_hz,
+                repeat: false,
+            },
+            Arc::new(clock),
+        )?)),
+        #[cfg(feature = "gstreamer")]
+        "gstreamer" => {
+            use scanrig_devices::camera::gstreamer::{GstCamera, GstConfig};
+            let launch = config.pipeline.clone().ok_or_else(|| CameraError::Config {
+                camera: "gstreamer".into(),
+                reason: "camera.pipeline is required".into(),
+            })?;
+            Ok(Box::new(GstCamera::open(
+                GstConfig {
+                    launch,
+                    sink_name: "sink".into(),
+                },
+                Arc::new(clock),
+            )?))
+        }
+        #[cfg(feature = "v4l2")]
+        "v4l2" => {
+            use scanrig_devices::camera::v4l2::{V4l2Camera, V4l2Config, V4l2Format};
+            let device = path()?;
+            let config = V4l2Config {
+                device,
+                width: config.width,
+                height: config.height,
+                fps: config.fps,
+                formats: vec![V4l2Format::Yuyv, V4l2Format::Mjpeg, V4l2Format::Rgb],
+            };
+            Ok(Box::new(V4l2Camera::open(config, Arc::new(clock))?))
+        }
+        other => Err(CameraError::Config {
+            camera: other.into(),
+            reason: format!(
+                "this build has no {other:?} camera source (build with `--features {other}`)"
+            ),
+        }),
+    }
+}
+
+/// Runs until `stop` is set or a finite source ends.
+pub fn run(ctx: CameraContext) -> CameraReport {
+    let mut report = CameraReport::default();
+    let mut presence = Presence::new("camera");
+    let storage = storage(&ctx.config);
+    'connect: while !ctx.stop.load(Ordering::Relaxed) {
+        let mut source = match open(&ctx.config, ctx.clock) {
+            Ok(source) => source,
+            Err(error) => {
+                ctx.sink.count_errors(1);
+                presence.lost(ctx.clock.now_ns(), &error);
+                presence.wait(&ctx.stop);
+                continue;
+            }
+        };
+        presence.back(ctx.clock.now_ns());
+        report.source = Some(source.describe().to_string());
+        while !ctx.stop.load(Ordering::Relaxed) {
+            match source.next_frame(Duration::from_millis(100)) {
+                Ok(Some(frame)) => {
+                    let received_ns = ctx.clock.now_ns();
+                    let item = match encode::encode(frame, "camera_optical", storage) {
+                        Ok(StoredImage::Raw(image)) => Item::Image(image),
+                        Ok(StoredImage::Compressed(image)) => Item::CompressedImage(image),
+                        Err(error) => {
+                            report.errors += 1;
+                            report.last_error = Some(error.to_string());
+                            continue;
+                        }
+                    };
+                    ctx.sink.send_frame(received_ns, item);
+                    report.frames += 1;
+                }
+                Ok(None) => {}
+                Err(CameraError::Ended { .. }) => break 'connect,
+                Err(error @ CameraError::Disconnected { .. }) => {
+                    ctx.sink.count_errors(1);
+                    presence.lost(ctx.clock.now_ns(), &error);
+                    continue 'connect;
+                }
+                Err(error) => {
+                    report.errors += 1;
+                    tracing::warn!("camera: {error}");
+                    report.last_error = Some(error.to_string());
+                }
+            }
+        }
+    }
+    report.gaps = presence.finish(ctx.clock.now_ns());
+    report
+}

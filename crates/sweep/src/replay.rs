@@ -1,0 +1,422 @@
+//! The replay job: a recording and a calibration in, sweeps out.
+//!
+//! [`Replay::prepare`] does the sequential part once — decode `/urg/scip`, fit the clock,
+//! stamp the scans, load the servo record, split into sweeps. [`Replay::build`] then turns
+//! one sweep into points; it only reads the prepared data, so sweeps can be built in any
+//! order, on any thread, one at a time (streaming: a sweep's cloud can be written and dropped
+//! before the next is built) or all at once. [`reconstruct`] is prepare + build everything
+//! (on all cores with [`SweepOptions::parallel`]).
+
+use std::collections::BTreeMap;
+
+use rayon::prelude::*;
+
+use scanrig_core::clock;
+use scanrig_core::geometry::StepAngles;
+use scanrig_core::rig::{Calibration, ScannerMechanics};
+use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
+use scanrig_log::{Filter, LogReader, metadata};
+use scanrig_urg::scip::Parameters;
+
+use super::build::{BeamCounts, Inputs, RawSweep, Sweep};
+use super::filter::RangeFilter;
+use super::frames::{RecordedScan, decode_frames};
+use super::options::{SplitSource, SweepOptions};
+use super::params::parameters_from_metadata;
+use super::split::{self, SweepSpan};
+use super::tilt::{Poll, TiltRecord};
+use super::timing::{ClockSource, ScanTimes, scan_times};
+use super::{Files, SweepError, topics};
+
+/// Everything [`reconstruct`] found, and the sweeps.
+#[derive(Debug, Clone)]
+pub struct Reconstruction {
+    /// In time order.
+    pub sweeps: Vec<Sweep>,
+    /// The sensor's PP geometry used.
+    pub parameters: Parameters,
+    /// The mirror's period measured from the scan stamps, s.
+    pub period_s: f64,
+    /// How step 0 of each scan was placed on the host base (and how well).
+    pub clock: ClockSource,
+    /// Where the sweep boundaries came from: `Events` or `Reversals`.
+    pub split: SplitSource,
+    /// Frames in `/urg/scip`.
+    pub frames: usize,
+    /// Frames that did not decode (torn, garbled, bad checksum).
+    pub frames_bad: usize,
+    /// Scans decoded from the MD/MS/ME stream.
+    pub scans_decoded: usize,
+    /// Scans with another step range than the recording's main one, left out.
+    pub scans_other_geometry: usize,
+    /// Scans that are rows of some sweep.
+    pub scans_used: usize,
+    /// All sweeps' cells, by outcome.
+    pub counts: BeamCounts,
+}
+
+/// A recording prepared for building sweeps; see the module docs.
+pub struct Replay {
+    parameters: Parameters,
+    mechanics: ScannerMechanics,
+    /// Sorted by step-0 time, aligned with `times`.
+    scans: Vec<RecordedScan>,
+    times: ScanTimes,
+    record: TiltRecord,
+    spans: Vec<SweepSpan>,
+    split: SplitSource,
+    filter: RangeFilter,
+    options: SweepOptions,
+    frames: usize,
+    frames_bad: usize,
+    scans_decoded: usize,
+    scans_other_geometry: usize,
+}
+
+impl Replay {
+    /// Reads what every sweep needs from `reader`'s recording.
+    pub fn prepare(
+        reader: &LogReader,
+        calibration: &Calibration,
+        options: &SweepOptions,
+    ) -> Result<Self, SweepError> {
+        let files = Files(reader.paths());
+        calibration
+            .scanner
+            .validate()
+            .map_err(|source| SweepError::Calibration(source.within("scanner")))?;
+        let mechanics = calibration.scanner;
+
+        let Recorded {
+            frames,
+            clock,
+            servo,
+            sweeps: events,
+        } = Recorded::read(reader)?;
+        if frames.is_empty() {
+            return Err(SweepError::NoScipFrames { files });
+        }
+        let decoded = decode_frames(&frames, options.parallel);
+        drop(frames); // the decoded scans replace the raw bytes from here on
+        if let Some((sequence, reason)) = &decoded.first_bad {
+            tracing::warn!(
+                "{files}: {} of {} {} frames do not decode; the first, sequence {sequence}: {reason}",
+                decoded.bad,
+                decoded.frames,
+                topics::SCIP
+            );
+        }
+        if decoded.scans.is_empty() {
+            return Err(SweepError::NoScans {
+                files,
+                frames: decoded.frames,
+                bad: decoded.bad,
+            });
+        }
+        let parameters = match decoded.parameters {
+            Some(p) => p,
+            None => parameters_from_files(&files)?,
+        };
+        let scans_decoded = decoded.scans.len();
+        let scans = main_geometry(decoded.scans);
+        let scans_other_geometry = scans_decoded - scans.len();
+
+        let samples: Vec<clock::ClockSample> = clock.iter().map(clock_sample).collect();
+        let times = scan_times(
+            &scans,
+            &samples,
+            &parameters,
+            &options.clock,
+            options.fallback_delay_s,
+            options.scan_train_half_window,
+        )
+        .map_err(|source| SweepError::Clock {
+            files: files.clone(),
+            source,
+        })?;
+        if let ClockSource::ReceiveTimes { delay_s } = times.clock {
+            tracing::warn!(
+                "{files}: no TM1 samples on {}: scans stamped at their receive time minus {:.1} ms",
+                topics::CLOCK,
+                delay_s * 1e3
+            );
+        }
+        let (scans, times) = sorted_by_time(scans, times);
+
+        let record = TiltRecord::new(servo_polls(&servo, &files, options)?, mechanics, options);
+        let split = match options.split {
+            SplitSource::Auto if events.is_empty() => SplitSource::Reversals,
+            SplitSource::Auto => SplitSource::Events,
+            chosen => chosen,
+        };
+        let spans = match split {
+            SplitSource::Reversals => {
+                split::from_reversals(&record, options.reversal_hysteresis_rad)
+            }
+            _ => split::from_events(&events, &record),
+        };
+        Ok(Self {
+            filter: RangeFilter::new(&parameters, options),
+            parameters,
+            mechanics,
+            scans,
+            times,
+            record,
+            spans,
+            split,
+            options: options.clone(),
+            frames: decoded.frames,
+            frames_bad: decoded.bad,
+            scans_decoded,
+            scans_other_geometry,
+        })
+    }
+
+    /// The sweeps' spans, in time order; [`Self::build`] takes an index into them.
+    pub fn spans(&self) -> &[SweepSpan] {
+        &self.spans
+    }
+
+    /// The servo record through the calibration's model: (host ns, tilt rad) per poll.
+    pub fn tilt_samples(&self) -> impl Iterator<Item = (i64, f64)> + '_ {
+        self.record.samples()
+    }
+
+    /// Every scan's step-0 stamp and what the scan-train fit moved it by (s), in time order.
+    pub fn scan_clock_residuals(&self) -> impl Iterator<Item = (i64, f64)> + '_ {
+        self.times
+            .step0_ns
+            .iter()
+            .zip(&self.times.train_residual_ns)
+            .map(|(&t, &r)| (t, r * 1e-9))
+    }
+
+    /// The sensor's parameters (PP) the scans were decoded with.
+    pub fn parameters(&self) -> &Parameters {
+        &self.parameters
+    }
+
+    /// The measured scan period, s.
+    pub fn period_s(&self) -> f64 {
+        self.times.period_s
+    }
+
+    /// How the scans were stamped.
+    pub fn clock(&self) -> ClockSource {
+        self.times.clock
+    }
+
+    /// Builds sweep `index` (of [`Self::spans`]); `None` if out of range or without scans.
+    /// Takes `&self` only: call it from as many threads as you like.
+    pub fn build(&self, index: usize) -> Option<Sweep> {
+        self.inputs().build(self.spans.get(index)?)
+    }
+
+    /// The beams of sweep `index` with a usable range, before the servo model (see
+    /// [`RawBeam`](super::RawBeam)): for re-mapping them through other mechanics without replaying again.
+    pub fn raw_beams(&self, index: usize) -> Option<RawSweep> {
+        self.inputs().raw_beams(self.spans.get(index)?)
+    }
+
+    /// The servo record the tilts come from (its polled pulses: [`TiltRecord::samples`]).
+    pub fn tilt_record(&self) -> &TiltRecord {
+        &self.record
+    }
+
+    fn inputs(&self) -> Inputs<'_> {
+        Inputs {
+            scans: &self.scans,
+            times: &self.times,
+            record: &self.record,
+            mechanics: &self.mechanics,
+            angles: StepAngles {
+                ares: self.parameters.ares,
+                afrt: self.parameters.afrt,
+            },
+            filter: &self.filter,
+            max_tilt_uncertainty_rad: self.options.max_tilt_uncertainty_rad,
+            voxel_m: self.options.voxel_m,
+        }
+    }
+
+    /// Builds every sweep (on all cores with [`SweepOptions::parallel`]) and reports.
+    pub fn build_all(&self) -> Reconstruction {
+        let sweeps: Vec<Sweep> = if self.options.parallel {
+            (0..self.spans.len())
+                .into_par_iter()
+                .filter_map(|i| self.build(i))
+                .collect()
+        } else {
+            (0..self.spans.len())
+                .filter_map(|i| self.build(i))
+                .collect()
+        };
+        let mut counts = BeamCounts::default();
+        for sweep in &sweeps {
+            counts += sweep.counts;
+        }
+        Reconstruction {
+            scans_used: sweeps.iter().map(|s| s.cloud.rows()).sum(),
+            sweeps,
+            parameters: self.parameters.clone(),
+            period_s: self.times.period_s,
+            clock: self.times.clock,
+            split: self.split,
+            frames: self.frames,
+            frames_bad: self.frames_bad,
+            scans_decoded: self.scans_decoded,
+            scans_other_geometry: self.scans_other_geometry,
+            counts,
+        }
+    }
+}
+
+/// Replays `reader`'s recording through `calibration` into sweeps: [`Replay::prepare`] then
+/// [`Replay::build_all`].
+pub fn reconstruct(
+    reader: &LogReader,
+    calibration: &Calibration,
+    options: &SweepOptions,
+) -> Result<Reconstruction, SweepError> {
+    Ok(Replay::prepare(reader, calibration, options)?.build_all())
+}
+
+/// A recorded TM1 exchange as the clock estimators take it.
+pub fn clock_sample(msg: &ClockSample) -> clock::ClockSample {
+    clock::ClockSample {
+        host_send_ns: msg.send_time.as_nanos(),
+        host_recv_ns: msg.receive_time.as_nanos(),
+        device_ms: msg.device_ms,
+    }
+}
+
+/// The messages of the topics replay reads, in log-time order, from one pass over the
+/// recording (each chunk decompressed once).
+struct Recorded {
+    frames: Vec<ScipFrame>,
+    clock: Vec<ClockSample>,
+    servo: Vec<ServoState>,
+    sweeps: Vec<SweepEvent>,
+}
+
+impl Recorded {
+    fn read(reader: &LogReader) -> Result<Self, SweepError> {
+        let mut recorded = Recorded {
+            frames: Vec::new(),
+            clock: Vec::new(),
+            servo: Vec::new(),
+            sweeps: Vec::new(),
+        };
+        let wanted = [
+            topics::SCIP,
+            topics::CLOCK,
+            topics::SERVO_STATE,
+            topics::SWEEP,
+        ];
+        for message in reader.messages(&Filter::topics(wanted)) {
+            let message = message?;
+            match message.topic() {
+                topics::SCIP => recorded.frames.push(message.decode()?),
+                topics::CLOCK => recorded.clock.push(message.decode()?),
+                topics::SERVO_STATE => recorded.servo.push(message.decode()?),
+                topics::SWEEP => recorded.sweeps.push(message.decode()?),
+                _ => {}
+            }
+        }
+        Ok(recorded)
+    }
+}
+
+/// PP from the `scanrig.urg` metadata of the recording's files.
+fn parameters_from_files(files: &Files) -> Result<Parameters, SweepError> {
+    for path in &files.0 {
+        let info = scanrig_log::info(path)?;
+        for record in info.metadata.iter().filter(|m| m.name == metadata::URG) {
+            let entries: &BTreeMap<String, String> = &record.entries;
+            match parameters_from_metadata(entries) {
+                Ok(Some(p)) => return Ok(p),
+                Ok(None) => {}
+                Err(source) => {
+                    return Err(SweepError::BadParameters {
+                        path: path.clone(),
+                        source,
+                    });
+                }
+            }
+        }
+    }
+    Err(SweepError::NoParameters {
+        files: files.clone(),
+    })
+}
+
+/// The scans of the most common step range (a recorder that changed its command mid-way
+/// leaves a few of another shape, which cannot share the sweep's grid).
+fn main_geometry(scans: Vec<RecordedScan>) -> Vec<RecordedScan> {
+    let shape = |s: &RecordedScan| (s.first_step, s.cluster, s.ranges.len());
+    let mut tally: BTreeMap<(u32, u32, usize), usize> = BTreeMap::new();
+    for s in &scans {
+        *tally.entry(shape(s)).or_default() += 1;
+    }
+    let Some(main) = tally.into_iter().max_by_key(|&(_, n)| n).map(|(k, _)| k) else {
+        return scans;
+    };
+    scans.into_iter().filter(|s| shape(s) == main).collect()
+}
+
+/// Scans and their times reordered by step-0 time (a clock reset can put a later epoch's
+/// scans out of order).
+fn sorted_by_time(scans: Vec<RecordedScan>, times: ScanTimes) -> (Vec<RecordedScan>, ScanTimes) {
+    let mut order: Vec<usize> = (0..scans.len()).collect();
+    order.sort_by_key(|&i| times.step0_ns[i]);
+    let mut slots: Vec<Option<RecordedScan>> = scans.into_iter().map(Some).collect();
+    let scans = order.iter().filter_map(|&i| slots[i].take()).collect();
+    let times = ScanTimes {
+        step0_ns: order.iter().map(|&i| times.step0_ns[i]).collect(),
+        period_ns: order.iter().map(|&i| times.period_ns[i]).collect(),
+        train_residual_ns: order.iter().map(|&i| times.train_residual_ns[i]).collect(),
+        ..times
+    };
+    (scans, times)
+}
+
+/// The tilt servo's polls from `/servo/state`.
+fn servo_polls(
+    states: &[ServoState],
+    files: &Files,
+    options: &SweepOptions,
+) -> Result<Vec<Poll>, SweepError> {
+    let channels: std::collections::BTreeSet<u8> = states.iter().map(|s| s.channel).collect();
+    let channel = match (options.servo_channel, channels.len()) {
+        (Some(c), _) => c,
+        (None, 0) => {
+            return Err(SweepError::NoServoRecord {
+                files: files.clone(),
+                channel: None,
+            });
+        }
+        (None, 1) => channels.first().copied().unwrap_or_default(),
+        (None, _) => {
+            return Err(SweepError::AmbiguousServoChannel {
+                files: files.clone(),
+                channels: channels.into_iter().collect(),
+            });
+        }
+    };
+    let polls: Vec<Poll> = states
+        .iter()
+        .filter(|s| s.channel == channel)
+        .map(|s| Poll {
+            request_ns: s.request_time.as_nanos(),
+            stamp_ns: s.header.stamp.as_nanos(),
+            position_quarter_us: s.position_quarter_us,
+        })
+        .collect();
+    if polls.is_empty() {
+        return Err(SweepError::NoServoRecord {
+            files: files.clone(),
+            channel: Some(channel),
+        });
+    }
+    Ok(polls)
+}
