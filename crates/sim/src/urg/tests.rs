@@ -81,17 +81,11 @@ fn decode(bytes: &[u8]) -> Vec<Reply> {
 /// The captured replies of a fixture session, as byte strings.
 fn captured(name: &str) -> Vec<Vec<u8>> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/fixtures/scip")
+        .join("../../tests/fixtures/scip")
         .join(name);
     let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut rest = bytes.as_slice();
-    let mut stream = Vec::new();
-    while let Some((header, tail)) = rest.split_at_checked(12) {
-        let len = u32::from_be_bytes([header[8], header[9], header[10], header[11]]) as usize;
-        let (payload, tail) = tail.split_at(len);
-        stream.extend_from_slice(payload);
-        rest = tail;
-    }
+    let stream =
+        scanrig_urg::capture::capture_stream(&bytes).unwrap_or_else(|e| panic!("{name}: {e}"));
     decode(&stream).into_iter().map(|r| r.raw).collect()
 }
 

@@ -1,4 +1,4 @@
-//! Replays the real sensor captures in `../shared/fixtures/scip/` (see its README) through the
+//! Replays the real sensor captures in `tests/fixtures/scip/` (see its README) through the
 //! codec: every reply decodes with every checksum verified, re-encodes to the same bytes, and
 //! answers the request the host wrote; the values match what the README records.
 
@@ -9,24 +9,16 @@ use super::*;
 
 fn fixture(name: &str) -> Vec<u8> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/fixtures/scip")
+        .join("../../tests/fixtures/scip")
         .join(name);
     std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// The payloads of a capture: records of `u32 s, u32 µs, u32 length` (big-endian) + bytes.
+/// The payloads of a capture, in the pieces the host read or wrote.
 fn records(name: &str) -> Vec<Vec<u8>> {
     let bytes = fixture(name);
-    let mut rest = bytes.as_slice();
-    let mut payloads = Vec::new();
-    while let Some((header, tail)) = rest.split_at_checked(12) {
-        let len = u32::from_be_bytes([header[8], header[9], header[10], header[11]]) as usize;
-        let (payload, tail) = tail.split_at(len);
-        payloads.push(payload.to_vec());
-        rest = tail;
-    }
-    assert!(rest.is_empty(), "{name}: trailing bytes");
-    payloads
+    let records = crate::capture::parse_capture(&bytes).unwrap_or_else(|e| panic!("{name}: {e}"));
+    records.iter().map(|r| r.payload.to_vec()).collect()
 }
 
 /// Decodes a `.logr` capture fed in the pieces the host read; any decode error fails.
