@@ -329,7 +329,7 @@ fn pnp_on_box_corners_from_plane_intersections_beats_the_paper() {
         fit.quality.residuals
     );
     assert!(fit.quality.loo.mean < 2.5, "{:?}", fit.quality.loo);
-    // The 24 corners from plane intersections, every one kept by PnP.
+    // At least 24 corners from plane intersections, every one kept by PnP.
     assert!(
         fit.quality.errors_px.len() >= 24,
         "{} corners kept",
@@ -656,7 +656,7 @@ fn cli_paper_model_and_dlt_without_intrinsics() {
     assert_eq!(written.estimation[&Section::Camera].method, "dlt+lm");
     assert!(
         written.paper_model.is_some(),
-        "the earlier [paper_model] is kept"
+        "the [paper_model] already in the file is kept"
     );
     let rot_err = rotation_error_deg(&written.camera_from_rig, &truth.camera_from_rig);
     eprintln!("DLT without intrinsics: rotation off by {rot_err:.2}°");
@@ -791,9 +791,9 @@ fn cli_finds_the_clicked_corners_in_a_recording() {
         "reported σ: rotation {} deg, translation {} m",
         json["rotation_std_dev_deg"], json["translation_std_dev_m"]
     );
-    // A live recording (real time, so not bit-reproducible): 29 of the 39 clicks found and
-    // kept in one run; the 24 corners from plane intersections below 1.5 px, the pose
-    // within what the ray-cast test above allows.
+    // A live recording (real time, so not bit-reproducible): at least 24 of the 39 clicks
+    // found and kept as corners from plane intersections, below 1.5 px, the pose within what
+    // the ray-cast test above allows.
     assert!(pairs.len() >= 24, "{} pairs", pairs.len());
     assert!(num(&json, "inliers") >= 24.0, "{json}");
     assert!(num(&json, "mean_px") < 1.5, "{json}");

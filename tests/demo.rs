@@ -11,7 +11,7 @@ use scanrig_core::rig::{Calibration, Section};
 fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     let cwd = tempfile::tempdir().unwrap();
     let dir = cwd.path().join("recordings/demo");
-    // An earlier demo's outputs are replaced, not refused (process itself never overwrites).
+    // Outputs already in the folder are replaced, not refused (process itself never overwrites).
     std::fs::create_dir_all(dir.join("ply")).unwrap();
     std::fs::write(dir.join("processed.mcap"), b"an older demo's output").unwrap();
     std::fs::write(dir.join("ply/sweep_0099.ply"), b"stale").unwrap();
@@ -54,8 +54,8 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     assert_eq!(truth, true_rig.calibration());
 
     // The calibration the demo made and processed with: estimated from the recording,
-    // close to the truth (the targets for checkerboard intrinsics and target-based
-    // extrinsics).
+    // close to the truth (fx, fy within 0.2 %, cx, cy within 0.5 px, T_cam←rig within 0.2°
+    // and 5 mm).
     let calibrated = Calibration::load(&dir.join("calibration.toml")).unwrap();
     assert!(calibrated.estimation.contains_key(&Section::Camera));
     assert!(calibrated.estimation.contains_key(&Section::CameraFromRig));
@@ -88,8 +88,8 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
         assert_eq!(calibrated.camera.time_offset_s, 0.0);
         eprintln!("the demo did not estimate the time offset here: {text}");
     }
-    // The scanner's mechanics from the two nodding sessions of a room's corner: the issue's
-    // targets.
+    // The scanner's mechanics from the two nodding sessions of a room's corner: dx, dz within
+    // 3 mm, gain within 0.5 %, zero within 0.2°, lag within 5 ms.
     assert!(calibrated.estimation.contains_key(&Section::Scanner));
     assert!(e.dx_mm.abs() < 3.0 && e.dz_mm.abs() < 3.0, "{e:?}");
     assert!(e.servo_gain_percent.abs() < 0.5, "{e:?}");

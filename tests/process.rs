@@ -371,7 +371,7 @@ fn a_paper_model_calibration_is_processed_through_its_equations() {
 }
 
 /// `calibrate extrinsics --mcap --board` on the demo's recording of the checkerboard poses:
-/// T_cam←rig within the 0.2° and 5 mm of the truth, its standard deviations
+/// T_cam←rig within 0.2° and 5 mm of the truth, its standard deviations
 /// reported, the board's sides found where the scene's board has them (30 mm of margin
 /// beyond the squares, less what a beam's footprint takes), and the camera–laser time
 /// offset found from the board carried to and fro after the still poses. With
