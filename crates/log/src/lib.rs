@@ -31,7 +31,7 @@ pub const SCHEMA_ENCODING: &str = "ros2msg";
 pub const MESSAGE_ENCODING: &str = "cdr";
 
 /// Metadata record names of the data contract.
-/// The raw recording topics of the data contract (DESIGN.md, "Data contract"). Camera topics
+/// The raw recording topics of the data contract (`docs/architecture.md`, "Data contract"). Camera topics
 /// are [`scanrig_devices::camera::encode::TOPIC_RAW`] and `TOPIC_COMPRESSED`, next to their encoder.
 pub mod topics {
     /// Every SCIP reply as read (authoritative).

@@ -14,7 +14,7 @@
 //!   so under a constant-speed sweep it trails the command by about the time constant — what
 //!   the calibration's `servo_lag_s` estimates.
 //!
-//! The angle is the rig's servo model, φ = gain · (pulse_us − 1500) + zero (DESIGN.md "Frames
+//! The angle is the rig's servo model, φ = gain · (pulse_us − 1500) + zero (`docs/architecture.md`, "Frames
 //! and geometry"), with a per-unit gain (nominal 0.1°/µs; one measured unit was 0.087°/µs).
 //!
 //! The model is pure and deterministic: [`ServoModel::step`] advances it by an explicit time

@@ -156,8 +156,8 @@ mod tests {
         afrt: 384,
     };
 
-    /// The DESIGN.md equation, written out term by term.
-    fn design_equation(m: &ScannerMechanics, range: f64, theta: f64, phi: f64) -> Vec3 {
+    /// The documented equation (`docs/architecture.md`, "Frames and geometry"), written out term by term.
+    fn documented_equation(m: &ScannerMechanics, range: f64, theta: f64, phi: f64) -> Vec3 {
         let (dx, dz) = (m.dx_m, m.dz_m);
         [
             phi.cos() * (range * theta.cos() + dx) - phi.sin() * dz,
@@ -206,13 +206,13 @@ mod tests {
 
     proptest! {
         #[test]
-        fn ray_point_matches_the_design_equation(
+        fn ray_point_matches_the_documented_equation(
             range in 0.0f64..60.0, theta in -2.2f64..2.2, phi in -1.2f64..1.2,
             dx in -0.2f64..0.2, dz in -0.2f64..0.2,
         ) {
             let m = ScannerMechanics { dx_m: dx, dz_m: dz, ..ScannerMechanics::nominal() };
             let p = LaserPose::new(&m, phi).point_m(range, theta);
-            prop_assert!(distance(p, design_equation(&m, range, theta, phi)) < 1e-12);
+            prop_assert!(distance(p, documented_equation(&m, range, theta, phi)) < 1e-12);
         }
 
         #[test]

@@ -1,5 +1,5 @@
 //! Frames and rig kinematics: a laser return to the rig frame, and rig points through the
-//! camera model (DESIGN.md, "Frames and geometry").
+//! camera model (`docs/architecture.md`, "Frames and geometry").
 //!
 //! * [`StepAngles`]: the beam angle θ = (s − AFRT)·2π/ARES and time t(s) = t₀ + s·T/ARES of
 //!   a URG step.

@@ -1,4 +1,4 @@
-//! The calibration file: TOML, version 1, laid out as in DESIGN.md ("Calibration").
+//! The calibration file: TOML, version 1, laid out as `docs/formats.md` describes ("Calibration file").
 //!
 //! ```toml
 //! version = 1

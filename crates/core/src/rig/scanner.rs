@@ -1,7 +1,7 @@
 //! The nodding scanner's mechanics: where the laser's mirror sits relative to the tilt axis,
 //! and the servo model that turns a pulse width into a tilt angle.
 //!
-//! Servo model (DESIGN.md "Frames and geometry"): φ = gain · (aim_us − 1500) + zero, where
+//! Servo model (`docs/architecture.md`, "Frames and geometry"): φ = gain · (aim_us − 1500) + zero, where
 //! `aim_us` is the pulse the shaft had `servo_lag_s` before the beam's time, passed through the
 //! servo's deadband hysteresis. Positive φ pitches the scan plane up. The Maestro controller
 //! counts pulses in quarter-microseconds (1500 µs = 6000).

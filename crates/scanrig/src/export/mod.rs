@@ -33,7 +33,7 @@ pub use error::ExportError;
 #[cfg(feature = "rerun")]
 pub use rerun::{RerunExporter, RerunTarget};
 
-/// The frame ids of the data contract (DESIGN.md, "Frames and geometry").
+/// The frame ids of the data contract (`docs/architecture.md`, "Frames and geometry").
 pub mod frame {
     /// Origin on the tilt axis; x forward, y left, z up.
     pub const RIG: &str = "rig";
