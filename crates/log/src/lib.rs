@@ -30,38 +30,7 @@ pub const SCHEMA_ENCODING: &str = "ros2msg";
 /// Message encoding of the `ros2` profile.
 pub const MESSAGE_ENCODING: &str = "cdr";
 
-/// Metadata record names of the data contract.
-/// The raw recording topics of the data contract (`docs/architecture.md`, "Data contract"). Camera topics
-/// are [`scanrig_devices::camera::encode::TOPIC_RAW`] and `TOPIC_COMPRESSED`, next to their encoder.
-pub mod topics {
-    /// Every SCIP reply as read (authoritative).
-    pub const SCIP: &str = "/urg/scip";
-    /// Decoded scans for viewers.
-    pub const SCAN: &str = "/urg/scan";
-    /// TM1 exchanges.
-    pub const CLOCK: &str = "/urg/clock";
-    /// Every command sent to the servo controller.
-    pub const SERVO_COMMAND: &str = "/servo/command";
-    /// Polled servo positions.
-    pub const SERVO_STATE: &str = "/servo/state";
-    /// The tilt for viewers.
-    pub const JOINT_STATES: &str = "/servo/joint_states";
-    /// rig→laser per servo sample.
-    pub const TF: &str = "/tf";
-    /// Sweep start/end events.
-    pub const SWEEP: &str = "/rig/sweep";
-}
-
-pub mod metadata {
-    /// Tool version, start time, host, rig config, operator note, clock base.
-    pub const RECORDING: &str = "scanrig.recording";
-    /// The URG's VV/PP/II fields.
-    pub const URG: &str = "scanrig.urg";
-    /// Messages the recorder dropped, per topic (`topic` → count as decimal text).
-    pub const DROPS: &str = "scanrig.drops";
-    /// Inputs, calibration and parameters of a processed file.
-    pub const PROVENANCE: &str = "scanrig.provenance";
-}
+pub use scanrig_core::contract::{metadata, topics};
 
 /// Why reading or writing a recording failed. Every variant names the file.
 #[derive(Debug, thiserror::Error)]

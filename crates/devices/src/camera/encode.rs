@@ -23,10 +23,7 @@ use super::pixels;
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
 use scanrig_log::msg::std_msgs::Header;
 
-/// The topic raw frames go to.
-pub const TOPIC_RAW: &str = "/camera/image_raw";
-/// The topic PNG / JPEG frames go to.
-pub const TOPIC_COMPRESSED: &str = "/camera/image_raw/compressed";
+pub use scanrig_core::contract::topics::{CAMERA_COMPRESSED as TOPIC_COMPRESSED, CAMERA_RAW as TOPIC_RAW};
 
 /// How frames are stored, from the rig config.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -33,12 +33,4 @@ pub use error::ExportError;
 #[cfg(feature = "rerun")]
 pub use rerun::{RerunExporter, RerunTarget};
 
-/// The frame ids of the data contract (`docs/architecture.md`, "Frames and geometry").
-pub mod frame {
-    /// Origin on the tilt axis; x forward, y left, z up.
-    pub const RIG: &str = "rig";
-    /// The scan plane at the current tilt, origin at the mirror centre.
-    pub const LASER: &str = "laser";
-    /// The camera: z forward, x right, y down.
-    pub const CAMERA_OPTICAL: &str = "camera_optical";
-}
+pub use scanrig_core::contract::frames as frame;
