@@ -156,7 +156,7 @@ mod tests {
         // A pole one beam wide in front of the wall: nearer than both, which agree.
         let pole = f.classify(&[3600, 3601, 1500, 3602, 3600]);
         assert!(pole.iter().all(|b| matches!(b, Beam::Range(_))), "{pole:?}");
-        // A blend mostly of the near surface, 9 cm off it (5σ), seen in a realistic session.
+        // A blend mostly of the near surface, 9 cm off it (5σ), as the virtual rig's board stand gives.
         let board = f.classify(&[1534, 1539, 1536, 1625, 4108, 4142]);
         assert_eq!(board[3], Beam::Veiling);
         // A blend that barely leaves the near surface is kept (it is within its noise).

@@ -10,8 +10,8 @@
 //! the camera (0.70 m above the floor) and the laser (≈ 0.6 m), and each is turned by 20–45°
 //! against its line of sight, so both its front faces are seen: their corners with the floor
 //! and the top are three faces meeting, as box corners for calibration should be. (Taller
-//! boxes turned square to the rig showed the laser one face and a grazing top: 14 of 35
-//! visible corners came out of a sweep, 11 of them right.)
+//! boxes turned square to the rig show the laser one face and a grazing top, so most of
+//! their corners cannot be found.)
 //!
 //! The scanner-calibration scene ([`Scene::room_corner`]) is the same floor and two walls
 //! meeting ahead of the rig at 45° to its axis: walls seen obliquely show the lever arm apart
@@ -34,8 +34,8 @@ const SIDE_WALL_Y_M: f64 = 2.20;
 /// whole field of view.
 pub const ROOM_CORNER_APEX_M: f64 = 2.5;
 /// Posters hang this far in front of the wall, so they are not coplanar with it: a paper
-/// poster's millimetre. (At 5 mm the scanner calibration took the posters for a bend in the
-/// wall and the servo gain came out 0.4 % high, even on the ideal rig.)
+/// poster's millimetre. (At 5 mm the scanner calibration takes the posters for a bend in the
+/// wall and biases the servo gain by 0.4 %, even on the ideal rig.)
 const POSTER_OFFSET_M: f64 = 0.001;
 
 /// Name of the default scene's checkerboard (the schedule's target).
