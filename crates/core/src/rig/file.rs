@@ -165,42 +165,20 @@ mod tests {
     use crate::rig::{InputFile, Residuals, RigidTransform};
     use proptest::prelude::*;
 
-    /// DESIGN.md's example, with its placeholders (`[...]` and the commented-out estimation
-    /// table) filled in with the nominal pose and one estimation table.
-    const DESIGN_EXAMPLE: &str = r#"version = 1
-[camera]            # raw-image intrinsics
-width = 752
-height = 480
-model = "plumb_bob"
-fx = 585.0
-fy = 583.2
-cx = 371.3
-cy = 244.9
-distortion = [-0.21, 0.08, 0.0007, -0.0004, -0.012]   # k1 k2 p1 p2 k3
-time_offset_s = 0.0                                    # camera clock minus host clock
-[camera_from_rig]   # T_cam<-rig
-rotation_xyzw = [0.5, -0.5, 0.5, 0.5]
-translation_m = [0.0, 0.1, 0.0]
-[scanner]
-dx_m = 0.090
-dz_m = 0.020
-servo_zero_rad = 0.0
-servo_gain_rad_per_us = 0.001745
-servo_lag_s = 0.0
-[paper_model]       # optional: the paper's eq. 4-5 coefficients, mm and px
-cx = [111.2, 479.1, 254.7, 39.0]
-cy = [175.8, 550.4, 235.3, 19.8]
-[estimation.camera] # one table per estimated section: method, date, inputs (SHA-256),
-                    # residual statistics, standard deviation of each parameter
-method = "zhang+lm"
-date = "2024-05-01T12:00:00Z"
-inputs = [{ file = "board.mcap", sha256 = "abababababababababababababababababababababababababababababababab" }]
-residuals = { mean = 0.12, rms = 0.15, max = 0.6, unit = "px" }
-std_dev = { fx = 0.4, cx = 0.3 }
-notes = "24 views"
-"#;
+    /// The example of `docs/formats.md` ("Calibration file", "Example"): the nominal pose and
+    /// one estimation table. Read from the document so the two cannot drift apart.
+    fn documented_example() -> &'static str {
+        const DOC: &str = include_str!("../../../../docs/formats.md");
+        let section = &DOC[DOC
+            .find("## Calibration file")
+            .expect("the calibration file section")..];
+        let example = &section[section.find("### Example").expect("its example")..];
+        let start = example.find("```toml\n").expect("a toml block") + "```toml\n".len();
+        let len = example[start..].find("```").expect("the block's end");
+        &example[start..start + len]
+    }
 
-    fn design_calibration() -> Calibration {
+    fn documented_calibration() -> Calibration {
         let mut c = Calibration::nominal();
         c.paper_model = Some(PaperModel {
             cx: [111.2, 479.1, 254.7, 39.0],
@@ -210,17 +188,17 @@ notes = "24 views"
         c
     }
 
-    /// The error for DESIGN_EXAMPLE with `from` replaced by `to`.
+    /// The error for the documented example with `from` replaced by `to`.
     fn error_for_edit(from: &str, to: &str) -> Error {
-        assert!(DESIGN_EXAMPLE.contains(from), "{from}");
-        let text = DESIGN_EXAMPLE.replacen(from, to, 1);
+        assert!(documented_example().contains(from), "{from}");
+        let text = documented_example().replacen(from, to, 1);
         Calibration::from_toml_str(&text).expect_err(to)
     }
 
     #[test]
-    fn design_example_parses() {
-        let c = Calibration::from_toml_str(DESIGN_EXAMPLE).expect("DESIGN.md example");
-        assert_eq!(c, design_calibration());
+    fn documented_example_parses() {
+        let c = Calibration::from_toml_str(documented_example()).expect("the documented example");
+        assert_eq!(c, documented_calibration());
         assert_eq!(
             c.nominal_sections(),
             [
@@ -233,10 +211,10 @@ notes = "24 views"
 
     #[test]
     fn a_file_without_the_servo_deadband_loads_with_none_and_one_with_it_keeps_it() {
-        // DESIGN_EXAMPLE predates the field.
-        let c = Calibration::from_toml_str(DESIGN_EXAMPLE).expect("old layout");
+        // The documented example leaves the optional deadband out.
+        let c = Calibration::from_toml_str(documented_example()).expect("without the deadband");
         assert_eq!(c.scanner.servo_deadband_us, 0.0);
-        let text = DESIGN_EXAMPLE.replacen(
+        let text = documented_example().replacen(
             "servo_lag_s = 0.0",
             "servo_lag_s = 0.0\nservo_deadband_us = 3.25",
             1,
@@ -252,8 +230,8 @@ notes = "24 views"
     }
 
     #[test]
-    fn written_file_has_the_design_layout_and_reads_back() {
-        let c = design_calibration();
+    fn written_file_has_the_documented_layout_and_reads_back() {
+        let c = documented_calibration();
         let text = c.to_toml_string().expect("valid");
         for header in [
             "version = 1\n",
@@ -396,7 +374,11 @@ notes = "24 views"
     fn load_errors_carry_the_path() {
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("calibration.toml");
-        std::fs::write(&path, DESIGN_EXAMPLE.replacen("fx = 585.0", "fx = -3", 1)).expect("write");
+        std::fs::write(
+            &path,
+            documented_example().replacen("fx = 585.0", "fx = -3", 1),
+        )
+        .expect("write");
         let e = Calibration::load(&path).expect_err("bad fx");
         assert_eq!(e.path(), Some(path.as_path()));
         assert_eq!(
@@ -421,7 +403,7 @@ notes = "24 views"
     fn save_then_load_with_sha256() {
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("calibration.toml");
-        let c = design_calibration();
+        let c = documented_calibration();
         c.save(&path).expect("save");
         let (back, sha) = Calibration::load_with_sha256(&path).expect("load");
         assert_eq!(back, c);
