@@ -64,6 +64,7 @@ fn dev_record_sessions() {
     }
 }
 
+use std::path::Path;
 use std::sync::OnceLock;
 
 use scanrig_calib::scanner::{
@@ -72,7 +73,7 @@ use scanrig_calib::scanner::{
 use scanrig_core::rig::{Calibration, ScannerMechanics, Section};
 use scanrig_log::LogReader;
 use scanrig_sim::scene::Scene;
-use scanrig_sweep::SweepError;
+use scanrig_sweep::{RawRecording, SweepError};
 
 /// One session nodding at 30°/s and one at 60°/s, 12 s each, in the default room, recorded
 /// once for every test.
@@ -118,11 +119,17 @@ fn fit_sessions(
     start: &ScannerMechanics,
     options: &ScannerOptions,
 ) -> ScannerFit {
-    let readers: Vec<LogReader> = sessions
+    let recordings: Vec<RawRecording> = sessions
         .iter()
-        .map(|s| LogReader::open(&[&s.path]).expect("readable"))
+        .map(|s| read(&s.path, start, options))
         .collect();
-    calibrate_scanner(&readers, start, options).expect("calibrates")
+    calibrate_scanner(&recordings, start, options).expect("calibrates")
+}
+
+/// The recording at `path` read for a calibration from `start` with `options`.
+fn read(path: &Path, start: &ScannerMechanics, options: &ScannerOptions) -> RawRecording {
+    let reader = LogReader::open(&[path]).expect("readable");
+    RawRecording::read(&reader, start, &options.sweep).expect("replays")
 }
 
 /// The fit of both sessions from the nominal mechanics, computed once.
@@ -290,13 +297,10 @@ fn assert_within_targets(fit: &ScannerFit, truth: &ScannerMechanics) {
 
 #[test]
 fn one_speed_warns_that_lag_and_deadband_are_inseparable_and_zero_needs_a_reference() {
-    let reader = LogReader::open(&[&sessions()[0].path]).expect("readable");
-    let fit = calibrate_scanner(
-        &[reader],
-        &ScannerMechanics::nominal(),
-        &ScannerOptions::default(),
-    )
-    .expect("calibrates");
+    let options = ScannerOptions::default();
+    let recording = read(&sessions()[0].path, &ScannerMechanics::nominal(), &options);
+    let fit = calibrate_scanner(&[recording], &ScannerMechanics::nominal(), &options)
+        .expect("calibrates");
     let kinds = |p: MechanicsParameter| -> Vec<WarningKind> {
         fit.warnings
             .iter()
@@ -329,19 +333,24 @@ fn bad_input_gives_clear_errors() {
         },
     );
     let reader = LogReader::open(&[&no_servo]).expect("readable");
-    let e = calibrate_scanner(&[reader], &ScannerMechanics::nominal(), &room_references())
-        .expect_err("no servo record");
-    assert!(
-        matches!(e, ScannerError::Sweep(SweepError::NoServoRecord { .. })),
-        "{e}"
-    );
+    let e = RawRecording::read(
+        &reader,
+        &ScannerMechanics::nominal(),
+        &room_references().sweep,
+    )
+    .expect_err("no servo record");
+    assert!(matches!(e, SweepError::NoServoRecord { .. }), "{e}");
     assert!(e.to_string().contains("/servo/state"), "{e}");
 
-    let reader = LogReader::open(&[&session.path]).expect("readable");
     let mut options = room_references();
     options.planes.min_points = 10_000_000;
-    let e = calibrate_scanner(&[reader], &ScannerMechanics::nominal(), &options)
-        .expect_err("no planes");
+    let recording = read(&session.path, &ScannerMechanics::nominal(), &options);
+    let e = calibrate_scanner(
+        std::slice::from_ref(&recording),
+        &ScannerMechanics::nominal(),
+        &options,
+    )
+    .expect_err("no planes");
     assert!(matches!(e, ScannerError::NoPlanes { .. }), "{e}");
     assert!(e.to_string().contains("no plane"), "{e}");
 
@@ -349,13 +358,12 @@ fn bad_input_gives_clear_errors() {
         calibrate_scanner(&[], &ScannerMechanics::nominal(), &options),
         Err(ScannerError::NoRecordings)
     ));
-    let reader = LogReader::open(&[&session.path]).expect("readable");
     let broken = ScannerMechanics {
         servo_gain_rad_per_us: 0.0,
         ..ScannerMechanics::nominal()
     };
     assert!(matches!(
-        calibrate_scanner(&[reader], &broken, &options),
+        calibrate_scanner(&[recording], &broken, &options),
         Err(ScannerError::Start(_))
     ));
 }
@@ -553,10 +561,6 @@ fn dev_scene_variants() {
             })
         })
         .collect();
-    let readers: Vec<LogReader> = sessions
-        .iter()
-        .map(|s| LogReader::open(&[&s.path]).expect("readable"))
-        .collect();
     let max_points = std::env::var("SCANRIG_DEV_MAX_POINTS").unwrap_or_else(|_| "3000".into());
     for max in max_points
         .split(',')
@@ -590,7 +594,11 @@ fn dev_scene_variants() {
             start.servo_lag_s = truth.servo_lag_s;
             start.servo_deadband_us = truth.servo_deadband_us;
         }
-        let fit = calibrate_scanner(&readers, &start, &options).expect("calibrates");
+        let recordings: Vec<RawRecording> = sessions
+            .iter()
+            .map(|s| read(&s.path, &start, &options))
+            .collect();
+        let fit = calibrate_scanner(&recordings, &start, &options).expect("calibrates");
         let e = errors(&fit, &truth);
         eprintln!(
             "max {max}: beams {} points {}: errors dx {:.2} mm, dz {:.2} mm, gain {:.3} %, zero {:.3} deg, lag {:.2} ms; σ dx {:.2} dz {:.2} mm; deadband {:.2} (true {:.2}) us",

@@ -15,6 +15,7 @@ use scanrig_calib::{
 use scanrig_core::rig::{Calibration, InputFile, ScannerMechanics, Section};
 use scanrig_log::LogReader;
 use scanrig_sim::scene::{Pose, Scene, ScheduledPose, Shape, TargetSchedule, calibration_schedule};
+use scanrig_sweep::{RawRecording, SweepError};
 
 /// Poses of the default schedule the demo shows, each held long enough for a whole sweep.
 const POSES: usize = 8;
@@ -97,6 +98,8 @@ pub enum DemoCalibrationError {
     Extrinsics(#[from] TargetCalibError),
     #[error("scanner mechanics: {0}")]
     Scanner(#[from] ScannerError),
+    #[error("scanner mechanics: {0}")]
+    ScannerRecording(#[from] SweepError),
 }
 
 /// The recordings the demo calibrates from, each opened, with its identity for the
@@ -111,13 +114,18 @@ pub struct Recordings {
 
 /// The scanner's mechanics from the nodding sessions, from the nominal drawing, the floor
 /// level and the walls plumb.
-fn calibrate_mechanics(sessions: &[LogReader]) -> Result<ScannerFit, ScannerError> {
+fn calibrate_mechanics(sessions: &[LogReader]) -> Result<ScannerFit, DemoCalibrationError> {
     let options = ScannerOptions {
         floor_level: true,
         walls_plumb: true,
         ..ScannerOptions::default()
     };
-    calibrate_scanner(sessions, &ScannerMechanics::nominal(), &options)
+    let start = ScannerMechanics::nominal();
+    let recordings = sessions
+        .iter()
+        .map(|reader| RawRecording::read(reader, &start, &options.sweep))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(calibrate_scanner(&recordings, &start, &options)?)
 }
 
 /// Calibrates the scanner, the camera and T_cam←rig from the demo's `recordings` (the

@@ -6,8 +6,9 @@
 //! one way and those going down the other, so the same wall seen twice no longer coincides.
 //! [`calibrate_scanner`] therefore
 //!
-//! 1. replays each recording once ([`Replay::prepare`]) and keeps every beam before the servo
-//!    model ([`RawBeam`]: range, beam angle, time) and the polled servo pulses;
+//! 1. takes each recording as read once by its caller ([`RawRecording::read`]): every beam
+//!    before the servo model ([`RawBeam`]: range, beam angle, time) and the polled servo
+//!    pulses;
 //! 2. maps the beams through the current mechanics into organized sweeps and segments their
 //!    large planes ([`super::planes`]); the segments of all sweeps and recordings are merged
 //!    into the scene's planes (the scene is still, so one wall is one plane in every sweep);
@@ -78,12 +79,11 @@ use super::planes::{Plane, PlaneOptions, away_from_others, fit_plane, segment_pl
 use super::solve::{Fit, Loss, Problem, SolveError, SolveOptions, solve};
 use super::stats::residual_stats;
 use scanrig_core::rig::{
-    CENTRE_PULSE_US, Calibration, Estimation, InputFile, Residuals, ScannerMechanics, rfc3339_utc,
+    CENTRE_PULSE_US, Estimation, InputFile, Residuals, ScannerMechanics, rfc3339_utc,
 };
 use scanrig_devices::servo::maestro::UPDATE_PERIOD;
-use scanrig_log::LogReader;
 use scanrig_sweep::command::{CommandTrack, smoothing_window_s};
-use scanrig_sweep::{OrganizedSweep, RangeNoise, RawBeam, Replay, SweepError, SweepOptions};
+use scanrig_sweep::{OrganizedSweep, RangeNoise, RawBeam, RawRecording, SweepOptions};
 
 /// The method name in `[estimation.scanner]`.
 pub const METHOD: &str = "plane-lm";
@@ -380,8 +380,6 @@ impl ScannerFit {
 pub enum ScannerError {
     #[error("no recording given")]
     NoRecordings,
-    #[error(transparent)]
-    Sweep(#[from] SweepError),
     #[error("the start mechanics: {0}")]
     Start(scanrig_core::rig::Error),
     #[error(
@@ -447,9 +445,9 @@ const PLUMB_WITHIN_RAD: f64 = 5.0 * std::f64::consts::PI / 180.0;
 const MIN_PLANE_BEAMS: usize = 30;
 
 /// Estimates the scanner mechanics from `recordings` (each a separate recording of a still
-/// scene), starting from `start`. See the module docs.
+/// scene, read with [`RawRecording::read`]), starting from `start`. See the module docs.
 pub fn calibrate_scanner(
-    recordings: &[LogReader],
+    recordings: &[RawRecording],
     start: &ScannerMechanics,
     options: &ScannerOptions,
 ) -> Result<ScannerFit, ScannerError> {
@@ -459,25 +457,13 @@ pub fn calibrate_scanner(
     start.validate().map_err(ScannerError::Start)?;
     let files = recordings
         .iter()
-        .flat_map(|r| r.paths())
-        .map(|p| p.display().to_string())
+        .map(|r| r.files.to_string())
         .collect::<Vec<_>>()
         .join(", ");
-    let calibration = Calibration {
-        scanner: *start,
-        ..Calibration::nominal()
-    };
-    let mut data = Vec::new();
-    let clock = std::time::Instant::now();
-    for reader in recordings {
-        let replay = Replay::prepare(reader, &calibration, &options.sweep)?;
-        data.push(Recording::from_replay(
-            &replay,
-            start.servo_lag_s,
-            options.sweep.noise,
-        ));
-    }
-    tracing::debug!("replayed in {:.1} s", clock.elapsed().as_secs_f64());
+    let data: Vec<Recording> = recordings
+        .iter()
+        .map(|raw| Recording::from_raw(raw, start.servo_lag_s, options.sweep.noise))
+        .collect();
     fit_recordings(&data, start, options, &files)
 }
 
@@ -515,11 +501,12 @@ struct Recording {
 }
 
 impl Recording {
-    fn from_replay(replay: &Replay, start_lag_s: f64, noise: RangeNoise) -> Recording {
-        let track = CommandTrack::new(replay.tilt_record().samples(), MAX_POLL_GAP_S);
-        let sweeps = (0..replay.spans().len())
-            .filter_map(|i| replay.raw_beams(i))
-            .map(|raw| sweep_beams(&track, &raw, start_lag_s, noise))
+    fn from_raw(raw: &RawRecording, start_lag_s: f64, noise: RangeNoise) -> Recording {
+        let track = CommandTrack::new(raw.pulses.iter().copied(), MAX_POLL_GAP_S);
+        let sweeps = raw
+            .sweeps
+            .iter()
+            .map(|sweep| sweep_beams(&track, sweep, start_lag_s, noise))
             .filter(|s| !s.beams.is_empty())
             .collect();
         Recording { track, sweeps }

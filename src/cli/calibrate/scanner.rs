@@ -11,6 +11,7 @@ use super::{CalibrationOutput, update_calibration};
 use scanrig_calib::scanner::{MechanicsParameter, ScannerFit, ScannerOptions, calibrate_scanner};
 use scanrig_core::rig::{Calibration, InputFile, ScannerMechanics, Section};
 use scanrig_log::LogReader;
+use scanrig_sweep::RawRecording;
 
 #[derive(Debug, Args)]
 pub struct ScannerArgs {
@@ -43,11 +44,6 @@ pub struct ScannerArgs {
 
 pub fn run(args: &ScannerArgs) -> anyhow::Result<ExitCode> {
     let start = start_mechanics(args)?;
-    let readers = args
-        .mcap
-        .iter()
-        .map(|path| LogReader::open(&[path]).with_context(|| format!("opening {}", path.display())))
-        .collect::<anyhow::Result<Vec<_>>>()?;
     let mut options = ScannerOptions {
         floor_level: args.floor_level,
         walls_plumb: args.walls_plumb,
@@ -55,7 +51,16 @@ pub fn run(args: &ScannerArgs) -> anyhow::Result<ExitCode> {
         ..ScannerOptions::default()
     };
     options.sweep.servo_channel = args.servo_channel;
-    let fit = calibrate_scanner(&readers, &start, &options)?;
+    let recordings = args
+        .mcap
+        .iter()
+        .map(|path| {
+            let reader =
+                LogReader::open(&[path]).with_context(|| format!("opening {}", path.display()))?;
+            Ok(RawRecording::read(&reader, &start, &options.sweep)?)
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let fit = calibrate_scanner(&recordings, &start, &options)?;
     let inputs = args
         .mcap
         .iter()
