@@ -189,8 +189,8 @@ fn two_speeds_estimate_lag_and_deadband_separately() {
     assert!(fit.residuals.rms > 0.0 && fit.residuals.rms < 0.05);
 }
 
-/// Never a silently wrong estimate: each parameter is within the issue's target of the truth
-/// (dx, dz 3 mm, gain 0.5 %, zero 0.2°, lag 5 ms), or a warning names it.
+/// Never a silently wrong estimate: each parameter is within its target of the truth (dx, dz
+/// 3 mm, gain 0.5 %, zero 0.2°, lag 5 ms), or a warning names it.
 #[test]
 fn every_parameter_is_within_its_target_or_flagged() {
     let fit = two_speed_fit();
@@ -215,9 +215,9 @@ fn every_parameter_is_within_its_target_or_flagged() {
 
 /// The lever arm from planes alone, from the nominal drawing: no bias beyond what the data
 /// allow — each of dx and dz within three of its reported standard deviations of the truth —
-/// and those deviations millimetres, not a shrug. (Before the fit's residuals were
-/// taken along the beam and its segmentation band widened, the range noise ran dx 3–8 cm
-/// off.)
+/// and those deviations millimetres, not a shrug. (With residuals across the surface instead
+/// of along the beam, or a segmentation band as narrow as a far wall's noise, the range noise
+/// runs dx 3–8 cm off.)
 #[test]
 fn the_lever_arm_from_planes_is_unbiased_within_its_standard_deviation() {
     let fit = two_speed_fit();
@@ -244,14 +244,15 @@ fn the_lever_arm_from_planes_is_unbiased_within_its_standard_deviation() {
     }
 }
 
-/// The issue's accuracy targets from the nominal drawing, in the scene the calibration guide
+/// dx and dz within 3 mm, gain 0.5 %, zero 0.2°, lag 5 ms of the truth from the nominal
+/// drawing, in the scene the calibration guide
 /// asks for: a room's corner seen across its diagonal, where every parameter is estimated.
 /// (dx's σ, about 0.65 mm, sits below the 1 mm that flags it as weak — but the jackknife's
 /// own scatter can lift it above, so no warning is ruled out here. In the default room,
 /// whose back wall stands square to the rig, the lever arm is held only to σ ≈ 4–6 mm: see
 /// `every_parameter_is_within_its_target_or_flagged`.)
 #[test]
-fn mechanics_within_the_issue_targets_in_a_room_corner() {
+fn mechanics_within_3mm_and_0_2deg_in_a_room_corner() {
     let fit = corner_fit();
     for parameter in MechanicsParameter::ALL {
         assert!(fit.estimated.contains(&parameter), "{parameter} held");
@@ -259,12 +260,12 @@ fn mechanics_within_the_issue_targets_in_a_room_corner() {
     assert_within_targets(fit, &corner_sessions()[0].calibration(false).scanner);
 }
 
-/// The issue's targets with the lever arm measured with a ruler (truth + 1 mm, − 1 mm) and
-/// held (`--hold dx,dz`): the servo terms come out within theirs. (From planes alone dz is
+/// With the lever arm measured with a ruler (truth + 1 mm, − 1 mm) and held (`--hold
+/// dx,dz`), the servo terms come out within gain 0.5 %, zero 0.2°, lag 5 ms of the truth. (From planes alone dz is
 /// weak on realistic data, σ ≈ 5 mm, and flagged: see
 /// `every_parameter_is_within_its_target_or_flagged`.)
 #[test]
-fn servo_within_the_issue_targets_with_a_measured_lever_arm() {
+fn servo_within_0_5_percent_0_2deg_5ms_with_a_measured_lever_arm() {
     let truth = sessions()[0].calibration(false).scanner;
     let measured = ScannerMechanics {
         dx_m: truth.dx_m + 0.001,

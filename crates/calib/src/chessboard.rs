@@ -16,8 +16,8 @@
 //!
 //! calib-targets (ChESS corners from chess-corners under it) missed a grid and is 4× less
 //! accurate than this module and above the 0.1 px the calibration needs, so the grid is
-//! found here. (An earlier pose set had a box hiding one board corner: OpenCV's classic
-//! detector still "found" that grid; this one rightly did not.)
+//! found here. (With a box hiding one board corner, OpenCV's classic detector still "finds"
+//! the grid; this one rightly does not.)
 //!
 //! 1. **Saddle response**: the image smoothed (σ = 1.5 px); an X-junction is where the
 //!    Hessian's determinant is most negative, so candidates are local maxima of

@@ -957,7 +957,7 @@ mod tests {
             fixed_deg > 0.3 && fixed_m > 0.01,
             "the believed intrinsics hardly matter"
         );
-        // Within the targets for the extrinsics, and a fraction of the error the
+        // Within the extrinsics' targets (0.2°, 5 mm), and a fraction of the error the
         // believed intrinsics leave.
         assert!(
             joint_deg < 0.2 && joint_m < 0.005,
