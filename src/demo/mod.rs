@@ -126,7 +126,6 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
         note: Some("scanrig demo on the virtual rig".into()),
         duration: Some(Duration::from_secs_f64(record_seconds(&scene))),
         sweeps: None,
-        status_line: false,
         live: None,
         stop: None,
     };
@@ -243,7 +242,6 @@ fn record_nodding(
                 )),
                 duration: Some(Duration::from_secs_f64(SCANNER_SESSION_S)),
                 sweeps: None,
-                status_line: false,
                 live: None,
                 stop: None,
             })?;
@@ -283,15 +281,20 @@ fn demo_config(paths: &scanrig_sim::rig::RigPaths, session: &RigConfig) -> Strin
          [servo]\nport = {:?}\nchannel = {}\npoll_hz = {:.1}\n\n\
          [sweep]\nmode = \"nodding\"\nstart_deg = -{amplitude:.1}\nend_deg = {amplitude:.1}\n\
          speed_deg_per_s = {:.1}\nstep_deg = 2.0\nsettle_s = 0.2\nscans_per_step = 4\n\n\
-         [camera]\nsource = \"{}\"\npath = {:?}\nstorage = \"png\"\n\n\
+         [camera]\n{}\n\n\
          [output]\nreserve_mib = 64\n",
         paths.urg.display().to_string(),
         paths.maestro.display().to_string(),
         scanrig_sim::rig::TILT_CHANNEL,
         POLL_HZ,
         session.speed_deg_per_s,
-        if camera.is_some() { "socket" } else { "none" },
-        camera.map(|p| p.display().to_string()).unwrap_or_default(),
+        match camera {
+            Some(path) => format!(
+                "source = \"socket\"\npath = {:?}\nstorage = \"png\"",
+                path.display().to_string()
+            ),
+            None => "source = \"none\"".into(),
+        },
         amplitude = session.amplitude_deg,
     )
 }

@@ -9,6 +9,7 @@
 //! * [`builtin_interfaces`], [`std_msgs`], [`geometry_msgs`], [`sensor_msgs`], [`tf2_msgs`]:
 //!   the standard ROS 2 types, as ROS 2 defines them.
 //! * [`scanrig_msgs`]: the raw-recording types of this project.
+//! * [`transforms`]: the rig's transforms as `TransformStamped` (`rig` → `laser` at a tilt).
 //! * [`cdr`]: XCDR1 little-endian encoding with the 4-byte encapsulation header.
 
 pub mod builtin_interfaces;
@@ -19,6 +20,7 @@ pub mod schema;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod tf2_msgs;
+pub mod transforms;
 
 pub use cdr::{CdrError, decode, encode};
 pub use schema::{SchemaError, definition};

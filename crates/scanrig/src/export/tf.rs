@@ -6,34 +6,9 @@
 //! is its inverse; mixing the two up puts the camera behind the rig in every viewer.
 
 use super::frame;
-use scanrig_core::geometry::LaserPose;
-use scanrig_core::rig::{RigToCamera, RigidTransform, ScannerMechanics};
-use scanrig_log::msg::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
-use scanrig_log::msg::std_msgs::Header;
-
-/// `parent_from_child` (T_parent←child) as the message `parent` → `child` at `stamp_ns`.
-pub fn transform_stamped(
-    parent_from_child: &RigidTransform,
-    stamp_ns: i64,
-    parent: &str,
-    child: &str,
-) -> TransformStamped {
-    let [x, y, z] = parent_from_child.translation_m;
-    let [qx, qy, qz, qw] = parent_from_child.rotation_xyzw;
-    TransformStamped {
-        header: Header::new(stamp_ns, parent),
-        child_frame_id: child.into(),
-        transform: Transform {
-            translation: Vector3 { x, y, z },
-            rotation: Quaternion {
-                x: qx,
-                y: qy,
-                z: qz,
-                w: qw,
-            },
-        },
-    }
-}
+use scanrig_core::rig::RigToCamera;
+use scanrig_log::msg::geometry_msgs::TransformStamped;
+pub use scanrig_log::msg::transforms::{rig_to_laser, transform_stamped};
 
 /// `rig` → `camera_optical` from the extrinsics T_cam←rig (so the message holds T_rig←cam).
 pub fn rig_to_camera(camera_from_rig: &RigToCamera, stamp_ns: i64) -> TransformStamped {
@@ -45,19 +20,11 @@ pub fn rig_to_camera(camera_from_rig: &RigToCamera, stamp_ns: i64) -> TransformS
     )
 }
 
-/// `rig` → `laser` at tilt `tilt_rad`, for `/tf` once per scan.
-pub fn rig_to_laser(
-    mechanics: &ScannerMechanics,
-    tilt_rad: f64,
-    stamp_ns: i64,
-) -> TransformStamped {
-    let pose = LaserPose::new(mechanics, tilt_rad).rig_from_laser();
-    transform_stamped(&pose, stamp_ns, frame::RIG, frame::LASER)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use scanrig_core::rig::RigidTransform;
+    use scanrig_log::msg::std_msgs::Header;
 
     /// Applies a message's transform to a child-frame point.
     fn apply(t: &TransformStamped, p: [f64; 3]) -> [f64; 3] {
@@ -82,19 +49,5 @@ mod tests {
         // The optical centre is 0.10 m above the tilt axis; the optical axis is the rig's +x.
         assert!(close(apply(&t, [0.0; 3]), [0.0, 0.0, 0.10]));
         assert!(close(apply(&t, [0.0, 0.0, 2.0]), [2.0, 0.0, 0.10]));
-    }
-
-    #[test]
-    fn laser_entry_maps_a_laser_point_as_the_kinematics_do() {
-        let mechanics = ScannerMechanics::nominal();
-        let (tilt, rho, theta) = (0.3_f64, 2.0_f64, 0.4_f64);
-        let t = rig_to_laser(&mechanics, tilt, 0);
-        assert_eq!(
-            (t.header.frame_id.as_str(), t.child_frame_id.as_str()),
-            ("rig", "laser")
-        );
-        let in_laser = [rho * theta.cos(), rho * theta.sin(), 0.0];
-        let expected = LaserPose::new(&mechanics, tilt).point_m(rho, theta);
-        assert!(close(apply(&t, in_laser), expected));
     }
 }

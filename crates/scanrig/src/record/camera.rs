@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use super::Gap;
-use super::config::CameraConfig;
+use super::config::CameraSourceConfig;
 use super::presence::Presence;
 use super::sink::{Item, SinkHandle};
 use scanrig_core::clock::HostClock;
@@ -17,7 +17,8 @@ use scanrig_devices::camera::{CameraError, CameraSource};
 
 /// What the camera thread needs.
 pub struct CameraContext {
-    pub config: CameraConfig,
+    pub source: CameraSourceConfig,
+    pub storage: Storage,
     pub clock: HostClock,
     pub sink: SinkHandle,
     pub stop: Arc<AtomicBool>,
@@ -33,72 +34,64 @@ pub struct CameraReport {
     pub last_error: Option<String>,
 }
 
-/// The storage the config asks for.
-pub fn storage(config: &CameraConfig) -> Storage {
-    match config.storage.as_str() {
-        "png" => Storage::Png,
-        "jpeg" => Storage::Jpeg {
-            quality: config.jpeg_quality,
-        },
-        _ => Storage::Raw,
-    }
-}
-
 /// Opens the configured source.
-pub fn open(config: &CameraConfig, clock: HostClock) -> Result<Box<dyn CameraSource>, CameraError> {
-    let path = || {
-        config.path.clone().ok_or_else(|| CameraError::Config {
-            camera: config.source.clone(),
-            reason: "camera.path is required for this source".into(),
-        })
-    };
-    match config.source.as_str() {
-        "socket" => Ok(Box::new(SocketCamera::connect(SocketCameraConfig {
-            path: path()?,
-            camera_minus_host_ns: (config.clock_offset_s * 1e9) as i64,
-        })?)),
-        "folder" => Ok(Box::new(FolderCamera::open(
+pub fn open(
+    source: &CameraSourceConfig,
+    clock: HostClock,
+) -> Result<Box<dyn CameraSource>, CameraError> {
+    match source {
+        CameraSourceConfig::Socket(socket) => {
+            Ok(Box::new(SocketCamera::connect(SocketCameraConfig {
+                path: socket.path.clone(),
+                camera_minus_host_ns: (socket.clock_offset_s * 1e9) as i64,
+            })?))
+        }
+        CameraSourceConfig::Folder(folder) => Ok(Box::new(FolderCamera::open(
             FolderConfig {
-                dir: path()?,
-                rate_hz: config.rate_hz,
+                dir: folder.path.clone(),
+                rate_hz: folder.rate_hz,
                 repeat: false,
             },
             Arc::new(clock),
         )?)),
         #[cfg(feature = "gstreamer")]
-        "gstreamer" => {
+        CameraSourceConfig::Gstreamer(gst) => {
             use scanrig_devices::camera::gstreamer::{GstCamera, GstConfig};
-            let launch = config.pipeline.clone().ok_or_else(|| CameraError::Config {
-                camera: "gstreamer".into(),
-                reason: "camera.pipeline is required".into(),
-            })?;
             Ok(Box::new(GstCamera::open(
                 GstConfig {
-                    launch,
+                    launch: gst.pipeline.clone(),
                     sink_name: "sink".into(),
                 },
                 Arc::new(clock),
             )?))
         }
         #[cfg(feature = "v4l2")]
-        "v4l2" => {
+        CameraSourceConfig::V4l2(v4l2) => {
             use scanrig_devices::camera::v4l2::{V4l2Camera, V4l2Config, V4l2Format};
-            let device = path()?;
             let config = V4l2Config {
-                device,
-                width: config.width,
-                height: config.height,
-                fps: config.fps,
+                device: v4l2.path.clone(),
+                width: v4l2.width,
+                height: v4l2.height,
+                fps: v4l2.fps,
                 formats: vec![V4l2Format::Yuyv, V4l2Format::Mjpeg, V4l2Format::Rgb],
             };
             Ok(Box::new(V4l2Camera::open(config, Arc::new(clock))?))
         }
-        other => Err(CameraError::Config {
-            camera: other.into(),
-            reason: format!(
-                "this build has no {other:?} camera source (build with `--features {other}`)"
-            ),
-        }),
+        #[cfg(not(feature = "gstreamer"))]
+        CameraSourceConfig::Gstreamer(_) => Err(not_built("gstreamer")),
+        #[cfg(not(feature = "v4l2"))]
+        CameraSourceConfig::V4l2(_) => Err(not_built("v4l2")),
+    }
+}
+
+/// A source this build was compiled without.
+#[cfg(any(not(feature = "gstreamer"), not(feature = "v4l2")))]
+fn not_built(feature: &str) -> CameraError {
+    CameraError::Config {
+        camera: feature.into(),
+        reason: format!(
+            "this build has no {feature:?} camera source (build with `--features {feature}`)"
+        ),
     }
 }
 
@@ -106,9 +99,8 @@ pub fn open(config: &CameraConfig, clock: HostClock) -> Result<Box<dyn CameraSou
 pub fn run(ctx: CameraContext) -> CameraReport {
     let mut report = CameraReport::default();
     let mut presence = Presence::new("camera");
-    let storage = storage(&ctx.config);
     'connect: while !ctx.stop.load(Ordering::Relaxed) {
-        let mut source = match open(&ctx.config, ctx.clock) {
+        let mut source = match open(&ctx.source, ctx.clock) {
             Ok(source) => source,
             Err(error) => {
                 ctx.sink.count_errors(1);
@@ -123,7 +115,7 @@ pub fn run(ctx: CameraContext) -> CameraReport {
             match source.next_frame(Duration::from_millis(100)) {
                 Ok(Some(frame)) => {
                     let received_ns = ctx.clock.now_ns();
-                    let item = match encode::encode(frame, "camera_optical", storage) {
+                    let item = match encode::encode(frame, "camera_optical", ctx.storage) {
                         Ok(StoredImage::Raw(image)) => Item::Image(image),
                         Ok(StoredImage::Compressed(image)) => Item::CompressedImage(image),
                         Err(error) => {

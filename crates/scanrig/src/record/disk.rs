@@ -1,8 +1,7 @@
-//! The live status line and the free-disk watch.
+//! The free-disk watch: the recorder stops, with a finished file, before the disk fills.
 
-use std::collections::BTreeMap;
+use std::collections::VecDeque;
 use std::path::Path;
-use std::time::Duration;
 
 /// Free bytes for unprivileged users on the filesystem holding `dir`.
 pub fn free_bytes(dir: &Path) -> Option<u64> {
@@ -10,49 +9,44 @@ pub fn free_bytes(dir: &Path) -> Option<u64> {
     Some(stat.blocks_available().saturating_mul(stat.fragment_size()))
 }
 
-/// One status line: rates per topic over the last interval, drops, errors, bytes written,
-/// free disk and the time left at the current write rate.
-pub fn line(
-    elapsed: Duration,
-    rates: &BTreeMap<String, f64>,
-    drops: u64,
-    errors: u64,
-    bytes_written: u64,
-    write_rate_bytes_per_s: f64,
-    free: Option<u64>,
-) -> String {
-    let topics: Vec<String> = rates
-        .iter()
-        .filter(|(_, hz)| **hz > 0.0)
-        .map(|(topic, hz)| format!("{} {hz:.0}/s", short(topic)))
-        .collect();
-    let left = match free {
-        Some(free) if write_rate_bytes_per_s > 1.0 => {
-            let s = free as f64 / write_rate_bytes_per_s;
-            format!("{} free, {} left", mib(free), clock(s))
+/// Ticks the write rate is averaged over: the writer hands a whole chunk (megabytes) to the
+/// disk within one tick, so one tick's difference says little.
+const RATE_WINDOW_TICKS: usize = 10;
+
+/// Decides, tick by tick, whether the disk still holds what the recording needs to finish:
+/// the reserve, the open chunk (held in memory until it closes) and a second more of data.
+#[derive(Debug)]
+pub struct DiskWatch {
+    reserve_bytes: u64,
+    chunk_bytes: u64,
+    ticks_per_s: u64,
+    /// Bytes written at each of the last ticks, oldest first.
+    written: VecDeque<u64>,
+}
+
+impl DiskWatch {
+    pub fn new(reserve_bytes: u64, chunk_bytes: u64, ticks_per_s: u64) -> Self {
+        Self {
+            reserve_bytes,
+            chunk_bytes,
+            ticks_per_s,
+            written: VecDeque::with_capacity(RATE_WINDOW_TICKS + 1),
         }
-        Some(free) => format!("{} free", mib(free)),
-        None => "free disk unknown".into(),
-    };
-    format!(
-        "{} | {} | {drops} dropped, {errors} errors | {} written | {left}",
-        clock(elapsed.as_secs_f64()),
-        topics.join(" "),
-        mib(bytes_written)
-    )
-}
+    }
 
-fn short(topic: &str) -> &str {
-    topic.trim_start_matches('/')
-}
-
-fn mib(bytes: u64) -> String {
-    format!("{:.1} MiB", bytes as f64 / (1024.0 * 1024.0))
-}
-
-fn clock(seconds: f64) -> String {
-    let s = seconds.max(0.0) as u64;
-    format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
+    /// One tick: `written` bytes so far, `free` bytes on the disk (if known). True when the
+    /// recording must stop now to finish within the reserve.
+    pub fn at_reserve(&mut self, written: u64, free: Option<u64>) -> bool {
+        self.written.push_back(written);
+        if self.written.len() > RATE_WINDOW_TICKS + 1 {
+            self.written.pop_front();
+        }
+        let oldest = self.written.front().copied().unwrap_or(written);
+        let ticks = (self.written.len() as u64 - 1).max(1);
+        let bytes_per_s = written.saturating_sub(oldest) * self.ticks_per_s / ticks;
+        let margin = self.reserve_bytes + self.chunk_bytes + bytes_per_s;
+        free.is_some_and(|f| f <= margin)
+    }
 }
 
 #[cfg(test)]
@@ -60,25 +54,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_line_reads_naturally() {
-        let rates = BTreeMap::from([("/urg/scip".to_string(), 40.0), ("/tf".to_string(), 0.0)]);
-        let text = line(
-            Duration::from_secs(75),
-            &rates,
-            2,
-            1,
-            3 << 20,
-            1024.0 * 1024.0,
-            Some(60 << 20),
-        );
-        assert_eq!(
-            text,
-            "0:01:15 | urg/scip 40/s | 2 dropped, 1 errors | 3.0 MiB written | 60.0 MiB free, 0:01:00 left"
-        );
+    fn free_space_is_readable_here() {
+        assert!(free_bytes(Path::new(".")).is_some_and(|b| b > 0));
     }
 
     #[test]
-    fn free_space_is_readable_here() {
-        assert!(free_bytes(Path::new(".")).is_some_and(|b| b > 0));
+    fn the_watch_keeps_the_reserve_the_chunk_and_a_second_of_data() {
+        let mut watch = DiskWatch::new(100, 50, 10);
+        // 10 bytes a tick at 10 ticks a second: 100 B/s, so the margin is 250 bytes.
+        for tick in 0..=10 {
+            assert!(!watch.at_reserve(tick * 10, Some(251)));
+        }
+        assert!(watch.at_reserve(110, Some(250)));
+        assert!(
+            !watch.at_reserve(120, None),
+            "unknown free space never stops"
+        );
     }
 }

@@ -1,15 +1,19 @@
 //! The recorder: `scanrig record -c rig.toml -o OUT`.
 //!
-//! One thread per device ([`laser`], [`servo`], camera), bounded queues into one writer thread
-//! ([`sink`]), the sweep schedule ([`schedule`]) in the servo thread, and a supervisor loop
-//! here that prints the status line ([`status`]), watches free disk, and stops on Ctrl-C /
-//! SIGTERM, `--duration`, `--sweeps`, or a disk about to fill — always finishing the file.
+//! One thread per device ([`laser`], [`servo`], [`camera`]), bounded queues into one writer
+//! thread ([`sink`]), the sweep schedule ([`schedule`]) in the servo thread, and a supervisor
+//! loop on the caller's thread that reports a [`RecordingStatus`] once a second to the
+//! caller's [`RecordObserver`], watches free disk ([`disk`]), and stops on the caller's stop
+//! flag (Ctrl-C / SIGTERM in the CLI), `--duration`, `--sweeps`, or a disk about to fill —
+//! always finishing the file.
 //!
 //! Every raw byte stream and sample is stamped at arrival on the recording's time base
-//! ([`HostClock`]); the config file goes into the recording as metadata and an attachment.
+//! ([`HostClock`]); the config file ([`config`]) goes into the recording as metadata and an
+//! attachment.
 
 pub mod camera;
 pub mod config;
+pub mod disk;
 pub mod laser;
 #[cfg(feature = "rerun")]
 pub mod live;
@@ -20,13 +24,14 @@ pub mod sink;
 pub mod status;
 
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 pub use config::{ConfigError, RigConfig, ServoConfig};
+pub use status::{RecordObserver, RecordingStatus, StopReason};
 
 use scanrig_core::clock::HostClock;
 use scanrig_core::rig::{Calibration, ScannerMechanics};
@@ -40,8 +45,6 @@ pub struct RecordOptions {
     pub note: Option<String>,
     pub duration: Option<Duration>,
     pub sweeps: Option<u32>,
-    /// Print the live status line on stderr.
-    pub status_line: bool,
     /// Show the recording live in rerun: `spawn`, `HOST:PORT`, or `FILE.rrd`.
     pub live: Option<String>,
     /// Set to stop from outside: the CLI sets it on Ctrl-C and SIGTERM; the demo and tests
@@ -63,7 +66,7 @@ pub struct Gap {
 pub struct RecordingSummary {
     pub parts: Vec<PathBuf>,
     pub duration_s: f64,
-    pub stop_reason: String,
+    pub stop_reason: StopReason,
     /// `topic → (written, dropped)`.
     pub topics: BTreeMap<String, (u64, u64)>,
     pub dropped: u64,
@@ -104,18 +107,18 @@ pub enum RecordError {
     Thread(&'static str, String),
 }
 
-/// Records until a stop condition; see the module docs.
+/// Records until a stop condition, reporting nothing while it runs; see the module docs.
 pub fn record(options: &RecordOptions) -> Result<RecordingSummary, RecordError> {
+    record_with(options, &mut ())
+}
+
+/// Records until a stop condition, reporting its status to `observer`; see the module docs.
+pub fn record_with(
+    options: &RecordOptions,
+    observer: &mut dyn RecordObserver,
+) -> Result<RecordingSummary, RecordError> {
     let (config, config_text) = RigConfig::load(&options.config)?;
-    let mechanics = match &config.calibration {
-        Some(path) => {
-            let path = resolve(&options.config, path);
-            Calibration::load(&path)
-                .map_err(|source| RecordError::Calibration { path, source })?
-                .scanner
-        }
-        None => ScannerMechanics::nominal(),
-    };
+    let mechanics = scanner_mechanics(options, &config)?;
     let schedule = schedule::Schedule::new(&config.sweep, mechanics)?;
     let dir = options
         .output
@@ -127,10 +130,86 @@ pub fn record(options: &RecordOptions) -> Result<RecordingSummary, RecordError> 
     check_disk(&dir, reserve)?;
 
     let clock = HostClock::start();
-    let writer = LogWriter::create(&options.output, writer_options(&config))?;
+    let writer = create_log(options, &config, &config_text, &clock)?;
+    let stop = options.stop.clone().unwrap_or_default();
+    let counters = Arc::new(sink::Counters::default());
+    let camera_storage = config
+        .camera
+        .source
+        .as_ref()
+        .map(|_| config.camera.stored_as());
+    let (handle, lossless, frames) =
+        sink::queues(config.camera.queue_frames, Arc::clone(&counters));
+    let mut live = live_view(options.live.as_deref(), mechanics)?;
+    let writer_thread = {
+        let counters = Arc::clone(&counters);
+        spawn("writer", move || {
+            let result = sink::write_all(
+                writer,
+                camera_storage,
+                lossless,
+                frames,
+                &counters,
+                |item| {
+                    if let Some(view) = live.as_mut() {
+                        view.show(item);
+                    }
+                },
+            );
+            if let Some(view) = live {
+                view.finish();
+            }
+            result
+        })?
+    };
+    let devices = Devices::start(&config, schedule, mechanics, clock, handle, &stop)?;
+
+    let started = Instant::now();
+    let supervisor = Supervisor {
+        options,
+        dir: &dir,
+        reserve_mib: config.output.reserve_mib,
+        stop: &stop,
+        counters: &counters,
+        sweeps_done: &devices.sweeps_done,
+        started,
+    };
+    let stop_reason = supervisor.run(observer);
+    observer.stopping(stop_reason);
+    stop.store(true, Ordering::Relaxed);
+
+    let reports = devices.join()?;
+    let writer = join("writer", writer_thread)??;
+    finish(writer, reports, &counters, started, stop_reason)
+}
+
+/// The scanner model sweep angles are converted with: the config's calibration, or nominal.
+fn scanner_mechanics(
+    options: &RecordOptions,
+    config: &RigConfig,
+) -> Result<ScannerMechanics, RecordError> {
+    match &config.calibration {
+        Some(path) => {
+            let path = resolve(&options.config, path);
+            Ok(Calibration::load(&path)
+                .map_err(|source| RecordError::Calibration { path, source })?
+                .scanner)
+        }
+        None => Ok(ScannerMechanics::nominal()),
+    }
+}
+
+/// Creates the recording with its metadata and the config file attached.
+fn create_log(
+    options: &RecordOptions,
+    config: &RigConfig,
+    config_text: &str,
+    clock: &HostClock,
+) -> Result<LogWriter, RecordError> {
+    let writer = LogWriter::create(&options.output, writer_options(config))?;
     writer.write_metadata(
         metadata::RECORDING,
-        recording_metadata(options, &config_text, &clock),
+        recording_metadata(options, config_text, clock),
     )?;
     let config_name = options
         .config
@@ -142,114 +221,112 @@ pub fn record(options: &RecordOptions) -> Result<RecordingSummary, RecordError> 
         clock.now_ns().max(0) as u64,
         config_text.as_bytes(),
     )?;
+    Ok(writer)
+}
 
-    let stop = options.stop.clone().unwrap_or_default();
-    let counters = Arc::new(sink::Counters::default());
-    let camera_storage = (config.camera.source != "none").then(|| camera::storage(&config.camera));
-    let (handle, lossless, frames) =
-        sink::queues(config.camera.queue_frames, Arc::clone(&counters));
-    let mut live = live_view(options.live.as_deref(), mechanics)?;
-    let writer_thread = {
-        let counters = Arc::clone(&counters);
-        std::thread::Builder::new()
-            .name("writer".into())
-            .spawn(move || {
-                let result = sink::write_all(
-                    writer,
-                    camera_storage,
-                    lossless,
-                    frames,
-                    &counters,
-                    |item| {
-                        if let Some(view) = live.as_mut() {
-                            view.show(item);
-                        }
-                    },
-                );
-                if let Some(view) = live {
-                    view.finish();
-                }
-                result
-            })
-            .map_err(|e| RecordError::Thread("writer", e.to_string()))?
-    };
+/// The device threads, running.
+struct Devices {
+    laser: JoinHandle<laser::LaserReport>,
+    servo: JoinHandle<servo::ServoReport>,
+    camera: Option<JoinHandle<camera::CameraReport>>,
+    sweeps_done: Arc<AtomicU32>,
+}
 
-    let scans = Arc::new(AtomicU64::new(0));
-    let sweeps_started = Arc::new(AtomicU32::new(0));
-    let sweeps_done = Arc::new(AtomicU32::new(0));
-    let laser_ctx = laser::LaserContext {
-        endpoint: config.urg_endpoint(),
-        clock,
-        sink: handle.clone(),
-        stop: Arc::clone(&stop),
-        scans: Arc::clone(&scans),
-        sweeps: Arc::clone(&sweeps_started),
-        burst_samples: config.urg.clock_burst_samples,
-        burst_interval: (config.urg.clock_burst_interval_s > 0.0)
-            .then(|| Duration::from_secs_f64(config.urg.clock_burst_interval_s)),
-    };
-    let servo_ctx = servo::ServoContext {
-        config: config.servo.clone(),
-        schedule,
-        mechanics,
-        clock,
-        sink: handle.clone(),
-        stop: Arc::clone(&stop),
-        scans,
-        sweeps_started,
-        sweeps_done: Arc::clone(&sweeps_done),
-    };
-    let camera_thread = match camera_storage {
-        Some(_) => {
-            let ctx = camera::CameraContext {
-                config: config.camera.clone(),
-                clock,
-                sink: handle.clone(),
-                stop: Arc::clone(&stop),
-            };
-            Some(spawn("camera", move || camera::run(ctx))?)
-        }
-        None => None,
-    };
-    drop(handle); // the writer ends when the last device thread's handle goes
-    let laser_thread = spawn("laser", move || laser::run(laser_ctx))?;
-    let servo_thread = spawn("servo", move || servo::run(servo_ctx))?;
+/// What the device threads did.
+struct DeviceReports {
+    laser: laser::LaserReport,
+    servo: servo::ServoReport,
+    camera: Option<camera::CameraReport>,
+    /// Sweeps completed.
+    sweeps: u32,
+}
 
-    let started = Instant::now();
-    let stop_reason = supervise(
-        options,
-        &config,
-        &dir,
-        reserve,
-        &stop,
-        &counters,
-        &sweeps_done,
-        started,
-    );
-    stop.store(true, Ordering::Relaxed);
+impl Devices {
+    /// Starts a thread per device, each with its own handle on the writer's queues.
+    fn start(
+        config: &RigConfig,
+        schedule: schedule::Schedule,
+        mechanics: ScannerMechanics,
+        clock: HostClock,
+        sink: sink::SinkHandle,
+        stop: &Arc<AtomicBool>,
+    ) -> Result<Self, RecordError> {
+        let scans = Arc::new(AtomicU64::new(0));
+        let sweeps_started = Arc::new(AtomicU32::new(0));
+        let sweeps_done = Arc::new(AtomicU32::new(0));
+        let laser_ctx = laser::LaserContext {
+            endpoint: config.urg.endpoint.clone(),
+            clock,
+            sink: sink.clone(),
+            stop: Arc::clone(stop),
+            scans: Arc::clone(&scans),
+            sweeps: Arc::clone(&sweeps_started),
+            burst_samples: config.urg.clock_burst_samples,
+            burst_interval: (config.urg.clock_burst_interval_s > 0.0)
+                .then(|| Duration::from_secs_f64(config.urg.clock_burst_interval_s)),
+        };
+        let servo_ctx = servo::ServoContext {
+            config: config.servo.clone(),
+            schedule,
+            mechanics,
+            clock,
+            sink: sink.clone(),
+            stop: Arc::clone(stop),
+            scans,
+            sweeps_started,
+            sweeps_done: Arc::clone(&sweeps_done),
+        };
+        let camera = match &config.camera.source {
+            Some(source) => {
+                let ctx = camera::CameraContext {
+                    source: source.clone(),
+                    storage: config.camera.stored_as(),
+                    clock,
+                    sink: sink.clone(),
+                    stop: Arc::clone(stop),
+                };
+                Some(spawn("camera", move || camera::run(ctx))?)
+            }
+            None => None,
+        };
+        drop(sink); // the writer ends when the last device thread's handle goes
+        Ok(Self {
+            laser: spawn("laser", move || laser::run(laser_ctx))?,
+            servo: spawn("servo", move || servo::run(servo_ctx))?,
+            camera,
+            sweeps_done,
+        })
+    }
 
-    let laser = laser_thread
-        .join()
-        .map_err(|_| RecordError::Thread("laser", "panicked".into()))?;
-    let servo = servo_thread
-        .join()
-        .map_err(|_| RecordError::Thread("servo", "panicked".into()))?;
-    let camera_report = match camera_thread {
-        Some(thread) => Some(
-            thread
-                .join()
-                .map_err(|_| RecordError::Thread("camera", "panicked".into()))?,
-        ),
-        None => None,
-    };
-    let writer = writer_thread
-        .join()
-        .map_err(|_| RecordError::Thread("writer", "panicked".into()))??;
+    /// Waits for every device thread (they stop when the stop flag is set).
+    fn join(self) -> Result<DeviceReports, RecordError> {
+        Ok(DeviceReports {
+            laser: join("laser", self.laser)?,
+            servo: join("servo", self.servo)?,
+            camera: self.camera.map(|t| join("camera", t)).transpose()?,
+            sweeps: self.sweeps_done.load(Ordering::Relaxed),
+        })
+    }
+}
 
+/// Writes the drops and gaps into the recording, closes it, and sums up.
+fn finish(
+    writer: LogWriter,
+    reports: DeviceReports,
+    counters: &sink::Counters,
+    started: Instant,
+    stop_reason: StopReason,
+) -> Result<RecordingSummary, RecordError> {
+    let DeviceReports {
+        laser,
+        servo,
+        camera,
+        sweeps,
+    } = reports;
     let mut gaps = laser.gaps;
     gaps.extend(servo.gaps);
-    let camera_frames = camera_report.as_ref().map_or(0, |c| c.frames);
-    gaps.extend(camera_report.into_iter().flat_map(|c| c.gaps));
+    let camera_frames = camera.as_ref().map_or(0, |c| c.frames);
+    gaps.extend(camera.into_iter().flat_map(|c| c.gaps));
     let drops = counters.drops();
     writer.write_metadata(
         metadata::DROPS,
@@ -269,7 +346,7 @@ pub fn record(options: &RecordOptions) -> Result<RecordingSummary, RecordError> 
                 )
             })
             .collect();
-        writer.write_metadata("scanrig.gaps", entries)?;
+        writer.write_metadata(metadata::GAPS, entries)?;
     }
     let parts = writer.finish()?;
     Ok(RecordingSummary {
@@ -283,98 +360,71 @@ pub fn record(options: &RecordOptions) -> Result<RecordingSummary, RecordError> 
         scan_period_s: laser.period_s,
         servo_polls: servo.polls,
         camera_frames,
-        sweeps: sweeps_done.load(Ordering::Relaxed),
+        sweeps,
     })
 }
 
-/// Waits for a stop condition, printing the status line; returns why it stopped.
-#[allow(clippy::too_many_arguments)]
-fn supervise(
-    options: &RecordOptions,
-    config: &RigConfig,
-    dir: &Path,
-    reserve: u64,
-    stop: &AtomicBool,
-    counters: &sink::Counters,
-    sweeps_done: &AtomicU32,
+/// Supervisor ticks per second: free disk is checked every tick (at camera rates a second
+/// is megabytes), the stop conditions too; the status goes out every second.
+const TICKS_PER_S: u64 = 10;
+
+/// What the supervisor loop watches.
+struct Supervisor<'a> {
+    options: &'a RecordOptions,
+    dir: &'a Path,
+    reserve_mib: u64,
+    stop: &'a AtomicBool,
+    counters: &'a sink::Counters,
+    sweeps_done: &'a AtomicU32,
     started: Instant,
-) -> String {
-    let tty = std::io::stderr().is_terminal();
-    let mut last = (Instant::now(), counters.snapshot(), 0u64);
-    let mut tick = 0u64;
-    // Bytes written at each of the last ten ticks: the rate is taken over a second, since
-    // the writer hands a whole chunk (megabytes) to the disk within one tick.
-    let mut written_history: std::collections::VecDeque<u64> = std::collections::VecDeque::new();
-    loop {
-        std::thread::sleep(Duration::from_millis(100));
-        if stop.load(Ordering::Relaxed) {
-            return "stopped (signal or request)".into();
-        }
-        if options.duration.is_some_and(|d| started.elapsed() >= d) {
-            return "duration reached".into();
-        }
-        if options
-            .sweeps
-            .is_some_and(|n| sweeps_done.load(Ordering::Relaxed) >= n)
-        {
-            return "sweeps done".into();
-        }
-        tick += 1;
-        // Free disk every tick: at camera rates a second is megabytes. Stop while the reserve,
-        // the open chunk (held in memory until it closes) and a second of data still fit.
-        let free = status::free_bytes(dir);
-        let written = counters.bytes_written.load(Ordering::Relaxed);
-        written_history.push_back(written);
-        if written_history.len() > 11 {
-            written_history.pop_front();
-        }
-        let oldest = written_history.front().copied().unwrap_or(written);
-        let ticks = (written_history.len() - 1).max(1) as u64;
-        let rate = written.saturating_sub(oldest) * 10 / ticks;
-        let margin = reserve + WriterOptions::default().chunk_size + rate;
-        if free.is_some_and(|f| f <= margin) {
-            eprintln!(
-                "\nscanrig record: free disk at the reserve ({} MiB): stopping and finishing the file",
-                config.output.reserve_mib
-            );
-            return "disk full (reserve reached)".into();
-        }
-        if !tick.is_multiple_of(10) {
-            continue;
-        }
-        if options.status_line {
-            let now = (
-                Instant::now(),
-                counters.snapshot(),
-                counters.bytes_written.load(Ordering::Relaxed),
-            );
-            let dt = now.0.duration_since(last.0).as_secs_f64().max(1e-3);
-            let rates = now
-                .1
-                .iter()
-                .map(|(t, (n, _))| {
-                    (
-                        t.clone(),
-                        n.saturating_sub(last.1.get(t).map_or(0, |p| p.0)) as f64 / dt,
-                    )
-                })
-                .collect();
-            let dropped = now.1.values().map(|(_, d)| d).sum();
-            let line = status::line(
-                started.elapsed(),
-                &rates,
-                dropped,
-                counters.errors.load(Ordering::Relaxed),
-                now.2,
-                now.2.saturating_sub(last.2) as f64 / dt,
-                free,
-            );
-            if tty {
-                eprint!("\r{line}\x1b[K");
-            } else if tick.is_multiple_of(50) {
-                eprintln!("{line}");
+}
+
+impl Supervisor<'_> {
+    /// Waits for a stop condition, reporting the status each second; returns why it stopped.
+    fn run(&self, observer: &mut dyn RecordObserver) -> StopReason {
+        let mut disk = disk::DiskWatch::new(
+            self.reserve_mib << 20,
+            WriterOptions::default().chunk_size,
+            TICKS_PER_S,
+        );
+        let mut meter = status::StatusMeter::new(self.counters);
+        let mut tick = 0u64;
+        loop {
+            tick += 1;
+            std::thread::sleep(Duration::from_millis(1000 / TICKS_PER_S));
+            if let Some(reason) = self.stop_condition() {
+                return reason;
             }
-            last = now;
+            let free = disk::free_bytes(self.dir);
+            let written = self.counters.bytes_written.load(Ordering::Relaxed);
+            if disk.at_reserve(written, free) {
+                return StopReason::DiskReserve {
+                    reserve_mib: self.reserve_mib,
+                };
+            }
+            if tick.is_multiple_of(TICKS_PER_S) {
+                observer.status(&meter.sample(self.started.elapsed(), self.counters, free));
+            }
+        }
+    }
+
+    fn stop_condition(&self) -> Option<StopReason> {
+        if self.stop.load(Ordering::Relaxed) {
+            Some(StopReason::Requested)
+        } else if self
+            .options
+            .duration
+            .is_some_and(|d| self.started.elapsed() >= d)
+        {
+            Some(StopReason::DurationReached)
+        } else if self
+            .options
+            .sweeps
+            .is_some_and(|n| self.sweeps_done.load(Ordering::Relaxed) >= n)
+        {
+            Some(StopReason::SweepsDone)
+        } else {
+            None
         }
     }
 }
@@ -426,15 +476,21 @@ impl NoLiveView {
 fn spawn<T: Send + 'static>(
     name: &'static str,
     f: impl FnOnce() -> T + Send + 'static,
-) -> Result<std::thread::JoinHandle<T>, RecordError> {
+) -> Result<JoinHandle<T>, RecordError> {
     std::thread::Builder::new()
         .name(name.into())
         .spawn(f)
         .map_err(|e| RecordError::Thread(name, e.to_string()))
 }
 
+fn join<T>(name: &'static str, thread: JoinHandle<T>) -> Result<T, RecordError> {
+    thread
+        .join()
+        .map_err(|_| RecordError::Thread(name, "panicked".into()))
+}
+
 fn check_disk(dir: &Path, reserve: u64) -> Result<(), RecordError> {
-    match status::free_bytes(dir) {
+    match disk::free_bytes(dir) {
         Some(free) if free <= reserve.saturating_mul(2) => Err(RecordError::DiskFull {
             dir: dir.to_path_buf(),
             free_mib: free >> 20,
@@ -453,7 +509,7 @@ fn writer_options(config: &RigConfig) -> WriterOptions {
         });
     WriterOptions {
         rotation,
-        zstd_level: (config.output.compression == "zstd").then_some(config.output.zstd_level),
+        zstd_level: config.output.zstd_level(),
         ..WriterOptions::default()
     }
 }

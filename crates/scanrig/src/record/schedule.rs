@@ -8,7 +8,7 @@
 //! * Step-and-scan: move to each angle at full speed, wait for the controller to stop plus a
 //!   settling time, take N scans, move on; the list reverses at each end.
 
-use super::config::SweepConfig;
+use super::config::{SweepConfig, SweepMode};
 use scanrig_core::rig::ScannerMechanics;
 
 /// Something for the servo thread to do.
@@ -71,7 +71,7 @@ enum State {
 /// See the module docs.
 #[derive(Debug, Clone)]
 pub struct Schedule {
-    nodding: bool,
+    mode: SweepMode,
     /// Nodding: [start, end]; step: every step's pulse from start to end.
     targets: Vec<u16>,
     mechanics: ScannerMechanics,
@@ -97,18 +97,18 @@ impl Schedule {
                 .filter(|&q| (2000..=12000).contains(&q))
                 .ok_or_else(|| ScheduleError(format!("{deg}° is outside the servo's pulse range")))
         };
-        let nodding = config.mode == "nodding";
-        let targets = if nodding {
-            vec![pulse(config.start_deg)?, pulse(config.end_deg)?]
-        } else {
-            let steps =
-                ((config.end_deg - config.start_deg).abs() / config.step_deg).floor() as usize;
-            let sign = (config.end_deg - config.start_deg).signum();
-            let mut targets: Vec<u16> = (0..=steps)
-                .map(|i| pulse(config.start_deg + sign * config.step_deg * i as f64))
-                .collect::<Result<_, _>>()?;
-            targets.dedup();
-            targets
+        let targets = match config.mode {
+            SweepMode::Nodding => vec![pulse(config.start_deg)?, pulse(config.end_deg)?],
+            SweepMode::Step => {
+                let steps =
+                    ((config.end_deg - config.start_deg).abs() / config.step_deg).floor() as usize;
+                let sign = (config.end_deg - config.start_deg).signum();
+                let mut targets: Vec<u16> = (0..=steps)
+                    .map(|i| pulse(config.start_deg + sign * config.step_deg * i as f64))
+                    .collect::<Result<_, _>>()?;
+                targets.dedup();
+                targets
+            }
         };
         if targets.len() < 2 || targets.first() == targets.last() {
             return Err(ScheduleError("the two angles map to the same pulse".into()));
@@ -117,7 +117,7 @@ impl Schedule {
         let units =
             config.speed_deg_per_s.to_radians() / mechanics.servo_gain_rad_per_us.abs() * 0.04;
         Ok(Self {
-            nodding,
+            mode: config.mode,
             targets,
             mechanics,
             speed: units.round().clamp(1.0, 10_000.0) as u16,
@@ -134,8 +134,8 @@ impl Schedule {
         self.speed
     }
 
-    pub fn is_step_mode(&self) -> bool {
-        !self.nodding
+    pub fn mode(&self) -> SweepMode {
+        self.mode
     }
 
     /// The tilt rate the nodding speed limit gives, rad/s (the limit's unit is coarse).
@@ -145,10 +145,9 @@ impl Schedule {
 
     /// Step mode: scans at each step; 0 when nodding.
     pub fn scans_per_step(&self) -> u32 {
-        if self.nodding {
-            0
-        } else {
-            u32::try_from(self.scans_per_step).unwrap_or(u32::MAX)
+        match self.mode {
+            SweepMode::Nodding => 0,
+            SweepMode::Step => u32::try_from(self.scans_per_step).unwrap_or(u32::MAX),
         }
     }
 
@@ -209,18 +208,21 @@ impl Schedule {
 
     fn begin_sweep(&mut self, actions: &mut Vec<Action>, seen: Observation) {
         actions.push(Action::SweepStart(self.bounds()));
-        if self.nodding {
-            let to = if self.reversed { 0 } else { 1 };
-            actions.push(Action::SetSpeed(self.speed));
-            actions.push(self.target(self.targets[to]));
-            self.state = State::Nod { to };
-        } else {
-            // The sweep starts where the last one ended: scan there first.
-            actions.push(Action::SetSpeed(0));
-            self.state = State::Settle {
-                step: 0,
-                until_ns: seen.now_ns + self.settle_ns,
-            };
+        match self.mode {
+            SweepMode::Nodding => {
+                let to = if self.reversed { 0 } else { 1 };
+                actions.push(Action::SetSpeed(self.speed));
+                actions.push(self.target(self.targets[to]));
+                self.state = State::Nod { to };
+            }
+            SweepMode::Step => {
+                // The sweep starts where the last one ended: scan there first.
+                actions.push(Action::SetSpeed(0));
+                self.state = State::Settle {
+                    step: 0,
+                    until_ns: seen.now_ns + self.settle_ns,
+                };
+            }
         }
     }
 
@@ -324,7 +326,7 @@ mod tests {
     #[test]
     fn step_mode_scans_at_every_step() {
         let config = SweepConfig {
-            mode: "step".into(),
+            mode: SweepMode::Step,
             start_deg: -4.0,
             end_deg: 4.0,
             step_deg: 2.0,

@@ -6,6 +6,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use super::config::SweepMode;
 use super::presence::Presence;
 use super::schedule::{Action, Observation, Schedule, SweepBounds};
 use super::sink::{Item, SinkHandle};
@@ -14,7 +15,7 @@ use crate::export::tf::rig_to_laser;
 use scanrig_core::clock::HostClock;
 use scanrig_core::rig::ScannerMechanics;
 use scanrig_devices::servo::device::{DeviceConfig, DeviceError, MaestroDevice, open_serial};
-use scanrig_devices::servo::maestro::{DeviceNumber, Encoder, Framing};
+use scanrig_devices::servo::maestro::Encoder;
 use scanrig_log::msg::builtin_interfaces::Time;
 use scanrig_log::msg::scanrig_msgs::{ServoCommand, ServoState, SweepEvent};
 use scanrig_log::msg::sensor_msgs::JointState;
@@ -71,16 +72,9 @@ pub fn run(mut ctx: ServoContext) -> ServoReport {
 
 fn open(ctx: &ServoContext) -> Result<Device, DeviceError> {
     let port = open_serial(&ctx.config.port, ctx.config.baud)?;
-    let framing = match ctx.config.protocol.as_str() {
-        "pololu" => Framing::Pololu {
-            device_number: DeviceNumber::new(ctx.config.device_number)
-                .unwrap_or(DeviceNumber::DEFAULT),
-        },
-        _ => Framing::Compact,
-    };
     let config = DeviceConfig {
         encoder: Encoder {
-            framing,
+            framing: ctx.config.framing(),
             crc_enabled: ctx.config.crc,
         },
         ..DeviceConfig::default()
@@ -209,23 +203,21 @@ fn command(ctx: &ServoContext, time_ns: i64, kind: u8, value: u16, angle_rad: f6
 
 fn sweep_event(ctx: &ServoContext, event: u8, bounds: SweepBounds) {
     let now = ctx.clock.now_ns();
-    let step = ctx.schedule.is_step_mode();
+    let (mode, angular_speed_rad_per_s) = match ctx.schedule.mode() {
+        SweepMode::Nodding => (
+            SweepEvent::MODE_NODDING,
+            ctx.schedule.nodding_rate_rad_per_s(),
+        ),
+        SweepMode::Step => (SweepEvent::MODE_STEP, 0.0),
+    };
     let msg = SweepEvent {
         header: Header::new(now, "rig"),
         event,
-        mode: if step {
-            SweepEvent::MODE_STEP
-        } else {
-            SweepEvent::MODE_NODDING
-        },
+        mode,
         sweep_index: bounds.index,
         start_angle_rad: bounds.start_angle_rad,
         end_angle_rad: bounds.end_angle_rad,
-        angular_speed_rad_per_s: if step {
-            0.0
-        } else {
-            ctx.schedule.nodding_rate_rad_per_s()
-        },
+        angular_speed_rad_per_s,
         scans_per_step: ctx.schedule.scans_per_step(),
     };
     ctx.sink.send(now, Item::Sweep(msg));

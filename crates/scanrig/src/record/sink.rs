@@ -62,7 +62,7 @@ pub struct Stamped {
     pub item: Item,
 }
 
-/// Counters shared with the status line.
+/// Running counts, read for the status and the summary.
 #[derive(Debug, Default)]
 pub struct Counters {
     pub bytes_written: AtomicU64,
