@@ -118,6 +118,35 @@ fn is_scan(frame: &ScipFrame) -> bool {
     frame.data.starts_with(b"MD") && frame.data.windows(4).any(|w| w == b"\n99b")
 }
 
+/// A typo in a choice stops `scanrig record` before it touches a device or the output, and
+/// says where the typo is and what would have been accepted.
+#[test]
+fn an_unknown_choice_in_the_config_is_refused_with_its_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = edited_config(dir.path(), |c| {
+        c.replace("storage = \"png\"", "storage = \"gif\"")
+    });
+    let text = std::fs::read_to_string(&config).unwrap();
+    let line = 1 + text
+        .lines()
+        .position(|l| l.starts_with("storage = "))
+        .unwrap();
+    let out = dir.path().join("never.mcap");
+    let result = Command::new(BIN)
+        .args(["record", "-c", config.to_str().unwrap()])
+        .args(["-o", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert!(!result.status.success(), "{stderr}");
+    let expected = format!(
+        "{}: line {line}: camera.storage: unknown variant `gif`, expected one of `raw`, `png`, `jpeg`",
+        config.display()
+    );
+    assert!(stderr.contains(&expected), "{stderr}");
+    assert!(!out.exists());
+}
+
 #[test]
 fn a_minute_on_the_virtual_rig_matches_what_the_emulators_sent() {
     let dir = tempfile::tempdir().unwrap();

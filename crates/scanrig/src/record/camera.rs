@@ -84,8 +84,18 @@ pub fn open(
     }
 }
 
-/// A source this build was compiled without.
-#[cfg(any(not(feature = "gstreamer"), not(feature = "v4l2")))]
+/// Refuses a source this build was compiled without, so the recording does not start
+/// without its camera.
+pub fn check_built(source: &CameraSourceConfig) -> Result<(), CameraError> {
+    match source {
+        CameraSourceConfig::V4l2(_) if !cfg!(feature = "v4l2") => Err(not_built("v4l2")),
+        CameraSourceConfig::Gstreamer(_) if !cfg!(feature = "gstreamer") => {
+            Err(not_built("gstreamer"))
+        }
+        _ => Ok(()),
+    }
+}
+
 fn not_built(feature: &str) -> CameraError {
     CameraError::Config {
         camera: feature.into(),

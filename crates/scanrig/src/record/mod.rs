@@ -101,6 +101,8 @@ pub enum RecordError {
         free_mib: u64,
         reserve_mib: u64,
     },
+    #[error("camera: {0}")]
+    Camera(#[from] scanrig_devices::camera::CameraError),
     #[error("live view: {0}")]
     Live(String),
     #[error("{0} thread failed: {1}")]
@@ -120,6 +122,9 @@ pub fn record_with(
     let (config, config_text) = RigConfig::load(&options.config)?;
     let mechanics = scanner_mechanics(options, &config)?;
     let schedule = schedule::Schedule::new(&config.sweep, mechanics)?;
+    if let Some(source) = &config.camera.source {
+        camera::check_built(source)?;
+    }
     let dir = options
         .output
         .parent()
