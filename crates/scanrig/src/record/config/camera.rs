@@ -14,6 +14,7 @@ use scanrig_devices::camera::encode::Storage;
 pub struct CameraConfig {
     /// `None`: no camera (`source = "none"`, or no `[camera]` table).
     pub source: Option<CameraSourceConfig>,
+    /// Required with a camera; `raw` (unused) without one.
     pub storage: FrameStorage,
     /// 1 to 100 (libjpeg's scale), for `storage = "jpeg"`.
     pub jpeg_quality: u8,
@@ -109,8 +110,9 @@ enum SourceName {
 #[derive(Deserialize)]
 struct CameraTable {
     source: SourceName,
+    /// Required with a camera: raw frames fill a disk fast, so the choice is the user's.
     #[serde(default)]
-    storage: FrameStorage,
+    storage: Option<FrameStorage>,
     #[serde(default = "default_jpeg_quality")]
     jpeg_quality: u8,
     #[serde(default = "default_queue")]
@@ -146,9 +148,14 @@ impl TryFrom<CameraTable> for CameraConfig {
                 GstreamerSource::deserialize(fields).map_err(in_source("gstreamer"))?,
             )),
         };
+        let storage = match (&source, table.storage) {
+            (_, Some(storage)) => storage,
+            (None, None) => FrameStorage::default(),
+            (Some(_), None) => return Err("missing field `storage`".into()),
+        };
         Ok(Self {
             source,
-            storage: table.storage,
+            storage,
             jpeg_quality: table.jpeg_quality,
             queue_frames: table.queue_frames,
         })

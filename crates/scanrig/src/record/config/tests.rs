@@ -98,7 +98,9 @@ fn each_choice_is_read_into_its_variant() {
     );
     assert_eq!(config.camera.stored_as(), Storage::Jpeg { quality: 75 });
     assert_eq!(config.output.zstd_level(), None);
-    let folder = format!("{BASE}[camera]\nsource = \"folder\"\npath = \"stills\"\nrate_hz = 2\n");
+    let folder = format!(
+        "{BASE}[camera]\nsource = \"folder\"\npath = \"stills\"\nrate_hz = 2\nstorage = \"raw\"\n"
+    );
     assert_eq!(
         RigConfig::parse(&folder).unwrap().camera.source,
         Some(CameraSourceConfig::Folder(FolderSource {
@@ -106,8 +108,14 @@ fn each_choice_is_read_into_its_variant() {
             rate_hz: 2.0,
         }))
     );
+    let none = format!("{BASE}[camera]\nsource = \"none\"\n");
+    assert_eq!(
+        RigConfig::parse(&none).unwrap().camera,
+        CameraConfig::default()
+    );
     let gst = format!(
-        "{BASE}[camera]\nsource = \"gstreamer\"\npipeline = \"videotestsrc ! appsink name=sink\"\n"
+        "{BASE}[camera]\nsource = \"gstreamer\"\nstorage = \"png\"\n\
+         pipeline = \"videotestsrc ! appsink name=sink\"\n"
     );
     assert!(matches!(
         RigConfig::parse(&gst).unwrap().camera.source,
@@ -163,7 +171,9 @@ fn an_unknown_choice_names_the_file_the_line_and_the_accepted_values() {
 
 #[test]
 fn a_field_the_source_does_not_take_is_refused_at_the_camera_table() {
-    let text = format!("{BASE}[camera]\nsource = \"socket\"\npath = \"s\"\nwidth = 640\n");
+    let text = format!(
+        "{BASE}[camera]\nsource = \"socket\"\npath = \"s\"\nwidth = 640\nstorage = \"raw\"\n"
+    );
     let error = RigConfig::parse(&text).unwrap_err().to_string();
     assert_eq!(
         error,
@@ -209,11 +219,15 @@ fn bad_fields_are_named() {
         ),
         (BASE.replace("[servo]", "[servo]\nbogus = 1"), "bogus"),
         (
-            format!("{BASE}[camera]\nsource = \"socket\"\npath = \"s\"\njpeg_quality = 0\n"),
+            format!(
+                "{BASE}[camera]\nsource = \"socket\"\npath = \"s\"\nstorage = \"jpeg\"\njpeg_quality = 0\n"
+            ),
             "camera.jpeg_quality: must be 1 to 100",
         ),
         (
-            format!("{BASE}[camera]\nsource = \"folder\"\npath = \"s\"\nrate_hz = 0\n"),
+            format!(
+                "{BASE}[camera]\nsource = \"folder\"\npath = \"s\"\nrate_hz = 0\nstorage = \"png\"\n"
+            ),
             "camera.rate_hz: must be positive",
         ),
         (
@@ -221,6 +235,10 @@ fn bad_fields_are_named() {
             "output.zstd_level",
         ),
         (format!("{BASE}[urg]\n"), "line 5: duplicate key"),
+        (
+            format!("{BASE}[camera]\nsource = \"socket\"\npath = \"s\"\n"),
+            "line 5: camera.storage: missing field",
+        ),
     ];
     for (text, expected) in cases {
         let err = RigConfig::parse(&text).unwrap_err().to_string();
