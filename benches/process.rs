@@ -29,7 +29,7 @@ fn process_once(raw: &std::path::Path, calibration: &std::path::Path) -> Process
         calibration.to_path_buf(),
         out.path().join("out"),
     );
-    process(&options).expect("processes")
+    process(&options, &scanrig::jobs::Quiet).expect("processes")
 }
 
 fn bench(c: &mut Criterion) {

@@ -16,8 +16,8 @@ const SWEEP_DEG: [f64; 2] = [-30.0, 30.0];
 const RATE_DEG_PER_S: f64 = 30.0;
 const PERIOD_S: f64 = 0.025;
 
-/// What the snapshot wrote.
-#[derive(Debug)]
+/// What the snapshot wrote: `sim snapshot`'s `--json` object.
+#[derive(Debug, serde::Serialize)]
 pub struct Snapshot {
     pub frame: PathBuf,
     pub sweep: PathBuf,

@@ -46,7 +46,20 @@ fn summary(python: &Path, dir: &Path) -> Value {
     serde_json::from_str(&out).expect("check_processed.py prints JSON")
 }
 
-/// `scanrig process RAW -c CALIBRATION -o OUT_DIR --json`, which must succeed: its report.
+/// Asserts that `json`'s keys are exactly `expected`.
+fn assert_keys(json: &Value, expected: &[&str]) {
+    let keys: std::collections::BTreeSet<&str> = json
+        .as_object()
+        .unwrap_or_else(|| panic!("not an object: {json}"))
+        .keys()
+        .map(String::as_str)
+        .collect();
+    let expected: std::collections::BTreeSet<&str> = expected.iter().copied().collect();
+    assert_eq!(keys, expected, "{json}");
+}
+
+/// `scanrig process RAW -c CALIBRATION -o OUT_DIR --json`, which must succeed: its report,
+/// with the keys of `ProcessReport`.
 fn process_json(raw: &Path, calibration: &Path, out_dir: &Path) -> Value {
     let out = scanrig(&[
         "process",
@@ -57,7 +70,26 @@ fn process_json(raw: &Path, calibration: &Path, out_dir: &Path) -> Value {
         out_dir.to_str().unwrap(),
         "--json",
     ]);
-    json_of(&out)
+    let json = json_of(&out);
+    assert_keys(
+        &json,
+        &[
+            "outputs",
+            "sweeps",
+            "points",
+            "colour",
+            "counts",
+            "frames_used",
+            "period_s",
+            "clock",
+            "projection",
+            "calibration_sha256",
+            "first_scan_ns",
+            "input_bytes",
+            "elapsed_s",
+        ],
+    );
+    json
 }
 
 /// Every message of `topic` in `path`.
@@ -402,10 +434,32 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         ];
         args.extend_from_slice(extra);
         let json = json_of(&scanrig(&args));
+        assert_keys(
+            &json,
+            &[
+                "model",
+                "method",
+                "rotation_xyzw",
+                "translation_m",
+                "rotation_std_dev_deg",
+                "translation_std_dev_m",
+                "std_dev",
+                "rms_m",
+                "mean_m",
+                "max_m",
+                "poses",
+                "points_per_pose",
+                "board_sides",
+                "intrinsics",
+                "frames_looked",
+                "frames_with_board",
+                "time_offset",
+            ],
+        );
         // The time offset from the board carried to and fro after the still poses: within
         // three of its σ of the truth (σ ≈ 0.4 ms in release builds, up to the 2 ms above
-        // which it is refused where a loaded debug build renders the glide sparsely: seen
-        // 9.25 ± 1.78 ms for 12), or, where the machine could not render the gliding board
+        // which it is refused where a loaded debug build renders the glide sparsely), or,
+        // where the machine could not render the gliding board
         // at a usable rate, refused with the reason and the file's offset kept (the frames
         // too sparse to follow the glide, or too few of them to show the offset) — never
         // estimated wrong.
@@ -414,7 +468,19 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
         let written = Calibration::load(&out_path).expect("written");
         let table = &written.estimation[&Section::CameraFromRig].std_dev;
         if offset["estimated"] == true {
-            let sigma_s = offset["std_dev_s"].as_f64().expect("a σ");
+            assert_keys(
+                offset,
+                &[
+                    "estimated",
+                    "time_offset_s",
+                    "correction_s",
+                    "time_offset_std_dev_s",
+                    "returns",
+                    "frame_intervals",
+                    "note",
+                ],
+            );
+            let sigma_s = offset["time_offset_std_dev_s"].as_f64().expect("a σ");
             assert!(sigma_s <= 0.002, "{json}");
             assert!(
                 (offset_s - truth.camera.time_offset_s).abs() < 3.0 * sigma_s,
@@ -423,10 +489,11 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
             // Its σ is in the file's estimation table, as in the JSON.
             assert_eq!(
                 table.get("time_offset_s").copied(),
-                offset["std_dev_s"].as_f64(),
+                offset["time_offset_std_dev_s"].as_f64(),
                 "{table:?}"
             );
         } else {
+            assert_keys(offset, &["estimated", "time_offset_s", "note"]);
             let note = offset["note"].as_str().unwrap_or_default();
             assert!(
                 note.contains("does not show")
@@ -599,7 +666,8 @@ fn a_time_range_keeps_only_the_sweeps_that_start_inside_it() {
     );
     options.start_s = Some(1.0);
     options.end_s = Some(5.0);
-    let report = scanrig::jobs::process::process(&options).expect("processes");
+    let report =
+        scanrig::jobs::process::process(&options, &scanrig::jobs::Quiet).expect("processes");
     let all = demo.report.processing.sweeps;
     assert!(
         report.sweeps >= 1 && report.sweeps < all,
@@ -619,4 +687,51 @@ fn a_time_range_keeps_only_the_sweeps_that_start_inside_it() {
         let s = (t - first_scan_ns) as f64 * 1e-9;
         assert!((1.0..5.0).contains(&s), "a sweep starting at {s} s");
     }
+}
+
+/// `calibrate scanner --json` on the demo's two nodding sessions of a room's corner: the keys
+/// of its report.
+#[test]
+fn the_scanner_calibration_reports_its_keys() {
+    let demo = demo();
+    let work = tempfile::tempdir().expect("temp dir");
+    let out_path = work.path().join("scanner.toml");
+    let sessions = ["scanner_30dps.mcap", "scanner_60dps.mcap"].map(|s| demo.dir.join(s));
+    let json = json_of(&scanrig(&[
+        "calibrate",
+        "scanner",
+        "--floor-level",
+        "--walls-plumb",
+        "--mcap",
+        sessions[0].to_str().unwrap(),
+        sessions[1].to_str().unwrap(),
+        "-o",
+        out_path.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_keys(
+        &json,
+        &[
+            "dx_m",
+            "dz_m",
+            "servo_zero_rad",
+            "servo_gain_rad_per_us",
+            "servo_lag_s",
+            "servo_deadband_us",
+            "rms_m",
+            "mean_m",
+            "max_m",
+            "inlier_rms_m",
+            "std_dev",
+            "estimated",
+            "warnings",
+            "planes",
+            "speeds_deg_per_s",
+            "sweeps",
+            "beams",
+            "output",
+        ],
+    );
+    let written = Calibration::load(&out_path).expect("written");
+    assert_eq!(json["dx_m"].as_f64(), Some(written.scanner.dx_m));
 }

@@ -49,29 +49,27 @@ pub fn run() -> anyhow::Result<ExitCode> {
     );
     println!(
         "  intrinsics from {} board views: reprojection RMS {:.3} px; fx {:+.3} %, fy {:+.3} %, cx {:+.2} px, cy {:+.2} px off the truth",
-        intrinsics.used_views().count(),
-        intrinsics.rms_px,
-        e.fx_percent,
-        e.fy_percent,
-        e.cx_px,
-        e.cy_px
+        intrinsics.views_used, intrinsics.rms_px, e.fx_percent, e.fy_percent, e.cx_px, e.cy_px
     );
     println!(
         "  camera-from-rig from {} still board poses seen by both sensors: point-to-plane RMS {:.1} mm; {:.3}° and {:.1} mm off the truth",
         extrinsics.poses.len(),
-        scanrig_calib::residual_stats(&extrinsics.fit.residuals_m, "m").rms * 1e3,
+        extrinsics.rms_m * 1e3,
         e.rotation_deg,
         e.translation_mm
     );
-    match &extrinsics.time_offset {
-        Some(Ok(t)) => println!(
+    let offset = &extrinsics.time_offset;
+    match (offset.time_offset_std_dev_s, &offset.not_estimated_because) {
+        (Some(std_dev_s), _) => println!(
             "  camera-laser time offset from the board carried to and fro: {:.2} ± {:.2} ms, {:+.2} ms off the truth",
-            report.calibrated.calibration.camera.time_offset_s * 1e3,
-            t.std_dev_s * 1e3,
+            offset.time_offset_s * 1e3,
+            std_dev_s * 1e3,
             e.time_offset_ms
         ),
-        Some(Err(why)) => println!("  camera-laser time offset not estimated: {why}"),
-        None => println!("  camera-laser time offset not estimated: the board never moved"),
+        (None, why) => println!(
+            "  camera-laser time offset not estimated: {}",
+            why.as_deref().unwrap_or("no reason given")
+        ),
     }
     let scanner = &report.calibrated.scanner;
     println!(

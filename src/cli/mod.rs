@@ -10,6 +10,7 @@ mod calibrate;
 mod demo;
 mod info;
 mod process;
+mod progress;
 mod record;
 mod recover;
 mod sim;

@@ -5,6 +5,10 @@ use std::process::ExitCode;
 use scanrig::jobs::process::{ProcessOptions, ProcessReport, process};
 
 use super::args::ProcessArgs;
+use super::progress::StderrProgress;
+
+/// The bar `process` draws on a terminal while it writes the sweeps.
+const BAR: &str = "{spinner} processing [{bar:30}] {pos}/{len} sweeps, {per_sec}, {eta} left";
 
 pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
     let mut options = ProcessOptions::new(
@@ -16,9 +20,13 @@ pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
     options.end_s = args.end;
     options.pcd = args.pcd;
     options.depth_png = args.depth_png;
-    options.progress = !args.json;
     set_live(&mut options, args)?;
-    let report = process(&options)?;
+    let progress = if args.json {
+        StderrProgress::lines()
+    } else {
+        StderrProgress::with_bar(BAR)
+    };
+    let report = process(&options, &progress)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -7,11 +7,46 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use anyhow::Context;
+use serde::Serialize;
 
 use scanrig_sim::pty::runtime_dir;
 use scanrig_sim::scene::Scene;
 use scanrig_sim::urg::serve::{DEFAULT_TCP_PORT, Endpoint, HostClock, serve_pty, serve_tcp};
 use scanrig_sim::urg::{EmulatorConfig, Model, UrgEmulator};
+
+/// `sim urg --json`: where the emulator listens (`path` or `tcp`).
+#[derive(Serialize)]
+struct UrgEmulatorStarted {
+    device: &'static str,
+    model: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    path: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tcp: Option<String>,
+}
+
+/// `sim maestro --json`: where the emulator listens.
+#[derive(Serialize)]
+struct MaestroEmulatorStarted {
+    path: String,
+}
+
+/// `sim --json` at exit: what the emulators sent.
+#[derive(Serialize)]
+struct RigStopped {
+    urg: UrgCounters,
+    /// The Maestro emulator's counters, as text.
+    maestro: String,
+}
+
+#[derive(Serialize)]
+struct UrgCounters {
+    requests: u64,
+    replies: u64,
+    scans: u64,
+    bytes: u64,
+    unplugs: u64,
+}
 
 pub fn run_urg(tcp: Option<&str>, profile: &str, json: bool) -> anyhow::Result<ExitCode> {
     let model: Model = profile.parse()?;
@@ -29,14 +64,17 @@ pub fn run_urg(tcp: Option<&str>, profile: &str, json: bool) -> anyhow::Result<E
     };
     let endpoint = runner.endpoint();
     if json {
-        let (key, value) = match &endpoint {
-            Endpoint::Pty(path) => ("path", path.display().to_string()),
-            Endpoint::Tcp(addr) => ("tcp", addr.to_string()),
+        let (path, tcp) = match &endpoint {
+            Endpoint::Pty(path) => (Some(path.display().to_string()), None),
+            Endpoint::Tcp(addr) => (None, Some(addr.to_string())),
         };
-        println!(
-            "{}",
-            serde_json::json!({ "device": "urg", "model": model.name(), key: value })
-        );
+        let started = UrgEmulatorStarted {
+            device: "urg",
+            model: model.name(),
+            path,
+            tcp,
+        };
+        println!("{}", serde_json::to_string(&started)?);
     } else {
         println!("URG emulator ({model}) on {endpoint}");
     }
@@ -137,13 +175,17 @@ pub fn run_rig(args: &super::args::SimArgs) -> anyhow::Result<ExitCode> {
     let maestro = rig.maestro().emulator().counters();
     rig.stop()?;
     if args.json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "urg": { "requests": urg.requests, "replies": urg.replies, "scans": urg.scans, "bytes": urg.bytes, "unplugs": urg.unplugs },
-                "maestro": format!("{maestro:?}"),
-            })
-        );
+        let stopped = RigStopped {
+            urg: UrgCounters {
+                requests: urg.requests,
+                replies: urg.replies,
+                scans: urg.scans,
+                bytes: urg.bytes,
+                unplugs: urg.unplugs,
+            },
+            maestro: format!("{maestro:?}"),
+        };
+        println!("{}", serde_json::to_string(&stopped)?);
     } else {
         eprintln!(
             "virtual rig stopped: URG sent {} scans in {} replies",
@@ -187,10 +229,10 @@ pub fn run_maestro(json: bool) -> anyhow::Result<ExitCode> {
     let runner = MaestroRunner::spawn(emulator, Some(&link), std::time::Instant::now())
         .with_context(|| format!("serving the Maestro emulator at {}", link.display()))?;
     if json {
-        println!(
-            "{}",
-            serde_json::json!({ "path": link.display().to_string() })
-        );
+        let started = MaestroEmulatorStarted {
+            path: link.display().to_string(),
+        };
+        println!("{}", serde_json::to_string(&started)?);
     } else {
         println!(
             "Maestro emulator (6 channels, HS-422 on channel 0) on {}",
@@ -234,6 +276,10 @@ pub fn run_snapshot(
         config.scene = scene_arg(arg)?;
     }
     let snapshot = crate::snapshot::snapshot(&config, out)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&snapshot)?);
+        return Ok(ExitCode::SUCCESS);
+    }
     println!(
         "{}: the camera's view (752×480, through the true lens)",
         snapshot.frame.display()

@@ -1,14 +1,11 @@
-//! `scanrig urg info|scan`: field bring-up of a URG — who it is, and what it sees.
+//! `scanrig urg info|scan`: field bring-up of a URG — who it is, and what it sees; runs
+//! [`scanrig::jobs::urg`] and prints its reports.
 
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
-
-use anyhow::Context;
 
 use super::args::{UrgArgs, UrgCommand};
-use scanrig_core::clock::HostClock;
-use scanrig_urg::device::{Endpoint, PeriodEstimator, UrgDriver, stream_every_step};
-use scanrig_urg::scip::{Range, SensorInfo};
+use scanrig::jobs::urg::{UrgScanReport, connect, read_scans};
+use scanrig_urg::device::Endpoint;
 
 pub fn run(command: &UrgCommand) -> anyhow::Result<ExitCode> {
     match command {
@@ -30,17 +27,8 @@ fn endpoint(args: &UrgArgs) -> anyhow::Result<Endpoint> {
     }
 }
 
-fn connect(args: &UrgArgs) -> anyhow::Result<(UrgDriver, SensorInfo)> {
-    let endpoint = endpoint(args)?;
-    let mut driver = UrgDriver::open(&endpoint, HostClock::start())?;
-    let info = driver
-        .start_up()
-        .with_context(|| format!("starting up the URG at {endpoint}"))?;
-    Ok((driver, info))
-}
-
 fn info(args: &UrgArgs) -> anyhow::Result<ExitCode> {
-    let (_, info) = connect(args)?;
+    let (_, info) = connect(&endpoint(args)?)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&info)?);
         return Ok(ExitCode::SUCCESS);
@@ -79,74 +67,36 @@ fn info(args: &UrgArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn scan(args: &UrgArgs, scans: u32) -> anyhow::Result<ExitCode> {
-    let (mut driver, info) = connect(args)?;
-    let p = &info.parameters;
-    let stream = stream_every_step(p).context("PP's steps do not fit an MD command")?;
-    driver.start_stream(stream)?;
-    let mut period = PeriodEstimator::default();
-    let mut printed = 0;
-    let mut json = Vec::new();
-    let deadline = Instant::now() + Duration::from_secs(10) + Duration::from_millis(200) * scans;
-    while printed < scans {
-        anyhow::ensure!(
-            Instant::now() < deadline,
-            "only {printed} of {scans} scans arrived"
-        );
-        driver.poll()?;
-        for timed in driver.drain().collect::<Vec<_>>() {
-            let Some(scan) = timed.reply.scan() else {
-                continue;
-            };
-            if printed == scans {
-                break;
-            }
-            period.push(scan.timestamp_ms);
-            let distances: Vec<u32> = scan
-                .classified(p.dmin_mm)
-                .filter_map(|r| match r {
-                    Range::Distance(mm) => Some(mm),
-                    Range::Error(_) => None,
-                })
-                .collect();
-            if args.json {
-                json.push(serde_json::json!({
-                    "timestamp_ms": scan.timestamp_ms,
-                    "host_receive_ns": timed.frame.last_byte_ns,
-                    "first_step": p.amin,
-                    "ranges_mm": scan.ranges,
-                }));
-            } else {
-                let mut sorted = distances.clone();
-                sorted.sort_unstable();
-                println!(
-                    "scan {printed}: t = {} ms, {} values, {} errors, range min {} / median {} / max {} mm",
-                    scan.timestamp_ms,
-                    scan.ranges.len(),
-                    scan.ranges.len() - distances.len(),
-                    sorted.first().unwrap_or(&0),
-                    sorted.get(sorted.len() / 2).unwrap_or(&0),
-                    sorted.last().unwrap_or(&0),
-                );
-            }
-            printed += 1;
-        }
-    }
-    driver.stop()?;
-    let period_ms = period.period_s().map(|s| s * 1e3);
-    let stats = driver.stats();
+    let (mut driver, info) = connect(&endpoint(args)?)?;
+    let report = read_scans(&mut driver, &info, scans)?;
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({
-                "scans": json, "period_ms": period_ms, "driver": stats,
-            }))?
-        );
+        println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        match period_ms {
-            Some(ms) => println!("measured scan period {ms:.2} ms"),
-            None => println!("too few scans to measure the period"),
-        }
-        println!("driver: {stats:?}");
+        print!("{}", scan_summary(&report));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn scan_summary(report: &UrgScanReport) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    for (i, scan) in report.scans.iter().enumerate() {
+        let d = &scan.distances_mm;
+        let _ = writeln!(
+            out,
+            "scan {i}: t = {} ms, {} values, {} errors, range min {} / median {} / max {} mm",
+            scan.timestamp_ms,
+            scan.ranges_mm.len(),
+            scan.ranges_mm.len() - d.len(),
+            d.first().unwrap_or(&0),
+            d.get(d.len() / 2).unwrap_or(&0),
+            d.last().unwrap_or(&0),
+        );
+    }
+    let _ = match report.period_ms {
+        Some(ms) => writeln!(out, "measured scan period {ms:.2} ms"),
+        None => writeln!(out, "too few scans to measure the period"),
+    };
+    let _ = writeln!(out, "driver: {:?}", report.driver);
+    out
 }

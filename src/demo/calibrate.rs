@@ -3,19 +3,21 @@
 //! speeds; intrinsics from the checkerboard's still poses (the sharpest frame of each); then
 //! T_cam←rig from the same poses seen by both sensors, through the calibrated scanner.
 
-use scanrig::jobs::board_frames::{self, BoardFramesError};
-use scanrig::jobs::target_extrinsics::{
-    TargetCalibError, TargetOptions, TargetReport, calibrate_target_with,
-};
-use scanrig_calib::scanner::{ScannerError, ScannerFit, ScannerOptions, calibrate_scanner};
-use scanrig_calib::{
-    self as calib, Board, BoardSize, CalibError, FrameDetection, IntrinsicsOptions,
-    IntrinsicsResult, SelectOptions, View,
-};
-use scanrig_core::rig::{Calibration, InputFile, ScannerMechanics, Section};
+use std::path::PathBuf;
+
+use scanrig::jobs::Quiet;
+use scanrig::jobs::board_frames;
+use scanrig::jobs::calibrate::extrinsics::BoardReport;
+use scanrig::jobs::calibrate::extrinsics::board::FromFrames;
+use scanrig::jobs::calibrate::intrinsics::{IntrinsicsReport, calibrate_from_frames};
+use scanrig::jobs::calibrate::scanner::{ScannerJob, ScannerReport, calibrate_mechanics};
+use scanrig::jobs::calibrate::{CalibrateError, CalibrationFile, input_files};
+use scanrig::jobs::target_extrinsics::TargetOptions;
+use scanrig_calib::scanner::ScannerOptions;
+use scanrig_calib::{Board, BoardSize, SelectOptions};
+use scanrig_core::rig::Calibration;
 use scanrig_log::LogReader;
 use scanrig_sim::scene::{Pose, Scene, ScheduledPose, Shape, TargetSchedule, calibration_schedule};
-use scanrig_sweep::{RawRecording, SweepError};
 
 /// Poses of the default schedule the demo shows, each held long enough for a whole sweep.
 const POSES: usize = 8;
@@ -75,13 +77,13 @@ pub fn scene_board(scene: &Scene) -> Option<Board> {
     })
 }
 
-/// What the demo's calibration found.
+/// What the demo's calibration found: the reports of the jobs `scanrig calibrate` runs.
 #[derive(Debug, Clone)]
 pub struct DemoCalibration {
     pub calibration: Calibration,
-    pub scanner: ScannerFit,
-    pub intrinsics: IntrinsicsResult,
-    pub extrinsics: TargetReport,
+    pub scanner: ScannerReport,
+    pub intrinsics: IntrinsicsReport,
+    pub extrinsics: BoardReport,
 }
 
 /// Why the demo could not calibrate.
@@ -90,116 +92,78 @@ pub struct DemoCalibration {
 pub enum DemoCalibrationError {
     #[error("the demo scene has no scheduled checkerboard")]
     NoBoard,
-    #[error("looking for the checkerboard: {0}")]
-    Frames(#[from] BoardFramesError),
+    #[error("scanner mechanics: {0}")]
+    Scanner(Box<CalibrateError>),
     #[error("intrinsics: {0}")]
-    Intrinsics(#[from] CalibError),
+    Intrinsics(Box<CalibrateError>),
     #[error("extrinsics: {0}")]
-    Extrinsics(#[from] TargetCalibError),
-    #[error("scanner mechanics: {0}")]
-    Scanner(#[from] ScannerError),
-    #[error("scanner mechanics: {0}")]
-    ScannerRecording(#[from] SweepError),
+    Extrinsics(Box<CalibrateError>),
 }
 
-/// The recordings the demo calibrates from, each opened, with its identity for the
-/// estimation tables.
+/// A job's error as the step `step` of the demo's calibration, for `map_err`.
+fn in_step(
+    step: fn(Box<CalibrateError>) -> DemoCalibrationError,
+) -> impl Fn(CalibrateError) -> DemoCalibrationError {
+    move |e| step(Box::new(e))
+}
+
+/// The recordings the demo calibrates from.
+#[derive(Debug, Clone)]
 pub struct Recordings {
-    /// The session with the checkerboard's still poses.
-    pub target: (LogReader, InputFile),
+    /// The session with the checkerboard's still poses, then the board carried about.
+    pub target: PathBuf,
     /// The nodding sessions at two speeds of a room's corner.
-    pub scanner: Vec<LogReader>,
-    pub scanner_inputs: Vec<InputFile>,
+    pub scanner: Vec<PathBuf>,
 }
 
-/// The scanner's mechanics from the nodding sessions, from the nominal drawing, the floor
-/// level and the walls plumb.
-fn calibrate_mechanics(sessions: &[LogReader]) -> Result<ScannerFit, DemoCalibrationError> {
-    let options = ScannerOptions {
-        floor_level: true,
-        walls_plumb: true,
-        ..ScannerOptions::default()
-    };
-    let start = ScannerMechanics::nominal();
-    let recordings = sessions
-        .iter()
-        .map(|reader| RawRecording::read(reader, &start, &options.sweep))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(calibrate_scanner(&recordings, &start, &options)?)
-}
-
-/// Calibrates the scanner, the camera and T_cam←rig from the demo's `recordings` (the
-/// target's of `scene`), starting from the nominal rig.
+/// Calibrates, from the nominal rig, the scanner (from the nodding sessions, the floor level
+/// and the walls plumb), the camera and T_cam←rig (from the target's of `scene`, through the
+/// calibrated scanner) into `file`, as `scanrig calibrate scanner|intrinsics|extrinsics`
+/// would; the file is not saved.
 pub fn calibrate(
     recordings: &Recordings,
     scene: &Scene,
+    file: &mut CalibrationFile,
 ) -> Result<DemoCalibration, DemoCalibrationError> {
-    let scanner = calibrate_mechanics(&recordings.scanner)?;
-    let (reader, input) = (&recordings.target.0, recordings.target.1.clone());
     let board = scene_board(scene).ok_or(DemoCalibrationError::NoBoard)?;
-    let options = TargetOptions::new(board);
-    let seen = board_frames::look_for_board(reader, board.size, options.frame_step_s)?;
-    let detections: Vec<FrameDetection> = seen.frames.iter().map(|f| f.detection.clone()).collect();
-    let chosen = calib::select_views(
-        &detections,
-        board.size,
-        seen.image_size,
-        &SelectOptions::default(),
-    );
-    let views: Vec<View> = chosen
-        .iter()
-        .filter_map(|&i| {
-            let frame = &seen.frames[i];
-            Some(View {
-                name: frame.name.clone(),
-                image_size: seen.image_size,
-                corners_px: frame.detection.corners_px.clone()?,
-            })
-        })
-        .collect();
-    let intrinsics = calib::calibrate_intrinsics(&views, board, &IntrinsicsOptions::default())?;
-    let mut calibration = Calibration::nominal();
-    calibration.scanner = scanner.mechanics;
-    calibration.estimation.insert(
-        Section::Scanner,
-        scanner.estimation(recordings.scanner_inputs.clone()),
-    );
-    calibration.camera = intrinsics.camera;
-    calibration.estimation.insert(
-        Section::Camera,
-        intrinsics.estimation(
-            vec![input.clone()],
-            format!(
-                "scanrig demo: {} of {} views",
-                views.len(),
-                seen.frames.len()
-            ),
-        ),
-    );
-    let extrinsics = calibrate_target_with(reader, &seen, &calibration, &options)?;
-    calibration.camera_from_rig = extrinsics.fit.camera_from_rig;
-    let time_offset = match &extrinsics.time_offset {
-        Some(Ok(t)) => {
-            calibration.camera.time_offset_s += t.correction_s;
-            format!(
-                "camera-laser time offset {:.2} ± {:.2} ms from the moving board",
-                calibration.camera.time_offset_s * 1e3,
-                t.std_dev_s * 1e3
-            )
-        }
-        Some(Err(e)) => format!("camera-laser time offset not estimated: {e}"),
-        None => "camera-laser time offset not estimated: the board never moved".into(),
+    let scanner = ScannerJob {
+        recordings: recordings.scanner.clone(),
+        start: None,
+        options: ScannerOptions {
+            floor_level: true,
+            walls_plumb: true,
+            ..ScannerOptions::default()
+        },
     };
-    let notes = format!(
-        "scanrig demo: {} still board poses, through the calibrated scanner; {time_offset}",
-        extrinsics.poses.len()
-    );
-    calibration.estimation.insert(
-        Section::CameraFromRig,
-        extrinsics.estimation(vec![input], notes),
-    );
+    let scanner = calibrate_mechanics(&scanner, file, &Quiet)
+        .map_err(in_step(DemoCalibrationError::Scanner))?;
+    // The board is looked for once, for the intrinsics and the extrinsics.
+    let options = TargetOptions::new(board);
+    let target = &recordings.target;
+    let looked = || -> Result<_, CalibrateError> {
+        let reader = LogReader::open(&[target])?;
+        let seen = board_frames::look_for_board(&reader, board.size, options.frame_step_s)?;
+        Ok((reader, seen))
+    };
+    let (reader, seen) = looked().map_err(in_step(DemoCalibrationError::Intrinsics))?;
+    let max_views = SelectOptions::default().max_views;
+    let intrinsics = calibrate_from_frames(&reader, &seen, target, board, max_views, None, file)
+        .map_err(in_step(DemoCalibrationError::Intrinsics))?;
+    let start = file.calibration.clone();
+    let extrinsics = input_files(&[target])
+        .and_then(|inputs| {
+            FromFrames {
+                reader: &reader,
+                seen: &seen,
+                start: &start,
+                inputs,
+                intrinsics_from: "the same recording's still poses",
+            }
+            .calibrate(&options, file)
+        })
+        .map_err(in_step(DemoCalibrationError::Extrinsics))?;
     Ok(DemoCalibration {
-        calibration,
+        calibration: file.calibration.clone(),
         scanner,
         intrinsics,
         extrinsics,

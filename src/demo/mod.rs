@@ -15,9 +15,11 @@ pub mod calibrate;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use scanrig::jobs::calibrate::{CalibrateError, CalibrationFile};
 use scanrig::jobs::inspect::{Inspection, inspect};
 use scanrig::jobs::process::{self, ProcessOptions, ProcessReport};
 use scanrig::record::{self, RecordOptions, RecordingSummary};
+use scanrig_core::rig::Calibration;
 use scanrig_sim::rig::{RigSimConfig, TrueRig, VirtualRig};
 use scanrig_sim::scene::Scene;
 
@@ -57,6 +59,8 @@ pub enum DemoError {
     Process(#[from] process::ProcessError),
     #[error("calibrating from the recording: {0}")]
     Calibrate(#[from] calibrate::DemoCalibrationError),
+    #[error(transparent)]
+    SaveCalibration(Box<CalibrateError>),
 }
 
 /// How far the virtual camera's clock runs ahead of the host's, s: a latency nobody told
@@ -137,31 +141,20 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     let recording = recording?;
     let scanner_paths = record_scanner_sessions(&true_rig, runtime.path(), dir)?;
     let inspection = inspect(&raw)?;
-    let open = |path: &PathBuf| -> Result<_, DemoError> {
-        Ok((
-            scanrig_log::LogReader::open(&[path])?,
-            scanrig_core::rig::InputFile::from_path(path)?,
-        ))
-    };
-    let (scanner, scanner_inputs) = scanner_paths
-        .iter()
-        .map(open)
-        .collect::<Result<Vec<_>, _>>()?
-        .into_iter()
-        .unzip();
     let recordings = calibrate::Recordings {
-        target: open(&raw)?,
-        scanner,
-        scanner_inputs,
+        target: raw.clone(),
+        scanner: scanner_paths,
     };
-    let calibrated = calibrate::calibrate(&recordings, &scene)?;
-    calibrated.calibration.save(&calibration)?;
+    let mut file = CalibrationFile::new(calibration.clone(), Calibration::nominal());
+    let calibrated = calibrate::calibrate(&recordings, &scene, &mut file)?;
+    file.save()
+        .map_err(|e| DemoError::SaveCalibration(Box::new(e)))?;
 
     let mut process_options =
         ProcessOptions::new(vec![raw.clone()], calibration.clone(), dir.into());
     process_options.pcd = true;
     process_options.depth_png = true;
-    let processing = process::process(&process_options)?;
+    let processing = process::process(&process_options, &scanrig::jobs::Quiet)?;
     let accuracy = accuracy::measure(&processing.outputs.processed, &scene, epoch_host_ns, &truth)?;
     Ok(DemoReport {
         dir: dir.to_path_buf(),

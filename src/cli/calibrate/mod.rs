@@ -1,18 +1,18 @@
-//! `scanrig calibrate intrinsics|extrinsics|scanner`: each method parses its inputs, runs the
-//! estimator of [`scanrig_calib`], updates the calibration file and prints a summary (or, with
-//! `--json`, one object).
+//! `scanrig calibrate intrinsics|extrinsics|scanner`: each method parses its arguments into
+//! a job of [`scanrig::jobs::calibrate`], runs it on the calibration file, saves the file and
+//! prints the report: a summary, or with `--json` the report as one object.
 
 mod extrinsics;
 mod intrinsics;
 mod scanner;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::{Args, Subcommand};
+use serde::Serialize;
 
-use scanrig_core::rig::Calibration;
+use scanrig::jobs::calibrate::{CalibrateError, CalibrationFile};
 
 #[derive(Debug, Subcommand)]
 pub enum CalibrateCommand {
@@ -46,20 +46,27 @@ pub fn run(command: CalibrateCommand) -> anyhow::Result<ExitCode> {
     }
 }
 
-/// Loads the calibration at `path` when it exists (else starts from the nominal rig), lets
-/// `apply` set the estimated sections, and saves it atomically. Returns what was saved.
-pub(super) fn update_calibration(
-    path: &Path,
-    apply: impl FnOnce(&mut Calibration),
-) -> anyhow::Result<Calibration> {
-    let mut calibration = if path.exists() {
-        Calibration::load(path).with_context(|| "the calibration file to update")?
+/// Opens the `-o` file, runs `job` on it and saves it; returns the job's report.
+fn update_file<R>(
+    output: &CalibrationOutput,
+    job: impl FnOnce(&mut CalibrationFile) -> Result<R, CalibrateError>,
+) -> anyhow::Result<R> {
+    let mut file = CalibrationFile::open(&output.output)?;
+    let report = job(&mut file)?;
+    file.save()?;
+    Ok(report)
+}
+
+/// Prints `report` as pretty JSON with `--json`, else `summary`'s text.
+fn print_report<R: Serialize>(
+    output: &CalibrationOutput,
+    report: &R,
+    summary: impl FnOnce(&R) -> String,
+) -> anyhow::Result<ExitCode> {
+    if output.json {
+        println!("{}", serde_json::to_string_pretty(report)?);
     } else {
-        Calibration::nominal()
-    };
-    apply(&mut calibration);
-    calibration
-        .save(path)
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(calibration)
+        print!("{}", summary(report));
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,17 +1,15 @@
-//! `scanrig calibrate scanner`: the scanner mechanics from the planes of recorded sweeps
-//! ([`scanrig_calib::scanner`]), written into `[scanner]` and `[estimation.scanner]`.
+//! `scanrig calibrate scanner`: the scanner mechanics from the planes of recorded sweeps;
+//! runs [`scanrig::jobs::calibrate::scanner`] and prints its report.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use clap::Args;
 
-use super::{CalibrationOutput, update_calibration};
-use scanrig_calib::scanner::{MechanicsParameter, ScannerFit, ScannerOptions, calibrate_scanner};
-use scanrig_core::rig::{Calibration, InputFile, ScannerMechanics, Section};
-use scanrig_log::LogReader;
-use scanrig_sweep::RawRecording;
+use super::{CalibrationOutput, print_report, update_file};
+use crate::cli::progress::StderrProgress;
+use scanrig::jobs::calibrate::scanner::{ScannerJob, ScannerReport, calibrate_mechanics};
+use scanrig_calib::scanner::{MechanicsParameter, ScannerOptions};
 
 #[derive(Debug, Args)]
 pub struct ScannerArgs {
@@ -43,7 +41,6 @@ pub struct ScannerArgs {
 }
 
 pub fn run(args: &ScannerArgs) -> anyhow::Result<ExitCode> {
-    let start = start_mechanics(args)?;
     let mut options = ScannerOptions {
         floor_level: args.floor_level,
         walls_plumb: args.walls_plumb,
@@ -51,93 +48,26 @@ pub fn run(args: &ScannerArgs) -> anyhow::Result<ExitCode> {
         ..ScannerOptions::default()
     };
     options.sweep.servo_channel = args.servo_channel;
-    let recordings = args
-        .mcap
-        .iter()
-        .map(|path| {
-            let reader =
-                LogReader::open(&[path]).with_context(|| format!("opening {}", path.display()))?;
-            Ok(RawRecording::read(&reader, &start, &options.sweep)?)
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    let fit = calibrate_scanner(&recordings, &start, &options)?;
-    let inputs = args
-        .mcap
-        .iter()
-        .map(|path| InputFile::from_path(path))
-        .collect::<Result<Vec<_>, _>>()?;
-    let estimation = fit.estimation(inputs);
-    update_calibration(&args.output.output, |calibration| {
-        calibration.scanner = fit.mechanics;
-        calibration.estimation.insert(Section::Scanner, estimation);
-    })?;
-    if args.output.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&json(&fit, &args.output.output))?
-        );
-    } else {
-        print!("{}", summary(&fit, &start, &args.output.output));
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-fn start_mechanics(args: &ScannerArgs) -> anyhow::Result<ScannerMechanics> {
-    let from = match &args.start {
-        Some(path) => Some(path.as_path()),
-        None => Some(args.output.output.as_path()).filter(|p| p.exists()),
+    let job = ScannerJob {
+        recordings: args.mcap.clone(),
+        start: args.start.clone(),
+        options,
     };
-    Ok(match from {
-        Some(path) => {
-            Calibration::load(path)
-                .with_context(|| format!("the start calibration {}", path.display()))?
-                .scanner
-        }
-        None => ScannerMechanics::nominal(),
-    })
+    let progress = StderrProgress::lines();
+    let report = update_file(&args.output, |file| {
+        calibrate_mechanics(&job, file, &progress)
+    })?;
+    print_report(&args.output, &report, summary)
 }
 
-fn json(fit: &ScannerFit, output: &Path) -> serde_json::Value {
-    let m = &fit.mechanics;
-    let std_dev: serde_json::Map<String, serde_json::Value> = MechanicsParameter::ALL
-        .iter()
-        .map(|p| {
-            (
-                p.name().to_string(),
-                fit.std_dev
-                    .get(p.name())
-                    .map_or(serde_json::Value::Null, |s| serde_json::json!(s)),
-            )
-        })
-        .collect();
-    serde_json::json!({
-        "dx_m": m.dx_m,
-        "dz_m": m.dz_m,
-        "servo_zero_rad": m.servo_zero_rad,
-        "servo_gain_rad_per_us": m.servo_gain_rad_per_us,
-        "servo_lag_s": m.servo_lag_s,
-        "servo_deadband_us": m.servo_deadband_us,
-        "rms_m": fit.residuals.rms,
-        "mean_m": fit.residuals.mean,
-        "max_m": fit.residuals.max,
-        "inlier_rms_m": fit.inlier_rms_m,
-        "std_dev": std_dev,
-        "estimated": fit.estimated,
-        "warnings": fit.warnings,
-        "planes": fit.planes,
-        "speeds_deg_per_s": fit.speeds_deg_per_s,
-        "sweeps": fit.sweeps,
-        "beams": fit.beams,
-        "output": output.display().to_string(),
-    })
-}
-
-fn summary(fit: &ScannerFit, start: &ScannerMechanics, output: &Path) -> String {
+fn summary(fit: &ScannerReport) -> String {
     use std::fmt::Write;
-    let m = &fit.mechanics;
+    let (m, start) = (&fit.mechanics, &fit.start);
     let sd = |p: MechanicsParameter, scale: f64| {
         fit.std_dev
             .get(p.name())
+            .copied()
+            .flatten()
             .map_or("(not estimated)".to_string(), |s| {
                 format!("± {:.3}", s * scale)
             })
@@ -211,14 +141,14 @@ fn summary(fit: &ScannerFit, start: &ScannerMechanics, output: &Path) -> String 
     let _ = writeln!(
         out,
         "  point-to-plane residuals: RMS {:.1} mm, mean {:.1} mm, max {:.1} mm (inliers RMS {:.1} mm)",
-        fit.residuals.rms * 1e3,
-        fit.residuals.mean * 1e3,
-        fit.residuals.max * 1e3,
+        fit.rms_m * 1e3,
+        fit.mean_m * 1e3,
+        fit.max_m * 1e3,
         fit.inlier_rms_m * 1e3
     );
     for w in &fit.warnings {
         let _ = writeln!(out, "  warning: {w}");
     }
-    let _ = writeln!(out, "written to {}", output.display());
+    let _ = writeln!(out, "written to {}", fit.output);
     out
 }

@@ -21,6 +21,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::progress::Progress;
 use crate::export::cloud::stored_colours;
 use crate::fuse::{self, ColourCounts, FuseOptions, Projector, Rectifier, TimedFrame};
 use scanrig_core::rig::Calibration;
@@ -52,8 +53,6 @@ pub struct ProcessOptions {
     pub live: Option<crate::export::RerunTarget>,
     pub sweep: SweepOptions,
     pub fuse: FuseOptions,
-    /// Draw a progress bar on stderr (when it is a terminal).
-    pub progress: bool,
 }
 
 impl ProcessOptions {
@@ -74,7 +73,6 @@ impl ProcessOptions {
                 max_frame_gap_ns: Some(DEFAULT_MAX_FRAME_GAP_NS),
                 ..FuseOptions::default()
             },
-            progress: false,
         }
     }
 }
@@ -166,41 +164,18 @@ pub enum ProcessError {
     Camera(crate::fuse::FuseError),
 }
 
-/// Runs the job; see the module docs.
-pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> {
+/// Runs the job; see the module docs. `progress` counts the sweeps as they are written.
+pub fn process(
+    options: &ProcessOptions,
+    progress: &dyn Progress,
+) -> Result<ProcessReport, ProcessError> {
     let started = Instant::now();
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| ProcessError::Io { path, source }
-    };
     let paths = OutputPaths::new(&options.output_dir, options.pcd, options.depth_png);
     refuse_inputs_as_outputs(&options.inputs, &paths)?;
     let calibration_bytes =
         std::fs::read(&options.calibration).map_err(io(&options.calibration))?;
     let (calibration, calibration_sha256) = Calibration::load_with_sha256(&options.calibration)?;
-    // The inputs are hashed for the provenance on a thread of their own while the replay
-    // reads them: hashing 200 MB costs about as much as reading it.
-    let (inputs, prepared) = std::thread::scope(|scope| {
-        let hashing = scope.spawn(|| {
-            options
-                .inputs
-                .iter()
-                .map(|p| HashedFile::read(p).map_err(io(p)))
-                .collect::<Result<Vec<_>, _>>()
-        });
-        let prepared = LogReader::open(&options.inputs)
-            .map_err(ProcessError::from)
-            .and_then(|reader| {
-                let replay = Replay::prepare(&reader, &calibration, &options.sweep)?;
-                Ok((reader, replay))
-            });
-        let inputs = hashing
-            .join()
-            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-        (inputs, prepared)
-    });
-    let inputs = inputs?;
-    let (reader, replay) = prepared?;
+    let (inputs, reader, replay) = read_inputs(options, &calibration)?;
     let (first_scan_ns, selected) = select_spans(&replay, options)?;
 
     options.fuse.validate().map_err(ProcessError::Camera)?;
@@ -225,7 +200,7 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         projection: projection.clone(),
     };
     std::fs::create_dir_all(&options.output_dir).map_err(io(&options.output_dir))?;
-    let mut outputs = outputs::Outputs::create(
+    let outputs = outputs::Outputs::create(
         paths,
         &calibration,
         &calibration_bytes,
@@ -249,40 +224,14 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         options: &options.fuse,
     };
 
-    let bar = progress_bar(selected.len() as u64, options.progress);
-    let batch = (2 * rayon::current_num_threads()).max(1);
+    progress.start(selected.len() as u64);
     let jobs: Vec<(usize, &frames::SweepFrames)> = selected.iter().copied().zip(&frames).collect();
-    // The writer (MCAP chunks, PLY/PCD/PNG files, rerun) runs on its own thread while rayon
-    // builds and fuses the next batch; one batch waits between them at most.
-    let (sender, receiver) = crossbeam_channel::bounded::<Vec<(ProcessedSweep, ColourCounts)>>(1);
-    let camera_from_rig = calibration.camera_from_rig;
-    let (outputs, totals) = std::thread::scope(|scope| {
-        let bar = &bar;
-        let writer = scope.spawn(move || -> Result<_, ProcessError> {
-            let mut totals = Totals::default();
-            for built in receiver {
-                for (processed, counts) in &built {
-                    outputs.write_sweep(processed, &camera_from_rig)?;
-                    totals.add(processed, *counts);
-                }
-                bar.inc(built.len() as u64);
-            }
-            Ok((outputs, totals))
-        });
-        for batch_jobs in jobs.chunks(batch) {
-            let built: Vec<(ProcessedSweep, ColourCounts)> = batch_jobs
-                .par_iter()
-                .filter_map(|&(i, frames)| replay.build(i).map(|sweep| fusing.fuse(sweep, frames)))
-                .collect::<Result<_, _>>()?;
-            if sender.send(built).is_err() {
-                break; // the writer stopped on an error, which its join returns
-            }
-        }
-        drop(sender);
-        writer
-            .join()
-            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
-    })?;
+    let writing = Writing {
+        outputs,
+        camera_from_rig: calibration.camera_from_rig,
+        progress,
+    };
+    let (outputs, totals) = writing.build_and_write(&replay, &jobs, &fusing)?;
     let Totals {
         sweeps,
         points,
@@ -290,7 +239,7 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         counts: report_counts,
         frames_used,
     } = totals;
-    bar.finish_and_clear();
+    progress.finish();
     let tilts: Vec<(i64, f64)> = replay.tilt_samples().collect();
     let residuals: Vec<(i64, f64)> = replay.scan_clock_residuals().collect();
     outputs.write_series(&tilts, &residuals)?;
@@ -310,6 +259,99 @@ pub fn process(options: &ProcessOptions) -> Result<ProcessReport, ProcessError> 
         input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
         elapsed_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// An I/O error on `path`, for `map_err`.
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ProcessError {
+    let path = path.to_path_buf();
+    move |source| ProcessError::Io { path, source }
+}
+
+/// The inputs hashed for the provenance, and the replay prepared: the hashing runs on a
+/// thread of its own while the replay reads the files (hashing 200 MB costs about as much as
+/// reading it).
+fn read_inputs(
+    options: &ProcessOptions,
+    calibration: &Calibration,
+) -> Result<(Vec<HashedFile>, LogReader, Replay), ProcessError> {
+    let (inputs, prepared) = std::thread::scope(|scope| {
+        let hashing = scope.spawn(|| {
+            options
+                .inputs
+                .iter()
+                .map(|p| HashedFile::read(p).map_err(io(p)))
+                .collect::<Result<Vec<_>, _>>()
+        });
+        let prepared = LogReader::open(&options.inputs)
+            .map_err(ProcessError::from)
+            .and_then(|reader| {
+                let replay = Replay::prepare(&reader, calibration, &options.sweep)?;
+                Ok((reader, replay))
+            });
+        let inputs = hashing
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (inputs, prepared)
+    });
+    let (reader, replay) = prepared?;
+    Ok((inputs?, reader, replay))
+}
+
+/// Where the built sweeps go.
+struct Writing<'a> {
+    outputs: outputs::Outputs,
+    camera_from_rig: scanrig_core::rig::RigToCamera,
+    progress: &'a dyn Progress,
+}
+
+impl Writing<'_> {
+    /// Builds and fuses the sweeps of `jobs` (index, frames) in parallel batches and writes
+    /// them in order. The writer (MCAP chunks, PLY/PCD/PNG files, rerun) runs on its own
+    /// thread while rayon builds and fuses the next batch; one batch waits between them at
+    /// most.
+    fn build_and_write(
+        self,
+        replay: &Replay,
+        jobs: &[(usize, &frames::SweepFrames)],
+        fusing: &Fusing,
+    ) -> Result<(outputs::Outputs, Totals), ProcessError> {
+        let batch = (2 * rayon::current_num_threads()).max(1);
+        let (sender, receiver) =
+            crossbeam_channel::bounded::<Vec<(ProcessedSweep, ColourCounts)>>(1);
+        let Writing {
+            mut outputs,
+            camera_from_rig,
+            progress,
+        } = self;
+        std::thread::scope(|scope| {
+            let writer = scope.spawn(move || -> Result<_, ProcessError> {
+                let mut totals = Totals::default();
+                for built in receiver {
+                    for (processed, counts) in &built {
+                        outputs.write_sweep(processed, &camera_from_rig)?;
+                        totals.add(processed, *counts);
+                    }
+                    progress.advance(built.len() as u64);
+                }
+                Ok((outputs, totals))
+            });
+            for batch_jobs in jobs.chunks(batch) {
+                let built: Vec<(ProcessedSweep, ColourCounts)> = batch_jobs
+                    .par_iter()
+                    .filter_map(|&(i, frames)| {
+                        replay.build(i).map(|sweep| fusing.fuse(sweep, frames))
+                    })
+                    .collect::<Result<_, _>>()?;
+                if sender.send(built).is_err() {
+                    break; // the writer stopped on an error, which its join returns
+                }
+            }
+            drop(sender);
+            writer
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        })
+    }
 }
 
 /// What the written sweeps add up to.
@@ -456,17 +498,4 @@ fn refuse_inputs_as_outputs(inputs: &[PathBuf], paths: &OutputPaths) -> Result<(
         Some(path) => Err(ProcessError::OutputIsInput { path: path.clone() }),
         None => Ok(()),
     }
-}
-
-fn progress_bar(len: u64, visible: bool) -> indicatif::ProgressBar {
-    if !visible {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{spinner} processing [{bar:30}] {pos}/{len} sweeps, {per_sec}, {eta} left",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
 }

@@ -1,0 +1,182 @@
+//! The calibration jobs behind `scanrig calibrate` and the demo: [`intrinsics`] (the camera
+//! from checkerboard views), [`extrinsics`] (T_cam←rig from correspondences or a target) and
+//! [`scanner`] (the scanner's mechanics from planes). Each takes typed options and the
+//! [`Calibration`] to update, sets the sections it estimates with their
+//! `[estimation.*]` tables, and returns a report that serialises to the command's `--json`
+//! object. [`CalibrationFile`] loads and saves the file around them.
+//!
+//! The pieces every job shares live here: where a job starts from ([`start_calibration`]),
+//! the board's check ([`board`]), reading intrinsics ([`load_intrinsics`]) and hashing the
+//! inputs ([`input_files`]).
+
+pub mod extrinsics;
+pub mod intrinsics;
+mod overlay;
+pub mod scanner;
+
+use std::path::{Path, PathBuf};
+
+use scanrig_calib::{Board, BoardSize};
+use scanrig_core::rig::{Calibration, CameraModel, InputFile};
+
+/// Why a calibration job failed. Every variant names the file, the setting or the step at
+/// fault.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CalibrateError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// A calibration, intrinsics or input file could not be read, hashed or written; `what`
+    /// says which role it plays.
+    #[error("{what}: {source}")]
+    File {
+        what: String,
+        source: scanrig_core::rig::Error,
+    },
+    #[error("{}: {source}", path.display())]
+    Image {
+        path: PathBuf,
+        source: image::ImageError,
+    },
+    #[error("the board's square must be a positive length in metres, got {square_m}")]
+    BadSquare { square_m: f64 },
+    #[error("{} holds no PNG or JPEG images", dir.display())]
+    NoImages { dir: PathBuf },
+    #[error(
+        "no {board} checkerboard (inner corners) found in any of the {images} images of {source_name}"
+    )]
+    NoBoardFound {
+        board: BoardSize,
+        images: usize,
+        source_name: String,
+    },
+    #[error("calibrating from {views} views of {source_name}: {source}")]
+    Intrinsics {
+        views: usize,
+        source_name: String,
+        source: scanrig_calib::CalibError,
+    },
+    #[error(transparent)]
+    Views(scanrig_calib::CalibError),
+    #[error("the recording has no laser points in any sweep")]
+    NoLaserPoints,
+    #[error(transparent)]
+    Log(#[from] scanrig_log::LogError),
+    #[error(transparent)]
+    Sweep(#[from] scanrig_sweep::SweepError),
+    #[error(transparent)]
+    Frames(#[from] super::board_frames::BoardFramesError),
+    #[error(transparent)]
+    Pairs(#[from] scanrig_calib::PairsError),
+    #[error(transparent)]
+    Extrinsics(#[from] scanrig_calib::ExtrinsicsError),
+    #[error(transparent)]
+    Target(#[from] super::target_extrinsics::TargetCalibError),
+    #[error(transparent)]
+    Scanner(#[from] scanrig_calib::ScannerError),
+}
+
+/// An error of a file playing the role `what` (e.g. "the start calibration"); the error
+/// names the file itself.
+fn file_error(what: &str) -> impl FnOnce(scanrig_core::rig::Error) -> CalibrateError {
+    let what = what.to_string();
+    move |source| CalibrateError::File { what, source }
+}
+
+/// The calibration file a job updates: loaded when it exists (else the nominal rig), saved
+/// atomically with the job's sections set and every other section kept.
+#[derive(Debug, Clone)]
+pub struct CalibrationFile {
+    pub path: PathBuf,
+    pub calibration: Calibration,
+}
+
+impl CalibrationFile {
+    /// `calibration`, to be saved at `path`.
+    pub fn new(path: PathBuf, calibration: Calibration) -> Self {
+        CalibrationFile { path, calibration }
+    }
+
+    /// Loads `path`, or starts from the nominal rig where there is no file yet.
+    pub fn open(path: &Path) -> Result<Self, CalibrateError> {
+        let calibration = if path.exists() {
+            Calibration::load(path).map_err(file_error("the calibration file to update"))?
+        } else {
+            Calibration::nominal()
+        };
+        Ok(CalibrationFile {
+            path: path.to_path_buf(),
+            calibration,
+        })
+    }
+
+    /// Writes the calibration back (atomically).
+    pub fn save(&self) -> Result<(), CalibrateError> {
+        self.calibration
+            .save(&self.path)
+            .map_err(file_error("writing the calibration"))
+    }
+}
+
+/// The calibration a job starts from: the file at `explicit` when given, else the one it
+/// updates (as read, or the nominal rig where there was no file).
+pub fn start_calibration(
+    explicit: Option<&Path>,
+    file: &CalibrationFile,
+) -> Result<Calibration, CalibrateError> {
+    match explicit {
+        Some(path) => Calibration::load(path).map_err(file_error("the start calibration")),
+        None => Ok(file.calibration.clone()),
+    }
+}
+
+/// The board of `size` inner corners and squares of `square_m`, refused unless the square is
+/// a positive length.
+pub fn board(size: BoardSize, square_m: f64) -> Result<Board, CalibrateError> {
+    if !(square_m.is_finite() && square_m > 0.0) {
+        return Err(CalibrateError::BadSquare { square_m });
+    }
+    Ok(Board { size, square_m })
+}
+
+/// Camera intrinsics from a scanrig calibration (TOML), an OpenCV YAML or a ROS camera_info
+/// YAML, told apart by the extension and, for YAML, the OpenCV header.
+pub fn load_intrinsics(path: &Path) -> Result<CameraModel, CalibrateError> {
+    let what = "the intrinsics";
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("yaml" | "yml") => {
+            let text = std::fs::read_to_string(path).map_err(|source| CalibrateError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+            if text.starts_with("%YAML") || text.contains("opencv-matrix") {
+                CameraModel::load_opencv_yaml(path).map_err(file_error(what))
+            } else {
+                CameraModel::load_ros_yaml(path).map_err(file_error(what))
+            }
+        }
+        _ => Ok(Calibration::load(path).map_err(file_error(what))?.camera),
+    }
+}
+
+/// Each of `paths` named and hashed for an `[estimation.*]` table's `inputs`.
+pub fn input_files<P: AsRef<Path>>(paths: &[P]) -> Result<Vec<InputFile>, CalibrateError> {
+    paths
+        .iter()
+        .map(|p| InputFile::from_path(p.as_ref()).map_err(file_error("hashing")))
+        .collect()
+}
+
+/// The file name of `path` (the whole path when it has none), for notes and messages.
+fn file_name(path: &Path) -> String {
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
+}
