@@ -94,7 +94,7 @@ pub fn detect_board(image: &GrayImage, board: BoardSize) -> Option<Vec<[f64; 2]>
     if width < 16 || height < 16 || board.cols < 2 || board.rows < 2 {
         return None;
     }
-    let raw = Plane {
+    let raw = FloatImage {
         width,
         height,
         data: image.as_raw().iter().map(|&v| f32::from(v)).collect(),
@@ -113,13 +113,13 @@ pub fn detect_board(image: &GrayImage, board: BoardSize) -> Option<Vec<[f64; 2]>
 
 /// A float image.
 #[derive(Debug, Clone)]
-struct Plane {
+struct FloatImage {
     width: usize,
     height: usize,
     data: Vec<f32>,
 }
 
-impl Plane {
+impl FloatImage {
     fn at(&self, x: usize, y: usize) -> f32 {
         self.data[y * self.width + x]
     }
@@ -140,7 +140,7 @@ impl Plane {
     }
 
     /// Separable Gaussian blur, borders clamped.
-    fn gaussian(&self, sigma: f32) -> Plane {
+    fn gaussian(&self, sigma: f32) -> FloatImage {
         let radius = (3.0 * sigma).ceil() as isize;
         let kernel: Vec<f32> = (-radius..=radius)
             .map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp())
@@ -170,7 +170,7 @@ impl Plane {
                 add_scaled(&mut out[(y * w) as usize..((y + 1) * w) as usize], src, kv);
             }
         }
-        Plane {
+        FloatImage {
             width: self.width,
             height: self.height,
             data: out,
@@ -211,7 +211,7 @@ struct Candidate {
 }
 
 /// Saddle-response maxima that pass the checker test, strongest first.
-fn candidates(smooth: &Plane) -> Vec<Candidate> {
+fn candidates(smooth: &FloatImage) -> Vec<Candidate> {
     let (w, h) = (smooth.width, smooth.height);
     let mut response = vec![0.0f32; w * h];
     let margin = 2;
@@ -276,7 +276,7 @@ fn candidates(smooth: &Plane) -> Vec<Candidate> {
 }
 
 /// The two line directions at `p` if the circle around it alternates dark/light 4 times.
-fn checker_test(smooth: &Plane, p: [f64; 2]) -> Option<[[f64; 2]; 2]> {
+fn checker_test(smooth: &FloatImage, p: [f64; 2]) -> Option<[[f64; 2]; 2]> {
     let mut values = [0.0f32; RING_SAMPLES];
     for (k, v) in values.iter_mut().enumerate() {
         let a = k as f32 * std::f32::consts::TAU / RING_SAMPLES as f32;

@@ -104,31 +104,3 @@ pub(crate) const COLLINEAR_RATIO: f64 = 1e-3;
 pub(crate) fn rotation_from_vector(w: [f64; 3]) -> nalgebra::Matrix3<f64> {
     nalgebra::Rotation3::new(nalgebra::Vector3::from(w)).into_inner()
 }
-
-/// A small deterministic generator (SplitMix64, the simulator's seed mixer) for RANSAC's
-/// samples: a seed names the same samples in every build.
-pub(crate) struct SplitMix(pub(crate) u64);
-
-impl SplitMix {
-    pub(crate) fn next(&mut self) -> u64 {
-        let z = scanrig_core::numerics::rng::mix64(self.0);
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        z
-    }
-
-    /// Uniform in 0..n (n > 0).
-    pub(crate) fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-
-    /// `k` distinct indices below `n` (partial Fisher–Yates).
-    pub(crate) fn sample(&mut self, n: usize, k: usize) -> Vec<usize> {
-        let mut all: Vec<usize> = (0..n).collect();
-        for i in 0..k.min(n) {
-            let j = i + (self.next() % (n - i) as u64) as usize;
-            all.swap(i, j);
-        }
-        all.truncate(k.min(n));
-        all
-    }
-}

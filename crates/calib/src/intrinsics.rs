@@ -241,44 +241,9 @@ pub fn calibrate_intrinsics(
     board: Board,
     options: &IntrinsicsOptions,
 ) -> Result<IntrinsicsResult, CalibError> {
-    if board.square_m.is_nan() || board.square_m <= 0.0 || !board.square_m.is_finite() {
-        return Err(CalibError::BadSquare(board.square_m));
-    }
     let needed = options.min_views.max(2);
-    let Some(first) = views.first() else {
-        return Err(CalibError::TooFewViews {
-            found: 0,
-            needed,
-            detail: String::new(),
-        });
-    };
-    for v in views {
-        if v.image_size != first.image_size {
-            return Err(CalibError::MismatchedImageSizes {
-                first: first.name.clone(),
-                first_size: first.image_size,
-                other: v.name.clone(),
-                other_size: v.image_size,
-            });
-        }
-        if v.corners_px.len() != board.size.corner_count() {
-            return Err(CalibError::WrongCornerCount {
-                view: v.name.clone(),
-                found: v.corners_px.len(),
-                expected: board.size.corner_count(),
-                board: board.size,
-            });
-        }
-    }
-    if views.len() < needed {
-        return Err(CalibError::TooFewViews {
-            found: views.len(),
-            needed,
-            detail: String::new(),
-        });
-    }
+    let [width, height] = check_views(views, &board, needed)?;
     let object = board.object_points();
-    let [width, height] = first.image_size;
     let start = closed_form(views, &object, [width, height])?;
     check_tilt_spread(&start.poses, options.min_tilt_spread_deg)?;
 
@@ -358,13 +323,38 @@ pub fn calibrate_intrinsics(
     };
     let sd = fit.std_dev();
     let camera = camera_model(&intrinsics, [width, height]);
+    let (view_results, errors_px) = view_results(views, &intrinsics, &poses, &object, &used);
+    let stats = residual_stats(&errors_px, "px");
+    Ok(IntrinsicsResult {
+        camera,
+        std_dev: IntrinsicsStdDev::from_slice(&sd[..INTRINSICS]),
+        views: view_results,
+        mean_px: stats.mean,
+        rms_px: stats.rms,
+        max_px: stats.max,
+        errors_px,
+        sigma_px: fit.sigma,
+        zhang: camera_model(&start.intrinsics, [width, height]),
+        evaluations,
+    })
+}
+
+/// Each view's result under `intrinsics` and its pose, and the corner errors of the views
+/// `used` in the fit (px).
+fn view_results(
+    views: &[View],
+    intrinsics: &[f64; INTRINSICS],
+    poses: &[[f64; PER_VIEW]],
+    object: &[[f64; 2]],
+    used: &[bool],
+) -> (Vec<ViewResult>, Vec<f64>) {
     let mut errors_px = Vec::new();
-    let view_results: Vec<ViewResult> = views
+    let results: Vec<ViewResult> = views
         .iter()
         .enumerate()
         .map(|(i, v)| {
             let (rms_px, max_px, errors, reprojected_px) =
-                view_errors_full(&intrinsics, &poses[i], &object, &v.corners_px);
+                view_errors_full(intrinsics, &poses[i], object, &v.corners_px);
             if used[i] {
                 errors_px.extend(errors);
             }
@@ -379,19 +369,48 @@ pub fn calibrate_intrinsics(
             }
         })
         .collect();
-    let stats = residual_stats(&errors_px, "px");
-    Ok(IntrinsicsResult {
-        camera,
-        std_dev: IntrinsicsStdDev::from_slice(&sd[..INTRINSICS]),
-        views: view_results,
-        mean_px: stats.mean,
-        rms_px: stats.rms,
-        max_px: stats.max,
-        errors_px,
-        sigma_px: fit.sigma,
-        zhang: camera_model(&start.intrinsics, [width, height]),
-        evaluations,
-    })
+    (results, errors_px)
+}
+
+/// The image size of `views`, after checking them against `board`: a positive square, at
+/// least `needed` views, every view of one size with every corner.
+fn check_views(views: &[View], board: &Board, needed: usize) -> Result<[u32; 2], CalibError> {
+    if board.square_m.is_nan() || board.square_m <= 0.0 || !board.square_m.is_finite() {
+        return Err(CalibError::BadSquare(board.square_m));
+    }
+    let Some(first) = views.first() else {
+        return Err(CalibError::TooFewViews {
+            found: 0,
+            needed,
+            detail: String::new(),
+        });
+    };
+    for v in views {
+        if v.image_size != first.image_size {
+            return Err(CalibError::MismatchedImageSizes {
+                first: first.name.clone(),
+                first_size: first.image_size,
+                other: v.name.clone(),
+                other_size: v.image_size,
+            });
+        }
+        if v.corners_px.len() != board.size.corner_count() {
+            return Err(CalibError::WrongCornerCount {
+                view: v.name.clone(),
+                found: v.corners_px.len(),
+                expected: board.size.corner_count(),
+                board: board.size,
+            });
+        }
+    }
+    if views.len() < needed {
+        return Err(CalibError::TooFewViews {
+            found: views.len(),
+            needed,
+            detail: String::new(),
+        });
+    }
+    Ok(first.image_size)
 }
 
 /// Plain least squares first; the robust loss only when some corner's error reaches its
@@ -762,6 +781,7 @@ fn view_errors_full(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use scanrig_core::numerics::rng::Rng;
 
     const TRUE_K: [f64; INTRINSICS] = [
         588.2, 586.9, 372.8, 241.7, -0.205, 0.086, 0.0006, -0.0005, -0.011,
@@ -789,24 +809,9 @@ mod tests {
         ]
     }
 
-    /// A deterministic normal stream (xorshift + Box–Muller).
-    struct Normal(u64);
-    impl Normal {
-        fn next(&mut self) -> f64 {
-            let mut u = || {
-                self.0 ^= self.0 << 13;
-                self.0 ^= self.0 >> 7;
-                self.0 ^= self.0 << 17;
-                ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-            };
-            let (a, b) = (u(), u());
-            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-        }
-    }
-
     fn views(noise_px: f64, seed: u64) -> Vec<View> {
         let object = board().object_points();
-        let mut rng = Normal(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
+        let mut rng = Rng::seed_from(seed);
         poses()
             .iter()
             .enumerate()
@@ -821,7 +826,10 @@ mod tests {
                             uv[0] > 0.0 && uv[0] < 752.0 && uv[1] > 0.0 && uv[1] < 480.0,
                             "{i}: {uv:?}"
                         );
-                        [uv[0] + noise_px * rng.next(), uv[1] + noise_px * rng.next()]
+                        [
+                            uv[0] + noise_px * rng.normal(),
+                            uv[1] + noise_px * rng.normal(),
+                        ]
                     })
                     .collect(),
             })

@@ -7,90 +7,15 @@
 //! top and a distant shelf) do not become one segment, and the plane is refitted by least
 //! squares before each growth. The largest plane is taken out and the search repeats on what
 //! is left. [`fit_plane`] is the least-squares plane of a point set (the smallest
-//! eigenvector of its scatter matrix).
+//! eigenvector of its scatter matrix, [`scanrig_core::numerics::plane`]).
 //!
 //! Sampling is deterministic (a seeded generator), so a calibration is reproducible.
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::Vector3;
 
-use super::extrinsics::SplitMix;
+pub use scanrig_core::numerics::plane::{Plane, fit_plane};
+use scanrig_core::numerics::rng::SplitMix64;
 use scanrig_sweep::OrganizedSweep;
-
-/// A plane n·p = offset with |n| = 1 and offset ≥ 0 (the normal points away from the rig's
-/// origin, so one plane has one representation).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Plane {
-    pub normal: [f64; 3],
-    pub offset_m: f64,
-}
-
-impl Plane {
-    /// The plane with normal `normal` (any length but zero) through `point`, oriented so that
-    /// the offset is ≥ 0; `None` for a zero or non-finite normal.
-    pub fn through(normal: [f64; 3], point: [f64; 3]) -> Option<Plane> {
-        let n = Vector3::from(normal);
-        let norm = n.norm();
-        if !(norm.is_finite() && norm > 0.0) {
-            return None;
-        }
-        let n = n / norm;
-        let offset = n.dot(&Vector3::from(point));
-        let (n, offset) = if offset < 0.0 {
-            (-n, -offset)
-        } else {
-            (n, offset)
-        };
-        Some(Plane {
-            normal: n.into(),
-            offset_m: offset,
-        })
-    }
-
-    /// Signed distance of `point` from the plane (positive on the far side from the origin).
-    pub fn distance_m(&self, point: [f64; 3]) -> f64 {
-        let [a, b, c] = self.normal;
-        a * point[0] + b * point[1] + c * point[2] - self.offset_m
-    }
-
-    /// The angle between the two planes' normals, in [0, π/2] (orientation ignored).
-    pub fn angle_to(&self, other: &Plane) -> f64 {
-        let dot: f64 = self
-            .normal
-            .iter()
-            .zip(&other.normal)
-            .map(|(a, b)| a * b)
-            .sum();
-        dot.abs().min(1.0).acos()
-    }
-}
-
-/// The least-squares plane of `points` and the RMS distance of the points from it; `None`
-/// for fewer than three points or points on a line.
-pub fn fit_plane(points: &[[f64; 3]]) -> Option<(Plane, f64)> {
-    if points.len() < 3 {
-        return None;
-    }
-    let n = points.len() as f64;
-    let centroid = points
-        .iter()
-        .fold(Vector3::zeros(), |acc, p| acc + Vector3::from(*p))
-        / n;
-    let scatter = points.iter().fold(Matrix3::zeros(), |acc, p| {
-        let d = Vector3::from(*p) - centroid;
-        acc + d * d.transpose()
-    });
-    let eigen = SymmetricEigen::new(scatter);
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
-    // A line (or a point) has two vanishing eigenvalues: no plane is defined.
-    let (smallest, middle) = (eigen.eigenvalues[order[0]], eigen.eigenvalues[order[1]]);
-    if !(middle > 1e-9 * eigen.eigenvalues[order[2]].max(f64::MIN_POSITIVE) && middle > smallest) {
-        return None;
-    }
-    let normal: [f64; 3] = eigen.eigenvectors.column(order[0]).into_owned().into();
-    let plane = Plane::through(normal, centroid.into())?;
-    Some((plane, (smallest.max(0.0) / n).sqrt()))
-}
 
 /// How [`segment_planes`] searches.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,7 +76,7 @@ pub fn segment_planes(cloud: &OrganizedSweep, options: &PlaneOptions) -> Vec<Pla
         .collect();
     let width = cloud.width.max(1);
     let mut free: Vec<bool> = points.iter().map(Option::is_some).collect();
-    let mut rng = SplitMix(options.seed);
+    let mut rng = SplitMix64::new(options.seed);
     let mut segments = Vec::new();
     let mut attempts = 0;
     while segments.len() < options.max_planes && attempts < 2 * options.max_planes {
@@ -190,7 +115,7 @@ fn ransac(
     points: &[Option<[f64; 3]>],
     remaining: &[usize],
     options: &PlaneOptions,
-    rng: &mut SplitMix,
+    rng: &mut SplitMix64,
 ) -> Option<Plane> {
     let stride = (remaining.len() / options.score_sample.max(1)).max(1);
     let sample: Vec<[f64; 3]> = remaining
@@ -200,7 +125,8 @@ fn ransac(
         .collect();
     let mut best: Option<(usize, Plane)> = None;
     for _ in 0..options.iterations {
-        let pick = |rng: &mut SplitMix| points[remaining[rng.below(remaining.len())]];
+        let pick =
+            |rng: &mut SplitMix64| points[remaining[rng.below(remaining.len() as u64) as usize]];
         let (Some(a), Some(b), Some(c)) = (pick(rng), pick(rng), pick(rng)) else {
             continue;
         };
@@ -412,21 +338,6 @@ mod tests {
             "{floor:?} {wall:?}"
         );
         assert!(!floor.cells.contains(&5), "a NaN cell is in no segment");
-    }
-
-    #[test]
-    fn fit_plane_refuses_lines_and_orients_the_normal_away_from_the_origin() {
-        assert!(fit_plane(&[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]).is_none());
-        assert!(fit_plane(&[[0.0; 3]; 2]).is_none());
-        let (plane, rms) = fit_plane(&[
-            [0.0, 0.0, -1.0],
-            [1.0, 0.0, -1.0],
-            [0.0, 1.0, -1.0],
-            [1.0, 1.0, -1.0],
-        ])
-        .expect("a plane");
-        assert!((plane.normal[2] + 1.0).abs() < 1e-12 && (plane.offset_m - 1.0).abs() < 1e-12);
-        assert!(rms < 1e-12);
     }
 
     #[test]

@@ -21,11 +21,12 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use super::dlt::{linear_projection, null_vector, to_transform};
 use super::extrinsics::{
-    COLLINEAR_RATIO, ExtrinsicsError, FitQuality, PLANAR_RATIO, SplitMix, leave_one_out,
+    COLLINEAR_RATIO, ExtrinsicsError, FitQuality, PLANAR_RATIO, leave_one_out,
     rotation_from_vector, spread,
 };
 use super::pairs::Correspondence;
 use super::{Loss, Problem, SolveOptions, solve};
+use scanrig_core::numerics::rng::SplitMix64;
 use scanrig_core::rig::{CameraModel, RigToCamera};
 
 /// The fewest correspondences [`solve_pnp`] takes: 6 pose parameters need ≥ 3 points (4 for
@@ -179,7 +180,7 @@ pub fn solve_pnp(
     };
     // RANSAC, with a local optimisation (refit on the inliers, rescore) at every new best.
     let sample_size = if planar { 4 } else { 6 };
-    let mut rng = SplitMix(options.seed);
+    let mut rng = SplitMix64::new(options.seed);
     type Best = (usize, f64, Vec<bool>, Matrix3<f64>, Vector3<f64>);
     let mut best: Option<Best> = None;
     // MSAC: the least truncated squared error, not the most inliers, so a pose bent to take

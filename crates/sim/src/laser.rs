@@ -36,6 +36,7 @@ use crate::scene::{CompiledScene, LaserEnvelope, Ray, SurfaceId};
 use scanrig_core::geometry::{LaserPose, StepAngles, Vec3, vec3};
 use scanrig_core::numerics::rng::Rng;
 use scanrig_core::rig::ScannerMechanics;
+use scanrig_urg::noise::RangeNoise;
 
 /// A URG model's scan geometry, as its `PP` reply states it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -127,9 +128,6 @@ impl ErrorCode {
 pub const RETURN_THRESHOLD: f64 = 0.05;
 /// Up to this range the return strength does not fall off (the sensor's gain keeps up).
 const FULL_STRENGTH_RANGE_M: f64 = 4.0;
-/// Range noise: σ = 10 mm up to 1 m, 1 % of the range beyond.
-const NOISE_FLOOR_M: f64 = 0.010;
-const NOISE_FRACTION: f64 = 0.01;
 /// Sub-ray weights across the beam (binomial, ≈ Gaussian), centre in the middle.
 const SUB_RAY_WEIGHTS: [f64; SUB_RAYS] =
     [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
@@ -466,9 +464,9 @@ fn falloff_code(strength: f64, range_m: f64) -> ErrorCode {
     }
 }
 
-/// σ of the range noise at `range_m`.
+/// σ of the range noise at `range_m`: the sensor's specification ([`RangeNoise::URG_04LX`]).
 fn noise_sigma_m(range_m: f64) -> f64 {
-    (NOISE_FRACTION * range_m).max(NOISE_FLOOR_M)
+    RangeNoise::URG_04LX.sigma_m(range_m)
 }
 
 #[cfg(test)]

@@ -19,32 +19,7 @@ pub enum SplitSource {
     Reversals,
 }
 
-/// The URG's range noise model: σ = max(`floor_m`, `fraction` · ρ). The URG-04LX family is
-/// specified to ±10 mm up to 1 m and ±1 % of the range beyond.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct RangeNoise {
-    pub floor_m: f64,
-    pub fraction: f64,
-}
-
-impl RangeNoise {
-    /// The URG-04LX / UBG-04LX-F01 specification.
-    pub const URG_04LX: RangeNoise = RangeNoise {
-        floor_m: 0.010,
-        fraction: 0.01,
-    };
-
-    /// σ of a range `range_m`.
-    pub fn sigma_m(&self, range_m: f64) -> f64 {
-        (self.fraction * range_m).max(self.floor_m)
-    }
-}
-
-impl Default for RangeNoise {
-    fn default() -> Self {
-        Self::URG_04LX
-    }
-}
+pub use scanrig_urg::noise::RangeNoise;
 
 /// The veiling (mixed-pixel) test on in-scan neighbours.
 ///

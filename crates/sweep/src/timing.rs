@@ -17,6 +17,7 @@
 use scanrig_core::clock::{
     self, ClockError, ClockQuality, OfflineClock, OfflineConfig, ScanArrival,
 };
+use scanrig_core::numerics::stats;
 use scanrig_urg::scip::Parameters;
 
 use super::frames::RecordedScan;
@@ -116,10 +117,10 @@ fn counter_period_s(scans: &[RecordedScan]) -> Option<f64> {
     median(diffs).map(|ms| ms * 1e-3)
 }
 
+/// The median of the finite `values`.
 fn median(mut values: Vec<f64>) -> Option<f64> {
     values.retain(|v| v.is_finite());
-    values.sort_by(f64::total_cmp);
-    values.get(values.len() / 2).copied()
+    stats::median(&mut values)
 }
 
 /// The stamps on the fitted train and the local period of each, ns. Falls back to

@@ -5,4 +5,5 @@
 
 pub mod capture;
 pub mod device;
+pub mod noise;
 pub mod scip;

@@ -7,7 +7,7 @@ use nalgebra::{Matrix2, SymmetricEigen, Vector2, Vector3};
 
 use super::crossings::{Crossing, crossings, sight_line_on_plane};
 use super::{CornerKind, ExtractedCorner, FittedPlane, Returns};
-use crate::extrinsics::SplitMix;
+use scanrig_core::numerics::rng::SplitMix64;
 
 /// Crossings each side needs.
 const MIN_SIDE_CROSSINGS: usize = 6;
@@ -52,7 +52,7 @@ pub(super) fn outline_corner(
     steps.sort_by(f64::total_cmp);
     let tolerance = (0.6 * steps[steps.len() / 2]).max(0.005);
     let anchor_2d = frame.to_2d(anchor);
-    let mut rng = SplitMix(0x71e5);
+    let mut rng = SplitMix64::new(0x71e5);
     let mut best: Option<(usize, Sides)> = None;
     for _ in 0..HYPOTHESES {
         let pick = rng.sample(flat.len(), 2);

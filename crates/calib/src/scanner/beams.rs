@@ -3,6 +3,7 @@
 
 use nalgebra::Vector3;
 
+use scanrig_core::numerics::stats::median;
 use scanrig_core::rig::{CENTRE_PULSE_US, ScannerMechanics};
 use scanrig_sweep::command::{CommandTrack, smoothing_window_s};
 use scanrig_sweep::{OrganizedSweep, RangeNoise, RawBeam, RawRecording, RawSweep};
@@ -145,14 +146,6 @@ pub(super) fn sweep_beams(
         beams,
         speed_us_per_s: median(&mut steady).unwrap_or(0.0),
     }
-}
-
-pub(super) fn median(values: &mut [f64]) -> Option<f64> {
-    if values.is_empty() {
-        return None;
-    }
-    values.sort_by(f64::total_cmp);
-    Some(values[values.len() / 2])
 }
 
 /// The command's averaging window for the lag of `m` (see [`smoothing_window_s`]).

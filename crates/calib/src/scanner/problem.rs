@@ -2,13 +2,14 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::Vector3;
+use nalgebra::{SymmetricEigen, Vector3};
 
 use super::beams::{Recording, beam_direction, incidence, point, tilt};
 use super::parameter::{MechanicsParameter, excess};
 use super::report::PlaneReference;
 use super::segmentation::Cluster;
 use crate::solve::Problem;
+use scanrig_core::numerics::plane::Scatter;
 use scanrig_core::rig::ScannerMechanics;
 
 /// An observation under trial mechanics.
@@ -96,52 +97,29 @@ impl PlaneProblem<'_> {
             let offset = points.iter().map(|f| -f.p.z * f.weight).sum::<f64>() / total;
             return (normal, offset);
         }
-        // Plain sums: this runs for every plane at every evaluation of the residuals.
-        let mut c = [0.0; 3];
-        for FitPoint { p, weight: w, .. } in points {
-            c[0] += p.x * w;
-            c[1] += p.y * w;
-            c[2] += p.z * w;
-        }
-        let centroid = Vector3::new(c[0] / total, c[1] / total, c[2] / total);
-        let orient = |normal: Vector3<f64>| {
-            // A consistent orientation: the residuals' signs must not flip between
-            // evaluations.
-            let normal = if normal.dot(&Vector3::from(self.clusters[k].plane.normal)) < 0.0 {
-                -normal
-            } else {
-                normal
-            };
-            (normal, normal.dot(&centroid))
+        let weighted: Vec<([f64; 3], f64)> =
+            points.iter().map(|f| (f.p.into(), f.weight)).collect();
+        let segmented = &self.clusters[k].plane;
+        let Some(scatter) = Scatter::of(&weighted) else {
+            return (Vector3::from(segmented.normal), segmented.offset_m);
         };
-        let mut sums = [0.0; 6];
-        for FitPoint { p, weight: w, .. } in points {
-            let (x, y, z) = (p.x - centroid.x, p.y - centroid.y, p.z - centroid.z);
-            sums[0] += w * x * x;
-            sums[1] += w * x * y;
-            sums[2] += w * x * z;
-            sums[3] += w * y * y;
-            sums[4] += w * y * z;
-            sums[5] += w * z * z;
-        }
-        let scatter = nalgebra::Matrix3::new(
-            sums[0], sums[1], sums[2], sums[1], sums[3], sums[4], sums[2], sums[4], sums[5],
-        );
-        if reference == PlaneReference::Plumb {
+        let normal = if reference == PlaneReference::Plumb {
             // The normal in the horizontal plane: the smaller eigenvector of the horizontal
             // scatter.
             let eigen =
-                nalgebra::SymmetricEigen::new(scatter.fixed_view::<2, 2>(0, 0).into_owned());
+                SymmetricEigen::new(scatter.covariance.fixed_view::<2, 2>(0, 0).into_owned());
             let n = eigen.eigenvectors.column(eigen.eigenvalues.imin());
-            return orient(Vector3::new(n[0], n[1], 0.0));
-        }
-        let eigen = nalgebra::SymmetricEigen::new(scatter);
-        orient(
-            eigen
-                .eigenvectors
-                .column(eigen.eigenvalues.imin())
-                .into_owned(),
-        )
+            Vector3::new(n[0], n[1], 0.0)
+        } else {
+            scatter.principal_axes().axes[0]
+        };
+        // A consistent orientation: the residuals' signs must not flip between evaluations.
+        let normal = if normal.dot(&Vector3::from(segmented.normal)) < 0.0 {
+            -normal
+        } else {
+            normal
+        };
+        (normal, normal.dot(&scatter.centroid))
     }
 
     /// Every cluster's best plane under `params`, and every member's signed distance from

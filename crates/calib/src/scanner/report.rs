@@ -2,12 +2,13 @@
 
 use std::collections::BTreeMap;
 
-use super::beams::{Recording, median};
+use super::beams::Recording;
 use super::parameter::MechanicsParameter;
 use super::rounds::{HELD_LEVER_ARM_SIGMA_M, RoundFit};
 use super::segmentation::Cluster;
 use super::{METHOD, ScannerOptions};
 use crate::stats::residual_stats;
+use scanrig_core::numerics::stats::median;
 use scanrig_core::rig::{Estimation, InputFile, Residuals, ScannerMechanics, rfc3339_utc};
 use scanrig_devices::servo::maestro::UPDATE_PERIOD;
 

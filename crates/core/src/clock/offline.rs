@@ -23,6 +23,7 @@ use super::normal::NormalEquations;
 use super::quality::{ClockQuality, rms_and_max};
 use super::sample::{ClockSample, ScanArrival, burst_ranges};
 use super::unwrap::{DeviceTime, Unwrapper};
+use crate::numerics::stats::median;
 
 /// More segments than this per epoch and the spacing is widened: the solve is dense.
 const MAX_SEGMENTS: usize = 1024;
@@ -402,14 +403,9 @@ fn robust_sigma(residuals: impl Iterator<Item = f64>, fallback: f64, floor: f64)
     if r.len() < MIN_COUNT {
         return fallback;
     }
-    let centre = median(&mut r);
+    let centre = median(&mut r).unwrap_or(0.0);
     let mut deviations: Vec<f64> = r.iter().map(|v| (v - centre).abs()).collect();
-    (1.4826 * median(&mut deviations)).max(floor)
-}
-
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_unstable_by(f64::total_cmp);
-    values.get(values.len() / 2).copied().unwrap_or(0.0)
+    (1.4826 * median(&mut deviations).unwrap_or(0.0)).max(floor)
 }
 
 /// Evenly spaced knots over an epoch's device time.

@@ -10,31 +10,11 @@
 
 use super::sample::{ClockSample, ScanArrival};
 use super::unwrap::COUNTER_MODULUS_MS;
+use crate::numerics::rng::SplitMix64;
 
-/// xorshift64*: plenty for test noise, and no dependency.
-pub(super) struct Rng(u64);
-
-impl Rng {
-    pub(super) fn new(seed: u64) -> Self {
-        // splitmix64 of the seed, so small seeds give unrelated streams (and never 0).
-        let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        Self((z ^ (z >> 31)) | 1)
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    /// Uniform in [lo, hi).
-    pub(super) fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        let unit = (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        lo + (hi - lo) * unit
-    }
+/// Uniform in [lo, hi) from `rng`.
+fn uniform(rng: &mut SplitMix64, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * rng.uniform()
 }
 
 /// What the simulated run looks like.
@@ -169,7 +149,7 @@ impl DeviceClock {
 pub(super) fn run(scenario: &Scenario) -> Vec<Event> {
     let mut sim = Sim {
         scenario: *scenario,
-        rng: Rng::new(scenario.seed),
+        rng: SplitMix64::new(scenario.seed),
         clock: DeviceClock::new(scenario),
         events: Vec::new(),
     };
@@ -181,7 +161,7 @@ pub(super) fn run(scenario: &Scenario) -> Vec<Event> {
         if t_ms >= next_burst_ms {
             t_ms = sim.burst(t_ms) + LASER_RESTART_MS;
             next_burst_ms = match scenario.burst_interval_s {
-                Some((lo, hi)) => t_ms + sim.rng.uniform(lo, hi) * 1e3,
+                Some((lo, hi)) => t_ms + uniform(&mut sim.rng, lo, hi) * 1e3,
                 None => f64::INFINITY,
             };
         }
@@ -205,7 +185,7 @@ pub(super) fn run(scenario: &Scenario) -> Vec<Event> {
 
 struct Sim {
     scenario: Scenario,
-    rng: Rng,
+    rng: SplitMix64,
     clock: DeviceClock,
     events: Vec<Event>,
 }
@@ -220,8 +200,8 @@ impl Sim {
         t_ms += 2.0; // TM0's reply
         let mut samples = Vec::with_capacity(self.scenario.burst_size);
         for _ in 0..self.scenario.burst_size {
-            let up_ms = self.rng.uniform(0.0, 3.0);
-            let down_ms = self.rng.uniform(0.0, 3.0);
+            let up_ms = uniform(&mut self.rng, 0.0, 3.0);
+            let down_ms = uniform(&mut self.rng, 0.0, 3.0);
             let read_ms = t_ms + up_ms;
             samples.push(ClockSample {
                 host_send_ns: self.host_ns(t_ms),
@@ -236,7 +216,7 @@ impl Sim {
 
     /// Scans whose step 0 falls in [start, stop), host ms, at a random phase.
     fn scans(&mut self, start_ms: f64, stop_ms: f64) {
-        let first_ms = start_ms + self.rng.uniform(0.0, SCAN_PERIOD_DEVICE_MS);
+        let first_ms = start_ms + uniform(&mut self.rng, 0.0, SCAN_PERIOD_DEVICE_MS);
         let mut device_ms = self.clock.device_ms(first_ms);
         loop {
             let capture_ms = self.clock.host_ms(device_ms, first_ms);
@@ -245,8 +225,8 @@ impl Sim {
             }
             let mut arrival_ms = capture_ms
                 + REST_OF_SWEEP_MS
-                + self.rng.uniform(3.0, 6.0)
-                + self.rng.uniform(0.0, 3.0);
+                + uniform(&mut self.rng, 3.0, 6.0)
+                + uniform(&mut self.rng, 0.0, 3.0);
             if let Some(every_s) = self.scenario.stall_every_s {
                 let stall_start_ms = (arrival_ms / (every_s * 1e3)).floor() * every_s * 1e3;
                 let stall_end_ms = stall_start_ms + 1_000.0;
@@ -275,8 +255,10 @@ mod tests {
     #[test]
     fn rng_is_deterministic_and_in_range() {
         let draw = |seed| {
-            let mut rng = Rng::new(seed);
-            (0..1000).map(|_| rng.uniform(0.0, 3.0)).collect::<Vec<_>>()
+            let mut rng = SplitMix64::new(seed);
+            (0..1000)
+                .map(|_| uniform(&mut rng, 0.0, 3.0))
+                .collect::<Vec<_>>()
         };
         let a = draw(7);
         assert_eq!(a, draw(7));

@@ -1,3 +1,5 @@
 //! Numerics shared by the sweep builder, the calibrations and the virtual rig.
 
+pub mod plane;
 pub mod rng;
+pub mod stats;

@@ -11,6 +11,7 @@
 //! ```
 
 use super::counters::Counters;
+use scanrig_core::numerics::rng::SplitMix64;
 
 /// Which faults to inject, and how often. Probabilities are in [0, 1]; all zero (the
 /// default) injects nothing.
@@ -96,14 +97,14 @@ pub(crate) enum Faulted {
 #[derive(Debug)]
 pub(crate) struct Faults {
     config: FaultConfig,
-    rng: Rng,
+    rng: SplitMix64,
 }
 
 impl Faults {
     pub(crate) fn new(config: FaultConfig) -> Self {
         Self {
             config,
-            rng: Rng::new(config.seed),
+            rng: SplitMix64::new(config.seed),
         }
     }
 
@@ -145,34 +146,6 @@ impl Faults {
             0
         };
         Faulted::Send { bytes, delay_ns }
-    }
-}
-
-/// splitmix64: small, fast, seedable; plenty for fault decisions.
-#[derive(Debug)]
-struct Rng(u64);
-
-impl Rng {
-    fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// True with probability `p` (never for 0, always for 1).
-    fn chance(&mut self, p: f64) -> bool {
-        p > 0.0 && ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64) < p
-    }
-
-    /// Uniform in 0..n (0 for n = 0).
-    fn below(&mut self, n: u64) -> u64 {
-        if n == 0 { 0 } else { self.next_u64() % n }
     }
 }
 
