@@ -14,6 +14,7 @@
 use nalgebra::Vector3;
 
 pub use scanrig_core::numerics::plane::{Plane, fit_plane};
+use scanrig_core::numerics::ransac::cheapest;
 use scanrig_core::numerics::rng::SplitMix64;
 use scanrig_sweep::OrganizedSweep;
 
@@ -123,34 +124,27 @@ fn ransac(
         .step_by(stride)
         .filter_map(|&i| points[i])
         .collect();
-    let mut best: Option<(usize, Plane)> = None;
-    for _ in 0..options.iterations {
-        let pick =
-            |rng: &mut SplitMix64| points[remaining[rng.below(remaining.len() as u64) as usize]];
-        let (Some(a), Some(b), Some(c)) = (pick(rng), pick(rng), pick(rng)) else {
-            continue;
+    let draw = |rng: &mut SplitMix64| {
+        let mut pick = || points[remaining[rng.below(remaining.len() as u64) as usize]];
+        let (Some(a), Some(b), Some(c)) = (pick(), pick(), pick()) else {
+            return None;
         };
         let (a, b, c) = (Vector3::from(a), Vector3::from(b), Vector3::from(c));
         let normal = (b - a).cross(&(c - a));
         // Nearly collinear triples give a normal dominated by noise.
         if normal.norm() < 1e-3 * (b - a).norm() * (c - a).norm() {
-            continue;
+            return None;
         }
-        let Some(plane) = Plane::through(normal.into(), a.into()) else {
-            continue;
-        };
-        if plane.offset_m < options.min_offset_m {
-            continue;
-        }
-        let score = sample
+        Plane::through(normal.into(), a.into()).filter(|p| p.offset_m >= options.min_offset_m)
+    };
+    // Plain RANSAC: the most inliers.
+    let cost = |plane: &Plane| {
+        -(sample
             .iter()
             .filter(|p| plane.distance_m(**p).abs() < options.distance_m)
-            .count();
-        if best.as_ref().is_none_or(|(s, _)| score > *s) {
-            best = Some((score, plane));
-        }
-    }
-    best.map(|(_, plane)| plane)
+            .count() as f64)
+    };
+    cheapest(rng, options.iterations, draw, cost).map(|(_, plane)| plane)
 }
 
 /// The largest grid-connected set of free inliers of `plane`, refitted and grown again (twice)

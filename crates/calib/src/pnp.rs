@@ -25,8 +25,9 @@ use super::extrinsics::{
     rotation_from_vector, spread,
 };
 use super::pairs::Correspondence;
-use super::{Loss, Problem, SolveOptions, solve};
+use super::{Fit, Loss, Problem, SolveOptions, solve};
 use scanrig_core::numerics::rng::SplitMix64;
+use scanrig_core::numerics::stats;
 use scanrig_core::rig::{CameraModel, RigToCamera};
 
 /// The fewest correspondences [`solve_pnp`] takes: 6 pose parameters need ≥ 3 points (4 for
@@ -139,89 +140,16 @@ pub fn solve_pnp(
             }
         })?);
     }
-    let linear = |sample: &[usize]| -> Option<(Matrix3<f64>, Vector3<f64>)> {
-        let pts: Vec<[f64; 3]> = sample.iter().map(|&i| points[i]).collect();
-        let img: Vec<[f64; 2]> = sample.iter().map(|&i| normalized[i]).collect();
-        if planar {
-            planar_pose(&pts, &img)
-        } else {
-            general_pose(&pts, &img)
-        }
+    let hypotheses = Hypotheses {
+        pairs,
+        points: &points,
+        normalized: &normalized,
+        camera,
+        planar,
+        inlier_px: options.inlier_px,
     };
-    // A linear pose from a handful of noisy points is rough (DLT spends 11 unknowns on 6
-    // degrees of freedom); a few LM steps through the full model on the same points make
-    // it a rigid pose that fits them, which is what the hypothesis should be scored as.
-    let refine = |sample: &[usize]| -> Option<(Matrix3<f64>, Vector3<f64>)> {
-        let (r0, t0) = linear(sample)?;
-        let problem = PoseProblem {
-            pairs: sample.iter().map(|&i| pairs[i]).collect(),
-            camera: *camera,
-            r0,
-        };
-        let start = [0.0, 0.0, 0.0, t0[0], t0[1], t0[2]];
-        let quick = SolveOptions {
-            tolerance: 1e-8,
-            ..SolveOptions::default()
-        };
-        match solve(&problem, &start, &quick) {
-            Ok(fit) => Some(problem.pose(&fit.params)),
-            Err(_) => Some((r0, t0)),
-        }
-    };
-    let score = |r: &Matrix3<f64>, t: &Vector3<f64>| -> (usize, f64, Vec<bool>) {
-        let e: Vec<f64> = pairs
-            .iter()
-            .map(|p| reprojection_px(camera, r, t, p))
-            .collect();
-        let inliers: Vec<bool> = e.iter().map(|&x| x < options.inlier_px).collect();
-        let count = inliers.iter().filter(|&&b| b).count();
-        let cost: f64 = e.iter().map(|&x| x.min(options.inlier_px).powi(2)).sum();
-        (count, cost, inliers)
-    };
-    // RANSAC, with a local optimisation (refit on the inliers, rescore) at every new best.
-    let sample_size = if planar { 4 } else { 6 };
-    let mut rng = SplitMix64::new(options.seed);
-    type Best = (usize, f64, Vec<bool>, Matrix3<f64>, Vector3<f64>);
-    let mut best: Option<Best> = None;
-    // MSAC: the least truncated squared error, not the most inliers, so a pose bent to take
-    // in a wrong pair at the threshold's edge loses to the one that fits the rest tightly.
-    let better = |best: &Option<Best>, _count: usize, cost: f64| {
-        best.as_ref().is_none_or(|(_, k, ..)| cost < *k)
-    };
-    let mut needed = options.max_iterations.max(1);
-    let mut iteration = 0;
-    while iteration < needed {
-        iteration += 1;
-        let sample = rng.sample(pairs.len(), sample_size);
-        let Some((r, t)) = refine(&sample) else {
-            continue;
-        };
-        let (count, cost, inliers) = score(&r, &t);
-        if !better(&best, count, cost) {
-            continue;
-        }
-        best = Some((count, cost, inliers.clone(), r, t));
-        if count > sample_size {
-            let kept: Vec<usize> = (0..pairs.len()).filter(|&i| inliers[i]).collect();
-            if let Some((r, t)) = refine(&kept) {
-                let (count, cost, inliers) = score(&r, &t);
-                if better(&best, count, cost) {
-                    best = Some((count, cost, inliers, r, t));
-                }
-            }
-        }
-        let count = best.as_ref().map_or(0, |b| b.0);
-        let all_inlier = (count as f64 / pairs.len() as f64).powi(sample_size as i32);
-        // At least a quarter of the budget: a pose bent to take in a wrong pair can claim
-        // nearly all pairs, and the adaptive count would stop before the right one is drawn.
-        let floor = (options.max_iterations / 4).max(1);
-        if all_inlier >= 1.0 - 1e-12 {
-            needed = needed.min(iteration.max(floor));
-        } else if all_inlier > 0.0 {
-            let k = (1.0 - options.confidence).ln() / (1.0 - all_inlier).ln();
-            needed = needed.min((k.ceil() as usize).max(floor));
-        }
-    }
+    let sample_size = hypotheses.sample_size();
+    let best = hypotheses.consensus(options);
     let min_inliers = sample_size.max(PNP_MIN_POINTS.min(pairs.len()));
     let (inliers, r0, t0) = match best {
         Some((count, _, inliers, r, t)) if count >= min_inliers => (inliers, r, t),
@@ -234,12 +162,166 @@ pub fn solve_pnp(
             });
         }
     };
+    let Refined {
+        problem,
+        fit,
+        inliers,
+        errors_px,
+        loo,
+    } = refine_on_inliers(pairs, camera, options, (inliers, r0, t0))?;
+    let (r, t) = problem.pose(&fit.params);
+    let sd = fit.std_dev();
+    Ok(PoseFit {
+        camera_from_rig: to_transform(&r, [t[0], t[1], t[2]]),
+        rotation_std_deg: [sd[0], sd[1], sd[2]].map(f64::to_degrees),
+        translation_std_m: [sd[3], sd[4], sd[5]],
+        covariance: std::array::from_fn(|i| std::array::from_fn(|j| fit.covariance[(i, j)])),
+        inliers,
+        weights: fit.weights.clone(),
+        quality: FitQuality::new(errors_px, loo),
+        planar,
+    })
+}
+
+/// A best pose hypothesis: inliers, truncated cost, inlier flags, R, t.
+type Best = (usize, f64, Vec<bool>, Matrix3<f64>, Vector3<f64>);
+
+/// What RANSAC makes and scores pose hypotheses from.
+struct Hypotheses<'a> {
+    pairs: &'a [Correspondence],
+    points: &'a [[f64; 3]],
+    /// The pairs' pixels, undistorted and normalised.
+    normalized: &'a [[f64; 2]],
+    camera: &'a CameraModel,
+    planar: bool,
+    inlier_px: f64,
+}
+
+impl Hypotheses<'_> {
+    /// Pairs a hypothesis is made of.
+    fn sample_size(&self) -> usize {
+        if self.planar { 4 } else { 6 }
+    }
+
+    fn linear(&self, sample: &[usize]) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+        let pts: Vec<[f64; 3]> = sample.iter().map(|&i| self.points[i]).collect();
+        let img: Vec<[f64; 2]> = sample.iter().map(|&i| self.normalized[i]).collect();
+        if self.planar {
+            planar_pose(&pts, &img)
+        } else {
+            general_pose(&pts, &img)
+        }
+    }
+
+    /// A linear pose from a handful of noisy points is rough (DLT spends 11 unknowns on 6
+    /// degrees of freedom); a few LM steps through the full model on the same points make
+    /// it a rigid pose that fits them, which is what the hypothesis should be scored as.
+    fn refine(&self, sample: &[usize]) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+        let (r0, t0) = self.linear(sample)?;
+        let problem = PoseProblem {
+            pairs: sample.iter().map(|&i| self.pairs[i]).collect(),
+            camera: *self.camera,
+            r0,
+        };
+        let start = [0.0, 0.0, 0.0, t0[0], t0[1], t0[2]];
+        let quick = SolveOptions {
+            tolerance: 1e-8,
+            ..SolveOptions::default()
+        };
+        match solve(&problem, &start, &quick) {
+            Ok(fit) => Some(problem.pose(&fit.params)),
+            Err(_) => Some((r0, t0)),
+        }
+    }
+
+    /// Inliers, truncated squared error (MSAC) and the inlier flags of pose (r, t).
+    fn score(&self, r: &Matrix3<f64>, t: &Vector3<f64>) -> (usize, f64, Vec<bool>) {
+        let e: Vec<f64> = self
+            .pairs
+            .iter()
+            .map(|p| reprojection_px(self.camera, r, t, p))
+            .collect();
+        let inliers: Vec<bool> = e.iter().map(|&x| x < self.inlier_px).collect();
+        let count = inliers.iter().filter(|&&b| b).count();
+        let cost: f64 = e.iter().map(|&x| x.min(self.inlier_px).powi(2)).sum();
+        (count, cost, inliers)
+    }
+
+    /// RANSAC with a local optimisation (refit on the inliers, rescore) at every new best,
+    /// and as many draws as `options.confidence` asks of the inlier ratio so far.
+    fn consensus(&self, options: &PnpOptions) -> Option<Best> {
+        let pairs = self.pairs;
+        let sample_size = self.sample_size();
+        let mut rng = SplitMix64::new(options.seed);
+        let mut best: Option<Best> = None;
+        // MSAC: the least truncated squared error, not the most inliers, so a pose bent to
+        // take in a wrong pair at the threshold's edge loses to the one that fits the rest
+        // tightly.
+        let better =
+            |best: &Option<Best>, cost: f64| best.as_ref().is_none_or(|(_, k, ..)| cost < *k);
+        let mut needed = options.max_iterations.max(1);
+        let mut iteration = 0;
+        while iteration < needed {
+            iteration += 1;
+            let sample = rng.sample(pairs.len(), sample_size);
+            let Some((r, t)) = self.refine(&sample) else {
+                continue;
+            };
+            let (count, cost, inliers) = self.score(&r, &t);
+            if !better(&best, cost) {
+                continue;
+            }
+            best = Some((count, cost, inliers.clone(), r, t));
+            if count > sample_size {
+                let kept: Vec<usize> = (0..pairs.len()).filter(|&i| inliers[i]).collect();
+                if let Some((r, t)) = self.refine(&kept) {
+                    let (count, cost, inliers) = self.score(&r, &t);
+                    if better(&best, cost) {
+                        best = Some((count, cost, inliers, r, t));
+                    }
+                }
+            }
+            let count = best.as_ref().map_or(0, |b| b.0);
+            let all_inlier = (count as f64 / pairs.len() as f64).powi(sample_size as i32);
+            // At least a quarter of the budget: a pose bent to take in a wrong pair can claim
+            // nearly all pairs, and the adaptive count would stop before the right one is
+            // drawn.
+            let floor = (options.max_iterations / 4).max(1);
+            if all_inlier >= 1.0 - 1e-12 {
+                needed = needed.min(iteration.max(floor));
+            } else if all_inlier > 0.0 {
+                let k = (1.0 - options.confidence).ln() / (1.0 - all_inlier).ln();
+                needed = needed.min((k.ceil() as usize).max(floor));
+            }
+        }
+        best
+    }
+}
+
+/// The final pose fit and what it was fitted to.
+struct Refined {
+    problem: PoseProblem,
+    fit: Fit,
+    inliers: Vec<bool>,
+    /// Per inlier, its reprojection error and its error predicted by the others, px.
+    errors_px: Vec<f64>,
+    loo: Vec<f64>,
+}
+
+/// The fit of the pose on the `start` inliers, repeated without the pair the others predict
+/// worst while it stands out ([`PnpOptions::loo_rejection`]).
+fn refine_on_inliers(
+    pairs: &[Correspondence],
+    camera: &CameraModel,
+    options: &PnpOptions,
+    start: (Vec<bool>, Matrix3<f64>, Vector3<f64>),
+) -> Result<Refined, ExtrinsicsError> {
     let solve_options = SolveOptions {
         loss: options.loss,
         ..SolveOptions::default()
     };
-    let (mut inliers, mut r0, mut t0) = (inliers, r0, t0);
-    let (problem, fit, errors_px, loo) = loop {
+    let (mut inliers, mut r0, mut t0) = start;
+    loop {
         let kept: Vec<usize> = (0..pairs.len()).filter(|&i| inliers[i]).collect();
         let problem = PoseProblem {
             pairs: kept.iter().map(|&i| pairs[i]).collect(),
@@ -266,9 +348,7 @@ pub fn solve_pnp(
         });
         // A pair the others predict far worse than they predict each other is wrong even
         // if it is within the RANSAC threshold of a pose bent to fit it.
-        let mut sorted = loo.clone();
-        sorted.sort_by(f64::total_cmp);
-        let median = sorted[sorted.len() / 2];
+        let median = stats::median(&mut loo.clone()).unwrap_or(0.0);
         let worst = (0..loo.len()).max_by(|&a, &b| loo[a].total_cmp(&loo[b]));
         match worst {
             Some(w)
@@ -279,21 +359,17 @@ pub fn solve_pnp(
                 inliers[kept[w]] = false;
                 (r0, t0) = problem.pose(&fit.params);
             }
-            _ => break (problem, fit, errors_px, loo),
+            _ => {
+                return Ok(Refined {
+                    problem,
+                    fit,
+                    inliers,
+                    errors_px,
+                    loo,
+                });
+            }
         }
-    };
-    let (r, t) = problem.pose(&fit.params);
-    let sd = fit.std_dev();
-    Ok(PoseFit {
-        camera_from_rig: to_transform(&r, [t[0], t[1], t[2]]),
-        rotation_std_deg: [sd[0], sd[1], sd[2]].map(f64::to_degrees),
-        translation_std_m: [sd[3], sd[4], sd[5]],
-        covariance: std::array::from_fn(|i| std::array::from_fn(|j| fit.covariance[(i, j)])),
-        inliers,
-        weights: fit.weights.clone(),
-        quality: FitQuality::new(errors_px, loo),
-        planar,
-    })
+    }
 }
 
 /// A pixel the model cannot produce (behind the camera, past the lens fold): far beyond any

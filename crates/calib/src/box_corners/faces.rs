@@ -5,6 +5,7 @@ use nalgebra::Vector3;
 
 use super::CornerOptions;
 use scanrig_core::numerics::plane::Scatter;
+use scanrig_core::numerics::ransac::cheapest;
 use scanrig_core::numerics::rng::SplitMix64;
 
 /// A plane fitted to laser points: n·p = offset, |n| = 1.
@@ -58,35 +59,28 @@ pub(super) fn segment(patch: &[[f64; 3]], band: f64, options: &CornerOptions) ->
     while planes.len() < options.max_planes && free.len() >= options.min_plane_points {
         // MSAC: the hypothesis with the least truncated squared distance, which prefers the
         // true face over a tilted plane that also grazes its neighbours' edge strips.
-        let mut best: Option<(f64, [f64; 4])> = None;
-        for _ in 0..options.ransac_iterations {
+        let draw = |rng: &mut SplitMix64| {
             let s = rng.sample(free.len(), 3);
             let [p, q, r] = [s[0], s[1], s[2]].map(|i| Vector3::from(patch[free[i]]));
             let n = (q - p).cross(&(r - p));
             if n.norm() < min_area {
-                continue;
+                return None;
             }
             let n = n.normalize();
-            if !options.allows_face_normal(&n) {
-                continue;
-            }
-            let d = n.dot(&p);
-            let cost: f64 = free
-                .iter()
+            options.allows_face_normal(&n).then(|| (n, n.dot(&p)))
+        };
+        let cost = |(n, d): &(Vector3<f64>, f64)| -> f64 {
+            free.iter()
                 .map(|&i| {
                     (n.dot(&Vector3::from(patch[i])) - d)
                         .powi(2)
                         .min(band * band)
                 })
-                .sum();
-            if best.is_none_or(|(c, _)| cost < c) {
-                best = Some((cost, [n[0], n[1], n[2], d]));
-            }
-        }
-        let Some((_, [nx, ny, nz, d])) = best else {
+                .sum()
+        };
+        let Some((_, mut plane)) = cheapest(&mut rng, options.ransac_iterations, draw, cost) else {
             break;
         };
-        let mut plane = (Vector3::new(nx, ny, nz), d);
         let mut fitted = None;
         for _ in 0..5 {
             let weights: Vec<(usize, f64)> = free
