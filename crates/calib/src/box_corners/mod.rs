@@ -32,6 +32,9 @@
 //!    perpendicular straight sides of its outline meet — a back corner seen only over the
 //!    box's top.
 //!
+//! Steps 1–3 are `faces`' (with the squaring-up of step 4 in `square`); steps 4–6 are the
+//! strategies of `strategies`, tried in that order until one finds a corner.
+//!
 //! [`find_clicked_corners`] (`clicked`) runs this for a list of clicked pixels in two
 //! rounds, the second seeded through the pose of the first.
 //!

@@ -7,8 +7,8 @@
 //! [`calibrate_scanner`] therefore
 //!
 //! 1. takes each recording as read once by its caller ([`RawRecording::read`]): every beam
-//!    before the servo model ([`RawBeam`]: range, beam angle, time) and the polled servo
-//!    pulses;
+//!    before the servo model ([`RawBeam`](scanrig_sweep::RawBeam): range, beam angle, time)
+//!    and the polled servo pulses;
 //! 2. maps the beams through the current mechanics into organized sweeps and segments their
 //!    large planes ([`super::planes`]); the segments of all sweeps and recordings are merged
 //!    into the scene's planes (the scene is still, so one wall is one plane in every sweep);
@@ -61,8 +61,9 @@
 //!   are skipped: a return's y = ρ·sin θ depends on no mechanics;
 //! * a sweep's points share its timing (the servo record's phase against the controller,
 //!   the scans' stamps), so the standard deviations take a jackknife over the sweeps where
-//!   it is larger than the covariance's ([`Problem::clusters`]; the lag's σ was half its
-//!   error over seeds without it);
+//!   it is larger than the covariance's
+//!   ([`Problem::clusters`](crate::solve::Problem::clusters); the lag's σ was half its error
+//!   over seeds without it);
 //! * the servo terms are fitted before the lever arm, and each fit is kept within a box
 //!   around its start (lever arm ±5 cm, gain ±25 %, zero ±15°): far from the start planarity
 //!   has trivial minima (a zero gain flattens every sweep into one plane).

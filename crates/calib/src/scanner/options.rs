@@ -5,7 +5,8 @@ use crate::planes::PlaneOptions;
 use scanrig_core::rig::ScannerMechanics;
 use scanrig_sweep::SweepOptions;
 
-/// Standard deviations above which an estimate is flagged [`WarningKind::Weak`](super::WarningKind::Weak).
+/// Standard deviations above which an estimate is flagged
+/// [`WarningKind::Weak`](super::WarningKind::Weak).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WeakLimits {
     pub dx_m: f64,

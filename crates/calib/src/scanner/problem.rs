@@ -39,10 +39,11 @@ pub(super) struct PlaneProblem<'a> {
     pub(super) fixed: ScannerMechanics,
     /// The round's start, the centre of [`Self::plausible`].
     pub(super) start: ScannerMechanics,
-    /// The command's averaging window, fixed for the solve (see [`solve_free`]): were it to
-    /// follow the trial lag, the model would resolve more of the controller's 10 ms staircase
-    /// at lags under one update, and the staircase's edges give the residuals a false minimum
-    /// there (seen: lag 4 ms for a true 20 ms, deadband 13 µs for 8, one run in six).
+    /// The command's averaging window, fixed for the solve (see
+    /// [`solve_free`](super::rounds::solve_free)): were it to follow the trial lag, the model
+    /// would resolve more of the controller's 10 ms staircase at lags under one update, and
+    /// the staircase's edges give the residuals a false minimum there (seen: lag 4 ms for a
+    /// true 20 ms, deadband 13 µs for 8, one run in six).
     pub(super) window_s: f64,
 }
 
@@ -55,7 +56,8 @@ impl PlaneProblem<'_> {
         m
     }
 
-    /// Whether `m` is within what a rig like the start can be (see [`at_bound`]).
+    /// Whether `m` is within what a rig like the start can be (see
+    /// [`at_bound`](super::parameter::at_bound)).
     fn plausible(&self, m: &ScannerMechanics) -> bool {
         MechanicsParameter::ALL
             .iter()

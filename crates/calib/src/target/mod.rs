@@ -17,11 +17,12 @@
 //! scaled by what the edge residuals showed — and both enter one Huber fit.
 //!
 //! Each standard deviation is the larger of the plain least-squares one and a jackknife
-//! over the poses ([`Problem::clusters`](crate::solve::Problem::clusters)), since the errors of one pose's points are shared
-//! (its sweep's tilt, its board pose, the beam grid's phase against its sides). Poses must
-//! tilt the board in at least two different directions: boards that are all parallel leave
-//! the translation along the plane and the rotation about its normal unobserved (the sides
-//! pin only what the scan lines cross), and the fit says so.
+//! over the poses ([`Problem::clusters`](crate::solve::Problem::clusters)), since the errors
+//! of one pose's points are shared (its sweep's tilt, its board pose, the beam grid's phase
+//! against its sides). Poses must tilt the board in at least two different directions:
+//! boards that are all parallel leave the translation along the plane and the rotation
+//! about its normal unobserved (the sides pin only what the scan lines cross), and the fit
+//! says so.
 
 mod problem;
 #[cfg(test)]
