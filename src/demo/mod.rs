@@ -73,7 +73,7 @@ pub fn record_seconds(scene: &scanrig_sim::scene::Scene) -> f64 {
     scene.schedule.as_ref().map_or(10.0, |s| s.end_s()) + 1.0
 }
 
-/// Runs the demo into `dir` (replacing an earlier demo's files there).
+/// Runs the demo into `dir` (replacing the files a demo run left there).
 pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let raw = dir.join("raw.mcap");
@@ -81,7 +81,7 @@ pub fn run(dir: &Path) -> Result<DemoReport, DemoError> {
     let calibration = dir.join("calibration.toml");
     let ground_truth = dir.join("ground_truth.toml");
     let outputs = process::OutputPaths::new(dir, true, true);
-    // The demo owns these files: an earlier demo's are replaced (`process` itself never
+    // The demo owns these files: any already there are replaced (`process` itself never
     // overwrites anything).
     let old_files = [&raw, &calibration, &ground_truth, &outputs.processed]
         .into_iter()
@@ -178,8 +178,8 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DemoError {
 
 /// The nodding speeds of the scanner sessions, °/s: two, so lag and deadband separate.
 const SCANNER_SPEEDS_DEG_PER_S: [f64; 2] = [30.0, 60.0];
-/// Seconds of each scanner session: four sweeps and more at the slow speed (at 10 s, over
-/// five demo runs, dx came out +0.5 to +1.75 mm off the truth).
+/// Seconds of each scanner session: four sweeps and more at the slow speed (10 s sessions
+/// leave dx up to 1.75 mm off the truth).
 const SCANNER_SESSION_S: f64 = 12.0;
 
 fn scanner_session_path(dir: &Path, speed_deg_per_s: f64) -> PathBuf {

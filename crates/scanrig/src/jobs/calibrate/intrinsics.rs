@@ -294,7 +294,7 @@ fn from_folder(
         if let Some((first, first_gray)) = grays.first()
             && first_gray.dimensions() != gray.dimensions()
         {
-            return Err(CalibrateError::Views(CalibError::MismatchedImageSizes {
+            return Err(CalibrateError::Images(CalibError::MismatchedImageSizes {
                 first: first.clone(),
                 first_size: [first_gray.width(), first_gray.height()],
                 other: name,

@@ -59,8 +59,9 @@ pub enum CalibrateError {
         source_name: String,
         source: scanrig_calib::CalibError,
     },
+    /// The images cannot be calibrated from together (of different sizes).
     #[error(transparent)]
-    Views(scanrig_calib::CalibError),
+    Images(scanrig_calib::CalibError),
     #[error("the recording has no laser points in any sweep")]
     NoLaserPoints,
     #[error(transparent)]

@@ -145,14 +145,14 @@ pub fn calibrate_from_board(
         "looked at {} frames for the board",
         seen.frames.len()
     ));
-    let fitted = FromFrames {
+    let from_frames = FromFrames {
         reader: &reader,
         seen: &seen,
         start: &start,
         inputs,
         intrinsics_from: &intrinsics_from,
     };
-    fitted.calibrate(&job.options, file)
+    from_frames.calibrate(&job.options, file)
 }
 
 /// The board flow from frames already looked at: the demo searched them for its intrinsics.
