@@ -26,6 +26,7 @@ use super::extrinsics::{
 };
 use super::pairs::Correspondence;
 use super::{Fit, Loss, Problem, SolveOptions, solve};
+use scanrig_core::numerics::ransac::{Draws, Scored, search};
 use scanrig_core::numerics::rng::SplitMix64;
 use scanrig_core::numerics::stats;
 use scanrig_core::rig::{CameraModel, RigToCamera};
@@ -253,48 +254,43 @@ impl Hypotheses<'_> {
         let pairs = self.pairs;
         let sample_size = self.sample_size();
         let mut rng = SplitMix64::new(options.seed);
-        let mut best: Option<Best> = None;
         // MSAC: the least truncated squared error, not the most inliers, so a pose bent to
         // take in a wrong pair at the threshold's edge loses to the one that fits the rest
         // tightly.
-        let better =
-            |best: &Option<Best>, cost: f64| best.as_ref().is_none_or(|(_, k, ..)| cost < *k);
-        let mut needed = options.max_iterations.max(1);
-        let mut iteration = 0;
-        while iteration < needed {
-            iteration += 1;
+        let scored = |pose: (Matrix3<f64>, Vector3<f64>)| {
+            let (count, cost, inliers) = self.score(&pose.0, &pose.1);
+            Scored {
+                cost,
+                inliers: count,
+                hypothesis: (inliers, pose),
+            }
+        };
+        let draw = |rng: &mut SplitMix64| {
             let sample = rng.sample(pairs.len(), sample_size);
-            let Some((r, t)) = self.refine(&sample) else {
-                continue;
-            };
-            let (count, cost, inliers) = self.score(&r, &t);
-            if !better(&best, cost) {
-                continue;
+            self.refine(&sample).map(scored)
+        };
+        let improve = |best: &Scored<(Vec<bool>, _)>| {
+            if best.inliers <= sample_size {
+                return None;
             }
-            best = Some((count, cost, inliers.clone(), r, t));
-            if count > sample_size {
-                let kept: Vec<usize> = (0..pairs.len()).filter(|&i| inliers[i]).collect();
-                if let Some((r, t)) = self.refine(&kept) {
-                    let (count, cost, inliers) = self.score(&r, &t);
-                    if better(&best, cost) {
-                        best = Some((count, cost, inliers, r, t));
-                    }
-                }
-            }
-            let count = best.as_ref().map_or(0, |b| b.0);
-            let all_inlier = (count as f64 / pairs.len() as f64).powi(sample_size as i32);
+            let inliers = &best.hypothesis.0;
+            let kept: Vec<usize> = (0..pairs.len()).filter(|&i| inliers[i]).collect();
+            self.refine(&kept).map(scored)
+        };
+        let draws = Draws::Adaptive {
+            max: options.max_iterations,
             // At least a quarter of the budget: a pose bent to take in a wrong pair can claim
             // nearly all pairs, and the adaptive count would stop before the right one is
             // drawn.
-            let floor = (options.max_iterations / 4).max(1);
-            if all_inlier >= 1.0 - 1e-12 {
-                needed = needed.min(iteration.max(floor));
-            } else if all_inlier > 0.0 {
-                let k = (1.0 - options.confidence).ln() / (1.0 - all_inlier).ln();
-                needed = needed.min((k.ceil() as usize).max(floor));
-            }
-        }
-        best
+            min: (options.max_iterations / 4).max(1),
+            confidence: options.confidence,
+            sample_size,
+            data: pairs.len(),
+        };
+        search(&mut rng, draws, draw, improve).map(|best| {
+            let (inliers, (r, t)) = best.hypothesis;
+            (best.inliers, best.cost, inliers, r, t)
+        })
     }
 }
 
