@@ -35,8 +35,7 @@ struct MaestroEmulatorStarted {
 #[derive(Serialize)]
 struct RigStopped {
     urg: UrgCounters,
-    /// The Maestro emulator's counters, as text.
-    maestro: String,
+    maestro: scanrig_sim::maestro::Counters,
 }
 
 #[derive(Serialize)]
@@ -183,7 +182,7 @@ pub fn run_rig(args: &super::args::SimArgs) -> anyhow::Result<ExitCode> {
                 bytes: urg.bytes,
                 unplugs: urg.unplugs,
             },
-            maestro: format!("{maestro:?}"),
+            maestro,
         };
         println!("{}", serde_json::to_string(&stopped)?);
     } else {

@@ -106,8 +106,8 @@ pub enum EmulatorError {
     },
 }
 
-/// What the emulator has received and sent, for tests.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// What the emulator has received and sent, for tests and `scanrig sim --json`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Counters {
     /// Bytes fed in.
     pub bytes_received: u64,

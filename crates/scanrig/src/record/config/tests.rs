@@ -22,6 +22,18 @@ fn the_example_configs_parse() {
     }
 }
 
+/// The example of `docs/formats.md` ("Example rig.toml") is a valid configuration.
+#[test]
+fn the_documented_example_parses() {
+    const DOC: &str = include_str!("../../../../../docs/formats.md");
+    let example = &DOC[DOC.find("### Example rig.toml").expect("the rig.toml example")..];
+    let start = example.find("```toml\n").expect("a toml block") + "```toml\n".len();
+    let len = example[start..].find("```").expect("the block's end");
+    if let Err(e) = RigConfig::parse(&example[start..start + len]) {
+        panic!("docs/formats.md's rig.toml example: {e}");
+    }
+}
+
 #[test]
 fn the_sim_config_records_png_frames_from_the_rigs_socket() {
     let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tools");
