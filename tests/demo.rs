@@ -1,4 +1,4 @@
-//! `scanrig demo`, the README's main command, end to end in a scratch folder: it records the
+//! `scanrig demo`, the demo command of the README, end to end in a scratch folder: it records the
 //! virtual rig, calibrates from the recording, processes it with that calibration, and the
 //! results are measured against the simulator's ground truth.
 

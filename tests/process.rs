@@ -560,7 +560,7 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
     // within their reported σ: on the demo recording the joint fit moves fx and fy 0.2 % low
     // (587.0 ± 0.15 against 588.2; the same from the true calibration, with or without the
     // sides), a discrepancy between laser and camera common to every pose that the
-    // jackknife over poses cannot see — see the README's calibration guide.
+    // jackknife over poses cannot see — see the calibration guide (`docs/calibration.md`).
     for (name, fitted, true_value, tolerance) in [
         ("fx", camera.fx, truth.camera.fx, 0.003 * truth.camera.fx),
         ("fy", camera.fy, truth.camera.fy, 0.003 * truth.camera.fy),

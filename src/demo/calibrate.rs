@@ -1,4 +1,4 @@
-//! The demo calibrates its rig from its recordings, as the README's calibration guide has a
+//! The demo calibrates its rig from its recordings, as the calibration guide (`docs/calibration.md`) has a
 //! user do: the scanner's mechanics from two nodding sessions of a room's corner at two
 //! speeds; intrinsics from the checkerboard's still poses (the sharpest frame of each); then
 //! T_cam←rig from the same poses seen by both sensors, through the calibrated scanner.

@@ -187,7 +187,7 @@ fn scanner_session_path(dir: &Path, speed_deg_per_s: f64) -> PathBuf {
 }
 
 /// Records a room's corner ([`Scene::room_corner`]) nodding at each of
-/// [`SCANNER_SPEEDS_DEG_PER_S`] as the README's calibration guide asks (±40°, the servo
+/// [`SCANNER_SPEEDS_DEG_PER_S`] as the calibration guide (`docs/calibration.md`) asks (±40°, the servo
 /// polled at 1 kHz, no camera), into `dir`, on a virtual rig of the same unit as `truth`
 /// carried into that corner.
 fn record_scanner_sessions(
@@ -261,8 +261,7 @@ impl RigConfig {
 
 /// Servo polls per second in every demo session, as the calibration guide asks of
 /// calibration sessions: at 100 Hz the polls' unknown phase against the Maestro's 10 ms steps
-/// put each sweep's board points ±1 mm off the board, by the sweep's direction (README,
-/// Decisions).
+/// put each sweep's board points ±1 mm off the board, by the sweep's direction (`docs/decisions.md`).
 const POLL_HZ: f64 = 1000.0;
 
 /// The recorder config for the rig's devices.

@@ -71,7 +71,7 @@ impl Scene {
 
     /// The scanner-calibration scene: a room's corner seen across its diagonal — the floor
     /// and two walls turned 45° either way, meeting [`ROOM_CORNER_APEX_M`] ahead; nothing
-    /// else (see the calibration guide in the README for why a corner).
+    /// else (`docs/calibration.md` says why a corner).
     pub fn room_corner() -> Scene {
         let h = std::f64::consts::FRAC_1_SQRT_2;
         Scene {

@@ -1,6 +1,6 @@
 //! Replays the real sensor captures in `tests/fixtures/scip/` (see its README) through the
 //! codec: every reply decodes with every checksum verified, re-encodes to the same bytes, and
-//! answers the request the host wrote; the values match what the README records.
+//! answers the request the host wrote; the values match what the captures' README records.
 
 use std::path::PathBuf;
 
