@@ -63,7 +63,7 @@ pub use stats::residual_stats;
 
 pub use box_corners::{
     ClickOutcome, ClickedCorners, CornerError, CornerKind, CornerOptions, CornerSeed,
-    EXTRACTED_CORNER_INLIER_PX, ExtractedCorner, FacePlane, MAX_SWEEP_SPREAD_M, Returns,
+    EXTRACTED_CORNER_INLIER_PX, ExtractedCorner, FittedFace, MAX_SWEEP_SPREAD_M, Returns,
     SweepReturns, extract_corner, extract_corner_verified, find_clicked_corners,
 };
 pub use dlt::{ProjectionFit, ProjectionStdDev, fit_projection};

@@ -3,7 +3,7 @@
 
 use nalgebra::Vector3;
 
-use super::{FacePlane, Returns};
+use super::{FittedFace, Returns};
 
 /// A place where a scan line leaves a face: on the face's plane, half a step past its last
 /// return there, towards the next beam, which misses the face.
@@ -25,7 +25,7 @@ pub(super) struct Crossing {
 pub(super) fn crossings(
     returns: &Returns,
     members: &[usize],
-    plane: &FacePlane,
+    plane: &FittedFace,
     band_m: f64,
 ) -> Vec<Crossing> {
     if returns.cells.is_empty() {
@@ -77,7 +77,7 @@ pub(super) fn crossings(
 /// Where the sight line from the rig's origin through `p` meets `plane` (`None` when it
 /// grazes it): a return placed by its beam's direction alone, free of the range noise, which
 /// moves a return seen at grazing incidence far across its face.
-pub(super) fn sight_line_on_plane(plane: &FacePlane, p: Vector3<f64>) -> Option<Vector3<f64>> {
+pub(super) fn sight_line_on_plane(plane: &FittedFace, p: Vector3<f64>) -> Option<Vector3<f64>> {
     let d = p.try_normalize(1e-9)?;
     let cos = Vector3::from(plane.normal).dot(&d);
     (cos.abs() > 0.1).then(|| d * (plane.offset_m / cos))
@@ -87,7 +87,7 @@ pub(super) fn sight_line_on_plane(plane: &FacePlane, p: Vector3<f64>) -> Option<
 /// the edge direction pointing outward (towards the end) and the outermost return's place
 /// along it (m from the foot), and the inlier band.
 pub(super) struct FaceEnd<'p> {
-    pub plane: &'p FacePlane,
+    pub plane: &'p FittedFace,
     pub foot: Vector3<f64>,
     pub edge: Vector3<f64>,
     pub near_m: f64,

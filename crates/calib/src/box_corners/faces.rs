@@ -12,7 +12,7 @@ use scanrig_core::numerics::rng::SplitMix64;
 /// normal is the principal axis as fitted), with what the offset's variance at a corner
 /// needs ([`numerics::plane`](scanrig_core::numerics::plane) has the plain plane).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FacePlane {
+pub struct FittedFace {
     pub normal: [f64; 3],
     pub offset_m: f64,
     pub centroid_m: [f64; 3],
@@ -25,7 +25,7 @@ pub struct FacePlane {
     pub(super) spread_m2: [f64; 2],
 }
 
-impl FacePlane {
+impl FittedFace {
     /// Signed distance of `p`, m.
     pub fn distance_m(&self, p: [f64; 3]) -> f64 {
         Vector3::from(self.normal).dot(&Vector3::from(p)) - self.offset_m
@@ -47,7 +47,7 @@ impl FacePlane {
 
 /// A plane and the patch points only it explains.
 pub(super) struct Segment {
-    pub(super) plane: FacePlane,
+    pub(super) plane: FittedFace,
     pub(super) members: Vec<usize>,
 }
 
@@ -55,7 +55,7 @@ pub(super) struct Segment {
 pub(super) fn segment(patch: &[[f64; 3]], band: f64, options: &CornerOptions) -> Vec<Segment> {
     let mut rng = SplitMix64::new(options.seed);
     let mut free: Vec<usize> = (0..patch.len()).collect();
-    let mut planes: Vec<FacePlane> = Vec::new();
+    let mut planes: Vec<FittedFace> = Vec::new();
     // Sample points must span a triangle large against the noise, else the normal is noise.
     let min_area = (1.5 * band).powi(2);
     while planes.len() < options.max_planes && free.len() >= options.min_plane_points {
@@ -155,13 +155,13 @@ pub(super) fn segment(patch: &[[f64; 3]], band: f64, options: &CornerOptions) ->
 }
 
 /// Least-squares plane (PCA) through `patch[members]`.
-pub(super) fn fit_plane(patch: &[[f64; 3]], members: &[usize]) -> Option<FacePlane> {
+pub(super) fn fit_plane(patch: &[[f64; 3]], members: &[usize]) -> Option<FittedFace> {
     let weights: Vec<(usize, f64)> = members.iter().map(|&i| (i, 1.0)).collect();
     fit_weighted_plane(patch, &weights)
 }
 
 /// Weighted least-squares plane (weighted PCA) through `patch` points `(index, weight)`.
-fn fit_weighted_plane(patch: &[[f64; 3]], weights: &[(usize, f64)]) -> Option<FacePlane> {
+fn fit_weighted_plane(patch: &[[f64; 3]], weights: &[(usize, f64)]) -> Option<FittedFace> {
     if weights.len() < 3 {
         return None;
     }
@@ -173,7 +173,7 @@ fn fit_weighted_plane(patch: &[[f64; 3]], weights: &[(usize, f64)]) -> Option<Fa
     let offset = normal.dot(&c);
     let rms = principal.variances_m2[0].max(0.0).sqrt();
     let ok = normal.iter().all(|v| v.is_finite()) && offset.is_finite();
-    ok.then(|| FacePlane {
+    ok.then(|| FittedFace {
         normal: normal.into(),
         offset_m: offset,
         centroid_m: c.into(),

@@ -60,7 +60,7 @@ pub use clicked::{
     ClickOutcome, ClickedCorners, EXTRACTED_CORNER_INLIER_PX, RESEEDED_SEED_ANGLE_DEG,
     RESEEDED_SEED_DISTANCE_M, find_clicked_corners,
 };
-pub use faces::FacePlane;
+pub use faces::FittedFace;
 use scanrig_sweep::OrganizedSweep;
 use strategies::corner_near;
 
@@ -211,7 +211,7 @@ pub struct ExtractedCorner {
     pub covariance_m2: [[f64; 3]; 3],
     pub kind: CornerKind,
     /// The faces meeting there (three, or two for [`CornerKind::TwoPlanesAndEnd`]).
-    pub planes: Vec<FacePlane>,
+    pub planes: Vec<FittedFace>,
     /// Distance from the seed, m.
     pub seed_distance_m: f64,
 }

@@ -6,7 +6,7 @@
 use nalgebra::{Matrix2, SymmetricEigen, Vector2, Vector3};
 
 use super::crossings::{Crossing, crossings, sight_line_on_plane};
-use super::{CornerKind, ExtractedCorner, FacePlane, Returns};
+use super::{CornerKind, ExtractedCorner, FittedFace, Returns};
 use scanrig_core::numerics::rng::SplitMix64;
 
 /// Crossings each side needs.
@@ -37,7 +37,7 @@ const HYPOTHESES: usize = 400;
 pub(super) fn outline_corner(
     returns: &Returns,
     members: &[usize],
-    plane: &FacePlane,
+    plane: &FittedFace,
     band_m: f64,
     anchor: Vector3<f64>,
     reach_m: f64,
@@ -123,7 +123,7 @@ struct FlatCrossing {
 }
 
 impl PlaneFrame {
-    fn of(plane: &FacePlane) -> PlaneFrame {
+    fn of(plane: &FittedFace) -> PlaneFrame {
         let normal = Vector3::from(plane.normal);
         let first = Vector3::from(plane.axes[0]);
         PlaneFrame {

@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::faces::{FacePlane, Segment, fit_plane};
+use super::faces::{FittedFace, Segment, fit_plane};
 use super::{CornerKind, ExtractedCorner};
 use crate::extrinsics::rotation_from_vector;
 use crate::solve::{Loss, Problem, SolveOptions, solve};
@@ -12,7 +12,7 @@ use crate::solve::{Loss, Problem, SolveOptions, solve};
 /// point-to-plane distances, each face's scaled by its own RMS and under a Cauchy loss. A
 /// face seen obliquely (noisy, and trimmed unevenly where it meets the next) then borrows
 /// its orientation from the well-seen one — the floor, a box top.
-pub(super) fn square_up(patch: &[[f64; 3]], faces: &[&Segment]) -> Option<Vec<FacePlane>> {
+pub(super) fn square_up(patch: &[[f64; 3]], faces: &[&Segment]) -> Option<Vec<FittedFace>> {
     let n0: Vec<Vector3<f64>> = faces
         .iter()
         .map(|f| Vector3::from(f.plane.normal))
@@ -65,7 +65,7 @@ pub(super) fn square_up(patch: &[[f64; 3]], faces: &[&Segment]) -> Option<Vec<Fa
                 .sum::<f64>()
                 / f.members.len().max(1) as f64)
                 .sqrt();
-            Some(FacePlane {
+            Some(FittedFace {
                 normal: [n[0], n[1], n[2]],
                 offset_m: d,
                 rms_m: rms,
@@ -101,7 +101,7 @@ impl Problem for SquareUp {
 }
 
 /// The meeting point of three planes and its covariance.
-pub(super) fn intersect(planes: [FacePlane; 3]) -> Option<ExtractedCorner> {
+pub(super) fn intersect(planes: [FittedFace; 3]) -> Option<ExtractedCorner> {
     let n = Matrix3::from_rows(&planes.map(|p| Vector3::from(p.normal).transpose()));
     let inverse = n.try_inverse()?;
     let d = Vector3::from(planes.map(|p| p.offset_m));
