@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use common::{json_of, python, run_python_tool, scanrig};
-use scanrig::jobs::process::outputs::topics;
+use scanrig_core::contract::processed_topics as topics;
 use scanrig_core::rig::{Calibration, Section};
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
 use serde_json::Value;
@@ -274,7 +274,7 @@ fn reprocessing_with_another_calibration_changes_outputs_and_provenance() {
     // stamp (the demo's own offset, found from the moving board, ≈ 12 ms; then 12.3 ms).
     let recorded: Vec<i64> = messages::<CompressedImage>(
         &demo.report.raw,
-        scanrig_devices::camera::encode::TOPIC_COMPRESSED,
+        scanrig_core::contract::topics::CAMERA_COMPRESSED,
     )
     .iter()
     .map(|m| m.header.stamp.as_nanos())

@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use scanrig::export::pointcloud2::from_point_cloud2;
-use scanrig::jobs::process::outputs::topics;
+use scanrig_core::contract::processed_topics as topics;
 use scanrig_core::geometry::vec3;
 use scanrig_core::rig::Calibration;
 use scanrig_log::LogReader;

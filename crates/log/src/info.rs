@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 use mcap::records::Record;
 use serde::Serialize;
 
+use super::LogError;
 use super::walk::{Walked, Walker};
-use super::{LogError, metadata};
+use scanrig_core::contract::metadata;
 
 /// The report on one file.
 #[derive(Debug, Clone, Serialize)]

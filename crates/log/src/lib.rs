@@ -30,8 +30,6 @@ pub const SCHEMA_ENCODING: &str = "ros2msg";
 /// Message encoding of the `ros2` profile.
 pub const MESSAGE_ENCODING: &str = "cdr";
 
-pub use scanrig_core::contract::{metadata, topics};
-
 /// Why reading or writing a recording failed. Every variant names the file.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

@@ -49,7 +49,7 @@ pub use timing::ClockSource;
 
 /// The topics replay reads.
 pub mod topics {
-    pub use scanrig_log::topics::{CLOCK, SCIP, SERVO_STATE, SWEEP};
+    pub use scanrig_core::contract::topics::{CLOCK, SCIP, SERVO_STATE, SWEEP};
 }
 
 /// The files of a recording, for messages.
@@ -88,10 +88,10 @@ pub enum SweepError {
     #[error(
         "{files}: the sensor's geometry is unknown: no PP reply in {} and no `parameters.*` keys in the {} metadata",
         topics::SCIP,
-        scanrig_log::metadata::URG
+        scanrig_core::contract::metadata::URG
     )]
     NoParameters { files: Files },
-    #[error("{}: {} metadata: {source}", path.display(), scanrig_log::metadata::URG)]
+    #[error("{}: {} metadata: {source}", path.display(), scanrig_core::contract::metadata::URG)]
     BadParameters {
         path: PathBuf,
         source: params::MetadataError,

@@ -12,10 +12,11 @@ use std::collections::BTreeMap;
 use rayon::prelude::*;
 
 use scanrig_core::clock;
+use scanrig_core::contract::metadata;
 use scanrig_core::geometry::StepAngles;
 use scanrig_core::rig::{Calibration, ScannerMechanics};
 use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
-use scanrig_log::{Filter, LogReader, metadata};
+use scanrig_log::{Filter, LogReader};
 use scanrig_urg::scip::Parameters;
 
 use super::build::{BeamCounts, Inputs, RawSweep, Sweep};

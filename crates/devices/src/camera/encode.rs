@@ -23,7 +23,7 @@ use super::pixels;
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
 use scanrig_log::msg::std_msgs::Header;
 
-pub use scanrig_core::contract::topics::{CAMERA_COMPRESSED as TOPIC_COMPRESSED, CAMERA_RAW as TOPIC_RAW};
+use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
 
 /// How frames are stored, from the rig config.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,8 +40,8 @@ impl Storage {
     /// The topic this storage writes to.
     pub fn topic(self) -> &'static str {
         match self {
-            Self::Raw => TOPIC_RAW,
-            Self::Png | Self::Jpeg { .. } => TOPIC_COMPRESSED,
+            Self::Raw => CAMERA_RAW,
+            Self::Png | Self::Jpeg { .. } => CAMERA_COMPRESSED,
         }
     }
 }
@@ -367,7 +367,7 @@ mod tests {
         ] {
             let sent = frame(encoding);
             let msg = compressed(sent.clone(), Storage::Jpeg { quality: 95 });
-            assert_eq!(Storage::Jpeg { quality: 95 }.topic(), TOPIC_COMPRESSED);
+            assert_eq!(Storage::Jpeg { quality: 95 }.topic(), CAMERA_COMPRESSED);
             let image = decode_compressed(&msg).unwrap();
             assert_eq!(image.encoding, encoding.ros_name());
             let packed = sent

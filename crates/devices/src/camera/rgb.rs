@@ -1,8 +1,9 @@
 //! Any recorded image as packed RGB, the form fusion samples colours from.
 
 use super::debayer::debayer;
-use super::encode::{EncodeError, TOPIC_COMPRESSED, TOPIC_RAW, decode_compressed, image_layout};
+use super::encode::{EncodeError, decode_compressed, image_layout};
 use super::frame::PixelEncoding;
+use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
 
 /// A recorded camera message of either image topic.
@@ -18,8 +19,8 @@ impl RecordedImage {
     /// The topic such a message is recorded on.
     pub fn topic(&self) -> &'static str {
         match self {
-            RecordedImage::Raw(_) => TOPIC_RAW,
-            RecordedImage::Compressed(_) => TOPIC_COMPRESSED,
+            RecordedImage::Raw(_) => CAMERA_RAW,
+            RecordedImage::Compressed(_) => CAMERA_COMPRESSED,
         }
     }
 

@@ -5,7 +5,7 @@
 //! the raw intrinsics, so P = [K | 0] ([`CameraModel::projection_matrix`]) and
 //! `/camera/image_rect` is exactly the image P describes.
 
-use super::frame;
+use scanrig_core::contract::frames;
 use scanrig_core::rig::CameraModel;
 use scanrig_log::msg::sensor_msgs::{CameraInfo, RegionOfInterest};
 use scanrig_log::msg::std_msgs::Header;
@@ -17,7 +17,7 @@ const IDENTITY_3X3: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 /// Binning 0 and an all-zero ROI are ROS's "full resolution, whole image".
 pub fn camera_info(model: &CameraModel, stamp_ns: i64) -> CameraInfo {
     CameraInfo {
-        header: Header::new(stamp_ns, frame::CAMERA_OPTICAL),
+        header: Header::new(stamp_ns, frames::CAMERA_OPTICAL),
         height: model.height,
         width: model.width,
         distortion_model: model.model.name().into(),

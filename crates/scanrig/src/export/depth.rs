@@ -1,7 +1,8 @@
 //! [`DepthView`]: a dense depth map aligned to the rectified image, and its
 //! `/camera/depth` message (`sensor_msgs/Image`, `32FC1`, REP 118).
 
-use super::{ExportError, frame};
+use super::ExportError;
+use scanrig_core::contract::frames;
 use scanrig_log::msg::sensor_msgs::Image;
 use scanrig_log::msg::std_msgs::Header;
 
@@ -47,7 +48,7 @@ impl<'a> DepthView<'a> {
     /// frame `camera_optical`, stamped like the image it is aligned to.
     pub fn to_image_msg(&self, stamp_ns: i64) -> Image {
         Image {
-            header: Header::new(stamp_ns, frame::CAMERA_OPTICAL),
+            header: Header::new(stamp_ns, frames::CAMERA_OPTICAL),
             height: self.height,
             width: self.width,
             encoding: "32FC1".into(),

@@ -32,5 +32,3 @@ pub use depth::DepthView;
 pub use error::ExportError;
 #[cfg(feature = "rerun")]
 pub use rerun::{RerunExporter, RerunTarget};
-
-pub use scanrig_core::contract::frames as frame;

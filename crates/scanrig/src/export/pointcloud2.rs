@@ -20,7 +20,8 @@
 //! B, G, R, 0 on the wire. `ring` is the scan index (the row), `t` the seconds since the
 //! sweep's first ray, per beam.
 
-use super::{ExportError, SweepCloud, frame};
+use super::{ExportError, SweepCloud};
+use scanrig_core::contract::frames;
 use scanrig_log::msg::sensor_msgs::{PointCloud2, PointField};
 use scanrig_log::msg::std_msgs::Header;
 
@@ -134,7 +135,7 @@ pub fn to_point_cloud2(cloud: &SweepCloud) -> Result<PointCloud2, ExportError> {
         data.extend_from_slice(&[0, 0]);
     }
     Ok(PointCloud2 {
-        header: Header::new(sweep.start_ns().unwrap_or_default(), frame::RIG),
+        header: Header::new(sweep.start_ns().unwrap_or_default(), frames::RIG),
         height: height as u32,
         width: dim("width", cloud.width())?,
         fields: layout.fields(),

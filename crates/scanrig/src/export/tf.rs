@@ -5,7 +5,7 @@
 //! calibration stores the other direction for the camera (T_cam←rig), so the camera's entry
 //! is its inverse; mixing the two up puts the camera behind the rig in every viewer.
 
-use super::frame;
+use scanrig_core::contract::frames;
 use scanrig_core::rig::RigToCamera;
 use scanrig_log::msg::geometry_msgs::TransformStamped;
 pub use scanrig_log::msg::transforms::{rig_to_laser, transform_stamped};
@@ -15,8 +15,8 @@ pub fn rig_to_camera(camera_from_rig: &RigToCamera, stamp_ns: i64) -> TransformS
     transform_stamped(
         &camera_from_rig.inverse(),
         stamp_ns,
-        frame::RIG,
-        frame::CAMERA_OPTICAL,
+        frames::RIG,
+        frames::CAMERA_OPTICAL,
     )
 }
 

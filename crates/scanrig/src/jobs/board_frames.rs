@@ -10,7 +10,8 @@ use image::GrayImage;
 use rayon::prelude::*;
 
 use scanrig_calib::{self as calib, BoardSize, FrameDetection};
-use scanrig_devices::camera::encode::{EncodeError, TOPIC_COMPRESSED, TOPIC_RAW};
+use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
+use scanrig_devices::camera::encode::EncodeError;
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::{Filter, LogError, LogReader, LoggedMessage};
 
@@ -60,7 +61,7 @@ pub enum BoardFramesError {
         other: String,
         other_size: [u32; 2],
     },
-    #[error("{files}: no messages on {TOPIC_RAW} or {TOPIC_COMPRESSED}", files = scanrig_sweep::Files(.0.clone()))]
+    #[error("{files}: no messages on {CAMERA_RAW} or {CAMERA_COMPRESSED}", files = scanrig_sweep::Files(.0.clone()))]
     NoFrames(Vec<PathBuf>),
 }
 
@@ -74,7 +75,7 @@ pub fn look_for_board(
         reader,
         board,
         frame_step_s,
-        Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED]),
+        Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED]),
     )
 }
 
@@ -88,7 +89,7 @@ pub fn look_for_board_between(
     let filter = Filter {
         start_ns: Some(start_ns),
         end_ns: Some(end_ns),
-        ..Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED])
+        ..Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED])
     };
     look(reader, board, 0.0, filter)
 }
@@ -137,7 +138,7 @@ pub fn gray_frames(
     log_times: &BTreeSet<u64>,
 ) -> Result<BTreeMap<u64, GrayImage>, BoardFramesError> {
     let mut out = BTreeMap::new();
-    for message in reader.messages(&Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED])) {
+    for message in reader.messages(&Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED])) {
         let message = message?;
         if log_times.contains(&message.log_time_ns) && !out.contains_key(&message.log_time_ns) {
             let name = format!("logged at {} ns", message.log_time_ns);
@@ -154,7 +155,7 @@ pub fn gray_frames(
 
 /// Either image topic's message.
 fn recorded(message: &LoggedMessage) -> Result<RecordedImage, LogError> {
-    if message.topic() == TOPIC_COMPRESSED {
+    if message.topic() == CAMERA_COMPRESSED {
         message.decode().map(RecordedImage::Compressed)
     } else {
         message.decode().map(RecordedImage::Raw)

@@ -32,12 +32,12 @@ pub fn inspect(path: &Path) -> Result<Inspection, LogError> {
         .file
         .topics
         .iter()
-        .any(|t| t.topic == log::topics::CLOCK && t.count > 0)
+        .any(|t| t.topic == scanrig_core::contract::topics::CLOCK && t.count > 0)
     {
         return Ok(inspection);
     }
     let samples: Vec<clock::ClockSample> = match LogReader::open(&[path])
-        .and_then(|reader| reader.read_topic::<ClockSample>(log::topics::CLOCK))
+        .and_then(|reader| reader.read_topic::<ClockSample>(scanrig_core::contract::topics::CLOCK))
     {
         Ok(samples) => samples
             .iter()

@@ -126,7 +126,10 @@ impl Session<'_> {
         if report.info.is_none() {
             ctx.sink.send(
                 ctx.clock.now_ns(),
-                Item::Metadata(scanrig_log::metadata::URG.into(), urg_metadata(&info)),
+                Item::Metadata(
+                    scanrig_core::contract::metadata::URG.into(),
+                    urg_metadata(&info),
+                ),
             );
         }
         report.info = Some(info.clone());

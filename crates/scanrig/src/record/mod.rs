@@ -34,8 +34,9 @@ pub use config::{ConfigError, RigConfig, ServoConfig};
 pub use status::{RecordObserver, RecordingStatus, StopReason};
 
 use scanrig_core::clock::HostClock;
+use scanrig_core::contract::metadata;
 use scanrig_core::rig::{Calibration, ScannerMechanics};
-use scanrig_log::{LogError, LogWriter, Rotation, WriterOptions, metadata};
+use scanrig_log::{LogError, LogWriter, Rotation, WriterOptions};
 
 /// What to record and when to stop.
 #[derive(Debug, Clone, Default)]

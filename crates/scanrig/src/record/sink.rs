@@ -12,13 +12,14 @@ use std::time::Duration;
 
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 
+use scanrig_core::contract::topics;
 use scanrig_devices::camera::encode::Storage;
 use scanrig_log::msg::scanrig_msgs::{
     ClockSample, ScipFrame, ServoCommand, ServoState, SweepEvent,
 };
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image, JointState, LaserScan};
 use scanrig_log::msg::tf2_msgs::TfMessage;
-use scanrig_log::{Channel, LogError, LogWriter, MessageTimes, topics};
+use scanrig_log::{Channel, LogError, LogWriter, MessageTimes};
 
 /// What the writer writes.
 #[derive(Debug)]
@@ -48,8 +49,8 @@ impl Item {
             Item::Joints(_) => topics::JOINT_STATES,
             Item::Tf(_) => topics::TF,
             Item::Sweep(_) => topics::SWEEP,
-            Item::Image(_) => scanrig_devices::camera::encode::TOPIC_RAW,
-            Item::CompressedImage(_) => scanrig_devices::camera::encode::TOPIC_COMPRESSED,
+            Item::Image(_) => topics::CAMERA_RAW,
+            Item::CompressedImage(_) => topics::CAMERA_COMPRESSED,
             Item::Metadata(name, _) => name,
         }
     }

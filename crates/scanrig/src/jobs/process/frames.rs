@@ -7,8 +7,8 @@
 //! gap). They stay compressed until the sweep is fused.
 
 use crate::fuse::FramePolicy;
+use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
 use scanrig_core::rig::CameraModel;
-use scanrig_devices::camera::encode::{TOPIC_COMPRESSED, TOPIC_RAW};
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::{Filter, LogError, LogReader};
 use scanrig_sweep::SweepSpan;
@@ -31,9 +31,9 @@ pub fn gather(
     let mut kept = vec![SweepFrames::default(); spans.len()];
     let gap_ns = max_gap_ns.map_or(i64::MAX / 4, |g| g.min(i64::MAX as u64 / 4) as i64);
     let middles: Vec<i64> = spans.iter().map(middle_ns).collect();
-    for message in reader.messages(&Filter::topics([TOPIC_RAW, TOPIC_COMPRESSED])) {
+    for message in reader.messages(&Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED])) {
         let message = message?;
-        let image = if message.topic() == TOPIC_RAW {
+        let image = if message.topic() == CAMERA_RAW {
             RecordedImage::Raw(message.decode()?)
         } else {
             RecordedImage::Compressed(message.decode()?)

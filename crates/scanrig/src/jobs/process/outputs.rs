@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 
 use crate::export::{self, DepthView, SweepCloud, camera_info, depth_png, pcd, ply, tf};
 use crate::fuse::DepthMap;
+use scanrig_core::contract::{metadata, processed_topics as topics};
 use scanrig_core::rig::{Calibration, CameraModel, ScannerMechanics};
 use scanrig_log::msg::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use scanrig_log::msg::std_msgs::Header;
 use scanrig_log::msg::tf2_msgs::TfMessage;
-use scanrig_log::{Channel, LogWriter, MessageTimes, WriterOptions, metadata};
+use scanrig_log::{Channel, LogWriter, MessageTimes, WriterOptions};
 use scanrig_sweep::Sweep;
 
 use super::ProcessError;
@@ -23,16 +24,6 @@ fn processed_writer_options() -> WriterOptions {
         zstd_level: Some(1),
         ..WriterOptions::default()
     }
-}
-
-/// The output topics of the data contract.
-pub mod topics {
-    pub const POINTS: &str = "/sweep/points";
-    pub const DEPTH: &str = "/camera/depth";
-    pub const IMAGE_RECT: &str = "/camera/image_rect";
-    pub const CAMERA_INFO: &str = "/camera/camera_info";
-    pub const TF_STATIC: &str = "/tf_static";
-    pub const TF: &str = "/tf";
 }
 
 /// Where each output goes inside OUT_DIR.
@@ -269,7 +260,7 @@ fn times(stamp_ns: i64) -> MessageTimes {
 /// `sensor_msgs/Image` `rgb8` of a packed RGB image, frame `camera_optical`.
 fn rgb_message(stamp_ns: i64, rgb: &image::RgbImage) -> Image {
     Image {
-        header: Header::new(stamp_ns, export::frame::CAMERA_OPTICAL),
+        header: Header::new(stamp_ns, scanrig_core::contract::frames::CAMERA_OPTICAL),
         height: rgb.height(),
         width: rgb.width(),
         encoding: "rgb8".into(),

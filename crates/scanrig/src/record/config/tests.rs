@@ -26,7 +26,9 @@ fn the_example_configs_parse() {
 #[test]
 fn the_documented_example_parses() {
     const DOC: &str = include_str!("../../../../../docs/formats.md");
-    let example = &DOC[DOC.find("### Example rig.toml").expect("the rig.toml example")..];
+    let example = &DOC[DOC
+        .find("### Example rig.toml")
+        .expect("the rig.toml example")..];
     let start = example.find("```toml\n").expect("a toml block") + "```toml\n".len();
     let len = example[start..].find("```").expect("the block's end");
     if let Err(e) = RigConfig::parse(&example[start..start + len]) {
