@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use scanrig::export::{SweepCloud, ply};
+use scanrig::export::{SweepCloud, write_ply};
 use scanrig_core::geometry::{LaserPose, RigCamera};
 use scanrig_sim::camera::{SimCamera, SimCameraConfig};
 use scanrig_sim::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
@@ -71,7 +71,7 @@ pub fn snapshot(config: &RigSimConfig, out: &Path) -> Result<Snapshot, SnapshotE
 
     let sweep = sweep(config)?;
     let sweep_path = out.join("snapshot.ply");
-    ply::write_ply(&sweep_path, &SweepCloud::new(&sweep, None)?)?;
+    write_ply(&sweep_path, &SweepCloud::new(&sweep, None)?)?;
     Ok(Snapshot {
         frame: frame_path,
         sweep: sweep_path,

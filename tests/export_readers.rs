@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 
 use common::{python, run_python_tool};
-use scanrig::export::{SweepCloud, pcd, ply, pointcloud2};
+use scanrig::export::{SweepCloud, pointcloud2, write_pcd, write_ply};
 use scanrig_log::msg::sensor_msgs::{PointCloud2, PointField};
 use scanrig_log::{LogWriter, MessageTimes, WriterOptions};
 use scanrig_sweep::OrganizedSweep;
@@ -129,8 +129,8 @@ fn open3d_reads_ply_and_pcd_with_colours() {
     let dir = tempfile::tempdir().unwrap();
     let ply_path = dir.path().join("sweep_0003.ply");
     let pcd_path = dir.path().join("sweep_0003.pcd");
-    ply::write_ply(&ply_path, &cloud).unwrap();
-    pcd::write_pcd(&pcd_path, &cloud).unwrap();
+    write_ply(&ply_path, &cloud).unwrap();
+    write_pcd(&pcd_path, &cloud).unwrap();
     // serde_json writes NaN as null: the holes.
     let expected = write_json(
         &dir.path().join("expected.json"),

@@ -10,10 +10,10 @@
 
 pub mod info;
 pub mod msg;
-pub mod reader;
+mod reader;
 pub mod recover;
 pub mod walk;
-pub mod writer;
+mod writer;
 
 use std::path::PathBuf;
 

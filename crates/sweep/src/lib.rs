@@ -22,19 +22,19 @@
 //!
 //! Options and their defaults: [`SweepOptions`].
 
-pub mod build;
-pub mod cloud;
+mod build;
+mod cloud;
 pub mod command;
 pub mod filter;
-pub mod frames;
-pub mod options;
-pub mod params;
-pub mod raw;
-pub mod replay;
-pub mod split;
-pub mod tilt;
-pub mod timing;
-pub mod voxel;
+mod frames;
+mod options;
+mod params;
+mod raw;
+mod replay;
+mod split;
+mod tilt;
+mod timing;
+mod voxel;
 
 use std::fmt;
 use std::path::PathBuf;

@@ -14,7 +14,7 @@
 //! [`encode`] turns frames into the `sensor_msgs` messages the recorder writes and back;
 //! [`debayer`] colours Bayer mosaics at replay.
 
-pub mod debayer;
+mod debayer;
 pub mod encode;
 mod error;
 pub mod folder;

@@ -13,10 +13,10 @@
 //! * [`cdr`]: XCDR1 little-endian encoding with the 4-byte encapsulation header.
 
 pub mod builtin_interfaces;
-pub mod cdr;
+pub(crate) mod cdr;
 pub mod geometry_msgs;
 pub mod scanrig_msgs;
-pub mod schema;
+mod schema;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod tf2_msgs;

@@ -13,9 +13,6 @@ use image::{ExtendedColorType, ImageEncoder};
 use super::error::write_file;
 use super::{DepthView, ExportError};
 
-/// The largest depth a pixel holds, metres.
-pub const MAX_DEPTH_M: f32 = u16::MAX as f32 / 1000.0;
-
 /// One depth in millimetres, 0 for unknown or unrepresentable (see the module docs).
 pub fn depth_to_mm(depth_m: f32) -> u16 {
     let mm = (depth_m * 1000.0).round();
@@ -56,6 +53,9 @@ fn encode(depth: &DepthView) -> Result<Vec<u8>, image::ImageError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The largest depth a pixel holds, metres.
+    const MAX_DEPTH_M: f32 = u16::MAX as f32 / 1000.0;
 
     #[test]
     fn millimetres_round_and_unknowns_are_zero() {

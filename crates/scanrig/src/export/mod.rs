@@ -15,20 +15,25 @@
 //! Encoders are pure (values in, bytes or messages out); the `write_*` functions add only the
 //! file, and their errors name it.
 
-pub mod camera_info;
-pub mod cloud;
-pub mod depth;
-pub mod depth_png;
+mod camera_info;
+mod cloud;
+mod depth;
+mod depth_png;
 mod error;
-pub mod pcd;
-pub mod ply;
+mod pcd;
+mod ply;
 pub mod pointcloud2;
 #[cfg(feature = "rerun")]
 pub mod rerun;
-pub mod tf;
+mod tf;
 
-pub use cloud::SweepCloud;
+pub use camera_info::camera_info;
+pub use cloud::{SweepCloud, stored_colours};
 pub use depth::DepthView;
+pub use depth_png::write_depth_png;
 pub use error::ExportError;
+pub use pcd::write_pcd;
+pub use ply::write_ply;
 #[cfg(feature = "rerun")]
 pub use rerun::{RerunExporter, RerunTarget};
+pub use tf::rig_to_camera;

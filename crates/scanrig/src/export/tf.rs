@@ -8,7 +8,7 @@
 use scanrig_core::contract::frames;
 use scanrig_core::rig::RigToCamera;
 use scanrig_log::msg::geometry_msgs::TransformStamped;
-pub use scanrig_log::msg::transforms::{rig_to_laser, transform_stamped};
+use scanrig_log::msg::transforms::transform_stamped;
 
 /// `rig` → `camera_optical` from the extrinsics T_cam←rig (so the message holds T_rig←cam).
 pub fn rig_to_camera(camera_from_rig: &RigToCamera, stamp_ns: i64) -> TransformStamped {

@@ -7,9 +7,9 @@ pub mod board_frames;
 pub mod calibrate;
 pub mod inspect;
 pub mod process;
-pub mod progress;
+mod progress;
 pub mod target_extrinsics;
-pub mod time_offset;
+mod time_offset;
 pub mod urg;
 
 pub use inspect::{Inspection, inspect};

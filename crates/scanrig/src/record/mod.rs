@@ -11,17 +11,17 @@
 //! ([`HostClock`]); the config file ([`config`]) goes into the recording as metadata and an
 //! attachment.
 
-pub mod camera;
-pub mod config;
-pub mod disk;
-pub mod laser;
+mod camera;
+mod config;
+mod disk;
+mod laser;
 #[cfg(feature = "rerun")]
-pub mod live;
-pub mod presence;
-pub mod schedule;
-pub mod servo;
-pub mod sink;
-pub mod status;
+mod live;
+mod presence;
+mod schedule;
+mod servo;
+mod sink;
+mod status;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -30,7 +30,11 @@ use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-pub use config::{ConfigError, RigConfig, ServoConfig};
+pub use config::{
+    CameraConfig, CameraSourceConfig, Compression, ConfigError, FolderSource, FrameStorage,
+    GstreamerSource, OutputConfig, RigConfig, ServoConfig, ServoProtocol, SocketSource,
+    SweepConfig, SweepMode, UrgConfig, V4l2Source,
+};
 pub use status::{RecordObserver, RecordingStatus, StopReason};
 
 use scanrig_core::clock::HostClock;

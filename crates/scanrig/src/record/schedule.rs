@@ -129,11 +129,6 @@ impl Schedule {
         })
     }
 
-    /// The speed limit nodding uses, (¼ µs)/(10 ms).
-    pub fn nodding_speed(&self) -> u16 {
-        self.speed
-    }
-
     pub fn mode(&self) -> SweepMode {
         self.mode
     }

@@ -11,7 +11,6 @@ use super::presence::Presence;
 use super::schedule::{Action, Observation, Schedule, SweepBounds};
 use super::sink::{Item, SinkHandle};
 use super::{Gap, ServoConfig};
-use crate::export::tf::rig_to_laser;
 use scanrig_core::clock::HostClock;
 use scanrig_core::rig::ScannerMechanics;
 use scanrig_devices::servo::device::{DeviceConfig, DeviceError, MaestroDevice, open_serial};
@@ -21,6 +20,7 @@ use scanrig_log::msg::scanrig_msgs::{ServoCommand, ServoState, SweepEvent};
 use scanrig_log::msg::sensor_msgs::JointState;
 use scanrig_log::msg::std_msgs::Header;
 use scanrig_log::msg::tf2_msgs::TfMessage;
+use scanrig_log::msg::transforms::rig_to_laser;
 
 /// What the servo thread needs.
 pub struct ServoContext {

@@ -9,10 +9,10 @@
 //! * [`PeriodEstimator`] measures the scan period from the device's own timestamps: the
 //!   UBG-04LX-F01 reports 2400 rpm (25 ms) but is sold as 28 ms/scan, so it is never assumed.
 
-pub mod driver;
-pub mod framing;
-pub mod period;
-pub mod port;
+mod driver;
+mod framing;
+mod period;
+mod port;
 
 pub use driver::{DriverStats, SyncSample, UrgDriver, is_scan, stream_every_step};
 pub use framing::{RawFrame, ReplyReader, TimedReply};

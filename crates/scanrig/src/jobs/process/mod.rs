@@ -22,7 +22,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::progress::Progress;
-use crate::export::cloud::stored_colours;
+use crate::export::stored_colours;
 use crate::fuse::{self, ColourCounts, FuseOptions, Projector, Rectifier, TimedFrame};
 use scanrig_core::rig::Calibration;
 use scanrig_devices::camera::rgb::RecordedImage;

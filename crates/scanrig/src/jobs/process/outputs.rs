@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::export::{self, DepthView, SweepCloud, camera_info, depth_png, pcd, ply, tf};
+use crate::export::{self, DepthView, SweepCloud};
 use crate::fuse::DepthMap;
 use scanrig_core::contract::{metadata, processed_topics as topics};
 use scanrig_core::rig::{Calibration, CameraModel, ScannerMechanics};
@@ -65,7 +65,7 @@ impl OutputPaths {
 #[derive(Debug)]
 pub struct ProcessedSweep {
     pub sweep: Sweep,
-    /// Per-cell colours as stored ([`export::cloud::stored_colours`]), when fused.
+    /// Per-cell colours as stored ([`export::stored_colours`]), when fused.
     pub colours: Option<Vec<[u8; 3]>>,
     /// The camera frame used, its capture stamp, rectified (or raw under the paper model).
     pub image: Option<(i64, image::RgbImage)>,
@@ -167,7 +167,7 @@ impl Outputs {
         let start_ns = sweep.cloud.start_ns().unwrap_or_default();
         if !self.tf_static_written {
             let msg = TfMessage {
-                transforms: vec![tf::rig_to_camera(camera_from_rig, start_ns)],
+                transforms: vec![export::rig_to_camera(camera_from_rig, start_ns)],
             };
             self.writer.write(self.tf_static, times(start_ns), &msg)?;
             self.tf_static_written = true;
@@ -175,7 +175,11 @@ impl Outputs {
         for (&stamp_ns, tilt) in sweep.cloud.scan_stamps_ns.iter().zip(&sweep.scan_tilts_rad) {
             if let Some(tilt_rad) = tilt {
                 let msg = TfMessage {
-                    transforms: vec![tf::rig_to_laser(&self.mechanics, *tilt_rad, stamp_ns)],
+                    transforms: vec![scanrig_log::msg::transforms::rig_to_laser(
+                        &self.mechanics,
+                        *tilt_rad,
+                        stamp_ns,
+                    )],
                 };
                 self.writer.write(self.tf, times(stamp_ns), &msg)?;
             }
@@ -183,13 +187,13 @@ impl Outputs {
         let points = export::pointcloud2::to_point_cloud2(&cloud)?;
         self.writer.write(self.points, times(start_ns), &points)?;
         let name = format!("sweep_{:04}", sweep.cloud.index);
-        ply::write_ply(&self.paths.ply.join(format!("{name}.ply")), &cloud)?;
+        export::write_ply(&self.paths.ply.join(format!("{name}.ply")), &cloud)?;
         if let Some(dir) = &self.paths.pcd {
-            pcd::write_pcd(&dir.join(format!("{name}.pcd")), &cloud)?;
+            export::write_pcd(&dir.join(format!("{name}.pcd")), &cloud)?;
         }
         if let Some((stamp_ns, rgb)) = &processed.image {
             if let Some(camera) = &self.image_camera {
-                let info = camera_info::camera_info(camera, *stamp_ns);
+                let info = export::camera_info(camera, *stamp_ns);
                 self.writer
                     .write(self.camera_info, times(*stamp_ns), &info)?;
             }
@@ -204,7 +208,7 @@ impl Outputs {
                 self.writer
                     .write(self.depth, times(*stamp_ns), &view.to_image_msg(*stamp_ns))?;
                 if let Some(dir) = &self.paths.depth {
-                    depth_png::write_depth_png(&dir.join(format!("{name}.png")), &view)?;
+                    export::write_depth_png(&dir.join(format!("{name}.png")), &view)?;
                 }
                 #[cfg(feature = "rerun")]
                 for rerun in &self.rerun {
