@@ -165,8 +165,7 @@ fn fit_weighted_plane(patch: &[[f64; 3]], weights: &[(usize, f64)]) -> Option<Fi
     if weights.len() < 3 {
         return None;
     }
-    let points: Vec<([f64; 3], f64)> = weights.iter().map(|&(i, w)| (patch[i], w)).collect();
-    let scatter = Scatter::of(&points)?;
+    let scatter = Scatter::of(weights.iter().map(|&(i, w)| (patch[i], w)))?;
     let principal = scatter.principal_axes();
     let [normal, a2, a1] = principal.axes;
     let c = scatter.centroid;

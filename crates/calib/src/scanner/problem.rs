@@ -99,10 +99,8 @@ impl PlaneProblem<'_> {
             let offset = points.iter().map(|f| -f.p.z * f.weight).sum::<f64>() / total;
             return (normal, offset);
         }
-        let weighted: Vec<([f64; 3], f64)> =
-            points.iter().map(|f| (f.p.into(), f.weight)).collect();
         let segmented = &self.clusters[k].plane;
-        let Some(scatter) = Scatter::of(&weighted) else {
+        let Some(scatter) = Scatter::of(points.iter().map(|f| (f.p.into(), f.weight))) else {
             return (Vector3::from(segmented.normal), segmented.offset_m);
         };
         let normal = if reference == PlaneReference::Plumb {

@@ -63,18 +63,26 @@ pub struct Scatter {
 }
 
 impl Scatter {
-    /// The scatter of `points` (point, weight); `None` unless the weights sum to more than 0.
-    pub fn of(points: &[([f64; 3], f64)]) -> Option<Scatter> {
-        let total: f64 = points.iter().map(|p| p.1).sum();
+    /// The scatter of `points` (point, weight), taken in two passes (the centroid, then the
+    /// covariance about it); `None` unless the weights sum to more than 0.
+    pub fn of<I>(points: I) -> Option<Scatter>
+    where
+        I: IntoIterator<Item = ([f64; 3], f64)>,
+        I::IntoIter: Clone,
+    {
+        let points = points.into_iter();
+        let (mut total, mut count, mut sum) = (0.0, 0, Vector3::zeros());
+        for (p, w) in points.clone() {
+            total += w;
+            count += 1;
+            sum += w * Vector3::from(p);
+        }
         if total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
-        let centroid = points
-            .iter()
-            .fold(Vector3::zeros(), |a, &(p, w)| a + w * Vector3::from(p))
-            / total;
+        let centroid = sum / total;
         let mut covariance = Matrix3::zeros();
-        for &(p, w) in points {
+        for (p, w) in points {
             let d = Vector3::from(p) - centroid;
             covariance += w * d * d.transpose();
         }
@@ -82,7 +90,7 @@ impl Scatter {
         Some(Scatter {
             centroid,
             covariance,
-            count: points.len(),
+            count,
         })
     }
 
@@ -121,8 +129,7 @@ pub fn fit_plane(points: &[[f64; 3]]) -> Option<(Plane, f64)> {
     if points.len() < 3 {
         return None;
     }
-    let weighted: Vec<([f64; 3], f64)> = points.iter().map(|&p| (p, 1.0)).collect();
-    let scatter = Scatter::of(&weighted)?;
+    let scatter = Scatter::of(points.iter().map(|&p| (p, 1.0)))?;
     let principal = scatter.principal_axes();
     if !principal.spans_a_plane() {
         return None;
@@ -152,10 +159,10 @@ mod tests {
 
     #[test]
     fn the_scatter_weights_its_points() {
-        let scatter = Scatter::of(&[([0.0; 3], 3.0), ([4.0, 0.0, 0.0], 1.0)]).expect("weights");
+        let scatter = Scatter::of([([0.0; 3], 3.0), ([4.0, 0.0, 0.0], 1.0)]).expect("weights");
         assert!((scatter.centroid.x - 1.0).abs() < 1e-12);
         assert!((scatter.covariance[(0, 0)] - 3.0).abs() < 1e-12);
-        assert!(Scatter::of(&[([1.0; 3], 0.0)]).is_none());
+        assert!(Scatter::of([([1.0; 3], 0.0)]).is_none());
         let axes = scatter.principal_axes();
         assert!((axes.axes[2].x.abs() - 1.0).abs() < 1e-12);
     }
