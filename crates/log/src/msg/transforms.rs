@@ -1,13 +1,15 @@
 //! The rig's transforms as `geometry_msgs/msg/TransformStamped`, for `/tf` and `/tf_static`.
 //!
 //! A TransformStamped from `header.frame_id` (parent) to `child_frame_id` carries the child's
-//! pose in the parent, T_parent←child: it maps child coordinates to parent coordinates.
-//! The recorder and the processed-file writers both publish these, so they live with the
-//! message types rather than with either.
+//! pose in the parent, T_parent←child: it maps child coordinates to parent coordinates. The
+//! calibration stores the other direction for the camera (T_cam←rig), so the camera's entry
+//! is its inverse; mixing the two up puts the camera behind the rig in every viewer. The
+//! recorder and the processed-file writers both publish these, so they live with the message
+//! types rather than with either.
 
 use scanrig_core::contract::frames;
 use scanrig_core::geometry::LaserPose;
-use scanrig_core::rig::{RigidTransform, ScannerMechanics};
+use scanrig_core::rig::{RigToCamera, RigidTransform, ScannerMechanics};
 
 use super::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
 use super::std_msgs::Header;
@@ -46,6 +48,16 @@ pub fn rig_to_laser(
     transform_stamped(&pose, stamp_ns, frames::RIG, frames::LASER)
 }
 
+/// `rig` → `camera_optical` from the extrinsics T_cam←rig (so the message holds T_rig←cam).
+pub fn rig_to_camera(camera_from_rig: &RigToCamera, stamp_ns: i64) -> TransformStamped {
+    transform_stamped(
+        &camera_from_rig.inverse(),
+        stamp_ns,
+        frames::RIG,
+        frames::CAMERA_OPTICAL,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -73,12 +85,20 @@ mod tests {
         let in_laser = [rho * theta.cos(), rho * theta.sin(), 0.0];
         let expected = LaserPose::new(&mechanics, tilt).point_m(rho, theta);
         let mapped = apply(&t, in_laser);
-        assert!(
-            mapped
-                .iter()
-                .zip(expected)
-                .all(|(a, b)| (a - b).abs() < 1e-12),
-            "{mapped:?} {expected:?}"
-        );
+        assert!(close(mapped, expected), "{mapped:?} {expected:?}");
+    }
+
+    fn close(a: [f64; 3], b: [f64; 3]) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12)
+    }
+
+    #[test]
+    fn camera_entry_places_the_camera_where_it_is_mounted() {
+        let t = rig_to_camera(&RigidTransform::nominal_camera_from_rig(), 9);
+        assert_eq!(t.header, Header::new(9, "rig"));
+        assert_eq!(t.child_frame_id, "camera_optical");
+        // The optical centre is 0.10 m above the tilt axis; the optical axis is the rig's +x.
+        assert!(close(apply(&t, [0.0; 3]), [0.0, 0.0, 0.10]));
+        assert!(close(apply(&t, [0.0, 0.0, 2.0]), [2.0, 0.0, 0.10]));
     }
 }

@@ -5,10 +5,11 @@
 //!   fusion gave it, checked once; every cloud writer takes it.
 //! * [`pointcloud2`]: `/sweep/points` (`sensor_msgs/PointCloud2`, organized, NaN holes) and
 //!   its decoder.
-//! * [`ply`], [`pcd`]: PLY (returns only) and PCD v0.7 (organized) binary files.
+//! * [`write_ply`], [`write_pcd`]: PLY (returns only) and PCD v0.7 (organized) binary files.
 //! * [`DepthView`]: a depth map in metres; its `/camera/depth` `32FC1` message, and
-//!   [`depth_png`], the 16-bit millimetre PNG.
-//! * [`camera_info`], [`tf`]: `/camera/camera_info` and the `/tf_static`, `/tf` entries.
+//!   [`write_depth_png`], the 16-bit millimetre PNG.
+//! * [`camera_info()`]: `/camera/camera_info` (the `/tf_static`, `/tf` entries are built by
+//!   `scanrig_log::msg::transforms`).
 //! * `rerun` (feature `rerun`, on by default): `rerun::RerunExporter`, the .rrd file or live
 //!   viewer.
 //!
@@ -25,7 +26,6 @@ mod ply;
 pub mod pointcloud2;
 #[cfg(feature = "rerun")]
 pub mod rerun;
-mod tf;
 
 pub use camera_info::camera_info;
 pub use cloud::{SweepCloud, stored_colours};
@@ -36,4 +36,3 @@ pub use pcd::write_pcd;
 pub use ply::write_ply;
 #[cfg(feature = "rerun")]
 pub use rerun::{RerunExporter, RerunTarget};
-pub use tf::rig_to_camera;

@@ -167,7 +167,10 @@ impl Outputs {
         let start_ns = sweep.cloud.start_ns().unwrap_or_default();
         if !self.tf_static_written {
             let msg = TfMessage {
-                transforms: vec![export::rig_to_camera(camera_from_rig, start_ns)],
+                transforms: vec![scanrig_log::msg::transforms::rig_to_camera(
+                    camera_from_rig,
+                    start_ns,
+                )],
             };
             self.writer.write(self.tf_static, times(start_ns), &msg)?;
             self.tf_static_written = true;
