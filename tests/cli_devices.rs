@@ -3,8 +3,6 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -69,31 +67,14 @@ fn a_missing_port_is_a_clear_error() {
 #[test]
 fn sim_maestro_serves_the_servo_driver() {
     let runtime = tempfile::tempdir().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_scanrig"))
-        .args(["sim", "--json", "maestro"])
-        .env("XDG_RUNTIME_DIR", runtime.path())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let json: serde_json::Value = serde_json::from_str(&line).unwrap();
+    let (child, json) = start_sim(&["maestro"], runtime.path());
     let path = std::path::PathBuf::from(json["path"].as_str().unwrap());
     let port = open_serial(&path, 115_200).unwrap();
     let mut device = MaestroDevice::new(port, DeviceConfig::default());
     device.set_target(0, 7000).unwrap();
     std::thread::sleep(Duration::from_millis(30));
     assert_eq!(device.get_position(0).unwrap().value, 7000);
-    assert!(
-        Command::new("kill")
-            .args(["-TERM", &child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
-    assert!(child.wait().unwrap().success());
+    stop_cleanly(child);
     assert!(!path.exists(), "the link goes with the emulator");
 }
 
@@ -101,23 +82,8 @@ fn sim_maestro_serves_the_servo_driver() {
 fn sim_writes_its_ground_truth() {
     let runtime = tempfile::tempdir().unwrap();
     let truth = runtime.path().join("truth");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_scanrig"))
-        .args(["sim", "--json", "--truth", truth.to_str().unwrap()])
-        .env("XDG_RUNTIME_DIR", runtime.path())
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stdout = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    stdout.read_line(&mut line).unwrap();
-    assert!(
-        Command::new("kill")
-            .args(["-TERM", &child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
-    assert!(child.wait().unwrap().success());
+    let (child, _) = start_sim(&["--truth", truth.to_str().unwrap()], runtime.path());
+    stop_cleanly(child);
     let calibration =
         scanrig_core::rig::Calibration::load(&truth.join("calibration.toml")).unwrap();
     assert_eq!(

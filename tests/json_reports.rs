@@ -10,7 +10,7 @@ use std::collections::BTreeSet;
 use std::path::Path;
 use std::sync::Arc;
 
-use common::{json_of, scanrig, write_every_type};
+use common::{json_of, scanrig, start_sim, stop_cleanly, write_every_type};
 use scanrig_calib::Correspondence;
 use scanrig_core::clock::HostClock;
 use scanrig_core::geometry::RigCamera;
@@ -305,26 +305,10 @@ fn urg_info_and_scan() {
 
 /// The first line `scanrig sim --json ARGS…` prints, then the emulator is stopped (SIGTERM).
 fn sim_started(args: &[&str]) -> serde_json::Value {
-    use std::io::{BufRead, BufReader};
     let runtime = tempfile::tempdir().unwrap();
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_scanrig"))
-        .arg("sim")
-        .arg("--json")
-        .args(args)
-        .env("XDG_RUNTIME_DIR", runtime.path())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let stopped = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(stopped.success() && child.wait().unwrap().success());
-    serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"))
+    let (child, started) = start_sim(args, runtime.path());
+    stop_cleanly(child);
+    started
 }
 
 #[test]

@@ -1,27 +1,20 @@
 //! `scanrig sim urg` as users run it: it prints its device, serves a real serial-port client
 //! on the stable link, and on SIGTERM stops cleanly, removing the link.
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::process::{Command, Stdio};
+use std::io::{Read, Write};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use scanrig_urg::scip::{Decoder, Event, Parameters};
 
+mod common;
+
+use common::{start_sim, stop_cleanly};
+
 #[test]
 fn serves_the_stable_link_until_sigterm() {
     let dir = tempfile::tempdir().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_scanrig"))
-        .args(["sim", "--json", "urg", "--profile", "urg-04lx"])
-        .env("XDG_RUNTIME_DIR", dir.path())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let printed: serde_json::Value = serde_json::from_str(&line).unwrap();
+    let (child, printed) = start_sim(&["urg", "--profile", "urg-04lx"], dir.path());
     let link = dir.path().join("scanrig-sim").join("urg");
     assert_eq!(
         printed["path"],
@@ -50,13 +43,7 @@ fn serves_the_stable_link_until_sigterm() {
     assert_eq!(Parameters::from_reply(&reply).unwrap().scan_rpm, 600);
     drop(port);
 
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let status = child.wait().unwrap();
-    assert!(status.success(), "{status}");
+    stop_cleanly(child);
     assert!(std::fs::symlink_metadata(&link).is_err(), "link removed");
 }
 

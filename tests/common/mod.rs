@@ -2,8 +2,9 @@
 //! of them, the `scanrig` binary, and the independent Python readers.
 #![allow(dead_code)] // each test binary uses a different subset
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 
 use scanrig_log::msg::builtin_interfaces::Time;
 use scanrig_log::msg::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
@@ -403,4 +404,34 @@ pub fn write_expected(recording: &SampleRecording) -> PathBuf {
         .collect();
     std::fs::write(&path, serde_json::to_vec_pretty(&rows).unwrap()).unwrap();
     path
+}
+
+/// `scanrig sim --json ARGS…` started with its runtime folder (`XDG_RUNTIME_DIR`) in
+/// `runtime_dir`, and the JSON line it prints when its devices are up.
+pub fn start_sim(args: &[&str], runtime_dir: &Path) -> (Child, serde_json::Value) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_scanrig"))
+        .args(["sim", "--json"])
+        .args(args)
+        .env("XDG_RUNTIME_DIR", runtime_dir)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("scanrig sim starts");
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().expect("piped"))
+        .read_line(&mut line)
+        .expect("scanrig sim prints its devices");
+    let started = serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
+    (child, started)
+}
+
+/// Stops `child` with SIGTERM, as a user's Ctrl-C or a service manager would, and asserts
+/// that it exits cleanly.
+pub fn stop_cleanly(mut child: Child) {
+    let signalled = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(signalled.success());
+    let status = child.wait().expect("the child is waited for");
+    assert!(status.success(), "{status}");
 }
