@@ -136,7 +136,7 @@ pub fn render(inspection: &Inspection) -> String {
             q.tm1_residual_rms_ns * 1e-6,
             q.tm1_residual_max_ns * 1e-6,
             q.drift_ppm,
-            q.drift_sigma_ppm,
+            q.drift_std_dev_ppm,
         );
     }
     if let Some(problem) = &inspection.clock_problem {

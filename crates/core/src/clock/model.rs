@@ -138,7 +138,7 @@ pub(crate) fn drift_ppm(slope_ns_per_ms: f64) -> f64 {
 }
 
 /// Standard error of [`drift_ppm`] from that of the slope.
-pub(crate) fn drift_sigma_ppm(slope_ns_per_ms: f64, slope_sigma: f64) -> f64 {
+pub(crate) fn drift_std_dev_ppm(slope_ns_per_ms: f64, slope_sigma: f64) -> f64 {
     let rate = NS_PER_MS + slope_ns_per_ms;
     slope_sigma * NS_PER_MS * NS_PER_MS / (rate * rate)
 }
@@ -196,7 +196,7 @@ mod tests {
         // Device 100 ppm fast: host advances 1/1.0001 ms per device ms.
         let slope = 1e6 / 1.0001 - 1e6;
         assert!((drift_ppm(slope) - 100.0).abs() < 1e-6);
-        assert!((drift_sigma_ppm(slope, 1.0) - 1.0002).abs() < 1e-4);
+        assert!((drift_std_dev_ppm(slope, 1.0) - 1.0002).abs() < 1e-4);
     }
 
     #[test]

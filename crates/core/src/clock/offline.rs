@@ -17,7 +17,7 @@
 
 use super::ClockError;
 use super::model::{
-    BlockMin, FitConfig, Frame, Point, Tm1Point, burst_points, drift_ppm, drift_sigma_ppm,
+    BlockMin, FitConfig, Frame, Point, Tm1Point, burst_points, drift_ppm, drift_std_dev_ppm,
 };
 use super::normal::NormalEquations;
 use super::quality::{ClockQuality, rms_and_max};
@@ -155,7 +155,7 @@ impl OfflineClock {
             tm1_residual_rms_ns: 0.0,
             tm1_residual_max_ns: 0.0,
             drift_ppm: 0.0,
-            drift_sigma_ppm: f64::INFINITY,
+            drift_std_dev_ppm: f64::INFINITY,
             tm1_samples_used: 0,
             envelope_points_used: 0,
         })
@@ -331,7 +331,7 @@ impl EpochData {
                 tm1_residual_rms_ns: rms,
                 tm1_residual_max_ns: max,
                 drift_ppm: drift_ppm(slope),
-                drift_sigma_ppm: drift_sigma_ppm(slope, slope_sigma),
+                drift_std_dev_ppm: drift_std_dev_ppm(slope, slope_sigma),
                 tm1_samples_used: tm1.len(),
                 envelope_points_used: env.len(),
             },

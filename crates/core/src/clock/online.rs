@@ -18,7 +18,7 @@ use std::collections::VecDeque;
 
 use super::ClockError;
 use super::model::{
-    BlockMin, FitConfig, Frame, Point, Tm1Point, burst_points, drift_ppm, drift_sigma_ppm,
+    BlockMin, FitConfig, Frame, Point, Tm1Point, burst_points, drift_ppm, drift_std_dev_ppm,
 };
 use super::normal::{NormalEquations, Solution};
 use super::quality::{ClockQuality, rms_and_max};
@@ -173,7 +173,7 @@ impl OnlineClock {
             tm1_residual_rms_ns: rms,
             tm1_residual_max_ns: max,
             drift_ppm: drift_ppm(slope),
-            drift_sigma_ppm: drift_sigma_ppm(slope, slope_sigma),
+            drift_std_dev_ppm: drift_std_dev_ppm(slope, slope_sigma),
             tm1_samples_used: tm1.len(),
             envelope_points_used: (epoch.envelope.weight_sum()
                 * self.config.fit.envelope_sigma_ns.powi(2))

@@ -12,7 +12,7 @@ pub struct ClockQuality {
     pub drift_ppm: f64,
     /// Standard error of `drift_ppm`. About the prior (200 ppm by default) when the data
     /// cannot tell, e.g. a single burst and no scans.
-    pub drift_sigma_ppm: f64,
+    pub drift_std_dev_ppm: f64,
     /// TM1 samples the model rests on (after burst selection and outlier rejection).
     pub tm1_samples_used: usize,
     /// Envelope points (blocks of scans) the model rests on; for the online estimator, the
@@ -33,11 +33,11 @@ impl ClockQuality {
             .sum();
         let weights: Vec<f64> = parts
             .iter()
-            .map(|q| q.drift_sigma_ppm.powi(-2))
+            .map(|q| q.drift_std_dev_ppm.powi(-2))
             .map(|w| if w.is_finite() { w } else { 0.0 })
             .collect();
         let weight_sum: f64 = weights.iter().sum();
-        let (drift_ppm, drift_sigma_ppm) = if weight_sum > 0.0 {
+        let (drift_ppm, drift_std_dev_ppm) = if weight_sum > 0.0 {
             let mean = parts
                 .iter()
                 .zip(&weights)
@@ -46,7 +46,7 @@ impl ClockQuality {
                 / weight_sum;
             (mean, weight_sum.sqrt().recip())
         } else {
-            (first.drift_ppm, first.drift_sigma_ppm)
+            (first.drift_ppm, first.drift_std_dev_ppm)
         };
         Some(ClockQuality {
             tm1_residual_rms_ns: if used > 0 {
@@ -59,7 +59,7 @@ impl ClockQuality {
                 .map(|q| q.tm1_residual_max_ns)
                 .fold(0.0, f64::max),
             drift_ppm,
-            drift_sigma_ppm,
+            drift_std_dev_ppm,
             tm1_samples_used: used,
             envelope_points_used: parts.iter().map(|q| q.envelope_points_used).sum(),
         })
@@ -89,7 +89,7 @@ mod tests {
             tm1_residual_rms_ns: rms,
             tm1_residual_max_ns: 2.0 * rms,
             drift_ppm: drift,
-            drift_sigma_ppm: sigma,
+            drift_std_dev_ppm: sigma,
             tm1_samples_used: used,
             envelope_points_used: 10,
         }
@@ -101,7 +101,7 @@ mod tests {
             ClockQuality::pooled(&[quality(3.0, 100.0, 1.0, 1), quality(1.0, 110.0, 3.0, 3)])
                 .expect("two parts");
         assert!((pooled.drift_ppm - 101.0).abs() < 1e-9);
-        assert!((pooled.drift_sigma_ppm - (0.9f64).sqrt()).abs() < 1e-9);
+        assert!((pooled.drift_std_dev_ppm - (0.9f64).sqrt()).abs() < 1e-9);
         assert!((pooled.tm1_residual_rms_ns - 3.0f64.sqrt()).abs() < 1e-9);
         assert_eq!(pooled.tm1_residual_max_ns, 6.0);
         assert_eq!(pooled.tm1_samples_used, 4);

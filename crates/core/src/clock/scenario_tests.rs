@@ -104,7 +104,7 @@ fn report(name: &str, outcome: &Outcome, scenario: &Scenario) -> (Errors, Errors
         offline.rms_ms,
         offline.max_ms,
         q.drift_ppm,
-        q.drift_sigma_ppm,
+        q.drift_std_dev_ppm,
         q.tm1_residual_rms_ns / NS_PER_MS,
         q.tm1_samples_used,
         q.envelope_points_used,
@@ -140,7 +140,7 @@ fn ten_minutes_meet_the_accuracy_bounds() {
         assert!(offline.rms_ms < 0.35, "offline {offline:?}");
         let q = outcome.offline.quality();
         assert!((q.drift_ppm - 100.0).abs() < 1.5, "{q:?}");
-        assert!(q.drift_sigma_ppm < 0.5, "{q:?}");
+        assert!(q.drift_std_dev_ppm < 0.5, "{q:?}");
         assert_eq!(outcome.offline.epochs().len(), 1);
         let online_q = outcome.online.quality().expect("synchronised");
         assert!((online_q.drift_ppm - 100.0).abs() < 3.0, "{online_q:?}");
@@ -222,7 +222,7 @@ fn start_burst_only_takes_drift_from_the_scan_envelope() {
     // The TM1 samples alone (one burst, 30 ms long) cannot tell the drift.
     let tm1_only = summarize(&outcome.samples, &OfflineConfig::default()).expect("samples");
     assert_eq!(tm1_only.bursts, 1);
-    assert!(tm1_only.quality.drift_sigma_ppm > 50.0, "{tm1_only:?}");
+    assert!(tm1_only.quality.drift_std_dev_ppm > 50.0, "{tm1_only:?}");
 }
 
 #[test]
