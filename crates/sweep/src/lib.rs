@@ -8,17 +8,17 @@
 //!
 //! The steps, one module each:
 //!
-//! * [`frames`]: `/urg/scip` decoded again with `Reply::parse` — the raw frames are
+//! * `frames`: `/urg/scip` decoded again with `Reply::parse` — the raw frames are
 //!   authoritative, `/urg/scan` is never read; bad frames are counted, PP is kept
-//!   ([`params`]: from the `scanrig.urg` metadata when no PP reply was recorded).
-//! * [`timing`]: step 0 of every scan on the host base through the offline clock, placed
+//!   (`params`: from the `scanrig.urg` metadata when no PP reply was recorded).
+//! * `timing`: step 0 of every scan on the host base through the offline clock, placed
 //!   between the sensor's 1 ms ticks by the regularity of the mirror; the period measured.
-//! * [`tilt`]: the tilt at each beam's own time from the servo polls and the calibration's
+//! * `tilt`: the tilt at each beam's own time from the servo polls and the calibration's
 //!   servo model (with its lag).
-//! * [`split`]: sweep boundaries from `/rig/sweep`, or from the servo's reversals.
+//! * `split`: sweep boundaries from `/rig/sweep`, or from the servo's reversals.
 //! * [`filter`]: error codes, range limits, veiling points at depth edges.
-//! * [`build`]: per-beam kinematics through [`scanrig_core::geometry::LaserPose`] into the organized
-//!   grid; [`voxel`]: an optional downsampled copy.
+//! * `build`: per-beam kinematics through [`scanrig_core::geometry::LaserPose`] into the organized
+//!   grid; `voxel`: an optional downsampled copy.
 //!
 //! Options and their defaults: [`SweepOptions`].
 

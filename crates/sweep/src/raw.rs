@@ -13,7 +13,7 @@ pub struct RawRecording {
     /// The files it was read from, for messages.
     pub files: Files,
     /// The polled command pulses: host-base ns and µs (NaN while the pulses were off), in
-    /// time order ([`TiltRecord::samples`](super::tilt::TiltRecord::samples)).
+    /// time order (`TiltRecord::samples`).
     pub pulses: Vec<(i64, f64)>,
     /// The beams with a usable range of each sweep that has scans, in time order.
     pub sweeps: Vec<RawSweep>,

@@ -219,7 +219,7 @@ impl Replay {
         self.inputs().raw_beams(self.spans.get(index)?)
     }
 
-    /// The servo record the tilts come from (its polled pulses: [`TiltRecord::samples`]).
+    /// The servo record the tilts come from (its polled pulses: `TiltRecord::samples`).
     pub fn tilt_record(&self) -> &TiltRecord {
         &self.record
     }

@@ -41,7 +41,7 @@
 //! curve, so such a wall cannot tell 3 mm of dx from 0.04 % of gain at 3.6 m. Walls seen
 //! obliquely spread each scan's points over many distances, where the gain's bend grows
 //! and the lever arm's does not: facing a room's corner
-//! ([`scanrig_sim::scene::Scene::room_corner`] on the virtual rig) the fit holds dx and dz
+//! (`scanrig_sim::scene::Scene::room_corner` on the virtual rig) the fit holds dx and dz
 //! within a millimetre, the default room only to a few.
 //!
 //! Details that matter on real data:

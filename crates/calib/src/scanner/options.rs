@@ -47,7 +47,7 @@ impl Default for WeakLimits {
     }
 }
 
-/// Options of [`calibrate_scanner`].
+/// Options of `calibrate_scanner`.
 #[derive(Debug, Clone)]
 pub struct ScannerOptions {
     /// Take the floor (the lowest large horizontal plane) as level and estimate the servo

@@ -66,7 +66,7 @@ pub enum PlaneReference {
     Plumb,
 }
 
-/// The result of [`calibrate_scanner`].
+/// The result of `calibrate_scanner`.
 #[derive(Debug, Clone)]
 pub struct ScannerFit {
     /// The estimate; parameters not estimated keep their start values.

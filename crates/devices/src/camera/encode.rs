@@ -1,7 +1,7 @@
 //! Storage encoding: what the recorder calls per frame to get the message it writes
 //! ([`encode`]), and the way back for replay ([`decode_compressed`]).
 //!
-//! Raw storage keeps the frame as delivered (`bayer_*8` stays a mosaic; [`super::debayer`]
+//! Raw storage keeps the frame as delivered (`bayer_*8` stays a mosaic; `super::debayer`
 //! colours it at replay). PNG is lossless, so a PNG recording decodes to the very bytes the
 //! camera gave (row padding aside). JPEG is lossy and refuses Bayer frames: it would smear
 //! the mosaic's colour sites into each other before they could be debayered.

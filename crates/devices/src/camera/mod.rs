@@ -12,7 +12,7 @@
 //!   (GenICam through aravis, RTSP, libcamera, files).
 //!
 //! [`encode`] turns frames into the `sensor_msgs` messages the recorder writes and back;
-//! [`debayer`] colours Bayer mosaics at replay.
+//! `debayer` colours Bayer mosaics at replay.
 
 mod debayer;
 pub mod encode;

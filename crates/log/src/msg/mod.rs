@@ -1,7 +1,7 @@
 //! Every message the recordings and processed files carry, as Rust types with serde, their CDR
 //! encoding, and the ros2msg schema texts embedded in each MCAP channel.
 //!
-//! The `.msg` files under `schemas/` are the contract: [`schema`] embeds them at build time and
+//! The `.msg` files under `schemas/` are the contract: `schema` embeds them at build time and
 //! composes each channel's schema text from them, so the files and the recordings cannot drift.
 //! The Rust structs mirror those files field for field, in order, because CDR has no field
 //! names: the order *is* the encoding. A test checks every struct against its `.msg` file.
@@ -10,7 +10,7 @@
 //!   the standard ROS 2 types, as ROS 2 defines them.
 //! * [`scanrig_msgs`]: the raw-recording types of this project.
 //! * [`transforms`]: the rig's transforms as `TransformStamped` (`rig` → `laser` at a tilt).
-//! * [`cdr`]: XCDR1 little-endian encoding with the 4-byte encapsulation header.
+//! * `cdr`: XCDR1 little-endian encoding with the 4-byte encapsulation header.
 
 pub mod builtin_interfaces;
 pub(crate) mod cdr;

@@ -84,7 +84,7 @@ pub const NO_COLOUR: [u8; 3] = [0, 0, 0];
 pub const LIFTED_BLACK: [u8; 3] = [1, 1, 1];
 
 /// Fusion's per-cell colours (`None`: no colour) as the writers store them: `None` becomes
-/// [`NO_COLOUR`], a coloured pure black becomes [`LIFTED_BLACK`].
+/// `NO_COLOUR`, a coloured pure black becomes `LIFTED_BLACK`.
 pub fn stored_colours(colours: &[Option<[u8; 3]>]) -> Vec<[u8; 3]> {
     colours
         .iter()

@@ -70,7 +70,7 @@ pub fn encode_pcd(cloud: &SweepCloud) -> Vec<u8> {
     bytes
 }
 
-/// Writes [`encode_pcd`] to `path`.
+/// Writes `encode_pcd` to `path`.
 pub fn write_pcd(path: &Path, cloud: &SweepCloud) -> Result<(), ExportError> {
     write_file(path, &encode_pcd(cloud))
 }

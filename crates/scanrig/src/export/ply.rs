@@ -60,7 +60,7 @@ pub fn encode_ply(cloud: &SweepCloud) -> Vec<u8> {
     bytes
 }
 
-/// Writes [`encode_ply`] to `path`.
+/// Writes `encode_ply` to `path`.
 pub fn write_ply(path: &Path, cloud: &SweepCloud) -> Result<(), ExportError> {
     write_file(path, &encode_ply(cloud))
 }

@@ -1,14 +1,14 @@
 //! The recorder: `scanrig record -c rig.toml -o OUT`.
 //!
-//! One thread per device ([`laser`], [`servo`], [`camera`]), bounded queues into one writer
-//! thread ([`sink`]), the sweep schedule ([`schedule`]) in the servo thread, and a supervisor
+//! One thread per device (`laser`, `servo`, `camera`), bounded queues into one writer
+//! thread (`sink`), the sweep schedule (`schedule`) in the servo thread, and a supervisor
 //! loop on the caller's thread that reports a [`RecordingStatus`] once a second to the
-//! caller's [`RecordObserver`], watches free disk ([`disk`]), and stops on the caller's stop
+//! caller's [`RecordObserver`], watches free disk (`disk`), and stops on the caller's stop
 //! flag (Ctrl-C / SIGTERM in the CLI), `--duration`, `--sweeps`, or a disk about to fill —
 //! always finishing the file.
 //!
 //! Every raw byte stream and sample is stamped at arrival on the recording's time base
-//! ([`HostClock`]); the config file ([`config`]) goes into the recording as metadata and an
+//! ([`HostClock`]); the config file (`config`) goes into the recording as metadata and an
 //! attachment.
 
 mod camera;

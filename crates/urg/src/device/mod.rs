@@ -1,11 +1,11 @@
 //! Driving a URG over any byte stream: a serial port (USB CDC-ACM or RS-232) or TCP (Ethernet
 //! models, port 10940).
 //!
-//! * [`Endpoint`] opens the transport ([`port`]).
+//! * [`Endpoint`] opens the transport (`port`).
 //! * [`ReplyReader`] frames the byte stream into replies with their receive times on the host
-//!   base, the exact bytes the recorder stores on `/urg/scip` ([`framing`]).
+//!   base, the exact bytes the recorder stores on `/urg/scip` (`framing`).
 //! * [`UrgDriver`] runs the start-up real drivers need, TM1 clock bursts and MD streaming,
-//!   counting and surviving checksum errors, garbage, timeouts and torn replies ([`driver`]).
+//!   counting and surviving checksum errors, garbage, timeouts and torn replies (`driver`).
 //! * [`PeriodEstimator`] measures the scan period from the device's own timestamps: the
 //!   UBG-04LX-F01 reports 2400 rpm (25 ms) but is sold as 28 ms/scan, so it is never assumed.
 
