@@ -67,14 +67,14 @@ fn a_missing_port_is_a_clear_error() {
 #[test]
 fn sim_maestro_serves_the_servo_driver() {
     let runtime = tempfile::tempdir().unwrap();
-    let (child, json) = start_sim(&["maestro"], runtime.path());
+    let (sim, json) = start_sim(&["maestro"], runtime.path());
     let path = std::path::PathBuf::from(json["path"].as_str().unwrap());
     let port = open_serial(&path, 115_200).unwrap();
     let mut device = MaestroDevice::new(port, DeviceConfig::default());
     device.set_target(0, 7000).unwrap();
     std::thread::sleep(Duration::from_millis(30));
     assert_eq!(device.get_position(0).unwrap().value, 7000);
-    stop_cleanly(child);
+    stop_cleanly(sim);
     assert!(!path.exists(), "the link goes with the emulator");
 }
 
@@ -82,8 +82,11 @@ fn sim_maestro_serves_the_servo_driver() {
 fn sim_writes_its_ground_truth() {
     let runtime = tempfile::tempdir().unwrap();
     let truth = runtime.path().join("truth");
-    let (child, _) = start_sim(&["--truth", truth.to_str().unwrap()], runtime.path());
-    stop_cleanly(child);
+    let (sim, _) = start_sim(&["--truth", truth.to_str().unwrap()], runtime.path());
+    // At exit the whole rig prints its emulators' counters.
+    let stopped: serde_json::Value = serde_json::from_str(stop_cleanly(sim).trim()).unwrap();
+    assert!(stopped["urg"]["requests"].is_u64(), "{stopped}");
+    assert!(stopped["maestro"]["bytes_received"].is_u64(), "{stopped}");
     let calibration =
         scanrig_core::rig::Calibration::load(&truth.join("calibration.toml")).unwrap();
     assert_eq!(

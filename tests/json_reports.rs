@@ -306,8 +306,8 @@ fn urg_info_and_scan() {
 /// The first line `scanrig sim --json ARGS…` prints, then the emulator is stopped (SIGTERM).
 fn sim_started(args: &[&str]) -> serde_json::Value {
     let runtime = tempfile::tempdir().unwrap();
-    let (child, started) = start_sim(args, runtime.path());
-    stop_cleanly(child);
+    let (sim, started) = start_sim(args, runtime.path());
+    stop_cleanly(sim);
     started
 }
 

@@ -14,7 +14,7 @@ use common::{start_sim, stop_cleanly};
 #[test]
 fn serves_the_stable_link_until_sigterm() {
     let dir = tempfile::tempdir().unwrap();
-    let (child, printed) = start_sim(&["urg", "--profile", "urg-04lx"], dir.path());
+    let (sim, printed) = start_sim(&["urg", "--profile", "urg-04lx"], dir.path());
     let link = dir.path().join("scanrig-sim").join("urg");
     assert_eq!(
         printed["path"],
@@ -43,7 +43,7 @@ fn serves_the_stable_link_until_sigterm() {
     assert_eq!(Parameters::from_reply(&reply).unwrap().scan_rpm, 600);
     drop(port);
 
-    stop_cleanly(child);
+    stop_cleanly(sim);
     assert!(std::fs::symlink_metadata(&link).is_err(), "link removed");
 }
 

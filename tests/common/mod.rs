@@ -2,9 +2,9 @@
 //! of them, the `scanrig` binary, and the independent Python readers.
 #![allow(dead_code)] // each test binary uses a different subset
 
-use std::io::{BufRead, BufReader};
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, ChildStdout, Command, Output, Stdio};
 
 use scanrig_log::msg::builtin_interfaces::Time;
 use scanrig_log::msg::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
@@ -406,9 +406,16 @@ pub fn write_expected(recording: &SampleRecording) -> PathBuf {
     path
 }
 
+/// A running `scanrig sim --json`, its standard output still open: the whole rig prints its
+/// counters there when it stops, and a closed pipe would kill it with SIGPIPE.
+pub struct Sim {
+    child: Child,
+    stdout: BufReader<ChildStdout>,
+}
+
 /// `scanrig sim --json ARGS…` started with its runtime folder (`XDG_RUNTIME_DIR`) in
 /// `runtime_dir`, and the JSON line it prints when its devices are up.
-pub fn start_sim(args: &[&str], runtime_dir: &Path) -> (Child, serde_json::Value) {
+pub fn start_sim(args: &[&str], runtime_dir: &Path) -> (Sim, serde_json::Value) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_scanrig"))
         .args(["sim", "--json"])
         .args(args)
@@ -416,22 +423,28 @@ pub fn start_sim(args: &[&str], runtime_dir: &Path) -> (Child, serde_json::Value
         .stdout(Stdio::piped())
         .spawn()
         .expect("scanrig sim starts");
+    let mut stdout = BufReader::new(child.stdout.take().expect("piped"));
     let mut line = String::new();
-    BufReader::new(child.stdout.take().expect("piped"))
+    stdout
         .read_line(&mut line)
         .expect("scanrig sim prints its devices");
     let started = serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
-    (child, started)
+    (Sim { child, stdout }, started)
 }
 
-/// Stops `child` with SIGTERM, as a user's Ctrl-C or a service manager would, and asserts
-/// that it exits cleanly.
-pub fn stop_cleanly(mut child: Child) {
+/// Stops the simulator with SIGTERM, as a user's Ctrl-C or a service manager would, asserts
+/// that it exits cleanly, and returns what it printed after its first line.
+pub fn stop_cleanly(mut sim: Sim) -> String {
     let signalled = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+        .args(["-TERM", &sim.child.id().to_string()])
         .status()
         .expect("kill runs");
     assert!(signalled.success());
-    let status = child.wait().expect("the child is waited for");
+    let mut rest = String::new();
+    sim.stdout
+        .read_to_string(&mut rest)
+        .expect("scanrig sim's output");
+    let status = sim.child.wait().expect("the child is waited for");
     assert!(status.success(), "{status}");
+    rest
 }
