@@ -10,6 +10,7 @@ use super::config::CameraSourceConfig;
 use super::presence::Presence;
 use super::sink::{Item, SinkHandle};
 use scanrig_core::clock::HostClock;
+use scanrig_core::contract::frames;
 use scanrig_devices::camera::encode::{self, Storage, StoredImage};
 use scanrig_devices::camera::folder::{FolderCamera, FolderConfig};
 use scanrig_devices::camera::socket::{SocketCamera, SocketCameraConfig};
@@ -109,49 +110,53 @@ fn not_built(feature: &str) -> CameraError {
 pub fn run(ctx: CameraContext) -> CameraReport {
     let mut report = CameraReport::default();
     let mut presence = Presence::new("camera");
-    'connect: while !ctx.stop.load(Ordering::Relaxed) {
-        let mut source = match open(&ctx.source, ctx.clock) {
-            Ok(source) => source,
-            Err(error) => {
-                ctx.sink.count_errors(1);
-                presence.lost(ctx.clock.now_ns(), &error);
-                presence.wait(&ctx.stop);
-                continue;
+    presence.keep_trying(
+        &ctx.stop,
+        || ctx.clock.now_ns(),
+        || ctx.sink.count_errors(1),
+        |presence| {
+            let mut source = open(&ctx.source, ctx.clock)?;
+            presence.back(ctx.clock.now_ns());
+            report.source = Some(source.describe().to_string());
+            stream(&ctx, source.as_mut(), &mut report)
+        },
+    );
+    report.gaps = presence.finish(ctx.clock.now_ns());
+    report
+}
+
+/// Stores the frames of an open source until `stop` is set or the source ends (`Ok`), or it
+/// disconnects (the error, to reopen it).
+fn stream(
+    ctx: &CameraContext,
+    source: &mut dyn CameraSource,
+    report: &mut CameraReport,
+) -> Result<(), CameraError> {
+    while !ctx.stop.load(Ordering::Relaxed) {
+        match source.next_frame(Duration::from_millis(100)) {
+            Ok(Some(frame)) => {
+                let received_ns = ctx.clock.now_ns();
+                let item = match encode::encode(frame, frames::CAMERA_OPTICAL, ctx.storage) {
+                    Ok(StoredImage::Raw(image)) => Item::Image(image),
+                    Ok(StoredImage::Compressed(image)) => Item::CompressedImage(image),
+                    Err(error) => {
+                        report.errors += 1;
+                        report.last_error = Some(error.to_string());
+                        continue;
+                    }
+                };
+                ctx.sink.send_frame(received_ns, item);
+                report.frames += 1;
             }
-        };
-        presence.back(ctx.clock.now_ns());
-        report.source = Some(source.describe().to_string());
-        while !ctx.stop.load(Ordering::Relaxed) {
-            match source.next_frame(Duration::from_millis(100)) {
-                Ok(Some(frame)) => {
-                    let received_ns = ctx.clock.now_ns();
-                    let item = match encode::encode(frame, "camera_optical", ctx.storage) {
-                        Ok(StoredImage::Raw(image)) => Item::Image(image),
-                        Ok(StoredImage::Compressed(image)) => Item::CompressedImage(image),
-                        Err(error) => {
-                            report.errors += 1;
-                            report.last_error = Some(error.to_string());
-                            continue;
-                        }
-                    };
-                    ctx.sink.send_frame(received_ns, item);
-                    report.frames += 1;
-                }
-                Ok(None) => {}
-                Err(CameraError::Ended { .. }) => break 'connect,
-                Err(error @ CameraError::Disconnected { .. }) => {
-                    ctx.sink.count_errors(1);
-                    presence.lost(ctx.clock.now_ns(), &error);
-                    continue 'connect;
-                }
-                Err(error) => {
-                    report.errors += 1;
-                    tracing::warn!("camera: {error}");
-                    report.last_error = Some(error.to_string());
-                }
+            Ok(None) => {}
+            Err(CameraError::Ended { .. }) => return Ok(()),
+            Err(error @ CameraError::Disconnected { .. }) => return Err(error),
+            Err(error) => {
+                report.errors += 1;
+                tracing::warn!("camera: {error}");
+                report.last_error = Some(error.to_string());
             }
         }
     }
-    report.gaps = presence.finish(ctx.clock.now_ns());
-    report
+    Ok(())
 }

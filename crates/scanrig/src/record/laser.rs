@@ -54,28 +54,26 @@ pub fn run(ctx: LaserContext) -> LaserReport {
     let mut sequence_base = 0;
     let mut burst_index = 0;
     let mut presence = Presence::new("urg");
-    while !ctx.stop.load(Ordering::Relaxed) {
-        let mut session = Session {
-            ctx: &ctx,
-            online: &mut online,
-            period: &mut period,
-            sequence_base,
-            burst_index: &mut burst_index,
-            stats: DriverStats::default(),
-            params: None,
-        };
-        let result = session.connect_and_stream(&mut report, &mut presence);
-        sequence_base += session.stats.replies;
-        report.stats += session.stats;
-        match result {
-            Ok(()) => break,
-            Err(error) => {
-                ctx.sink.count_errors(1);
-                presence.lost(ctx.clock.now_ns(), &error);
-                presence.wait(&ctx.stop);
-            }
-        }
-    }
+    presence.keep_trying(
+        &ctx.stop,
+        || ctx.clock.now_ns(),
+        || ctx.sink.count_errors(1),
+        |presence| {
+            let mut session = Session {
+                ctx: &ctx,
+                online: &mut online,
+                period: &mut period,
+                sequence_base,
+                burst_index: &mut burst_index,
+                stats: DriverStats::default(),
+                params: None,
+            };
+            let result = session.connect_and_stream(&mut report, presence);
+            sequence_base += session.stats.replies;
+            report.stats += session.stats;
+            result
+        },
+    );
     report.last_error = presence.last_error.clone();
     report.gaps = presence.finish(ctx.clock.now_ns());
     report.period_s = period.period_s();

@@ -54,6 +54,28 @@ impl Presence {
         self.backoff = (self.backoff * 2).min(MAX_BACKOFF);
     }
 
+    /// Runs `attempt` (open the device and use it) until it ends well or `stop` is set: each
+    /// failure is counted by `count_error`, marks the device lost at `now_ns()` and waits
+    /// before the next attempt. `attempt` says when the device is [back](Self::back).
+    pub fn keep_trying<E: std::fmt::Display>(
+        &mut self,
+        stop: &AtomicBool,
+        now_ns: impl Fn() -> i64,
+        mut count_error: impl FnMut(),
+        mut attempt: impl FnMut(&mut Self) -> Result<(), E>,
+    ) {
+        while !stop.load(Ordering::Relaxed) {
+            match attempt(self) {
+                Ok(()) => return,
+                Err(error) => {
+                    count_error();
+                    self.lost(now_ns(), &error);
+                    self.wait(stop);
+                }
+            }
+        }
+    }
+
     /// The gaps, the last one closed at `now_ns` if the device was still absent.
     pub fn finish(mut self, now_ns: i64) -> Vec<Gap> {
         self.close_gap(now_ns);
@@ -100,5 +122,32 @@ mod tests {
             (100, 300, "gone")
         );
         assert_eq!((gaps[1].from_ns, gaps[1].to_ns), (400, 500));
+    }
+
+    #[test]
+    fn keep_trying_counts_each_failure_and_stops_at_the_first_success() {
+        let stop = AtomicBool::new(false);
+        let mut presence = Presence::new("servo");
+        let (mut attempts, mut errors) = (0, 0);
+        presence.keep_trying(
+            &stop,
+            || 7,
+            || errors += 1,
+            |presence| {
+                attempts += 1;
+                if attempts < 3 {
+                    return Err("not there");
+                }
+                presence.back(9);
+                Ok(())
+            },
+        );
+        assert_eq!((attempts, errors), (3, 2));
+        let gaps = presence.finish(10);
+        assert_eq!(
+            (gaps.len(), gaps[0].from_ns, gaps[0].to_ns),
+            (1, 7, 9),
+            "{gaps:?}"
+        );
     }
 }

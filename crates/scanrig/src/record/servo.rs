@@ -51,20 +51,19 @@ type Device = MaestroDevice<Box<dyn serialport::SerialPort>, HostClock>;
 pub fn run(mut ctx: ServoContext) -> ServoReport {
     let mut report = ServoReport::default();
     let mut presence = Presence::new("servo");
-    while !ctx.stop.load(Ordering::Relaxed) {
-        let result = open(&ctx).and_then(|mut device| {
-            presence.back(ctx.clock.now_ns());
-            drive(&mut ctx, &mut device, &mut report)
-        });
-        match result {
-            Ok(()) => break,
-            Err(error) => {
-                ctx.sink.count_errors(1);
-                presence.lost(ctx.clock.now_ns(), &error);
-                presence.wait(&ctx.stop);
-            }
-        }
-    }
+    // `drive` holds the context mutably, so the retry loop keeps its own handles.
+    let (stop, clock, sink) = (Arc::clone(&ctx.stop), ctx.clock, ctx.sink.clone());
+    presence.keep_trying(
+        &stop,
+        || clock.now_ns(),
+        || sink.count_errors(1),
+        |presence| {
+            open(&ctx).and_then(|mut device| {
+                presence.back(ctx.clock.now_ns());
+                drive(&mut ctx, &mut device, &mut report)
+            })
+        },
+    );
     report.last_error = presence.last_error.clone();
     report.gaps = presence.finish(ctx.clock.now_ns());
     report
