@@ -1,10 +1,14 @@
 //! Order statistics shared by the clock fit, the sweep timing and the calibrations.
 
-/// The median of `values` (the upper one of an even count), sorting them in place; `None`
-/// for none. Any NaN sorts last (IEEE total order).
+/// The median of `values` (the upper one of an even count), reordering them in place (a
+/// selection, not a full sort); `None` for none. Any NaN sorts last (IEEE total order).
 pub fn median(values: &mut [f64]) -> Option<f64> {
-    values.sort_unstable_by(f64::total_cmp);
-    values.get(values.len() / 2).copied()
+    if values.is_empty() {
+        return None;
+    }
+    let middle = values.len() / 2;
+    let (_, median, _) = values.select_nth_unstable_by(middle, f64::total_cmp);
+    Some(*median)
 }
 
 #[cfg(test)]
