@@ -73,6 +73,7 @@ fn info_and_recover() {
         &files[0],
         &[
             "path",
+            "storage",
             "file_bytes",
             "profile",
             "library",

@@ -32,8 +32,9 @@ pub fn render(inspection: &Inspection) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{}: {} ({}), profile {:?}, written by {:?}",
+        "{}: {} {} ({}), profile {:?}, written by {:?}",
         info.path.display(),
+        info.storage,
         human_bytes(info.file_bytes),
         if info.complete {
             "complete"

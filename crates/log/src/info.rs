@@ -2,7 +2,8 @@
 //! plus its metadata, attachments, recorder drop counts and any damage.
 //!
 //! It walks every record (see [`super::walk`]) rather than trusting the summary, so it reports
-//! the same on a file cut short as on a finished one, and says which it is.
+//! the same on a file cut short as on a finished one, and says which it is. A rosbag2 folder
+//! is reported as one recording over all its storage files.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -10,20 +11,26 @@ use std::path::{Path, PathBuf};
 use mcap::records::Record;
 use serde::Serialize;
 
-use super::LogError;
 use super::walk::{Walked, Walker};
+use super::{Filter, LogError};
+use crate::rosbag2::{Bag, Db3, Storage};
 use scanrig_core::contract::metadata;
 
 /// The report on one file.
 #[derive(Debug, Clone, Serialize)]
 pub struct FileInfo {
     pub path: PathBuf,
+    /// `mcap` for an MCAP file, `rosbag2 mcap` or `rosbag2 sqlite3` for a rosbag2 folder.
+    pub storage: String,
+    /// Bytes of every storage file.
     pub file_bytes: u64,
     pub profile: String,
     pub library: String,
-    /// The file ends with a summary section (indexed reading works).
+    /// Every MCAP file ends with a summary section (indexed reading works); SQLite storage
+    /// is indexed by SQLite itself.
     pub has_summary: bool,
-    /// The file was closed properly: footer and end magic present, no damage.
+    /// Every file was closed properly (MCAP: footer and end magic present) and nothing is
+    /// damaged.
     pub complete: bool,
     pub messages: u64,
     pub start_ns: Option<u64>,
@@ -79,108 +86,206 @@ struct TopicTally {
     log_times_ns: Vec<u64>,
 }
 
-/// Reads `path` and reports what it holds.
+/// Reads `path` (an MCAP file or a rosbag2 folder) and reports what it holds.
 pub fn info(path: &Path) -> Result<FileInfo, LogError> {
-    let bytes = super::map_file(path)?;
-    let walker = Walker::new(&bytes).map_err(|reason| LogError::NotMcap {
-        path: path.into(),
-        reason,
-    })?;
-    let mut report = FileInfo {
-        path: path.to_path_buf(),
-        file_bytes: bytes.len() as u64,
-        profile: String::new(),
-        library: String::new(),
-        has_summary: false,
-        complete: false,
-        messages: 0,
-        start_ns: None,
-        end_ns: None,
-        duration_s: 0.0,
-        topics: Vec::new(),
-        metadata: Vec::new(),
-        attachments: Vec::new(),
-        drops: BTreeMap::new(),
-        damage: Vec::new(),
-    };
-    let mut schemas = BTreeMap::new();
-    let mut channels: BTreeMap<u16, String> = BTreeMap::new();
-    let mut tallies: BTreeMap<String, TopicTally> = BTreeMap::new();
-    let mut footer_seen = false;
-    for walked in walker {
-        let record = match walked {
-            Walked::Record { record, .. } => record,
-            Walked::Damage(damage) => {
-                report.damage.push(damage.to_string());
-                continue;
-            }
-        };
-        match record {
-            Record::Header(h) => {
-                report.profile = h.profile;
-                report.library = h.library;
-            }
-            Record::Schema { header, .. } => {
-                schemas.insert(header.id, header.name);
-            }
-            Record::Channel(c) => {
-                let tally = tallies.entry(c.topic.clone()).or_default();
-                tally.schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                tally.message_encoding = c.message_encoding;
-                channels.insert(c.id, c.topic);
-            }
-            Record::Message { header, data } => {
-                let Some(tally) = channels
-                    .get(&header.channel_id)
-                    .and_then(|t| tallies.get_mut(t))
-                else {
-                    report.damage.push(format!(
-                        "a message names channel {} that the file never declares",
-                        header.channel_id
-                    ));
-                    continue;
-                };
-                tally.bytes += data.len() as u64;
-                tally.log_times_ns.push(header.log_time);
-            }
-            Record::Metadata(m) => {
-                if m.name == metadata::DROPS {
-                    for (topic, count) in &m.metadata {
-                        *report.drops.entry(topic.clone()).or_default() +=
-                            count.parse().unwrap_or(0);
-                    }
+    let mut tally = Tally::new(path);
+    match Bag::open_if_bag(path)? {
+        None => {
+            tally.report.storage = MCAP_STORAGE.to_owned();
+            tally.mcap_file(path)?;
+        }
+        Some(bag) => {
+            tally.report.storage = format!("rosbag2 {}", bag.storage().identifier());
+            for file in bag.storage_files() {
+                match bag.storage() {
+                    Storage::Mcap => tally.mcap_file(&file)?,
+                    Storage::Sqlite3 => tally.db3_file(&file)?,
                 }
-                report.metadata.push(MetadataInfo {
-                    name: m.name,
-                    entries: m.metadata,
-                });
             }
-            Record::Attachment { header, data, .. } => report.attachments.push(AttachmentInfo {
-                name: header.name,
-                media_type: header.media_type,
-                bytes: data.len() as u64,
-                log_time_ns: header.log_time,
-            }),
-            Record::Footer(f) => {
-                footer_seen = true;
-                report.has_summary = f.summary_start != 0;
-            }
-            _ => {}
         }
     }
-    report.complete =
-        footer_seen && report.damage.is_empty() && bytes.ends_with(super::walk::MAGIC);
-    report.topics = tallies
-        .into_iter()
-        .map(|(topic, tally)| topic_info(topic, tally))
-        .collect();
-    report.messages = report.topics.iter().map(|t| t.count).sum();
-    report.start_ns = report.topics.iter().filter_map(|t| t.first_ns).min();
-    report.end_ns = report.topics.iter().filter_map(|t| t.last_ns).max();
-    if let (Some(start), Some(end)) = (report.start_ns, report.end_ns) {
-        report.duration_s = (end - start) as f64 * 1e-9;
+    Ok(tally.finish())
+}
+
+/// `storage` of a plain MCAP file.
+pub const MCAP_STORAGE: &str = "mcap";
+
+/// What one report gathers over the storage files of a recording.
+struct Tally {
+    report: FileInfo,
+    /// Every file so far was closed properly.
+    all_complete: bool,
+    tallies: BTreeMap<String, TopicTally>,
+}
+
+impl Tally {
+    fn new(path: &Path) -> Self {
+        Self {
+            report: FileInfo {
+                path: path.to_path_buf(),
+                storage: String::new(),
+                file_bytes: 0,
+                profile: String::new(),
+                library: String::new(),
+                has_summary: true,
+                complete: false,
+                messages: 0,
+                start_ns: None,
+                end_ns: None,
+                duration_s: 0.0,
+                topics: Vec::new(),
+                metadata: Vec::new(),
+                attachments: Vec::new(),
+                drops: BTreeMap::new(),
+                damage: Vec::new(),
+            },
+            all_complete: true,
+            tallies: BTreeMap::new(),
+        }
     }
-    Ok(report)
+
+    /// Walks every record of one MCAP file.
+    fn mcap_file(&mut self, path: &Path) -> Result<(), LogError> {
+        let bytes = super::map_file(path)?;
+        let walker = Walker::new(&bytes).map_err(|reason| LogError::NotMcap {
+            path: path.into(),
+            reason,
+        })?;
+        self.report.file_bytes += bytes.len() as u64;
+        let damage_before = self.report.damage.len();
+        let mut schemas = BTreeMap::new();
+        let mut channels: BTreeMap<u16, String> = BTreeMap::new();
+        let mut footer_seen = false;
+        let mut summary_seen = false;
+        for walked in walker {
+            let record = match walked {
+                Walked::Record { record, .. } => record,
+                Walked::Damage(damage) => {
+                    self.report.damage.push(damage.to_string());
+                    continue;
+                }
+            };
+            match record {
+                // A bag's files share one header; the first one's stands for all.
+                Record::Header(h)
+                    if self.report.profile.is_empty() && self.report.library.is_empty() =>
+                {
+                    self.report.profile = h.profile;
+                    self.report.library = h.library;
+                }
+                Record::Schema { header, .. } => {
+                    schemas.insert(header.id, header.name);
+                }
+                Record::Channel(c) => {
+                    let tally = self.tallies.entry(c.topic.clone()).or_default();
+                    tally.schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                    tally.message_encoding = c.message_encoding;
+                    channels.insert(c.id, c.topic);
+                }
+                Record::Message { header, data } => {
+                    let Some(topic) = channels.get(&header.channel_id) else {
+                        self.report.damage.push(format!(
+                            "a message names channel {} that the file never declares",
+                            header.channel_id
+                        ));
+                        continue;
+                    };
+                    self.message(topic, data.len(), header.log_time);
+                }
+                Record::Metadata(m) => self.metadata(m),
+                Record::Attachment { header, data, .. } => {
+                    self.report.attachments.push(AttachmentInfo {
+                        name: header.name,
+                        media_type: header.media_type,
+                        bytes: data.len() as u64,
+                        log_time_ns: header.log_time,
+                    })
+                }
+                Record::Footer(f) => {
+                    footer_seen = true;
+                    summary_seen = f.summary_start != 0;
+                }
+                _ => {}
+            }
+        }
+        self.report.has_summary &= summary_seen;
+        self.all_complete &= footer_seen
+            && self.report.damage.len() == damage_before
+            && bytes.ends_with(super::walk::MAGIC);
+        Ok(())
+    }
+
+    /// Reads every row of one rosbag2 `.db3` file.
+    fn db3_file(&mut self, path: &Path) -> Result<(), LogError> {
+        let db = Db3::open(path)?;
+        self.report.file_bytes += std::fs::metadata(path)
+            .map_err(|source| LogError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?
+            .len();
+        for channel in db.channels() {
+            let tally = self.tallies.entry(channel.topic.clone()).or_default();
+            tally.schema = channel
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default();
+            tally.message_encoding = channel.message_encoding.clone();
+        }
+        let mut pages = db.pages(&Filter::default());
+        loop {
+            let page = pages.next_page();
+            if page.is_empty() {
+                return Ok(());
+            }
+            for message in page {
+                match message {
+                    Ok(m) => self.message(m.topic(), m.data.len(), m.log_time_ns),
+                    Err(e) => {
+                        self.report.damage.push(e.to_string());
+                        self.all_complete = false;
+                    }
+                }
+            }
+        }
+    }
+
+    fn message(&mut self, topic: &str, bytes: usize, log_time_ns: u64) {
+        if let Some(tally) = self.tallies.get_mut(topic) {
+            tally.bytes += bytes as u64;
+            tally.log_times_ns.push(log_time_ns);
+        }
+    }
+
+    fn metadata(&mut self, m: mcap::records::Metadata) {
+        if m.name == metadata::DROPS {
+            for (topic, count) in &m.metadata {
+                *self.report.drops.entry(topic.clone()).or_default() += count.parse().unwrap_or(0);
+            }
+        }
+        self.report.metadata.push(MetadataInfo {
+            name: m.name,
+            entries: m.metadata,
+        });
+    }
+
+    fn finish(self) -> FileInfo {
+        let mut report = self.report;
+        report.complete = self.all_complete && report.damage.is_empty();
+        report.topics = self
+            .tallies
+            .into_iter()
+            .map(|(topic, tally)| topic_info(topic, tally))
+            .collect();
+        report.messages = report.topics.iter().map(|t| t.count).sum();
+        report.start_ns = report.topics.iter().filter_map(|t| t.first_ns).min();
+        report.end_ns = report.topics.iter().filter_map(|t| t.last_ns).max();
+        if let (Some(start), Some(end)) = (report.start_ns, report.end_ns) {
+            report.duration_s = (end - start) as f64 * 1e-9;
+        }
+        report
+    }
 }
 
 fn topic_info(topic: String, mut tally: TopicTally) -> TopicInfo {

@@ -1,27 +1,34 @@
 //! MCAP recording files: writing ([`LogWriter`]), reading ([`LogReader`]), the `info` report
 //! ([`info()`]) and salvaging files cut short ([`recover()`]).
 //!
-//! Every file is an MCAP of the `ros2` profile: schema encoding `ros2msg` with the texts of
-//! `schemas/`, message encoding `cdr`, zstd chunks. Times are `u64` nanoseconds on the host
-//! base (the recording's monotonic clock mapped to the Unix epoch, see the data contract).
+//! Every file scanrig writes is an MCAP of the `ros2` profile: schema encoding `ros2msg` with
+//! the texts of `schemas/`, message encoding `cdr`, zstd chunks. Times are `u64` nanoseconds
+//! on the host base (the recording's monotonic clock mapped to the Unix epoch, see the data
+//! contract). It reads every valid MCAP file (any compression, with or without summary and
+//! indexes) and rosbag2 folders ([`rosbag2`]) in either storage.
 //!
 //! [`walk`] is the damage-tolerant record walk under `info`, `recover` and the reader's
-//! fallback for files without a summary.
+//! fallback for files without a summary; `chunk` the chunk codec they share.
 
+mod chunk;
 pub mod info;
 pub mod msg;
 mod reader;
 pub mod recover;
+pub mod rosbag2;
 pub mod walk;
 mod writer;
 
 use std::path::PathBuf;
 
 pub use info::{FileInfo, info};
-pub use reader::{Filter, LogReader, LoggedMessage};
+pub use reader::{Filter, LogReader, LoggedMessage, MessageCursor, MessageView, Messages};
 pub use recover::{RecoveryReport, recover};
 pub use walk::Damage;
-pub use writer::{Channel, ChannelId, LogWriter, MessageTimes, Rotation, WriterOptions};
+pub use writer::{
+    AttachmentTimes, Channel, ChannelId, FileHeader, LogWriter, MessageTimes, Rotation,
+    WriterOptions,
+};
 
 /// The MCAP profile of every file scanrig writes.
 pub const PROFILE: &str = "ros2";
@@ -69,6 +76,13 @@ pub enum LogError {
         topic: String,
         log_time_ns: u64,
         source: crate::msg::CdrError,
+    },
+    #[error("{path}: {reason}")]
+    BadBag { path: PathBuf, reason: String },
+    #[error("{path}: not a readable rosbag2 SQLite file: {source}")]
+    Sqlite {
+        path: PathBuf,
+        source: rusqlite::Error,
     },
     #[error(transparent)]
     Schema(#[from] crate::msg::SchemaError),

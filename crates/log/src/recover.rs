@@ -1,5 +1,6 @@
 //! `scanrig recover`: salvage a recording cut short (power loss, SIGKILL, a full disk) into a
-//! valid, indexed `ros2`-profile MCAP.
+//! valid, indexed MCAP, keeping the input's profile and library fields (scanrig's own for a
+//! file scanrig wrote).
 //!
 //! Everything [`super::walk`] can read — schemas, channels, messages of intact chunks,
 //! metadata, attachments — is written again through [`LogWriter`], which gives the new file
@@ -12,7 +13,9 @@ use std::path::Path;
 use mcap::records::Record;
 
 use super::walk::{Damage, Walked, Walker};
-use super::writer::{ChannelId, LogWriter, MessageTimes, WriterOptions};
+use super::writer::{
+    AttachmentTimes, ChannelId, FileHeader, LogWriter, MessageTimes, WriterOptions,
+};
 use super::{LogError, map_file};
 
 /// What [`recover`] salvaged and what it could not.
@@ -53,7 +56,11 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
         path: input.into(),
         reason,
     })?;
-    let writer = LogWriter::create(output, WriterOptions::default())?;
+    let options = WriterOptions {
+        header: kept_header(&map),
+        ..WriterOptions::default()
+    };
+    let writer = LogWriter::create(output, options)?;
     let mut report = RecoveryReport::default();
     let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
     let mut channels: HashMap<u16, ChannelId> = HashMap::new();
@@ -103,7 +110,11 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
                 report.metadata += 1;
             }
             Record::Attachment { header, data, .. } => {
-                writer.attach(&header.name, &header.media_type, header.log_time, &data)?;
+                let times = AttachmentTimes {
+                    log_time_ns: header.log_time,
+                    create_time_ns: header.create_time,
+                };
+                writer.attach_with_times(&header.name, &header.media_type, times, &data)?;
                 report.attachments += 1;
             }
             Record::DataEnd(_) => report.data_end_seen = true,
@@ -114,6 +125,29 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, LogError> 
     }
     writer.finish()?;
     Ok(report)
+}
+
+/// The header the output keeps: the input's profile and library, unless scanrig wrote the
+/// input (then this scanrig's), or its header record is lost.
+fn kept_header(file: &[u8]) -> FileHeader {
+    let first = Walker::new(file).ok().and_then(|mut w| w.next());
+    match first {
+        Some(Walked::Record {
+            record: Record::Header(h),
+            ..
+        }) => {
+            let input = FileHeader {
+                profile: h.profile,
+                library: h.library,
+            };
+            if input.is_scanrig() {
+                FileHeader::default()
+            } else {
+                input
+            }
+        }
+        _ => FileHeader::default(),
+    }
 }
 
 fn damaged_bytes(damage: &Damage, file_len: u64) -> u64 {

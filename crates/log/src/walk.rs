@@ -15,16 +15,14 @@
 //! reported and stepped over. A chunk is decompressed and CRC-checked whole before any of its
 //! records is yielded, so nothing from a corrupt chunk leaks out.
 
-use std::borrow::Cow;
 use std::collections::VecDeque;
 
 use mcap::records::{ChunkHeader, Record, op};
 
+use crate::chunk::{self, RECORD_PREFIX, split_record};
+
 /// The 8 bytes that open and close every MCAP file.
 pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
-
-/// Bytes of a record's opcode + length prefix.
-const RECORD_PREFIX: usize = 9;
 
 /// One step of the walk.
 #[derive(Debug)]
@@ -209,88 +207,15 @@ impl Iterator for Walker<'_> {
     }
 }
 
-/// The records of the chunk record at `offset` of `file` (as a chunk index locates it),
-/// decompressed and CRC-checked, or why it cannot be trusted.
-pub(crate) fn chunk_at(file: &[u8], offset: u64) -> Result<Vec<Record<'static>>, String> {
-    let start =
-        usize::try_from(offset).map_err(|_| format!("offset {offset} is beyond the file"))?;
-    let rest = file.get(start..).unwrap_or_default();
-    let (opcode, body) = split_record(rest).ok_or("the chunk is cut short")?;
-    match mcap::parse_record(opcode, body) {
-        Ok(Record::Chunk { header, data }) => chunk_records(&header, &data),
-        Ok(_) => Err(format!(
-            "the record there is not a chunk (opcode {opcode:#04x})"
-        )),
-        Err(e) => Err(e.to_string()),
-    }
-}
-
-/// Splits the record at the start of `bytes` into opcode and body, or None if it is cut short.
-fn split_record(bytes: &[u8]) -> Option<(u8, &[u8])> {
-    let (prefix, after) = bytes.split_first_chunk::<RECORD_PREFIX>()?;
-    let length = u64::from_le_bytes(prefix[1..].try_into().ok()?);
-    let body = usize::try_from(length)
-        .ok()
-        .and_then(|len| after.get(..len))?;
-    Some((prefix[0], body))
-}
-
 /// Decompresses and checks a chunk, returning its records, or why it cannot be trusted.
 fn chunk_records(header: &ChunkHeader, data: &[u8]) -> Result<Vec<Record<'static>>, String> {
-    let uncompressed = decompress(header, data)?;
-    if header.uncompressed_crc != 0 {
-        let crc = crc32fast::hash(&uncompressed);
-        if crc != header.uncompressed_crc {
-            return Err(format!(
-                "CRC mismatch (stored {:#010x}, computed {crc:#010x})",
-                header.uncompressed_crc
-            ));
-        }
-    }
+    let bytes = chunk::uncompressed(header, data, Vec::new())?;
     let mut records = Vec::new();
-    let mut rest: &[u8] = &uncompressed;
-    while !rest.is_empty() {
-        let (opcode, body) = split_record(rest).ok_or("a record inside it is cut short")?;
-        let record = mcap::parse_record(opcode, body)
+    for framed in chunk::records(&bytes) {
+        let framed = framed?;
+        let record = mcap::parse_record(framed.opcode, framed.body)
             .map_err(|e| format!("record {} inside it: {e}", records.len()))?;
         records.push(record.into_owned());
-        rest = &rest[RECORD_PREFIX + body.len()..];
     }
     Ok(records)
-}
-
-fn decompress<'d>(header: &ChunkHeader, data: &'d [u8]) -> Result<Cow<'d, [u8]>, String> {
-    let expected = usize::try_from(header.uncompressed_size).map_err(|_| {
-        format!(
-            "uncompressed size {} is too large",
-            header.uncompressed_size
-        )
-    })?;
-    let out = match header.compression.as_str() {
-        "" => Cow::Borrowed(data),
-        "zstd" => {
-            // A lying size field must not make us allocate it: zstd frames record their content
-            // size, and a chunk cannot expand beyond what zstd's format allows per input byte.
-            let bound = data.len().saturating_mul(32_768).max(1 << 20);
-            if expected > bound {
-                return Err(format!(
-                    "uncompressed size {expected} cannot come from {} bytes",
-                    data.len()
-                ));
-            }
-            Cow::Owned(zstd::bulk::decompress(data, expected).map_err(|e| format!("zstd: {e}"))?)
-        }
-        other => {
-            return Err(format!(
-                "compression \"{other}\" is not supported (zstd or none)"
-            ));
-        }
-    };
-    if out.len() != expected {
-        return Err(format!(
-            "decompressed to {} bytes, the header says {expected}",
-            out.len()
-        ));
-    }
-    Ok(out)
 }

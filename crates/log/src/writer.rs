@@ -40,6 +40,35 @@ pub struct WriterOptions {
     /// high rates outrun it (zstd manages ~40 MB/s on noisy pixels here), so such
     /// recordings are written uncompressed and can be compressed later.
     pub zstd_level: Option<u32>,
+    /// The header's profile and library fields: scanrig's own (`ros2`, `scanrig VERSION`)
+    /// unless a file written elsewhere is copied (`recover` keeps the input's).
+    pub header: FileHeader,
+}
+
+/// The two fields of an MCAP header record.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FileHeader {
+    pub profile: String,
+    pub library: String,
+}
+
+impl FileHeader {
+    /// The library field of every file scanrig writes.
+    pub const LIBRARY: &str = concat!("scanrig ", env!("CARGO_PKG_VERSION"));
+
+    /// Whether a file with this header was written by scanrig (any version).
+    pub fn is_scanrig(&self) -> bool {
+        self.library.starts_with("scanrig ")
+    }
+}
+
+impl Default for FileHeader {
+    fn default() -> Self {
+        Self {
+            profile: PROFILE.to_owned(),
+            library: Self::LIBRARY.to_owned(),
+        }
+    }
 }
 
 impl Default for WriterOptions {
@@ -50,6 +79,7 @@ impl Default for WriterOptions {
             rotation: None,
             overwrite: false,
             zstd_level: Some(3),
+            header: FileHeader::default(),
         }
     }
 }
@@ -116,8 +146,16 @@ struct SchemaSpec {
 struct AttachmentSpec {
     name: String,
     media_type: String,
-    log_time_ns: u64,
+    times: AttachmentTimes,
     data: Vec<u8>,
+}
+
+/// An attachment's two times (ns): when it was recorded and when its contents were created
+/// (0: not known).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct AttachmentTimes {
+    pub log_time_ns: u64,
+    pub create_time_ns: u64,
 }
 
 /// A `ros2`-profile MCAP writer with a flush timer and rotation; see the module docs.
@@ -305,7 +343,7 @@ impl LogWriter {
         Ok(())
     }
 
-    /// Writes an attachment (into every part).
+    /// Writes an attachment created when it is recorded (into every part).
     pub fn attach(
         &self,
         name: &str,
@@ -313,10 +351,25 @@ impl LogWriter {
         log_time_ns: u64,
         data: &[u8],
     ) -> Result<(), LogError> {
+        let times = AttachmentTimes {
+            log_time_ns,
+            create_time_ns: log_time_ns,
+        };
+        self.attach_with_times(name, media_type, times, data)
+    }
+
+    /// Writes an attachment with both its times (into every part).
+    pub fn attach_with_times(
+        &self,
+        name: &str,
+        media_type: &str,
+        times: AttachmentTimes,
+        data: &[u8],
+    ) -> Result<(), LogError> {
         let spec = AttachmentSpec {
             name: name.to_owned(),
             media_type: media_type.to_owned(),
-            log_time_ns,
+            times,
             data: data.to_vec(),
         };
         let mut state = self.shared.lock();
@@ -539,8 +592,8 @@ impl State {
             source,
         };
         let mut writer = mcap::WriteOptions::new()
-            .profile(PROFILE)
-            .library(concat!("scanrig ", env!("CARGO_PKG_VERSION")))
+            .profile(&self.options.header.profile)
+            .library(&self.options.header.library)
             .compression(self.options.zstd_level.map(|_| mcap::Compression::Zstd))
             .compression_level(self.options.zstd_level.unwrap_or(0))
             .chunk_size(Some(self.options.chunk_size))
@@ -619,8 +672,8 @@ fn write_attachment(
     spec: &AttachmentSpec,
 ) -> mcap::McapResult<()> {
     writer.attach(&mcap::Attachment {
-        log_time: spec.log_time_ns,
-        create_time: spec.log_time_ns,
+        log_time: spec.times.log_time_ns,
+        create_time: spec.times.create_time_ns,
         name: spec.name.clone(),
         media_type: spec.media_type.clone(),
         data: std::borrow::Cow::Borrowed(&spec.data),

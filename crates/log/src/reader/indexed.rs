@@ -1,0 +1,303 @@
+//! Reading a file through its chunk indexes, in log-time order, without a copy per message.
+//!
+//! Only the chunks that can hold wanted messages are decompressed, each once, its CRC checked
+//! (`mcap`'s indexed reader checks none). Chunks are loaded in order of their first message and
+//! a message is handed out once no unloaded chunk can hold an earlier one, so chunks that
+//! overlap in time, and messages out of order inside a chunk, still come out in log-time
+//! order. A message is handed out as a [`MessageView`] into its chunk's bytes; a chunk's
+//! buffer is released (and its allocation reused) once its last message has been seen.
+
+use std::borrow::Cow;
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap};
+use std::path::Path;
+use std::sync::Arc;
+
+use mcap::records::{ChunkHeader, ChunkIndex, Record, op};
+
+use super::{Filter, MessageView};
+use crate::LogError;
+use crate::chunk;
+use crate::walk::Damage;
+
+/// Bytes of a chunk record's fields before its compression string.
+const CHUNK_FIXED: usize = 8 + 8 + 8 + 4;
+
+/// A channel and whether the filter wants its topic.
+struct Known {
+    channel: Arc<mcap::Channel<'static>>,
+    wanted: bool,
+}
+
+/// A loaded chunk's bytes and how many of its queued messages are still to be handed out.
+struct Slot<'a> {
+    bytes: Cow<'a, [u8]>,
+    remaining: usize,
+}
+
+/// A queued message: where its record body lies in its slot. Ordered by log time, then by
+/// the order it was loaded in (so equal log times keep file order).
+#[derive(Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Queued {
+    log_time_ns: u64,
+    order: u64,
+    slot: usize,
+    body_start: usize,
+    body_len: usize,
+}
+
+pub(super) struct IndexedCursor<'a> {
+    path: &'a Arc<Path>,
+    file: &'a [u8],
+    filter: Filter,
+    channels: HashMap<u16, Known>,
+    schemas: HashMap<u16, Arc<mcap::Schema<'static>>>,
+    chunks: Vec<&'a ChunkIndex>,
+    next_chunk: usize,
+    slots: Vec<Slot<'a>>,
+    free_slots: Vec<usize>,
+    /// Decompression buffers of released chunks, for the next ones.
+    spare: Vec<Vec<u8>>,
+    queue: BinaryHeap<Reverse<Queued>>,
+    /// Messages queued while loading one chunk, committed only if the whole chunk is sound.
+    loading: Vec<Queued>,
+    loaded: u64,
+    /// The slot of the message handed out last, released at the next step if it is spent.
+    handed_out: Option<usize>,
+    failed: bool,
+}
+
+impl<'a> IndexedCursor<'a> {
+    pub(super) fn new(
+        path: &'a Arc<Path>,
+        file: &'a [u8],
+        summary: &'a mcap::Summary,
+        filter: &Filter,
+    ) -> Self {
+        let channels: HashMap<u16, Known> = summary
+            .channels
+            .iter()
+            .map(|(&id, channel)| {
+                let known = Known {
+                    wanted: filter.wants_topic(&channel.topic),
+                    channel: Arc::clone(channel),
+                };
+                (id, known)
+            })
+            .collect();
+        let mut chunks: Vec<&ChunkIndex> = summary
+            .chunk_indexes
+            .iter()
+            .filter(|c| filter.start_ns.is_none_or(|s| c.message_end_time >= s))
+            .filter(|c| filter.end_ns.is_none_or(|e| c.message_start_time < e))
+            .filter(|c| {
+                // Chunks written without message indexes may hold any channel, and a channel
+                // declared only inside chunks is not known yet.
+                c.message_index_offsets.is_empty()
+                    || c.message_index_offsets
+                        .keys()
+                        .any(|id| channels.get(id).is_none_or(|k| k.wanted))
+            })
+            .collect();
+        chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
+        Self {
+            path,
+            file,
+            filter: filter.clone(),
+            channels,
+            schemas: summary.schemas.clone(),
+            chunks,
+            next_chunk: 0,
+            slots: Vec::new(),
+            free_slots: Vec::new(),
+            spare: Vec::new(),
+            queue: BinaryHeap::new(),
+            loading: Vec::new(),
+            loaded: 0,
+            handed_out: None,
+            failed: false,
+        }
+    }
+
+    /// Log time of the next message, loading the chunks it may lie in; an error once.
+    pub(super) fn peek_time(&mut self) -> Option<Result<u64, LogError>> {
+        if self.failed {
+            return None;
+        }
+        self.release_spent();
+        while let Some(&chunk) = self.chunks.get(self.next_chunk) {
+            if self
+                .queue
+                .peek()
+                .is_some_and(|Reverse(q)| q.log_time_ns < chunk.message_start_time)
+            {
+                break;
+            }
+            self.next_chunk += 1;
+            if let Err(e) = self.load(chunk) {
+                self.failed = true;
+                return Some(Err(e));
+            }
+        }
+        self.queue.peek().map(|Reverse(q)| Ok(q.log_time_ns))
+    }
+
+    /// Hands out the message [`Self::peek_time`] found.
+    pub(super) fn take(&mut self) -> Option<MessageView<'_>> {
+        let Reverse(queued) = self.queue.pop()?;
+        let slot = self.slots.get_mut(queued.slot)?;
+        slot.remaining -= 1;
+        self.handed_out = Some(queued.slot);
+        let body = slot
+            .bytes
+            .get(queued.body_start..queued.body_start + queued.body_len)?;
+        // Both were checked when the chunk was loaded.
+        let (header, data) = chunk::message(body)?;
+        let known = self.channels.get(&header.channel_id)?;
+        Some(MessageView::new(&known.channel, self.path, &header, data))
+    }
+
+    fn release_spent(&mut self) {
+        let Some(index) = self.handed_out.take() else {
+            return;
+        };
+        if let Some(slot) = self.slots.get_mut(index)
+            && slot.remaining == 0
+        {
+            let bytes = std::mem::replace(&mut slot.bytes, Cow::Borrowed(&[]));
+            self.recycle(index, bytes);
+        }
+    }
+
+    fn recycle(&mut self, index: usize, bytes: Cow<'a, [u8]>) {
+        if let Cow::Owned(buffer) = bytes
+            && self.spare.len() < 2
+        {
+            self.spare.push(buffer);
+        }
+        self.free_slots.push(index);
+    }
+
+    fn load(&mut self, index: &ChunkIndex) -> Result<(), LogError> {
+        let path = self.path;
+        let damaged = |reason: String| LogError::Damaged {
+            path: path.to_path_buf(),
+            damage: Damage::BadChunk {
+                offset: index.chunk_start_offset,
+                length: index.chunk_length,
+                reason,
+            },
+        };
+        let (header, data) = chunk_record(self.file, index.chunk_start_offset).map_err(damaged)?;
+        let buffer = self.spare.pop().unwrap_or_default();
+        let bytes = chunk::uncompressed(&header, data, buffer).map_err(damaged)?;
+        let slot = self.free_slots.pop().unwrap_or(self.slots.len());
+        self.loading.clear();
+        if let Err(reason) = self.queue_records(&bytes, slot) {
+            self.loading.clear();
+            return Err(damaged(reason));
+        }
+        let remaining = self.loading.len();
+        self.queue.extend(self.loading.drain(..).map(Reverse));
+        let filled = Slot { bytes, remaining };
+        if slot == self.slots.len() {
+            self.slots.push(filled);
+        } else if let Some(s) = self.slots.get_mut(slot) {
+            *s = filled;
+        }
+        if remaining == 0 {
+            let bytes = std::mem::replace(&mut self.slots[slot].bytes, Cow::Borrowed(&[]));
+            self.recycle(slot, bytes);
+        }
+        Ok(())
+    }
+
+    /// Queues the wanted messages of one chunk's records into `loading`, declaring the schemas
+    /// and channels it holds; records of other kinds (and unknown opcodes) are skipped, as the
+    /// specification requires.
+    fn queue_records(&mut self, bytes: &[u8], slot: usize) -> Result<(), String> {
+        for (i, framed) in chunk::records(bytes).enumerate() {
+            let framed = framed.map_err(str::to_owned)?;
+            match framed.opcode {
+                op::MESSAGE => {
+                    let (header, _) = chunk::message(framed.body).ok_or_else(|| {
+                        format!("message record {i} inside it is shorter than its fixed fields")
+                    })?;
+                    let wanted = self
+                        .channels
+                        .get(&header.channel_id)
+                        .is_some_and(|k| k.wanted);
+                    if !wanted || !self.filter.wants_time(header.log_time) {
+                        continue;
+                    }
+                    self.loaded += 1;
+                    self.loading.push(Queued {
+                        log_time_ns: header.log_time,
+                        order: self.loaded,
+                        slot,
+                        body_start: framed.body_start,
+                        body_len: framed.body.len(),
+                    });
+                }
+                op::SCHEMA | op::CHANNEL => {
+                    let record = mcap::parse_record(framed.opcode, framed.body)
+                        .map_err(|e| format!("record {i} inside it: {e}"))?;
+                    self.declare(record.into_owned());
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Learns a schema or channel that the summary did not repeat.
+    fn declare(&mut self, record: Record<'static>) {
+        match record {
+            Record::Schema { header, data } => {
+                self.schemas.entry(header.id).or_insert_with(|| {
+                    Arc::new(mcap::Schema {
+                        id: header.id,
+                        name: header.name,
+                        encoding: header.encoding,
+                        data,
+                    })
+                });
+            }
+            Record::Channel(c) if !self.channels.contains_key(&c.id) => {
+                let known = Known {
+                    wanted: self.filter.wants_topic(&c.topic),
+                    channel: Arc::new(mcap::Channel {
+                        id: c.id,
+                        topic: c.topic,
+                        schema: self.schemas.get(&c.schema_id).cloned(),
+                        message_encoding: c.message_encoding,
+                        metadata: c.metadata,
+                    }),
+                };
+                self.channels.insert(c.id, known);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The chunk record at `offset` of `file` (where a chunk index says it is): its header and
+/// its compressed records, borrowed from the file.
+fn chunk_record(file: &[u8], offset: u64) -> Result<(ChunkHeader, &[u8]), String> {
+    let start =
+        usize::try_from(offset).map_err(|_| format!("offset {offset} is beyond the file"))?;
+    let rest = file.get(start..).unwrap_or_default();
+    let (opcode, body) = chunk::split_record(rest).ok_or("the chunk is cut short")?;
+    let Ok(Record::Chunk { header, .. }) = mcap::parse_record(opcode, body) else {
+        return Err(format!(
+            "the record there is not a readable chunk (opcode {opcode:#04x})"
+        ));
+    };
+    // The records follow the compression string and the compressed size; padding may follow.
+    let data_start = CHUNK_FIXED + 4 + header.compression.len() + 8;
+    let data = usize::try_from(header.compressed_size)
+        .ok()
+        .and_then(|len| body.get(data_start..data_start.checked_add(len)?))
+        .ok_or("the chunk's records are cut short")?;
+    Ok((header, data))
+}
