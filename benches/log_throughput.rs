@@ -4,7 +4,12 @@
 //! Message sizes: scan-sized (3 KB, a SCIP MD frame) and image-sized (1 MB). Both sides write
 //! zstd level 3 chunks of 4 MiB to a file; the layer adds its flush timer (chunk close + fsync
 //! every 0.5 s), channel bookkeeping and, on reading, chunk CRC checks and log-time ordering.
-//! The target is a cost under 10 % over bare `mcap`.
+//! The target is a cost under 10 % over bare `mcap`. Reading is measured both ways the layer
+//! offers: owned messages (`messages`, a copy each) and borrowed ones (`cursor`, no copy or
+//! allocation per message).
+//!
+//! `read_compression` reads the same messages from files bare `mcap` wrote with lz4 and with
+//! zstd chunks: lz4 is chosen for read speed, so it must read at least as fast as zstd.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -80,9 +85,13 @@ fn write_scanrig(path: &Path, case: &Case) {
 }
 
 fn write_bare(path: &Path, case: &Case) {
+    write_bare_with(path, case, mcap::Compression::Zstd);
+}
+
+fn write_bare_with(path: &Path, case: &Case, compression: mcap::Compression) {
     let mut writer = mcap::WriteOptions::new()
         .profile("ros2")
-        .compression(Some(mcap::Compression::Zstd))
+        .compression(Some(compression))
         .compression_level(3)
         .chunk_size(Some(4 << 20))
         .create(BufWriter::new(File::create(path).unwrap()))
@@ -155,18 +164,53 @@ fn bench_read(c: &mut Criterion) {
             });
         }
         group.bench_function("scanrig_log", |b| {
-            b.iter(|| {
-                let reader = LogReader::open(&[&path]).unwrap();
-                let bytes: u64 = reader
-                    .messages(&Filter::default())
-                    .map(|m| m.unwrap().data.len() as u64)
-                    .sum();
-                assert_eq!(bytes, case.count * case.payload.len() as u64);
-            })
+            b.iter(|| assert_eq!(read_owned(&path), case.count * case.payload.len() as u64))
+        });
+        group.bench_function("scanrig_log_cursor", |b| {
+            b.iter(|| assert_eq!(read_borrowed(&path), case.count * case.payload.len() as u64))
         });
         group.finish();
     }
 }
 
-criterion_group!(benches, bench_write, bench_read);
+/// Payload bytes of every message, read as owned messages.
+fn read_owned(path: &Path) -> u64 {
+    let reader = LogReader::open(&[path]).unwrap();
+    reader
+        .messages(&Filter::default())
+        .map(|m| m.unwrap().data.len() as u64)
+        .sum()
+}
+
+/// Payload bytes of every message, read borrowed from the decompressed chunks.
+fn read_borrowed(path: &Path) -> u64 {
+    let reader = LogReader::open(&[path]).unwrap();
+    let mut cursor = reader.cursor(&Filter::default());
+    let mut bytes = 0;
+    while let Some(m) = cursor.next() {
+        bytes += m.unwrap().data.len() as u64;
+    }
+    bytes
+}
+
+fn bench_read_compression(c: &mut Criterion) {
+    let dir = tempfile::tempdir().unwrap();
+    let case = cases().into_iter().next().expect("the scan-sized case");
+    let mut group = c.benchmark_group(format!("read_compression/{}", case.name));
+    group.sample_size(10);
+    group.throughput(Throughput::Bytes(case.payload.len() as u64 * case.count));
+    for (name, compression) in [
+        ("zstd", mcap::Compression::Zstd),
+        ("lz4", mcap::Compression::Lz4),
+    ] {
+        let path = dir.path().join(format!("{name}.mcap"));
+        write_bare_with(&path, &case, compression);
+        group.bench_function(format!("scanrig_log_cursor_{name}"), |b| {
+            b.iter(|| assert_eq!(read_borrowed(&path), case.count * case.payload.len() as u64))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_write, bench_read, bench_read_compression);
 criterion_main!(benches);

@@ -96,6 +96,9 @@ pub fn info(path: &Path) -> Result<FileInfo, LogError> {
         }
         Some(bag) => {
             tally.report.storage = format!("rosbag2 {}", bag.storage().identifier());
+            for record in bag.metadata_records() {
+                tally.metadata(record);
+            }
             for file in bag.storage_files() {
                 match bag.storage() {
                     Storage::Mcap => tally.mcap_file(&file)?,

@@ -92,6 +92,17 @@ pub enum LogError {
     Poisoned { path: PathBuf, reason: String },
 }
 
+/// Every file a recording at `path` is made of, for hashing or copying it: the file itself,
+/// or a rosbag2 folder's `metadata.yaml` and storage files.
+pub fn recording_files(path: &std::path::Path) -> Result<Vec<PathBuf>, LogError> {
+    Ok(match rosbag2::Bag::open_if_bag(path)? {
+        Some(bag) => std::iter::once(path.join(rosbag2::METADATA_FILE))
+            .chain(bag.storage_files())
+            .collect(),
+        None => vec![path.to_path_buf()],
+    })
+}
+
 /// Maps a whole file read-only. Recordings can be far larger than memory; the map lets the
 /// OS page them in as they are read.
 pub(crate) fn map_file(path: &std::path::Path) -> Result<memmap2::Mmap, LogError> {

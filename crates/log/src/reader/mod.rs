@@ -74,6 +74,8 @@ struct McapPart {
 
 /// The parts of one recording, opened for reading.
 pub struct LogReader {
+    /// The paths as opened: MCAP files and rosbag2 folders.
+    inputs: Vec<PathBuf>,
     parts: Vec<Part>,
 }
 
@@ -96,11 +98,21 @@ impl LogReader {
                 None => parts.push(Part::Mcap(open_mcap(path)?)),
             }
         }
-        Ok(Self { parts })
+        Ok(Self {
+            inputs: paths.iter().map(|p| p.as_ref().to_path_buf()).collect(),
+            parts,
+        })
     }
 
-    /// The paths of every storage file, in the order given.
+    /// The paths as opened (MCAP files, rosbag2 folders), in the order given: each one is
+    /// what [`crate::info()`] reports on.
     pub fn paths(&self) -> Vec<PathBuf> {
+        self.inputs.clone()
+    }
+
+    /// The path of every storage file, in the order read: a rosbag2 folder's files in the
+    /// order its `metadata.yaml` lists them.
+    pub fn storage_paths(&self) -> Vec<PathBuf> {
         self.parts
             .iter()
             .map(|p| match p {

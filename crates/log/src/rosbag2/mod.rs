@@ -7,6 +7,7 @@
 
 mod sqlite;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -40,6 +41,7 @@ pub struct Bag {
     dir: PathBuf,
     storage: Storage,
     files: Vec<PathBuf>,
+    custom_data: BTreeMap<String, String>,
 }
 
 /// The parts of `metadata.yaml` scanrig reads; the rest (topics, counts, QoS) the storage
@@ -57,6 +59,9 @@ struct BagInformation {
     compression_format: String,
     #[serde(default)]
     compression_mode: String,
+    /// rosbag2's free key–value store (ROS 2 Iron and later); absent or null in older bags.
+    #[serde(default)]
+    custom_data: Option<BTreeMap<String, String>>,
 }
 
 impl Bag {
@@ -121,6 +126,7 @@ impl Bag {
             dir: dir.to_path_buf(),
             storage,
             files,
+            custom_data: info.custom_data.unwrap_or_default(),
         })
     }
 
@@ -137,7 +143,36 @@ impl Bag {
     pub fn storage_files(&self) -> Vec<PathBuf> {
         self.files.clone()
     }
+
+    /// `custom_data` as MCAP-style metadata records: an entry whose value is a JSON object of
+    /// strings is the record of that name (how an MCAP recording's metadata travels in a
+    /// bag); the other entries together form the record [`CUSTOM_DATA_RECORD`].
+    pub fn metadata_records(&self) -> Vec<mcap::records::Metadata> {
+        let mut records = Vec::new();
+        let mut plain = BTreeMap::new();
+        for (key, value) in &self.custom_data {
+            match serde_json::from_str::<BTreeMap<String, String>>(value) {
+                Ok(entries) => records.push(mcap::records::Metadata {
+                    name: key.clone(),
+                    metadata: entries,
+                }),
+                Err(_) => {
+                    plain.insert(key.clone(), value.clone());
+                }
+            }
+        }
+        if !plain.is_empty() {
+            records.push(mcap::records::Metadata {
+                name: CUSTOM_DATA_RECORD.to_owned(),
+                metadata: plain,
+            });
+        }
+        records
+    }
 }
+
+/// The metadata record holding a bag's plain `custom_data` entries.
+pub const CUSTOM_DATA_RECORD: &str = "rosbag2.custom_data";
 
 #[cfg(test)]
 mod tests {
@@ -172,6 +207,19 @@ mod tests {
                 .unwrap()
                 .is_none()
         );
+    }
+
+    #[test]
+    fn custom_data_json_objects_become_metadata_records() {
+        let with_custom = format!(
+            "{SQLITE_BAG}  custom_data:\n    scanrig.urg: '{{\"model\": \"UBG\"}}'\n    operator: ana\n"
+        );
+        let dir = bag_with(&with_custom, &["rec_0.db3"]);
+        let records = Bag::open(dir.path()).unwrap().metadata_records();
+        let names: Vec<&str> = records.iter().map(|r| r.name.as_str()).collect();
+        assert_eq!(names, ["scanrig.urg", CUSTOM_DATA_RECORD]);
+        assert_eq!(records[0].metadata["model"], "UBG");
+        assert_eq!(records[1].metadata["operator"], "ana");
     }
 
     #[test]

@@ -276,11 +276,14 @@ fn read_inputs(
 ) -> Result<(Vec<HashedFile>, LogReader, Replay), ProcessError> {
     let (inputs, prepared) = std::thread::scope(|scope| {
         let hashing = scope.spawn(|| {
-            options
-                .inputs
-                .iter()
-                .map(|p| HashedFile::read(p).map_err(io(p)))
-                .collect::<Result<Vec<_>, _>>()
+            let mut hashed = Vec::new();
+            // A rosbag2 folder is hashed file by file.
+            for input in &options.inputs {
+                for file in scanrig_log::recording_files(input)? {
+                    hashed.push(HashedFile::read(&file).map_err(io(&file))?);
+                }
+            }
+            Ok::<_, ProcessError>(hashed)
         });
         let prepared = LogReader::open(&options.inputs)
             .map_err(ProcessError::from)

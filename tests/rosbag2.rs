@@ -1,0 +1,168 @@
+//! rosbag2 folders as recordings: a recording of the virtual rig converted by the `rosbags`
+//! Python package (`tools/mcap_to_rosbag2.py`, raw CDR passed through) into bags of both
+//! storage plugins, `sqlite3` (`.db3`) and `mcap`. Each bag reads back message for message
+//! like the MCAP it came from, `scanrig info` reports it, and `scanrig process` turns it into
+//! the same points as the MCAP. Broken bags are refused with the file and the reason.
+
+mod common;
+mod sweep_support;
+
+use std::path::Path;
+
+use common::{json_of, python, run_python_tool, scanrig};
+use scanrig_core::contract::processed_topics;
+use scanrig_log::{Filter, LogReader};
+use sweep_support::{SessionConfig, record_session};
+
+/// (topic, log time, CDR bytes) of every message, in log-time order.
+fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    LogReader::open(&[path])
+        .expect("opens")
+        .messages(&Filter::default())
+        .map(|m| {
+            let m = m.expect("readable");
+            (m.topic().to_owned(), m.log_time_ns, m.data)
+        })
+        .collect()
+}
+
+/// The bytes of every processed sweep cloud.
+fn sweep_clouds(out_dir: &Path) -> Vec<Vec<u8>> {
+    let processed = out_dir.join("processed.mcap");
+    LogReader::open(&[&processed])
+        .expect("processed.mcap opens")
+        .messages(&Filter::topics([processed_topics::POINTS]))
+        .map(|m| m.expect("readable").data)
+        .collect()
+}
+
+fn process(input: &Path, calibration: &Path, out_dir: &Path) -> serde_json::Value {
+    json_of(&scanrig(&[
+        "process",
+        input.to_str().unwrap(),
+        "-c",
+        calibration.to_str().unwrap(),
+        "-o",
+        out_dir.to_str().unwrap(),
+        "--json",
+    ]))
+}
+
+#[test]
+fn bags_of_both_storages_read_and_process_like_the_mcap_they_came_from() {
+    let Some(python) = python() else { return };
+    let session = record_session(&SessionConfig {
+        ideal: false,
+        seconds: 8.0,
+        poll_hz: 100.0,
+        sweep: None,
+        scene: None,
+    });
+    let dir = session.dir.path();
+    let calibration = dir.join("calibration.toml");
+    session
+        .calibration(false)
+        .save(&calibration)
+        .expect("saved");
+    let original = messages(&session.path);
+    let original_info = &json_of(&scanrig(&[
+        "info",
+        "--json",
+        session.path.to_str().unwrap(),
+    ]))[0];
+    let reference = process(&session.path, &calibration, &dir.join("out_reference"));
+    let reference_clouds = sweep_clouds(&dir.join("out_reference"));
+    assert!(reference["sweeps"].as_u64().unwrap() >= 2, "{reference}");
+
+    for (storage, extension) in [("sqlite3", "db3"), ("mcap", "mcap")] {
+        let bag = dir.join(format!("bag_{storage}"));
+        run_python_tool(
+            &python,
+            "mcap_to_rosbag2.py",
+            &[&session.path, &bag, Path::new(storage)],
+        );
+        let storage_files: Vec<_> = std::fs::read_dir(&bag)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == extension))
+            .collect();
+        assert_eq!(storage_files.len(), 1, "{storage}: {storage_files:?}");
+
+        // Message for message, in the same order.
+        let read = messages(&bag);
+        assert_eq!(read.len(), original.len(), "{storage}");
+        assert!(
+            read == original,
+            "{storage}: the bag's messages differ from the MCAP's"
+        );
+
+        // `scanrig info` on the folder.
+        let info = &json_of(&scanrig(&["info", "--json", bag.to_str().unwrap()]))[0];
+        assert_eq!(info["storage"], format!("rosbag2 {storage}"), "{info}");
+        assert_eq!(info["complete"], true, "{info}");
+        assert_eq!(info["messages"], original_info["messages"], "{storage}");
+        let counts = |i: &serde_json::Value| -> Vec<(String, u64)> {
+            i["topics"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|t| t["count"].as_u64().unwrap() > 0)
+                .map(|t| {
+                    (
+                        t["topic"].as_str().unwrap().into(),
+                        t["count"].as_u64().unwrap(),
+                    )
+                })
+                .collect()
+        };
+        assert_eq!(counts(info), counts(original_info), "{storage}");
+        let metadata: Vec<&str> = info["metadata"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| m["name"].as_str().unwrap())
+            .collect();
+        assert!(metadata.contains(&"scanrig.urg"), "{storage}: {metadata:?}");
+
+        // `scanrig process` on the folder: the same sweeps, point for point.
+        let out = dir.join(format!("out_{storage}"));
+        let report = process(&bag, &calibration, &out);
+        assert_eq!(report["sweeps"], reference["sweeps"], "{storage}");
+        assert_eq!(report["points"], reference["points"], "{storage}");
+        let clouds = sweep_clouds(&out);
+        assert_eq!(clouds.len(), reference_clouds.len(), "{storage}");
+        assert!(
+            clouds == reference_clouds,
+            "{storage}: the sweep clouds differ"
+        );
+    }
+}
+
+#[test]
+fn a_bag_whose_storage_file_is_missing_or_not_sqlite_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("bag");
+    std::fs::create_dir(&bag).unwrap();
+    std::fs::write(
+        bag.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: sqlite3\n  \
+         relative_file_paths:\n  - bag_0.db3\n",
+    )
+    .unwrap();
+    let out = scanrig(&["info", bag.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("metadata.yaml") && stderr.contains("bag_0.db3"),
+        "{stderr}"
+    );
+
+    std::fs::write(bag.join("bag_0.db3"), b"these bytes are not SQLite at all").unwrap();
+    let out = scanrig(&["info", bag.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("bag_0.db3") && stderr.contains("rosbag2 SQLite"),
+        "{stderr}"
+    );
+}
