@@ -112,7 +112,7 @@ pub struct RecordArgs {
 
 #[derive(Debug, Args)]
 pub struct InfoArgs {
-    /// Recordings (.mcap).
+    /// Recordings: MCAP files or rosbag2 folders (a directory with metadata.yaml).
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Print a JSON array, one object per file.

@@ -8,7 +8,7 @@
 use std::borrow::Cow;
 use std::io::Read as _;
 
-use mcap::records::{ChunkHeader, MessageHeader};
+use mcap::records::{ChunkHeader, MessageHeader, Record, op};
 
 /// Bytes of a record's opcode + length prefix.
 pub(crate) const RECORD_PREFIX: usize = 9;
@@ -150,6 +150,30 @@ pub(crate) fn split_record(bytes: &[u8]) -> Option<(u8, &[u8])> {
     Some((opcode, body))
 }
 
+/// Parses one record's body with `mcap`, first refusing what `mcap` 0.26 would panic on
+/// rather than reject: an attachment whose body ends before its CRC (it slices the body
+/// at its length minus four).
+pub(crate) fn parse_record(opcode: u8, body: &[u8]) -> Result<Record<'_>, String> {
+    if opcode == op::ATTACHMENT && !attachment_holds_its_crc(body) {
+        return Err("the attachment ends before its CRC".into());
+    }
+    mcap::parse_record(opcode, body).map_err(|e| e.to_string())
+}
+
+/// Whether an attachment body is long enough for its fields up to the data length, the data
+/// and the CRC: log and create time, name, media type, data length, data, CRC.
+fn attachment_holds_its_crc(body: &[u8]) -> bool {
+    let string_end = |at: usize| -> Option<usize> {
+        let len = body.get(at..at + 4)?;
+        let len = u32::from_le_bytes(len.try_into().ok()?) as usize;
+        at.checked_add(4)?.checked_add(len)
+    };
+    let fields_end = string_end(16)
+        .and_then(string_end)
+        .and_then(|at| at.checked_add(8));
+    fields_end.is_some_and(|end| end.saturating_add(4) <= body.len())
+}
+
 /// A message record's fixed fields and its payload, read in place (the hot path of reading:
 /// no allocation, no copy). None if the body is shorter than the fixed fields.
 pub(crate) fn message(body: &[u8]) -> Option<(MessageHeader, &[u8])> {
@@ -217,6 +241,24 @@ mod tests {
         h.uncompressed_size = 1 << 40;
         let e = uncompressed(&h, &lz4, Vec::new()).unwrap_err();
         assert!(e.contains("cannot come from"), "{e}");
+    }
+
+    #[test]
+    fn an_attachment_cut_before_its_crc_is_refused_not_a_panic() {
+        let mut body = Vec::new();
+        body.extend_from_slice(&[0u8; 16]); // log and create time
+        for s in [&b"a.txt"[..], b"text/plain"] {
+            body.extend_from_slice(&(s.len() as u32).to_le_bytes());
+            body.extend_from_slice(s);
+        }
+        body.extend_from_slice(&0u64.to_le_bytes()); // no data
+        let e = parse_record(op::ATTACHMENT, &body).unwrap_err();
+        assert!(e.contains("before its CRC"), "{e}");
+        body.extend_from_slice(&0u32.to_le_bytes());
+        assert!(matches!(
+            parse_record(op::ATTACHMENT, &body),
+            Ok(Record::Attachment { .. })
+        ));
     }
 
     #[test]

@@ -163,7 +163,7 @@ impl<'a> Walker<'a> {
         if opcode == op::FOOTER {
             self.finished = true;
         }
-        let walked = match mcap::parse_record(opcode, body) {
+        let walked = match chunk::parse_record(opcode, body) {
             Ok(Record::Chunk { header, data }) => match chunk_records(&header, &data) {
                 Ok(records) => {
                     let records = records.into_iter();
@@ -185,10 +185,10 @@ impl<'a> Walker<'a> {
                 in_chunk: false,
                 record: record.into_owned(),
             },
-            Err(e) => Walked::Damage(Damage::BadRecord {
+            Err(reason) => Walked::Damage(Damage::BadRecord {
                 offset,
                 opcode,
-                reason: e.to_string(),
+                reason,
             }),
         };
         self.pending.push_back(walked);
@@ -213,7 +213,7 @@ fn chunk_records(header: &ChunkHeader, data: &[u8]) -> Result<Vec<Record<'static
     let mut records = Vec::new();
     for framed in chunk::records(&bytes) {
         let framed = framed?;
-        let record = mcap::parse_record(framed.opcode, framed.body)
+        let record = chunk::parse_record(framed.opcode, framed.body)
             .map_err(|e| format!("record {} inside it: {e}", records.len()))?;
         records.push(record.into_owned());
     }

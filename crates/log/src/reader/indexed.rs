@@ -240,7 +240,7 @@ impl<'a> IndexedCursor<'a> {
                     });
                 }
                 op::SCHEMA | op::CHANNEL => {
-                    let record = mcap::parse_record(framed.opcode, framed.body)
+                    let record = chunk::parse_record(framed.opcode, framed.body)
                         .map_err(|e| format!("record {i} inside it: {e}"))?;
                     self.declare(record.into_owned());
                 }
@@ -288,7 +288,7 @@ fn chunk_record(file: &[u8], offset: u64) -> Result<(ChunkHeader, &[u8]), String
         usize::try_from(offset).map_err(|_| format!("offset {offset} is beyond the file"))?;
     let rest = file.get(start..).unwrap_or_default();
     let (opcode, body) = chunk::split_record(rest).ok_or("the chunk is cut short")?;
-    let Ok(Record::Chunk { header, .. }) = mcap::parse_record(opcode, body) else {
+    let Ok(Record::Chunk { header, .. }) = chunk::parse_record(opcode, body) else {
         return Err(format!(
             "the record there is not a readable chunk (opcode {opcode:#04x})"
         ));
