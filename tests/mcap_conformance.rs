@@ -6,7 +6,8 @@
 //! attachments and metadata anywhere) and by scanrig's writer. For each file:
 //!
 //! * `LogReader` (owned messages and the borrowing cursor, unfiltered and filtered) returns
-//!   exactly the messages Python's `mcap` reads, in log-time order;
+//!   exactly the messages Python's `mcap` reads, in log-time order, and the same metadata
+//!   records and attachments;
 //! * `scanrig info` reports the right message, attachment and metadata counts and `complete`;
 //! * `scanrig recover`'s output, re-read by Python's `mcap`, holds the same messages,
 //!   attachments and metadata, and keeps the input's profile and library unless scanrig
@@ -135,6 +136,30 @@ fn check_file(python: &Path, path: &Path, expected: &Expected, dir: &Path) {
         .collect();
     assert!(!wanted.is_empty());
     assert_eq!(scanrig_rows(&[path], &filter), wanted, "{name} filtered");
+
+    // Metadata and attachments through the reader.
+    let reader = LogReader::open(&[path]).unwrap();
+    let mut metadata: Vec<Value> = reader
+        .metadata()
+        .into_iter()
+        .map(|m| serde_json::json!({"name": m.name, "metadata": m.metadata}))
+        .collect();
+    metadata.sort_by_key(|x| x.to_string());
+    let mut attachments: Vec<Value> = reader
+        .attachments()
+        .into_iter()
+        .map(|a| {
+            serde_json::json!({
+                "name": a.name,
+                "media_type": a.media_type,
+                "log_time": a.log_time,
+                "create_time": a.create_time,
+                "data": hex(&a.data),
+            })
+        })
+        .collect();
+    attachments.sort_by_key(|x| x.to_string());
+    assert_eq!((attachments, metadata), side_records(&dump), "{name}");
 
     // `scanrig info`.
     let info = json_of(&scanrig(&["info", "--json", path.to_str().unwrap()]));

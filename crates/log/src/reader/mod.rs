@@ -12,6 +12,7 @@ mod indexed;
 mod linear;
 mod merge;
 mod message;
+mod side;
 
 use std::collections::{BTreeSet, VecDeque};
 use std::path::{Path, PathBuf};
@@ -77,6 +78,8 @@ pub struct LogReader {
     /// The paths as opened: MCAP files and rosbag2 folders.
     inputs: Vec<PathBuf>,
     parts: Vec<Part>,
+    /// The rosbag2 folders' `custom_data`, as metadata records.
+    bag_metadata: Vec<mcap::records::Metadata>,
 }
 
 impl LogReader {
@@ -84,10 +87,12 @@ impl LogReader {
     /// rosbag2 folders (a directory with `metadata.yaml`, in either storage).
     pub fn open<P: AsRef<Path>>(paths: &[P]) -> Result<Self, LogError> {
         let mut parts = Vec::with_capacity(paths.len());
+        let mut bag_metadata = Vec::new();
         for path in paths {
             let path = path.as_ref();
             match rosbag2::Bag::open_if_bag(path)? {
                 Some(bag) => {
+                    bag_metadata.extend(bag.metadata_records());
                     for file in bag.storage_files() {
                         parts.push(match bag.storage() {
                             rosbag2::Storage::Mcap => Part::Mcap(open_mcap(&file)?),
@@ -101,6 +106,7 @@ impl LogReader {
         Ok(Self {
             inputs: paths.iter().map(|p| p.as_ref().to_path_buf()).collect(),
             parts,
+            bag_metadata,
         })
     }
 
@@ -162,6 +168,39 @@ impl LogReader {
             })
             .collect();
         MessageCursor::new(sources)
+    }
+
+    /// Every distinct metadata record: the MCAP files' in file order (a rotated recording
+    /// repeats them in every part; each comes once), then the rosbag2 folders' `custom_data`
+    /// records. A file cut short gives those before the cut.
+    pub fn metadata(&self) -> Vec<mcap::records::Metadata> {
+        let mut records: Vec<mcap::records::Metadata> = Vec::new();
+        let from_files = self.mcap_parts().flat_map(|m| side::side_records(&m.map).0);
+        for record in from_files.chain(self.bag_metadata.iter().cloned()) {
+            if !records.contains(&record) {
+                records.push(record);
+            }
+        }
+        records
+    }
+
+    /// Every distinct attachment of the MCAP files, in file order (each once, like
+    /// [`Self::metadata`]).
+    pub fn attachments(&self) -> Vec<mcap::Attachment<'static>> {
+        let mut attachments: Vec<mcap::Attachment<'static>> = Vec::new();
+        for attachment in self.mcap_parts().flat_map(|m| side::side_records(&m.map).1) {
+            if !attachments.contains(&attachment) {
+                attachments.push(attachment);
+            }
+        }
+        attachments
+    }
+
+    fn mcap_parts(&self) -> impl Iterator<Item = &McapPart> {
+        self.parts.iter().filter_map(|p| match p {
+            Part::Mcap(m) => Some(m),
+            Part::Sqlite(_) => None,
+        })
     }
 
     /// Decodes every message of `topic` as `T`, in log-time order.
