@@ -240,7 +240,8 @@ fn the_pp_metadata_stands_in_for_a_lost_pp_reply() {
     copy_topic::<SweepEvent>(&session.path, &writer, "/rig/sweep", |_| true);
     writer.finish().expect("finished");
     let from_metadata = replay(&path, &SweepOptions::default()).expect("replays");
-    let geometry = |p: &scanrig_urg::scip::Parameters| {
+    let geometry = |p: &Option<scanrig_urg::scip::Parameters>| {
+        let p = p.as_ref().expect("a SCIP record has PP");
         (
             p.model.clone(),
             p.dmin_mm,

@@ -128,7 +128,11 @@ fn error_codes_never_become_points() {
         ..SweepOptions::default()
     };
     let rec = replay(&everything);
-    let dmin_mm = rec.parameters.dmin_mm;
+    let dmin_mm = rec
+        .parameters
+        .as_ref()
+        .expect("a SCIP record has PP")
+        .dmin_mm;
     let (mut codes, mut points) = (0, 0);
     for sweep in &rec.sweeps {
         for (row, sequence) in sweep.frame_sequences.iter().enumerate() {

@@ -150,6 +150,13 @@ pub struct ProcessArgs {
     /// Only sweeps starting less than this many seconds after the first scan.
     #[arg(long, value_name = "SECONDS")]
     pub end: Option<f64>,
+    #[command(flatten)]
+    pub sources: SourceArgs,
+    /// Colour from this image topic (sensor_msgs/Image rgb8, bgr8, mono8, bayer_*8, or
+    /// CompressedImage JPEG/PNG), e.g. a ROS camera driver's /camera/image_raw/compressed.
+    /// Default: scanrig's own image topics.
+    #[arg(long, value_name = "TOPIC")]
+    pub camera: Option<String>,
     /// Also write pcd/sweep_NNNN.pcd (PCD v0.7, organized, binary).
     #[arg(long)]
     pub pcd: bool,
@@ -165,6 +172,34 @@ pub struct ProcessArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Where the laser and the tilt come from: scanrig's raw record, or a ROS driver's topics.
+#[derive(Debug, Clone, Args)]
+pub struct SourceArgs {
+    /// Take the laser from sensor_msgs/LaserScan on TOPIC (default /scan, urg_node's) instead
+    /// of scanrig's raw /urg/scip: each ray at header.stamp + index × time_increment, values
+    /// outside [range_min, range_max] dropped.
+    #[arg(long, value_name = "TOPIC", num_args = 0..=1, default_missing_value = "/scan")]
+    pub laser: Option<scanrig_sweep::LaserSource>,
+    /// Take the tilt from a sensor_msgs/JointState joint (JOINT_STATES_TOPIC:JOINT, or JOINT
+    /// on /joint_states; servo_zero_rad, servo_lag_s and the lever arm apply, the gain does
+    /// not), or from /tf + /tf_static (tf:FIXED_FRAME:LASER_FRAME; default tf:base_link:laser),
+    /// instead of scanrig's /servo/state.
+    #[arg(long, value_name = "SOURCE")]
+    pub tilt: Option<scanrig_sweep::TiltSource>,
+}
+
+impl SourceArgs {
+    /// Sets the replay's sources to the ones given (the others stay scanrig's own).
+    pub fn apply(&self, sweep: &mut scanrig_sweep::SweepOptions) {
+        if let Some(laser) = &self.laser {
+            sweep.laser = laser.clone();
+        }
+        if let Some(tilt) = &self.tilt {
+            sweep.tilt = tilt.clone();
+        }
+    }
 }
 
 #[derive(Debug, Subcommand)]

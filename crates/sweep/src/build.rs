@@ -7,15 +7,14 @@
 
 use std::ops::AddAssign;
 
-use scanrig_core::geometry::{LaserPose, StepAngles};
-use scanrig_core::rig::ScannerMechanics;
+use scanrig_core::rig::{RigidTransform, ScannerMechanics};
 
 use super::cloud::OrganizedSweep;
-use super::filter::{Beam, RangeFilter};
-use super::frames::RecordedScan;
+use super::filter::Beam;
+use super::pose::Poses;
+use super::scans::Scans;
 use super::split::SweepSpan;
-use super::tilt::{NoTilt, TiltRecord};
-use super::timing::ScanTimes;
+use super::tilt::NoTilt;
 use super::voxel;
 
 /// How the cells of a sweep (or a recording) came out.
@@ -61,9 +60,12 @@ pub struct Sweep {
     pub complete: bool,
     /// The `/urg/scip` sequence number of each row's frame (provenance of every row).
     pub frame_sequences: Vec<u64>,
-    /// The tilt at each row's first ray (its `/tf` rig→laser entry); `None` where the servo
-    /// record does not give one.
+    /// The tilt at each row's first ray; `None` where the servo or joint record does not
+    /// give one, and under a `/tf` source (which gives poses, not tilts).
     pub scan_tilts_rad: Vec<Option<f64>>,
+    /// T_rig←laser at each row's first ray (its `/tf` rig→laser entry); `None` where the
+    /// record does not give one.
+    pub scan_poses: Vec<Option<RigidTransform>>,
     /// Why cells are empty.
     pub counts: BeamCounts,
     /// Voxel-downsampled points, when [`SweepOptions::voxel_m`](super::SweepOptions) is set.
@@ -97,73 +99,71 @@ pub struct RawSweep {
 
 /// Everything a sweep is built from, shared by all sweeps of a recording.
 pub(crate) struct Inputs<'a> {
-    pub scans: &'a [RecordedScan],
-    pub times: &'a ScanTimes,
-    pub record: &'a TiltRecord,
+    pub scans: &'a Scans,
+    pub poses: &'a Poses,
     pub mechanics: &'a ScannerMechanics,
-    pub angles: StepAngles,
-    pub filter: &'a RangeFilter,
     pub max_tilt_uncertainty_rad: Option<f64>,
     pub voxel_m: Option<f64>,
 }
 
-/// Where a value of a scan looks and when it is measured, relative to step 0.
-#[derive(Debug, Clone, Copy)]
-struct Column {
-    angle_rad: f64,
-    /// Steps after step 0 (the centre of a cluster), as a fraction of a turn times ARES.
-    steps_after_step0: f64,
-}
-
 impl Inputs<'_> {
-    /// Builds the sweep `span` (scans whose step 0 is inside it); `None` if it has none.
-    /// The scans must be sorted by step-0 time.
-    pub fn build(&self, span: &SweepSpan) -> Option<Sweep> {
-        let step0 = &self.times.step0_ns;
+    /// The rows of `span` (scans whose reference time is inside it).
+    fn rows(&self, span: &SweepSpan) -> std::ops::Range<usize> {
+        let step0 = self.scans.step0_ns();
         let lo = step0.partition_point(|&t| t < span.start_ns);
         let hi = span
             .end_ns
             .map_or(step0.len(), |end| step0.partition_point(|&t| t < end));
-        let rows: Vec<usize> = (lo..hi).collect();
-        let first = self.scans.get(*rows.first()?)?;
-        let columns = self.columns(first);
-        let width = columns.len();
-        let beam_ns = |row: usize, column: &Column| {
-            let period_ns = self.times.period_ns[row];
-            self.times.step0_ns[row]
-                + (column.steps_after_step0 * period_ns / f64::from(self.angles.ares)).round()
-                    as i64
-        };
-        let sweep_start_ns = beam_ns(rows[0], columns.first()?);
+        lo..hi.max(lo)
+    }
+
+    /// Builds the sweep `span`; `None` if it has no scans.
+    pub fn build(&self, span: &SweepSpan) -> Option<Sweep> {
+        let rows = self.rows(span);
+        let first_row = self.scans.row(rows.clone().next()?);
+        let width = first_row.len();
+        let sweep_start_ns = first_row.first()?.time_ns;
+        let capacity = rows.len() * width;
         let mut cloud = OrganizedSweep {
             index: span.index,
             width,
-            first_step: first.first_step,
+            first_step: self.scans.first_step(rows.start),
             scan_stamps_ns: Vec::with_capacity(rows.len()),
-            points_m: Vec::with_capacity(rows.len() * width),
-            time_s: Vec::with_capacity(rows.len() * width),
-            intensity: first
-                .intensities
-                .as_ref()
-                .map(|_| Vec::with_capacity(rows.len() * width)),
+            points_m: Vec::with_capacity(capacity),
+            time_s: Vec::with_capacity(capacity),
+            intensity: self
+                .scans
+                .has_intensity(rows.start)
+                .then(|| Vec::with_capacity(capacity)),
         };
         let mut counts = BeamCounts::default();
         let mut scan_tilts_rad = Vec::with_capacity(rows.len());
-        for &row in &rows {
-            let scan = &self.scans[row];
-            let stamp_ns = beam_ns(row, &columns[0]);
+        let mut scan_poses = Vec::with_capacity(rows.len());
+        for row in rows.clone() {
+            let beams = self.scans.row(row);
+            let stamp_ns = beams.first().map_or(sweep_start_ns, |b| b.time_ns);
             cloud.scan_stamps_ns.push(stamp_ns);
-            scan_tilts_rad.push(self.record.at(stamp_ns).ok().map(|t| t.tilt_rad));
-            let beams = self.filter.classify(&scan.ranges);
-            for (j, (column, beam)) in columns.iter().zip(beams).enumerate() {
-                let t_ns = beam_ns(row, column);
+            let pose = self.poses.at(stamp_ns, self.mechanics).ok();
+            scan_tilts_rad.push(pose.and_then(|p| p.pose.tilt_rad()));
+            scan_poses.push(pose.map(|p| p.pose.rig_from_laser()));
+            // Rows of another width than the first (a LaserScan driver that changed its
+            // range) are cut or padded to the grid.
+            for j in 0..width {
+                let Some(b) = beams.get(j) else {
+                    cloud.time_s.push(f32::NAN);
+                    cloud.points_m.push([f32::NAN; 3]);
+                    if let Some(out) = &mut cloud.intensity {
+                        out.push(f32::NAN);
+                    }
+                    continue;
+                };
                 cloud
                     .time_s
-                    .push(((t_ns - sweep_start_ns) as f64 * 1e-9) as f32);
-                let point = self.point(beam, column, t_ns, &mut counts);
+                    .push(((b.time_ns - sweep_start_ns) as f64 * 1e-9) as f32);
+                let point = self.point(b.beam, b.angle_rad, b.time_ns, &mut counts);
                 cloud.points_m.push(point.unwrap_or([f32::NAN; 3]));
-                if let (Some(out), Some(values)) = (&mut cloud.intensity, &scan.intensities) {
-                    out.push(values.get(j).map_or(f32::NAN, |&v| v as f32));
+                if let Some(out) = &mut cloud.intensity {
+                    out.push(b.intensity.unwrap_or(f32::NAN));
                 }
             }
         }
@@ -174,8 +174,9 @@ impl Inputs<'_> {
         Some(Sweep {
             cloud,
             complete: span.complete,
-            frame_sequences: rows.iter().map(|&i| self.scans[i].sequence).collect(),
+            frame_sequences: rows.map(|i| self.scans.sequence(i)).collect(),
             scan_tilts_rad,
+            scan_poses,
             counts,
             downsampled,
         })
@@ -184,32 +185,24 @@ impl Inputs<'_> {
     /// The beams of sweep `span` that have a usable range (the filters' verdict), with their
     /// cells, angles and times; `None` if it has no scans.
     pub fn raw_beams(&self, span: &SweepSpan) -> Option<RawSweep> {
-        let step0 = &self.times.step0_ns;
-        let lo = step0.partition_point(|&t| t < span.start_ns);
-        let hi = span
-            .end_ns
-            .map_or(step0.len(), |end| step0.partition_point(|&t| t < end));
-        let columns = self.columns(self.scans.get(lo).filter(|_| lo < hi)?);
+        let rows = self.rows(span);
+        let width = self.scans.row(rows.clone().next()?).len();
         let mut beams = Vec::new();
-        for (r, row) in (lo..hi).enumerate() {
-            let period_ns = self.times.period_ns[row];
-            let classified = self.filter.classify(&self.scans[row].ranges);
-            for (j, (column, beam)) in columns.iter().zip(classified).enumerate() {
-                if let Beam::Range(range_m) = beam {
+        for (r, row) in rows.clone().enumerate() {
+            for (j, b) in self.scans.row(row).into_iter().take(width).enumerate() {
+                if let Beam::Range(range_m) = b.beam {
                     beams.push(RawBeam {
-                        cell: r * columns.len() + j,
+                        cell: r * width + j,
                         range_m,
-                        angle_rad: column.angle_rad,
-                        time_ns: self.times.step0_ns[row]
-                            + (column.steps_after_step0 * period_ns / f64::from(self.angles.ares))
-                                .round() as i64,
+                        angle_rad: b.angle_rad,
+                        time_ns: b.time_ns,
                     });
                 }
             }
         }
         Some(RawSweep {
-            width: columns.len(),
-            rows: hi - lo,
+            width,
+            rows: rows.len(),
             beams,
         })
     }
@@ -218,13 +211,13 @@ impl Inputs<'_> {
     fn point(
         &self,
         beam: Beam,
-        column: &Column,
+        angle_rad: f64,
         t_ns: i64,
         counts: &mut BeamCounts,
     ) -> Option<[f32; 3]> {
         let range_m = match beam {
             Beam::Range(r) => r,
-            Beam::ErrorCode(_) => {
+            Beam::ErrorCode(_) | Beam::NoReturn => {
                 counts.error_codes += 1;
                 return None;
             }
@@ -237,8 +230,8 @@ impl Inputs<'_> {
                 return None;
             }
         };
-        let tilt = match self.record.at(t_ns) {
-            Ok(tilt) => tilt,
+        let pose = match self.poses.at(t_ns, self.mechanics) {
+            Ok(pose) => pose,
             Err(NoTilt::OutsideRecord) => {
                 counts.outside_servo_record += 1;
                 return None;
@@ -250,38 +243,27 @@ impl Inputs<'_> {
         };
         if self
             .max_tilt_uncertainty_rad
-            .is_some_and(|max| tilt.uncertainty_rad > max)
+            .is_some_and(|max| pose.uncertainty_rad > max)
         {
             counts.tilt_uncertain += 1;
             return None;
         }
         counts.points += 1;
-        let p = LaserPose::new(self.mechanics, tilt.tilt_rad).point_m(range_m, column.angle_rad);
+        let p = pose.pose.point_m(range_m, angle_rad);
         Some(p.map(|c| c as f32))
-    }
-
-    /// The columns of scans shaped like `scan`: one per value, at the centre of its cluster.
-    fn columns(&self, scan: &RecordedScan) -> Vec<Column> {
-        let half_cluster = f64::from(scan.cluster.saturating_sub(1)) / 2.0;
-        (0..scan.ranges.len())
-            .map(|j| {
-                let start = scan.first_step + j as u32 * scan.cluster;
-                Column {
-                    angle_rad: self.angles.angle_rad(start)
-                        + half_cluster * self.angles.step_width_rad(),
-                    steps_after_step0: f64::from(start) + half_cluster,
-                }
-            })
-            .collect()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::filter::RangeFilter;
+    use crate::frames::RecordedScan;
     use crate::options::SweepOptions;
-    use crate::tilt::Poll;
-    use crate::timing::ClockSource;
+    use crate::scans::ScipScans;
+    use crate::tilt::{Poll, TiltRecord};
+    use crate::timing::{ClockSource, ScanTimes};
+    use scanrig_core::geometry::{LaserPose, StepAngles};
     use scanrig_urg::scip::Parameters;
 
     const MS: i64 = 1_000_000;
@@ -319,7 +301,7 @@ mod tests {
             .collect();
         let options = SweepOptions::default();
         let record = TiltRecord::new(polls, mechanics, &options);
-        let scans = [
+        let scans = vec![
             scan(7, vec![1000, 3, 2000], Some(vec![11, 12, 13])),
             scan(8, vec![1500, 1500, 1500], Some(vec![21, 22, 23])),
         ];
@@ -331,17 +313,20 @@ mod tests {
             clock: ClockSource::ReceiveTimes { delay_s: 0.0 },
         };
         let params = parameters();
-        let filter = RangeFilter::new(&params, &options);
-        let inputs = Inputs {
-            scans: &scans,
-            times: &times,
-            record: &record,
-            mechanics: &mechanics,
+        let scans = Scans::Scip(ScipScans {
+            scans,
+            times,
             angles: StepAngles {
                 ares: 1024,
                 afrt: 384,
             },
-            filter: &filter,
+            filter: RangeFilter::new(&params, &options),
+        });
+        let poses = Poses::Tilt(record);
+        let inputs = Inputs {
+            scans: &scans,
+            poses: &poses,
+            mechanics: &mechanics,
             max_tilt_uncertainty_rad: None,
             voxel_m: Some(10.0),
         };

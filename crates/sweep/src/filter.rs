@@ -16,6 +16,8 @@ pub enum Beam {
     Range(f64),
     /// The sensor reported an error code, not a distance.
     ErrorCode(u32),
+    /// A LaserScan value outside its `[range_min, range_max]`, or not finite: no return.
+    NoReturn,
     /// A distance outside the range limits.
     OutOfRange,
     /// A mixed return between two surfaces.
@@ -45,6 +47,18 @@ impl RangeFilter {
         }
     }
 
+    /// The filters `options` ask for, for LaserScan messages: their own `[range_min,
+    /// range_max]` says which values are returns, `options`' limits apply on top.
+    pub fn for_laser_scan(options: &SweepOptions) -> Self {
+        Self {
+            dmin_mm: 0,
+            min_m: options.min_range_m.unwrap_or(0.0),
+            max_m: options.max_range_m.unwrap_or(f64::INFINITY),
+            veil: options.veil,
+            noise: options.noise,
+        }
+    }
+
     /// Classifies each raw value of a scan, in order.
     pub fn classify(&self, raw: &[u32]) -> Vec<Beam> {
         let distances: Vec<Option<f64>> = raw
@@ -54,11 +68,23 @@ impl RangeFilter {
                 Range::Error(_) => None,
             })
             .collect();
+        self.classify_distances(&distances, |i| {
+            Beam::ErrorCode(raw.get(i).copied().unwrap_or(0))
+        })
+    }
+
+    /// Classifies each measured distance of a scan (m; `None`: no return there, which
+    /// becomes `no_return(index)`), in order.
+    pub fn classify_distances(
+        &self,
+        distances: &[Option<f64>],
+        no_return: impl Fn(usize) -> Beam,
+    ) -> Vec<Beam> {
         let at = |i: Option<usize>| i.and_then(|i| distances.get(i).copied().flatten());
-        (0..raw.len())
+        (0..distances.len())
             .map(|i| {
                 let Some(range_m) = at(Some(i)) else {
-                    return Beam::ErrorCode(raw.get(i).copied().unwrap_or(0));
+                    return no_return(i);
                 };
                 let [before2, before, after, after2] =
                     [i.checked_sub(2), i.checked_sub(1), Some(i + 1), Some(i + 2)].map(at);

@@ -1,4 +1,6 @@
-//! Replay: raw SCIP frames + the servo record + the clock model into timed 3D sweeps.
+//! Replay: raw SCIP frames + the servo record + the clock model into timed 3D sweeps; or the
+//! records a ROS driver leaves (`sensor_msgs/LaserScan`, a `JointState` joint or `/tf`),
+//! through the same sweep builder ([`source`]).
 //!
 //! [`reconstruct`] takes a recording ([`LogReader`](scanrig_log::LogReader)) and a
 //! [`Calibration`](scanrig_core::rig::Calibration) and returns a
@@ -16,6 +18,9 @@
 //! * `tilt`: the tilt at each beam's own time from the servo polls and the calibration's
 //!   servo model (with its lag).
 //! * `split`: sweep boundaries from `/rig/sweep`, or from the servo's reversals.
+//! * `ros`, `scans`, `pose`, [`tf_buffer`]: the LaserScan, JointState and `/tf` sources: the
+//!   rows of either laser record, the pose of either tilt record, the time-interpolating
+//!   transform buffer.
 //! * [`filter`]: error codes, range limits, veiling points at depth edges.
 //! * `build`: per-beam kinematics through [`scanrig_core::geometry::LaserPose`] into the organized
 //!   grid; `voxel`: an optional downsampled copy.
@@ -29,9 +34,14 @@ pub mod filter;
 mod frames;
 mod options;
 mod params;
+mod pose;
 mod raw;
 mod replay;
+mod ros;
+mod scans;
+pub mod source;
 mod split;
+pub mod tf_buffer;
 mod tilt;
 mod timing;
 mod voxel;
@@ -44,6 +54,7 @@ pub use cloud::OrganizedSweep;
 pub use options::{RangeNoise, SplitSource, SweepOptions, VeilFilter};
 pub use raw::RawRecording;
 pub use replay::{Reconstruction, Replay, clock_sample, reconstruct};
+pub use source::{LaserSource, TiltSource};
 pub use split::SweepSpan;
 pub use timing::ClockSource;
 
@@ -112,4 +123,36 @@ pub enum SweepError {
         topics::SERVO_STATE
     )]
     AmbiguousServoChannel { files: Files, channels: Vec<u8> },
+    #[error(
+        "{files}: no {expected} messages on {topic}; the files hold: {}",
+        if present.is_empty() { "no topics".to_owned() } else { present.join(", ") }
+    )]
+    MissingTopic {
+        files: Files,
+        topic: String,
+        expected: &'static str,
+        present: Vec<String>,
+    },
+    #[error(
+        "{files}: no JointState on {topic} names joint {joint:?} (the joints named: {})",
+        names.join(", ")
+    )]
+    NoJoint {
+        files: Files,
+        topic: String,
+        joint: String,
+        names: Vec<String>,
+    },
+    #[error("{}: {topic} at log time {log_time_ns} ns: {reason}", path.display())]
+    BadJointState {
+        path: PathBuf,
+        topic: String,
+        log_time_ns: u64,
+        reason: String,
+    },
+    #[error("{files}: /tf, /tf_static: {source}")]
+    Tf {
+        files: Files,
+        source: tf_buffer::TfError,
+    },
 }

@@ -7,6 +7,8 @@
 
 use scanrig_core::clock::OfflineConfig;
 
+use super::source::{LaserSource, TiltSource};
+
 /// Where the sweep boundaries come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum SplitSource {
@@ -56,6 +58,10 @@ impl Default for VeilFilter {
 /// `SweepOptions { voxel_m: Some(0.05), ..SweepOptions::default() }`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SweepOptions {
+    /// The laser's record: scanrig's `/urg/scip`, or LaserScans on a topic.
+    pub laser: LaserSource,
+    /// The tilt's record: scanrig's `/servo/state`, a JointState joint, or `/tf`.
+    pub tilt: TiltSource,
     /// Where sweep boundaries come from.
     pub split: SplitSource,
     /// A reversal of the servo's commanded position is taken once it has come back this far
@@ -107,6 +113,8 @@ pub struct SweepOptions {
 impl Default for SweepOptions {
     fn default() -> Self {
         Self {
+            laser: LaserSource::Scip,
+            tilt: TiltSource::Servo,
             split: SplitSource::Auto,
             reversal_hysteresis_rad: 0.5_f64.to_radians(),
             servo_channel: None,

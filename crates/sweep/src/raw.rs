@@ -34,7 +34,7 @@ impl RawRecording {
         let replay = Replay::prepare(reader, &calibration, options)?;
         Ok(RawRecording {
             files: Files(reader.paths()),
-            pulses: replay.tilt_record().samples().collect(),
+            pulses: replay.tilt_samples().collect(),
             sweeps: (0..replay.spans().len())
                 .filter_map(|i| replay.raw_beams(i))
                 .collect(),

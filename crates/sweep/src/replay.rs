@@ -1,7 +1,8 @@
 //! The replay job: a recording and a calibration in, sweeps out.
 //!
-//! [`Replay::prepare`] does the sequential part once — decode `/urg/scip`, fit the clock,
-//! stamp the scans, load the servo record, split into sweeps. [`Replay::build`] then turns
+//! [`Replay::prepare`] does the sequential part once — decode `/urg/scip` and fit the clock
+//! (or read the LaserScans), load the tilt record (servo, joint or `/tf`), split into
+//! sweeps. [`Replay::build`] then turns
 //! one sweep into points; it only reads the prepared data, so sweeps can be built in any
 //! order, on any thread, one at a time (streaming: a sweep's cloud can be written and dropped
 //! before the next is built) or all at once. [`reconstruct`] is prepare + build everything
@@ -16,6 +17,8 @@ use scanrig_core::contract::metadata;
 use scanrig_core::geometry::StepAngles;
 use scanrig_core::rig::{Calibration, ScannerMechanics};
 use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
+use scanrig_log::msg::sensor_msgs::{JointState, LaserScan};
+use scanrig_log::msg::tf2_msgs::TfMessage;
 use scanrig_log::{Filter, LogReader};
 use scanrig_urg::scip::Parameters;
 
@@ -24,6 +27,10 @@ use super::filter::RangeFilter;
 use super::frames::{RecordedScan, decode_frames};
 use super::options::{SplitSource, SweepOptions};
 use super::params::parameters_from_metadata;
+use super::pose::Poses;
+use super::ros;
+use super::scans::{Scans, ScipScans};
+use super::source::{LaserSource, TiltSource};
 use super::split::{self, SweepSpan};
 use super::tilt::{Poll, TiltRecord};
 use super::timing::{ClockSource, ScanTimes, scan_times};
@@ -34,11 +41,11 @@ use super::{Files, SweepError, topics};
 pub struct Reconstruction {
     /// In time order.
     pub sweeps: Vec<Sweep>,
-    /// The sensor's PP geometry used.
-    pub parameters: Parameters,
-    /// The mirror's period measured from the scan stamps, s.
+    /// The sensor's PP geometry used (`None` for a LaserScan record, which has no PP).
+    pub parameters: Option<Parameters>,
+    /// The scan period measured from the scan stamps, s.
     pub period_s: f64,
-    /// How step 0 of each scan was placed on the host base (and how well).
+    /// How each scan was placed on the host base (and how well).
     pub clock: ClockSource,
     /// Where the sweep boundaries came from: `Events` or `Reversals`.
     pub split: SplitSource,
@@ -58,15 +65,14 @@ pub struct Reconstruction {
 
 /// A recording prepared for building sweeps; see the module docs.
 pub struct Replay {
-    parameters: Parameters,
+    parameters: Option<Parameters>,
     mechanics: ScannerMechanics,
-    /// Sorted by step-0 time, aligned with `times`.
-    scans: Vec<RecordedScan>,
-    times: ScanTimes,
-    record: TiltRecord,
+    scans: Scans,
+    clock: ClockSource,
+    period_s: f64,
+    poses: Poses,
     spans: Vec<SweepSpan>,
     split: SplitSource,
-    filter: RangeFilter,
     options: SweepOptions,
     frames: usize,
     frames_bad: usize,
@@ -75,7 +81,8 @@ pub struct Replay {
 }
 
 impl Replay {
-    /// Reads what every sweep needs from `reader`'s recording.
+    /// Reads what every sweep needs from `reader`'s recording, from the sources
+    /// [`SweepOptions::laser`] and [`SweepOptions::tilt`] name.
     pub fn prepare(
         reader: &LogReader,
         calibration: &Calibration,
@@ -87,89 +94,59 @@ impl Replay {
             .validate()
             .map_err(|source| SweepError::Calibration(source.within("scanner")))?;
         let mechanics = calibration.scanner;
-
-        let Recorded {
-            frames,
-            clock,
-            servo,
-            sweeps: events,
-        } = Recorded::read(reader)?;
-        if frames.is_empty() {
-            return Err(SweepError::NoScipFrames { files });
-        }
-        let decoded = decode_frames(&frames, options.parallel);
-        drop(frames); // the decoded scans replace the raw bytes from here on
-        if let Some((sequence, reason)) = &decoded.first_bad {
-            tracing::warn!(
-                "{files}: {} of {} {} frames do not decode; the first, sequence {sequence}: {reason}",
-                decoded.bad,
-                decoded.frames,
-                topics::SCIP
-            );
-        }
-        if decoded.scans.is_empty() {
-            return Err(SweepError::NoScans {
-                files,
-                frames: decoded.frames,
-                bad: decoded.bad,
-            });
-        }
-        let parameters = match decoded.parameters {
-            Some(p) => p,
-            None => parameters_from_files(&files)?,
+        let recorded = Recorded::read(reader, options)?;
+        let laser = match &options.laser {
+            LaserSource::Scip => scip_scans(recorded.frames, &recorded.clock, &files, options)?,
+            LaserSource::LaserScan { topic } => {
+                ros::laser_scans(recorded.laser_scans, &files, topic, options)?
+            }
         };
-        let scans_decoded = decoded.scans.len();
-        let scans = main_geometry(decoded.scans);
-        let scans_other_geometry = scans_decoded - scans.len();
-
-        let samples: Vec<clock::ClockSample> = clock.iter().map(clock_sample).collect();
-        let times = scan_times(
-            &scans,
-            &samples,
-            &parameters,
-            &options.clock,
-            options.fallback_delay_s,
-            options.scan_train_half_window,
-        )
-        .map_err(|source| SweepError::Clock {
-            files: files.clone(),
-            source,
-        })?;
-        if let ClockSource::ReceiveTimes { delay_s } = times.clock {
-            tracing::warn!(
-                "{files}: no TM1 samples on {}: scans stamped at their receive time minus {:.1} ms",
-                topics::CLOCK,
-                delay_s * 1e3
-            );
-        }
-        let (scans, times) = sorted_by_time(scans, times);
-
-        let record = TiltRecord::new(servo_polls(&servo, &files, options)?, mechanics, options);
+        let poses = match &options.tilt {
+            TiltSource::Servo => Poses::Tilt(TiltRecord::new(
+                servo_polls(&recorded.servo, &files, options)?,
+                mechanics,
+                options,
+            )),
+            TiltSource::Joint { topic, joint } => Poses::Tilt(TiltRecord::from_joint(
+                ros::joint_angles(&recorded.joints, &files, topic, joint)?,
+                mechanics,
+                options,
+            )),
+            TiltSource::Tf {
+                fixed_frame,
+                laser_frame,
+            } => Poses::Tf(ros::tf_poses(
+                &recorded.tf,
+                &files,
+                [fixed_frame, laser_frame],
+                laser.scans.step0_ns(),
+                options,
+            )?),
+        };
         let split = match options.split {
-            SplitSource::Auto if events.is_empty() => SplitSource::Reversals,
+            SplitSource::Auto if recorded.sweeps.is_empty() => SplitSource::Reversals,
             SplitSource::Auto => SplitSource::Events,
             chosen => chosen,
         };
+        let nod = poses.nod();
         let spans = match split {
-            SplitSource::Reversals => {
-                split::from_reversals(&record, options.reversal_hysteresis_rad)
-            }
-            _ => split::from_events(&events, &record),
+            SplitSource::Reversals => split::from_reversals(&nod, options.reversal_hysteresis_rad),
+            _ => split::from_events(&recorded.sweeps, &nod),
         };
         Ok(Self {
-            filter: RangeFilter::new(&parameters, options),
-            parameters,
+            parameters: laser.parameters,
             mechanics,
-            scans,
-            times,
-            record,
+            scans: laser.scans,
+            clock: laser.clock,
+            period_s: laser.period_s,
+            poses,
             spans,
             split,
             options: options.clone(),
-            frames: decoded.frames,
-            frames_bad: decoded.bad,
-            scans_decoded,
-            scans_other_geometry,
+            frames: laser.frames,
+            frames_bad: laser.frames_bad,
+            scans_decoded: laser.scans_decoded,
+            scans_other_geometry: laser.scans_other_geometry,
         })
     }
 
@@ -178,33 +155,42 @@ impl Replay {
         &self.spans
     }
 
-    /// The servo record through the calibration's model: (host ns, tilt rad) per poll.
+    /// The tilt record's samples, (host ns, value) in time order: the polled pulses (µs) of
+    /// a servo record, a joint's angles as the pulses the calibration's gain turns into them
+    /// (`TiltRecord::from_joint`), or the nod angle of a `/tf` record (rad).
     pub fn tilt_samples(&self) -> impl Iterator<Item = (i64, f64)> + '_ {
-        self.record.samples()
+        self.poses.samples().into_iter()
     }
 
-    /// Every scan's step-0 stamp and what the scan-train fit moved it by (s), in time order.
-    pub fn scan_clock_residuals(&self) -> impl Iterator<Item = (i64, f64)> + '_ {
-        self.times
-            .step0_ns
-            .iter()
-            .zip(&self.times.train_residual_ns)
-            .map(|(&t, &r)| (t, r * 1e-9))
+    /// Every scan's reference stamp (step 0, or a LaserScan's first ray) and what the
+    /// scan-train fit moved it by (s; 0 for LaserScan stamps, taken as they are), in time
+    /// order.
+    pub fn scan_clock_residuals(&self) -> Box<dyn Iterator<Item = (i64, f64)> + '_> {
+        match &self.scans {
+            Scans::Scip(s) => Box::new(
+                s.times
+                    .step0_ns
+                    .iter()
+                    .zip(&s.times.train_residual_ns)
+                    .map(|(&t, &r)| (t, r * 1e-9)),
+            ),
+            Scans::Ros(s) => Box::new(s.stamps_ns.iter().map(|&t| (t, 0.0))),
+        }
     }
 
-    /// The sensor's parameters (PP) the scans were decoded with.
-    pub fn parameters(&self) -> &Parameters {
-        &self.parameters
+    /// The sensor's parameters (PP) the scans were decoded with; `None` for LaserScans.
+    pub fn parameters(&self) -> Option<&Parameters> {
+        self.parameters.as_ref()
     }
 
     /// The measured scan period, s.
     pub fn period_s(&self) -> f64 {
-        self.times.period_s
+        self.period_s
     }
 
     /// How the scans were stamped.
     pub fn clock(&self) -> ClockSource {
-        self.times.clock
+        self.clock
     }
 
     /// Builds sweep `index` (of [`Self::spans`]); `None` if out of range or without scans.
@@ -219,22 +205,11 @@ impl Replay {
         self.inputs().raw_beams(self.spans.get(index)?)
     }
 
-    /// The servo record the tilts come from (its polled pulses: `TiltRecord::samples`).
-    pub fn tilt_record(&self) -> &TiltRecord {
-        &self.record
-    }
-
     fn inputs(&self) -> Inputs<'_> {
         Inputs {
             scans: &self.scans,
-            times: &self.times,
-            record: &self.record,
+            poses: &self.poses,
             mechanics: &self.mechanics,
-            angles: StepAngles {
-                ares: self.parameters.ares,
-                afrt: self.parameters.afrt,
-            },
-            filter: &self.filter,
             max_tilt_uncertainty_rad: self.options.max_tilt_uncertainty_rad,
             voxel_m: self.options.voxel_m,
         }
@@ -260,8 +235,8 @@ impl Replay {
             scans_used: sweeps.iter().map(|s| s.cloud.rows()).sum(),
             sweeps,
             parameters: self.parameters.clone(),
-            period_s: self.times.period_s,
-            clock: self.times.clock,
+            period_s: self.period_s,
+            clock: self.clock,
             split: self.split,
             frames: self.frames,
             frames_bad: self.frames_bad,
@@ -293,39 +268,152 @@ pub fn clock_sample(msg: &ClockSample) -> clock::ClockSample {
 
 /// The messages of the topics replay reads, in log-time order, from one pass over the
 /// recording (each chunk decompressed once).
+#[derive(Default)]
 struct Recorded {
     frames: Vec<ScipFrame>,
     clock: Vec<ClockSample>,
     servo: Vec<ServoState>,
     sweeps: Vec<SweepEvent>,
+    laser_scans: Vec<LaserScan>,
+    joints: Vec<ros::Logged<JointState>>,
+    tf: Vec<(bool, TfMessage)>,
 }
 
 impl Recorded {
-    fn read(reader: &LogReader) -> Result<Self, SweepError> {
-        let mut recorded = Recorded {
-            frames: Vec::new(),
-            clock: Vec::new(),
-            servo: Vec::new(),
-            sweeps: Vec::new(),
+    fn read(reader: &LogReader, options: &SweepOptions) -> Result<Self, SweepError> {
+        let mut recorded = Recorded::default();
+        let mut wanted = vec![topics::SWEEP.to_owned()];
+        match &options.laser {
+            LaserSource::Scip => wanted.extend([topics::SCIP.into(), topics::CLOCK.into()]),
+            LaserSource::LaserScan { topic } => wanted.push(topic.clone()),
+        }
+        match &options.tilt {
+            TiltSource::Servo => wanted.push(topics::SERVO_STATE.into()),
+            TiltSource::Joint { topic, .. } => wanted.push(topic.clone()),
+            TiltSource::Tf { .. } => wanted.extend([ros::TF.into(), ros::TF_STATIC.into()]),
+        }
+        let laser_topic = match &options.laser {
+            LaserSource::LaserScan { topic } => Some(topic.as_str()),
+            LaserSource::Scip => None,
         };
-        let wanted = [
-            topics::SCIP,
-            topics::CLOCK,
-            topics::SERVO_STATE,
-            topics::SWEEP,
-        ];
+        let joint_topic = match &options.tilt {
+            TiltSource::Joint { topic, .. } => Some(topic.as_str()),
+            _ => None,
+        };
+        let tf = matches!(options.tilt, TiltSource::Tf { .. });
         for message in reader.messages(&Filter::topics(wanted)) {
             let message = message?;
-            match message.topic() {
-                topics::SCIP => recorded.frames.push(message.decode()?),
-                topics::CLOCK => recorded.clock.push(message.decode()?),
-                topics::SERVO_STATE => recorded.servo.push(message.decode()?),
-                topics::SWEEP => recorded.sweeps.push(message.decode()?),
-                _ => {}
+            let topic = message.topic();
+            if Some(topic) == laser_topic {
+                recorded.laser_scans.push(message.decode()?);
+            } else if Some(topic) == joint_topic {
+                recorded.joints.push(ros::Logged::decode(&message)?);
+            } else if tf && (topic == ros::TF || topic == ros::TF_STATIC) {
+                recorded
+                    .tf
+                    .push((topic == ros::TF_STATIC, message.decode()?));
+            } else {
+                match topic {
+                    topics::SCIP => recorded.frames.push(message.decode()?),
+                    topics::CLOCK => recorded.clock.push(message.decode()?),
+                    topics::SERVO_STATE => recorded.servo.push(message.decode()?),
+                    topics::SWEEP => recorded.sweeps.push(message.decode()?),
+                    _ => {}
+                }
             }
         }
         Ok(recorded)
     }
+}
+
+/// The laser's record, ready for building: its scans and what replay learnt of them.
+pub(crate) struct LaserRecord {
+    pub scans: Scans,
+    pub parameters: Option<Parameters>,
+    pub clock: ClockSource,
+    pub period_s: f64,
+    pub frames: usize,
+    pub frames_bad: usize,
+    pub scans_decoded: usize,
+    pub scans_other_geometry: usize,
+}
+
+/// `/urg/scip` decoded again and stamped through the offline clock.
+fn scip_scans(
+    frames: Vec<ScipFrame>,
+    clock: &[ClockSample],
+    files: &Files,
+    options: &SweepOptions,
+) -> Result<LaserRecord, SweepError> {
+    if frames.is_empty() {
+        return Err(SweepError::NoScipFrames {
+            files: files.clone(),
+        });
+    }
+    let decoded = decode_frames(&frames, options.parallel);
+    drop(frames); // the decoded scans replace the raw bytes from here on
+    if let Some((sequence, reason)) = &decoded.first_bad {
+        tracing::warn!(
+            "{files}: {} of {} {} frames do not decode; the first, sequence {sequence}: {reason}",
+            decoded.bad,
+            decoded.frames,
+            topics::SCIP
+        );
+    }
+    if decoded.scans.is_empty() {
+        return Err(SweepError::NoScans {
+            files: files.clone(),
+            frames: decoded.frames,
+            bad: decoded.bad,
+        });
+    }
+    let parameters = match decoded.parameters {
+        Some(p) => p,
+        None => parameters_from_files(files)?,
+    };
+    let scans_decoded = decoded.scans.len();
+    let scans = main_geometry(decoded.scans);
+    let scans_other_geometry = scans_decoded - scans.len();
+
+    let samples: Vec<clock::ClockSample> = clock.iter().map(clock_sample).collect();
+    let times = scan_times(
+        &scans,
+        &samples,
+        &parameters,
+        &options.clock,
+        options.fallback_delay_s,
+        options.scan_train_half_window,
+    )
+    .map_err(|source| SweepError::Clock {
+        files: files.clone(),
+        source,
+    })?;
+    if let ClockSource::ReceiveTimes { delay_s } = times.clock {
+        tracing::warn!(
+            "{files}: no TM1 samples on {}: scans stamped at their receive time minus {:.1} ms",
+            topics::CLOCK,
+            delay_s * 1e3
+        );
+    }
+    let (scans, times) = sorted_by_time(scans, times);
+    Ok(LaserRecord {
+        clock: times.clock,
+        period_s: times.period_s,
+        scans: Scans::Scip(ScipScans {
+            scans,
+            times,
+            angles: StepAngles {
+                ares: parameters.ares,
+                afrt: parameters.afrt,
+            },
+            filter: RangeFilter::new(&parameters, options),
+        }),
+        parameters: Some(parameters),
+        frames: decoded.frames,
+        frames_bad: decoded.bad,
+        scans_decoded,
+        scans_other_geometry,
+    })
 }
 
 /// PP from the `scanrig.urg` metadata of the recording's files.

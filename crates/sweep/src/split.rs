@@ -14,7 +14,33 @@
 
 use scanrig_log::msg::scanrig_msgs::SweepEvent;
 
-use super::tilt::TiltRecord;
+/// The nod as a sampled signal: what splitting needs of a tilt record, whatever its kind.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodSignal {
+    /// Host-base ns of each sample, sorted.
+    pub stamps_ns: Vec<i64>,
+    /// The command (or the measured angle) at each sample, in its own unit; NaN where the
+    /// record has none (the servo's pulses off).
+    pub values: Vec<f64>,
+    /// Units of `values` per radian of tilt (magnitude).
+    pub units_per_rad: f64,
+    /// How long after a command the shaft follows it, ns (0 for a measured angle).
+    pub lag_ns: i64,
+}
+
+impl NodSignal {
+    fn samples(&self) -> impl Iterator<Item = (i64, f64)> + '_ {
+        self.stamps_ns
+            .iter()
+            .copied()
+            .zip(self.values.iter().copied())
+    }
+
+    fn last_stamp_at_or_before(&self, t_ns: i64) -> Option<i64> {
+        let after = self.stamps_ns.partition_point(|&s| s <= t_ns);
+        self.stamps_ns.get(after.checked_sub(1)?).copied()
+    }
+}
 
 /// One sweep's span of beam time (host-base ns).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -36,7 +62,7 @@ impl SweepSpan {
 }
 
 /// Sweeps from `/rig/sweep` events (any order).
-pub fn from_events(events: &[SweepEvent], record: &TiltRecord) -> Vec<SweepSpan> {
+pub fn from_events(events: &[SweepEvent], record: &NodSignal) -> Vec<SweepSpan> {
     let mut events: Vec<&SweepEvent> = events.iter().collect();
     events.sort_by_key(|e| e.header.stamp.as_nanos());
     let mut spans = Vec::new();
@@ -72,9 +98,8 @@ pub fn from_events(events: &[SweepEvent], record: &TiltRecord) -> Vec<SweepSpan>
 }
 
 /// Sweeps between the reversals of the commanded position.
-pub fn from_reversals(record: &TiltRecord, hysteresis_rad: f64) -> Vec<SweepSpan> {
-    let gain = record.mechanics().servo_gain_rad_per_us.abs();
-    let hysteresis_us = hysteresis_rad / gain;
+pub fn from_reversals(record: &NodSignal, hysteresis_rad: f64) -> Vec<SweepSpan> {
+    let hysteresis_us = hysteresis_rad * record.units_per_rad;
     let boundaries: Vec<i64> = reversals(record.samples(), hysteresis_us)
         .into_iter()
         .map(|t| beam_time(record, t))
@@ -144,20 +169,20 @@ fn reversals(samples: impl Iterator<Item = (i64, f64)>, hysteresis_us: f64) -> V
 
 /// The stamp of the last poll at or before `t_ns` (the one an event was emitted after), or
 /// `t_ns` itself before the first poll.
-fn snap_to_poll(record: &TiltRecord, t_ns: i64) -> i64 {
+fn snap_to_poll(record: &NodSignal, t_ns: i64) -> i64 {
     record.last_stamp_at_or_before(t_ns).unwrap_or(t_ns)
 }
 
 /// A command instant as the beam time at which the shaft follows it.
-fn beam_time(record: &TiltRecord, command_ns: i64) -> i64 {
-    command_ns + (record.mechanics().servo_lag_s * 1e9).round() as i64
+fn beam_time(record: &NodSignal, command_ns: i64) -> i64 {
+    command_ns + record.lag_ns
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::SweepOptions;
-    use crate::tilt::Poll;
+    use crate::tilt::{Poll, TiltRecord};
     use scanrig_core::rig::ScannerMechanics;
     use scanrig_log::msg::std_msgs::Header;
 
@@ -221,7 +246,7 @@ mod tests {
             servo_lag_s: 0.02,
             ..ScannerMechanics::nominal()
         };
-        let record = TiltRecord::new(polls, mechanics, &SweepOptions::default());
+        let record = TiltRecord::new(polls, mechanics, &SweepOptions::default()).nod();
         // The recorder emits its events a little after the poll it acted on.
         let mut events = Vec::new();
         for (i, &t) in (0u32..).zip(&arrivals) {
@@ -244,7 +269,8 @@ mod tests {
     #[test]
     fn an_unmatched_end_is_ignored_and_a_restart_leaves_a_partial_sweep() {
         let (polls, _) = nodding(1);
-        let record = TiltRecord::new(polls, ScannerMechanics::nominal(), &SweepOptions::default());
+        let record =
+            TiltRecord::new(polls, ScannerMechanics::nominal(), &SweepOptions::default()).nod();
         let events = [
             event(SweepEvent::EVENT_END, 7, 5 * MS),
             event(SweepEvent::EVENT_START, 0, 20 * MS),

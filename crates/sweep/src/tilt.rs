@@ -37,11 +37,12 @@
 
 use std::cmp::Ordering;
 
-use scanrig_core::rig::{ScannerMechanics, quarter_us_to_us};
+use scanrig_core::rig::{CENTRE_PULSE_US, ScannerMechanics, quarter_us_to_us};
 use scanrig_devices::servo::maestro::UPDATE_PERIOD;
 
 use super::command::{CommandTrack, smoothing_window_s};
 use super::options::SweepOptions;
+use super::split::NodSignal;
 
 /// One poll as replay uses it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -122,6 +123,59 @@ impl TiltRecord {
                 q => quarter_us_to_us(q),
             })
             .collect();
+        Self::from_pulses(
+            Sampled {
+                stamps_ns,
+                requests_ns,
+                replies_ns,
+                pulse_us,
+            },
+            mechanics,
+            options,
+        )
+    }
+
+    /// The record of a joint's measured angles (host-base ns, rad; any order; equal stamps
+    /// keep the first): the tilt is the angle at the beam's time less `servo_lag_s`, plus
+    /// `servo_zero_rad`. The servo model is kept as it is for pulses: each angle is taken as
+    /// the pulse `mechanics`' gain turns into it (`1500 µs + angle / gain`), with no deadband,
+    /// so the gain cancels and the interpolation, lag, jump and reversal logic is the servo
+    /// record's own.
+    pub fn from_joint(
+        mut samples: Vec<(i64, f64)>,
+        mechanics: ScannerMechanics,
+        options: &SweepOptions,
+    ) -> Self {
+        samples.sort_by_key(|s| s.0);
+        samples.dedup_by_key(|s| s.0);
+        let mechanics = ScannerMechanics {
+            servo_deadband_us: 0.0,
+            ..mechanics
+        };
+        let stamps_ns: Vec<i64> = samples.iter().map(|s| s.0).collect();
+        let pulse_us = samples
+            .iter()
+            .map(|&(_, angle)| joint_pulse_us(angle, &mechanics))
+            .collect();
+        Self::from_pulses(
+            Sampled {
+                requests_ns: stamps_ns.clone(),
+                replies_ns: stamps_ns.clone(),
+                stamps_ns,
+                pulse_us,
+            },
+            mechanics,
+            options,
+        )
+    }
+
+    fn from_pulses(sampled: Sampled, mechanics: ScannerMechanics, options: &SweepOptions) -> Self {
+        let Sampled {
+            stamps_ns,
+            requests_ns,
+            replies_ns,
+            pulse_us,
+        } = sampled;
         let lag_s = mechanics.servo_lag_s.max(0.0);
         let track = CommandTrack::new(
             stamps_ns.iter().copied().zip(pulse_us.iter().copied()),
@@ -155,23 +209,14 @@ impl TiltRecord {
         record
     }
 
-    /// The polls' stamps (sorted) and pulses in µs (NaN while off).
-    pub fn samples(&self) -> impl Iterator<Item = (i64, f64)> + '_ {
-        self.stamps_ns
-            .iter()
-            .copied()
-            .zip(self.pulse_us.iter().copied())
-    }
-
-    /// The stamp of the last poll at or before `t_ns`.
-    pub fn last_stamp_at_or_before(&self, t_ns: i64) -> Option<i64> {
-        let after = self.stamps_ns.partition_point(|&s| s <= t_ns);
-        self.stamps_ns.get(after.checked_sub(1)?).copied()
-    }
-
-    /// The calibration's servo model.
-    pub fn mechanics(&self) -> &ScannerMechanics {
-        &self.mechanics
+    /// The record as the signal sweeps are split on.
+    pub fn nod(&self) -> NodSignal {
+        NodSignal {
+            stamps_ns: self.stamps_ns.clone(),
+            values: self.pulse_us.clone(),
+            units_per_rad: 1.0 / self.mechanics.servo_gain_rad_per_us.abs(),
+            lag_ns: (self.mechanics.servo_lag_s * 1e9).round() as i64,
+        }
     }
 
     /// Tilt of the scan plane when the beam at host-base `beam_ns` was fired.
@@ -252,6 +297,21 @@ impl TiltRecord {
         }
         intervals
     }
+}
+
+/// The pulse `mechanics`' gain turns into `angle_rad` (before the zero): a joint's angle in
+/// the servo record's unit.
+pub fn joint_pulse_us(angle_rad: f64, mechanics: &ScannerMechanics) -> f64 {
+    CENTRE_PULSE_US + angle_rad / mechanics.servo_gain_rad_per_us
+}
+
+/// A record's samples before the servo model: stamps (sorted), each sample's window, pulses.
+struct Sampled {
+    stamps_ns: Vec<i64>,
+    requests_ns: Vec<i64>,
+    replies_ns: Vec<i64>,
+    /// NaN while the pulses were off.
+    pulse_us: Vec<f64>,
 }
 
 /// The servo's aim at each poll of `pulse_us` (time order): the play operator of

@@ -30,6 +30,8 @@ pub enum ClockSource {
     /// The recording has no TM1 sample: step 0 was taken as the receive time minus `delay_s`
     /// (absolute times then carry the unknown transfer latency).
     ReceiveTimes { delay_s: f64 },
+    /// A LaserScan record: each scan's `header.stamp`, as its driver set it.
+    HeaderStamps,
 }
 
 /// Step-0 times of every scan.
@@ -89,7 +91,7 @@ pub fn scan_times(
     let nominal_ns = 60e9 / f64::from(parameters.scan_rpm.max(1));
     let quantum_ns = match source {
         ClockSource::Offline(_) => Some(COUNTER_TICK_NS),
-        ClockSource::ReceiveTimes { .. } => None,
+        ClockSource::ReceiveTimes { .. } | ClockSource::HeaderStamps => None,
     };
     let (step0_ns, period_ns) = smooth_train(&raw_ns, half_window, nominal_ns, quantum_ns);
     let period_s = median(period_ns.clone()).unwrap_or(nominal_ns) * 1e-9;

@@ -37,6 +37,8 @@ pub struct ScannerArgs {
     #[arg(long)]
     pub servo_channel: Option<u8>,
     #[command(flatten)]
+    pub sources: crate::cli::args::SourceArgs,
+    #[command(flatten)]
     pub output: CalibrationOutput,
 }
 
@@ -48,6 +50,7 @@ pub fn run(args: &ScannerArgs) -> anyhow::Result<ExitCode> {
         ..ScannerOptions::default()
     };
     options.sweep.servo_channel = args.servo_channel;
+    args.sources.apply(&mut options.sweep);
     let job = ScannerJob {
         recordings: args.mcap.clone(),
         start: args.start.clone(),

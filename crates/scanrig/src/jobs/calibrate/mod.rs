@@ -64,6 +64,11 @@ pub enum CalibrateError {
     Images(scanrig_calib::CalibError),
     #[error("the recording has no laser points in any sweep")]
     NoLaserPoints,
+    #[error(
+        "--tilt {tilt}: a /tf record gives the laser's pose, not a tilt to fit mechanics to; \
+         calibrate scanner takes scanrig's servo record or a JointState joint"
+    )]
+    PoseTilt { tilt: scanrig_sweep::TiltSource },
     #[error(transparent)]
     Log(#[from] scanrig_log::LogError),
     #[error(transparent)]

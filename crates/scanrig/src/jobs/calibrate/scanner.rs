@@ -14,7 +14,7 @@ use scanrig_calib::scanner::{
 };
 use scanrig_core::rig::{ScannerMechanics, Section};
 use scanrig_log::LogReader;
-use scanrig_sweep::RawRecording;
+use scanrig_sweep::{RawRecording, TiltSource};
 
 /// What to calibrate from.
 #[derive(Debug, Clone)]
@@ -67,7 +67,14 @@ pub fn calibrate_mechanics(
     file: &mut CalibrationFile,
     progress: &dyn Progress,
 ) -> Result<ScannerReport, CalibrateError> {
-    let start = start_calibration(job.start.as_deref(), file)?.scanner;
+    let (start, options) = for_tilt_source(
+        start_calibration(job.start.as_deref(), file)?.scanner,
+        &job.options,
+    )?;
+    let job = &ScannerJob {
+        options,
+        ..job.clone()
+    };
     let recordings = job
         .recordings
         .iter()
@@ -110,6 +117,36 @@ pub fn calibrate_mechanics(
         mechanics: fit.mechanics,
         start,
     })
+}
+
+/// The start mechanics and options for the recordings' tilt source. A joint's angle is the
+/// tilt before zero and lag: the gain does not apply and a measured angle has no deadband, so
+/// both are held (the deadband at 0) and the fit estimates the lever arm, zero and lag. A
+/// `/tf` record has no tilt to fit.
+fn for_tilt_source(
+    start: ScannerMechanics,
+    options: &ScannerOptions,
+) -> Result<(ScannerMechanics, ScannerOptions), CalibrateError> {
+    match &options.sweep.tilt {
+        TiltSource::Servo => Ok((start, options.clone())),
+        TiltSource::Joint { .. } => {
+            let mut options = options.clone();
+            for held in [
+                MechanicsParameter::ServoGain,
+                MechanicsParameter::ServoDeadband,
+            ] {
+                if !options.hold.contains(&held) {
+                    options.hold.push(held);
+                }
+            }
+            let start = ScannerMechanics {
+                servo_deadband_us: 0.0,
+                ..start
+            };
+            Ok((start, options))
+        }
+        tilt @ TiltSource::Tf { .. } => Err(CalibrateError::PoseTilt { tilt: tilt.clone() }),
+    }
 }
 
 /// One recording's raw beams and servo pulses, through the start mechanics.

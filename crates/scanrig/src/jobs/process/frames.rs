@@ -5,12 +5,19 @@
 //! it may use — under [`FramePolicy::SweepMiddle`] only the one nearest its middle so far,
 //! under [`FramePolicy::PerScan`] every frame within its time span (widened by the allowed
 //! gap). They stay compressed until the sweep is fused.
+//!
+//! The frames come from scanrig's two image topics, or from the one topic `--camera` names
+//! (a ROS camera driver's `sensor_msgs/Image` or `CompressedImage`, told apart by the
+//! channel's schema).
 
+use super::ProcessError;
 use crate::fuse::FramePolicy;
 use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
 use scanrig_core::rig::CameraModel;
 use scanrig_devices::camera::rgb::RecordedImage;
-use scanrig_log::{Filter, LogError, LogReader};
+use scanrig_log::msg::RosMessage;
+use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
+use scanrig_log::{Filter, LogReader, LoggedMessage};
 use scanrig_sweep::SweepSpan;
 
 /// The frames kept for one sweep, in recorded order, each with its host-base instant.
@@ -19,25 +26,29 @@ pub struct SweepFrames {
     pub frames: Vec<(i64, RecordedImage)>,
 }
 
-/// Frames recorded on either image topic, for the `spans`; a frame's instant is its stamp
-/// through `camera`'s time offset ([`CameraModel::host_ns`]).
+/// Frames recorded on scanrig's image topics, or on `topic` when given, for the `spans`; a
+/// frame's instant is its stamp through `camera`'s time offset ([`CameraModel::host_ns`]).
+/// A named topic without any image message is refused.
 pub fn gather(
     reader: &LogReader,
     spans: &[SweepSpan],
     policy: FramePolicy,
     max_gap_ns: Option<u64>,
     camera: &CameraModel,
-) -> Result<Vec<SweepFrames>, LogError> {
+    topic: Option<&str>,
+) -> Result<Vec<SweepFrames>, ProcessError> {
     let mut kept = vec![SweepFrames::default(); spans.len()];
     let gap_ns = max_gap_ns.map_or(i64::MAX / 4, |g| g.min(i64::MAX as u64 / 4) as i64);
     let middles: Vec<i64> = spans.iter().map(middle_ns).collect();
-    for message in reader.messages(&Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED])) {
+    let filter = match topic {
+        Some(t) => Filter::topics([t]),
+        None => Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED]),
+    };
+    let mut seen = 0usize;
+    for message in reader.messages(&filter) {
         let message = message?;
-        let image = if message.topic() == CAMERA_RAW {
-            RecordedImage::Raw(message.decode()?)
-        } else {
-            RecordedImage::Compressed(message.decode()?)
-        };
+        let image = recorded_image(&message)?;
+        seen += 1;
         let at_ns = camera.host_ns(image.stamp_ns());
         for (i, span) in spans.iter().enumerate() {
             let slot = &mut kept[i].frames;
@@ -60,7 +71,28 @@ pub fn gather(
             }
         }
     }
+    if let (Some(topic), 0) = (topic, seen) {
+        return Err(ProcessError::NoCameraFrames {
+            files: reader.paths(),
+            topic: topic.into(),
+        });
+    }
     Ok(kept)
+}
+
+/// The message as an image, by its channel's schema.
+fn recorded_image(message: &LoggedMessage) -> Result<RecordedImage, ProcessError> {
+    Ok(match message.schema_name() {
+        Some(CompressedImage::TYPE_NAME) => RecordedImage::Compressed(message.decode()?),
+        Some(Image::TYPE_NAME) => RecordedImage::Raw(message.decode()?),
+        found => {
+            return Err(ProcessError::CameraTopicType {
+                path: message.path.to_path_buf(),
+                topic: message.topic().into(),
+                found: found.unwrap_or("no schema").into(),
+            });
+        }
+    })
 }
 
 /// The middle of a span; an open span (the recording ended inside it) counts from its start.

@@ -51,6 +51,10 @@ pub struct ProcessOptions {
     /// A live viewer besides `scan.rrd`.
     #[cfg(feature = "rerun")]
     pub live: Option<crate::export::RerunTarget>,
+    /// The image topic to colour from (`sensor_msgs/Image` or `CompressedImage`); `None`:
+    /// scanrig's `/camera/image_raw` and `/camera/image_raw/compressed`.
+    pub camera_topic: Option<String>,
+    /// Also the laser and tilt sources ([`SweepOptions::laser`], [`SweepOptions::tilt`]).
     pub sweep: SweepOptions,
     pub fuse: FuseOptions,
 }
@@ -68,6 +72,7 @@ impl ProcessOptions {
             depth_png: false,
             #[cfg(feature = "rerun")]
             live: None,
+            camera_topic: None,
             sweep: SweepOptions::default(),
             fuse: FuseOptions {
                 max_frame_gap_ns: Some(DEFAULT_MAX_FRAME_GAP_NS),
@@ -162,6 +167,20 @@ pub enum ProcessError {
     },
     #[error("the calibration's camera: {0}")]
     Camera(crate::fuse::FuseError),
+    #[error(
+        "{files}: no sensor_msgs/msg/Image or CompressedImage messages on {topic} (--camera)",
+        files = scanrig_sweep::Files(.files.clone())
+    )]
+    NoCameraFrames { files: Vec<PathBuf>, topic: String },
+    #[error(
+        "{}: {topic} (--camera) carries {found}, not sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage",
+        path.display()
+    )]
+    CameraTopicType {
+        path: PathBuf,
+        topic: String,
+        found: String,
+    },
 }
 
 /// Runs the job; see the module docs. `progress` counts the sweeps as they are written.
@@ -192,6 +211,9 @@ pub fn process(
         calibration: options.calibration.clone(),
         calibration_sha256: calibration_sha256.clone(),
         parameters: serde_json::json!({
+            "laser": options.sweep.laser.to_string(),
+            "tilt": options.sweep.tilt.to_string(),
+            "camera": options.camera_topic,
             "start_s": options.start_s,
             "end_s": options.end_s,
             "sweep": options.sweep,
@@ -217,6 +239,7 @@ pub fn process(
         options.fuse.frame_policy,
         options.fuse.max_frame_gap_ns,
         &calibration.camera,
+        options.camera_topic.as_deref(),
     )?;
     let fusing = Fusing {
         projector: &projector,

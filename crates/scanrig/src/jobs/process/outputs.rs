@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use crate::export::{self, DepthView, SweepCloud};
 use crate::fuse::DepthMap;
-use scanrig_core::contract::{metadata, processed_topics as topics};
-use scanrig_core::rig::{Calibration, CameraModel, ScannerMechanics};
+use scanrig_core::contract::{frames, metadata, processed_topics as topics};
+use scanrig_core::rig::{Calibration, CameraModel};
 use scanrig_log::msg::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use scanrig_log::msg::std_msgs::Header;
 use scanrig_log::msg::tf2_msgs::TfMessage;
@@ -86,7 +86,6 @@ pub struct Outputs {
     /// The camera model `image` and `depth` follow (rectified: no distortion); `None` under
     /// the paper model, which has no pinhole to describe them.
     image_camera: Option<CameraModel>,
-    mechanics: ScannerMechanics,
     #[cfg(feature = "rerun")]
     rerun: Vec<export::RerunExporter>,
     tf_static_written: bool,
@@ -97,7 +96,8 @@ impl Outputs {
     /// calibration, and opens the rerun targets (`scan.rrd` plus `live`, when given).
     pub fn create(
         paths: OutputPaths,
-        calibration: &Calibration,
+        // Only the rerun targets show the calibrated camera.
+        #[cfg_attr(not(feature = "rerun"), allow(unused_variables))] calibration: &Calibration,
         calibration_bytes: &[u8],
         image_camera: Option<CameraModel>,
         provenance: &Provenance,
@@ -149,7 +149,6 @@ impl Outputs {
             writer,
             paths,
             image_camera,
-            mechanics: calibration.scanner,
             #[cfg(feature = "rerun")]
             rerun,
             tf_static_written: false,
@@ -175,13 +174,14 @@ impl Outputs {
             self.writer.write(self.tf_static, times(start_ns), &msg)?;
             self.tf_static_written = true;
         }
-        for (&stamp_ns, tilt) in sweep.cloud.scan_stamps_ns.iter().zip(&sweep.scan_tilts_rad) {
-            if let Some(tilt_rad) = tilt {
+        for (&stamp_ns, pose) in sweep.cloud.scan_stamps_ns.iter().zip(&sweep.scan_poses) {
+            if let Some(rig_from_laser) = pose {
                 let msg = TfMessage {
-                    transforms: vec![scanrig_log::msg::transforms::rig_to_laser(
-                        &self.mechanics,
-                        *tilt_rad,
+                    transforms: vec![scanrig_log::msg::transforms::transform_stamped(
+                        rig_from_laser,
                         stamp_ns,
+                        frames::RIG,
+                        frames::LASER,
                     )],
                 };
                 self.writer.write(self.tf, times(stamp_ns), &msg)?;
