@@ -1,0 +1,503 @@
+//! Recordings of a nodding laser made by other drivers, written by an independent writer
+//! (Python's `mcap-ros2-support`, `tools/write_nodding_ros.py`) from the virtual rig's scene
+//! and ground truth: `sensor_msgs/LaserScan` as `urg_node` publishes it, the tilt as a
+//! `sensor_msgs/JointState` joint or as `/tf` + `/tf_static`, the camera as `sensor_msgs/Image`.
+//!
+//! The ranges are the simulated URG's (range noise, 1 mm quantisation, mixed returns at
+//! depth edges) at a known nod and lever arm; `scanrig process` rebuilds points within 1.2×
+//! the range noise of the true surfaces (RMS of distance / σ, as for scanrig's own
+//! recordings in `sweep_imperfect.rs`), colours them with the occlusion test's result of the
+//! native path (`fuse_virtual_rig.rs`), and `calibrate scanner` recovers the lever arm, zero
+//! and lag within the native path's targets (`calib_scanner.rs`). What is missing or wrong
+//! is refused with the file, the topic and what was expected.
+
+mod common;
+mod fuse_support;
+
+use std::path::{Path, PathBuf};
+
+use common::{python, run_python_tool, scanrig};
+use fuse_support::{hue, occluder_scene, paint_hue, render};
+use scanrig::export::pointcloud2::{DecodedCloud, from_point_cloud2};
+use scanrig_core::geometry::{LaserPose, RigCamera};
+use scanrig_core::rig::{Calibration, ScannerMechanics};
+use scanrig_log::msg::sensor_msgs::PointCloud2;
+use scanrig_sim::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
+use scanrig_sim::scene::{CompiledScene, Scene};
+use scanrig_sweep::RangeNoise;
+use serde_json::{Value, json};
+
+/// Host time of the simulation's t = 0.
+const T0_NS: i64 = 1_797_238_800_000_000_000;
+/// The UBG-04LX-F01's mirror period.
+const PERIOD_S: f64 = 0.025;
+/// Where the tf tree puts the tilt axis in `base_link`.
+const MOUNT_M: [f64; 3] = [0.1, 0.0, 0.4];
+
+/// The true rig: its lever arm, and the zero and lag a JointState record is off by.
+fn truth() -> ScannerMechanics {
+    ScannerMechanics {
+        dx_m: 0.094,
+        dz_m: 0.017,
+        servo_zero_rad: 0.6_f64.to_radians(),
+        servo_lag_s: 0.025,
+        ..ScannerMechanics::nominal()
+    }
+}
+
+/// A nod between ±`amplitude_rad` at `speed_rad_per_s` in the middle of each sweep, its
+/// reversals rounded as a servo's are: a triangle wave through asin(k sin ωt).
+#[derive(Debug, Clone, Copy)]
+struct Nod {
+    amplitude_rad: f64,
+    speed_rad_per_s: f64,
+}
+
+impl Nod {
+    const ROUNDING: f64 = 0.98;
+
+    fn tilt_rad(&self, t_s: f64) -> f64 {
+        let k = Self::ROUNDING;
+        let omega = self.speed_rad_per_s * k.asin() / (self.amplitude_rad * k);
+        self.amplitude_rad * (k * (omega * t_s).sin()).asin() / k.asin()
+    }
+}
+
+fn ns(t_s: f64) -> i64 {
+    T0_NS + (t_s * 1e9).round() as i64
+}
+
+/// The scans the simulated URG takes of `scene` for `seconds` while nodding, as urg_node's
+/// `/scan` LaserScans (error codes become values below `range_min`, as it sends them).
+fn laser_scans(
+    scene: &CompiledScene,
+    mechanics: &ScannerMechanics,
+    nod: Nod,
+    seconds: f64,
+) -> Value {
+    let geometry = UrgGeometry::UBG_04LX_F01;
+    let angles = geometry.angles();
+    let mut laser = Laser::new(LaserConfig::new(geometry, *mechanics), 11);
+    let scans: Vec<Value> = (0..(seconds / PERIOD_S) as usize)
+        .map(|k| {
+            let timing = ScanTiming {
+                step0_time_s: 0.2 + k as f64 * PERIOD_S,
+                period_s: PERIOD_S,
+            };
+            let scan = laser.scan(scene, timing, |t| nod.tilt_rad(t));
+            let intensities: Vec<f32> = scan
+                .steps
+                .iter()
+                .map(|s| s.hit.map_or(0.0, |h| (1000.0 * h.strength) as f32))
+                .collect();
+            json!({
+                "stamp_ns": ns(scan.steps[0].time_s),
+                "ranges": scan.ranges_mm.iter().map(|&mm| mm as f32 / 1000.0).collect::<Vec<_>>(),
+                "intensities": intensities,
+            })
+        })
+        .collect();
+    json!({
+        "topic": "/scan",
+        "frame_id": "laser",
+        "angle_min": angles.angle_rad(geometry.amin),
+        "angle_increment": angles.step_width_rad(),
+        "time_increment": PERIOD_S / f64::from(geometry.ares),
+        "scan_time": PERIOD_S,
+        "range_min": f64::from(geometry.dmin_mm) / 1000.0,
+        "range_max": f64::from(geometry.dmax_mm) / 1000.0,
+        "scans": scans,
+    })
+}
+
+/// A servo driver's `/joint_states` at 100 Hz: joint `tilt` reads the tilt `servo_lag_s`
+/// ahead, less `servo_zero_rad` (what the calibration then puts back).
+fn joint_states(mechanics: &ScannerMechanics, nod: Nod, seconds: f64) -> Value {
+    let samples: Vec<Value> = (0..=(seconds * 100.0) as usize + 40)
+        .map(|k| {
+            let t = k as f64 * 0.01;
+            json!({
+                "stamp_ns": ns(t),
+                "position": nod.tilt_rad(t + mechanics.servo_lag_s) - mechanics.servo_zero_rad,
+            })
+        })
+        .collect();
+    json!({"topic": "/joint_states", "names": ["tilt", "pan"], "samples": samples})
+}
+
+/// `/tf_static` base_link → tilt_mount and `/tf` tilt_mount → laser at 100 Hz, shifted by
+/// `shift_s`.
+fn transforms(mechanics: &ScannerMechanics, nod: Nod, seconds: f64, shift_s: f64) -> Value {
+    let entry = |t_s: f64, parent: &str, child: &str, pose: scanrig_core::rig::RigidTransform| {
+        json!({
+            "stamp_ns": ns(t_s + shift_s), "parent": parent, "child": child,
+            "translation": pose.translation_m, "rotation_xyzw": pose.rotation_xyzw,
+        })
+    };
+    let mount = scanrig_core::rig::RigidTransform {
+        rotation_xyzw: [0.0, 0.0, 0.0, 1.0],
+        translation_m: MOUNT_M,
+    };
+    let moving: Vec<Value> = (0..=(seconds * 100.0) as usize + 40)
+        .map(|k| {
+            let t = k as f64 * 0.01;
+            let pose = LaserPose::new(mechanics, nod.tilt_rad(t)).rig_from_laser();
+            entry(t, "tilt_mount", "laser", pose)
+        })
+        .collect();
+    json!({"static": [entry(0.0, "base_link", "tilt_mount", mount)], "moving": moving})
+}
+
+/// The nominal camera's frame of `scene`, once a second, as `/usb_cam/image_raw` rgb8.
+fn images(dir: &Path, scene: &Scene, seconds: f64) -> Value {
+    let image = render(scene, RigCamera::from_calibration(&Calibration::nominal()));
+    std::fs::write(dir.join("frame.rgb"), image.as_raw()).expect("pixels written");
+    let stamps: Vec<i64> = (0..=seconds as usize).map(|s| ns(s as f64)).collect();
+    json!({
+        "topic": "/usb_cam/image_raw", "frame_id": "usb_cam", "width": image.width(),
+        "height": image.height(), "encoding": "rgb8", "raw": "frame.rgb", "stamps_ns": stamps,
+    })
+}
+
+/// Writes `scene` (the JSON of `tools/write_nodding_ros.py`) as `name`.mcap with Python.
+fn write_mcap(python: &Path, dir: &Path, name: &str, scene: &Value) -> PathBuf {
+    let json_path = dir.join(format!("{name}.json"));
+    std::fs::write(&json_path, scene.to_string()).expect("scene written");
+    let out = dir.join(format!("{name}.mcap"));
+    let schemas = Path::new(env!("CARGO_MANIFEST_DIR")).join("crates/log/schemas");
+    run_python_tool(
+        python,
+        "write_nodding_ros.py",
+        &[&json_path, &out, &schemas],
+    );
+    out
+}
+
+/// A calibration file with the nominal camera and `scanner`.
+fn calibration(dir: &Path, scanner: ScannerMechanics) -> PathBuf {
+    let path = dir.join("calibration.toml");
+    Calibration {
+        scanner,
+        ..Calibration::nominal()
+    }
+    .save(&path)
+    .expect("calibration saved");
+    path
+}
+
+/// `scanrig process` with `flags`, its JSON report and the sweeps it wrote.
+fn process(input: &Path, calib: &Path, out: &Path, flags: &[&str]) -> (Value, Vec<DecodedCloud>) {
+    let (input, calib, out_s) = (
+        input.to_str().unwrap(),
+        calib.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let mut args = vec!["process", input, "-c", calib, "-o", out_s, "--json"];
+    args.extend_from_slice(flags);
+    let report = common::json_of(&scanrig(&args));
+    let clouds = scanrig_log::LogReader::open(&[out.join("processed.mcap")])
+        .expect("readable")
+        .read_topic::<PointCloud2>("/sweep/points")
+        .expect("decodes")
+        .into_iter()
+        .map(|(_, m)| from_point_cloud2(&m).expect("a cloud"))
+        .collect();
+    (report, clouds)
+}
+
+/// One written point: where it is, its colour, when its ray fired (sim seconds).
+struct Point {
+    p_m: [f64; 3],
+    rgb: Option<[u8; 3]>,
+    t_s: f64,
+}
+
+fn points(clouds: &[DecodedCloud], offset_m: [f64; 3]) -> Vec<Point> {
+    let mut out = Vec::new();
+    for c in clouds {
+        let t0_s = (c.header.stamp.as_nanos() - T0_NS) as f64 * 1e-9;
+        let times = c.time_s.as_ref().expect("t field");
+        for (i, p) in c.points_m.iter().enumerate() {
+            if !p[0].is_finite() {
+                continue;
+            }
+            let rgb = c.rgb.as_ref().map(|v| v[i]).filter(|&c| c != [0, 0, 0]);
+            out.push(Point {
+                p_m: [0, 1, 2].map(|k| f64::from(p[k]) - offset_m[k]),
+                rgb,
+                t_s: t0_s + f64::from(times[i]),
+            });
+        }
+    }
+    out
+}
+
+/// RMS over the points of their distance to `scene` in range σ, the range measured from
+/// the mirror's true position when the ray fired.
+fn rms_distance_in_sigma(points: &[Point], scene: &CompiledScene, nod: Nod) -> f64 {
+    let m = truth();
+    let noise = RangeNoise::default();
+    let sum: f64 = points
+        .iter()
+        .map(|pt| {
+            let origin = LaserPose::new(&m, nod.tilt_rad(pt.t_s)).origin_m();
+            let range = scanrig_core::geometry::vec3::norm(scanrig_core::geometry::vec3::sub(
+                pt.p_m, origin,
+            ));
+            let (_, d) = scene.closest_surface(pt.p_m).expect("a scene");
+            (d / noise.sigma_m(range)).powi(2)
+        })
+        .sum();
+    (sum / points.len().max(1) as f64).sqrt()
+}
+
+const NOD: Nod = Nod {
+    amplitude_rad: 0.35,
+    speed_rad_per_s: 0.52,
+};
+const SECONDS: f64 = 6.0;
+
+#[test]
+fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colours() {
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scene = occluder_scene();
+    let compiled = scene.compile_at(0.0).expect("scene");
+    let m = truth();
+    let recording = json!({
+        "scan": laser_scans(&compiled, &m, NOD, SECONDS),
+        "joints": joint_states(&m, NOD, SECONDS),
+        "image": images(dir.path(), &scene, SECONDS),
+    });
+    let input = write_mcap(&python, dir.path(), "joint", &recording);
+    let calib = calibration(dir.path(), m);
+    let out = dir.path().join("out");
+    let (report, clouds) = process(
+        &input,
+        &calib,
+        &out,
+        &[
+            "--laser",
+            "--tilt",
+            "/joint_states:tilt",
+            "--camera",
+            "/usb_cam/image_raw",
+        ],
+    );
+    assert_eq!(report["clock"], "HeaderStamps", "{report}");
+    assert!(report["sweeps"].as_u64().unwrap() >= 2, "{report}");
+    assert!(
+        clouds.iter().all(|c| c.intensity.is_some()),
+        "intensities kept"
+    );
+    let pts = points(&clouds, [0.0; 3]);
+    let rms = rms_distance_in_sigma(&pts, &compiled, NOD);
+    eprintln!(
+        "{} points, RMS distance/σ {rms:.3}; counts {}",
+        pts.len(),
+        report["counts"]
+    );
+    assert!(pts.len() > 20_000, "{}", pts.len());
+    assert!(rms <= 1.2, "RMS distance/σ {rms}");
+
+    // The occlusion-aware colours, judged as the native path's noisy-laser test judges them.
+    let camera = RigCamera::from_calibration(&Calibration::nominal());
+    let centre = camera.centre_in_rig_m();
+    let (mut hidden, mut hidden_coloured, mut visible, mut right) = (0, 0, 0, 0);
+    for pt in &pts {
+        if camera.project_into_image(pt.p_m).is_none() {
+            continue;
+        }
+        let (surface, _) = compiled.closest_surface(pt.p_m).expect("a scene");
+        // Blocked short of the point by more than its noise (3 σ at 4 m): by another surface.
+        if compiled.is_blocked(centre, pt.p_m, 0.15) {
+            hidden += 1;
+            hidden_coloured += usize::from(pt.rgb.is_some());
+        } else {
+            visible += 1;
+            right += usize::from(pt.rgb.is_some_and(|c| hue(c) == paint_hue(surface)));
+        }
+    }
+    eprintln!("hidden {hidden} ({hidden_coloured} coloured), visible {visible} ({right} right)");
+    assert!(hidden > 300, "the panel hides a band of wall: {hidden}");
+    assert!(
+        hidden_coloured as f64 <= 0.01 * hidden as f64,
+        "{hidden_coloured} of {hidden}"
+    );
+    assert!(
+        right as f64 >= 0.97 * visible as f64,
+        "{right} of {visible}"
+    );
+
+    let provenance = provenance(&out);
+    let parameters: Value = serde_json::from_str(&provenance["parameters"]).expect("JSON");
+    assert_eq!(parameters["laser"], "/scan");
+    assert_eq!(parameters["tilt"], "/joint_states:tilt");
+    assert_eq!(parameters["camera"], "/usb_cam/image_raw");
+}
+
+/// The `scanrig.provenance` record of a processed folder.
+fn provenance(out: &Path) -> std::collections::BTreeMap<String, String> {
+    let info = scanrig_log::info(&out.join("processed.mcap")).expect("info");
+    info.metadata
+        .into_iter()
+        .find(|m| m.name == "scanrig.provenance")
+        .expect("provenance")
+        .entries
+}
+
+#[test]
+fn laserscan_and_tf_points_lie_within_1_2_sigma_in_the_fixed_frame() {
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let compiled = occluder_scene().compile_at(0.0).expect("scene");
+    let m = truth();
+    let recording = json!({
+        "scan": laser_scans(&compiled, &m, NOD, SECONDS),
+        "tf": transforms(&m, NOD, SECONDS, 0.0),
+    });
+    let input = write_mcap(&python, dir.path(), "tf", &recording);
+    // The lever arm, zero and lag of the calibration do not apply: the tf tree has the pose.
+    let calib = calibration(dir.path(), ScannerMechanics::nominal());
+    let (report, clouds) = process(
+        &input,
+        &calib,
+        &dir.path().join("out"),
+        &["--laser", "/scan", "--tilt", "tf:base_link:laser"],
+    );
+    assert!(report["sweeps"].as_u64().unwrap() >= 2, "{report}");
+    let pts = points(&clouds, MOUNT_M);
+    let rms = rms_distance_in_sigma(&pts, &compiled, NOD);
+    eprintln!("{} points, RMS distance/σ {rms:.3}", pts.len());
+    assert!(pts.len() > 20_000, "{}", pts.len());
+    assert!(rms <= 1.2, "RMS distance/σ {rms}");
+}
+
+/// Runs `scanrig process` expecting a refusal; its stderr.
+fn refusal(input: &Path, calib: &Path, out: &Path, flags: &[&str]) -> String {
+    let mut args = vec![
+        "process",
+        input.to_str().unwrap(),
+        "-c",
+        calib.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(flags);
+    let run = scanrig(&args);
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(run.status.code(), Some(1), "{flags:?}: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    stderr
+}
+
+#[test]
+fn absent_or_mistyped_topics_missing_joints_and_unlinked_or_stale_tf_are_refused_by_name() {
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let compiled = occluder_scene().compile_at(0.0).expect("scene");
+    let m = truth();
+    let seconds = 2.0;
+    let recording = json!({
+        "scan": laser_scans(&compiled, &m, NOD, seconds),
+        "joints": joint_states(&m, NOD, seconds),
+        // Stamped a minute after the scans: every lookup would extrapolate.
+        "tf": transforms(&m, NOD, seconds, 60.0),
+    });
+    let input = write_mcap(&python, dir.path(), "refusals", &recording);
+    let calib = calibration(dir.path(), m);
+    let out = dir.path().join("out");
+    let file = input.display().to_string();
+    let cases: [(&[&str], &[&str]); 6] = [
+        (
+            &["--laser", "/front/scan", "--tilt", "tilt"],
+            &[
+                "/front/scan",
+                "sensor_msgs/msg/LaserScan",
+                "/scan (sensor_msgs/msg/LaserScan)",
+            ],
+        ),
+        (
+            &["--laser", "/joint_states", "--tilt", "tilt"],
+            &[
+                "/joint_states",
+                "sensor_msgs/msg/LaserScan",
+                "sensor_msgs/msg/JointState",
+            ],
+        ),
+        (
+            &["--laser", "--tilt", "/joint_states:elbow"],
+            &["/joint_states", "\"elbow\"", "pan, tilt"],
+        ),
+        (
+            &["--laser", "--tilt", "tf:map:laser"],
+            &[
+                "no chain of transforms connects map and laser",
+                "tilt_mount",
+            ],
+        ),
+        (
+            &["--laser", "--tilt", "tf:base_link:laser"],
+            &["tilt_mount → laser", "would extrapolate"],
+        ),
+        (&["--laser"], &["/servo/state"]),
+    ];
+    for (flags, expected) in cases {
+        let stderr = refusal(&input, &calib, &out, flags);
+        for part in expected.iter().copied().chain([file.as_str()]) {
+            assert!(stderr.contains(part), "{flags:?}: {part:?} not in {stderr}");
+        }
+    }
+    assert!(!out.exists(), "nothing written on a refusal");
+}
+
+#[test]
+fn calibrate_scanner_on_laserscan_and_jointstate_recovers_the_lever_arm_zero_and_lag() {
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let compiled = Scene::room_corner().compile_at(0.0).expect("scene");
+    let m = truth();
+    // ±40° at 30°/s, as the calibration guide asks of a calibration session.
+    let nod = Nod {
+        amplitude_rad: 40_f64.to_radians(),
+        speed_rad_per_s: 30_f64.to_radians(),
+    };
+    let seconds = 12.0;
+    let recording = json!({
+        "scan": laser_scans(&compiled, &m, nod, seconds),
+        "joints": joint_states(&m, nod, seconds),
+    });
+    let input = write_mcap(&python, dir.path(), "corner", &recording);
+    let output = dir.path().join("calibration.toml");
+    let report = common::json_of(&scanrig(&[
+        "calibrate",
+        "scanner",
+        "--mcap",
+        input.to_str().unwrap(),
+        "--laser",
+        "--tilt",
+        "/joint_states:tilt",
+        "--floor-level",
+        "--walls-plumb",
+        "-o",
+        output.to_str().unwrap(),
+        "--json",
+    ]));
+    let found = |key: &str| report[key].as_f64().unwrap_or(f64::NAN);
+    let errors = [
+        (found("dx_m") - m.dx_m) * 1e3,
+        (found("dz_m") - m.dz_m) * 1e3,
+        (found("servo_zero_rad") - m.servo_zero_rad).to_degrees(),
+        (found("servo_lag_s") - m.servo_lag_s) * 1e3,
+    ];
+    eprintln!("errors dx, dz mm, zero deg, lag ms: {errors:?}; {report}");
+    assert!(errors[0].abs() < 3.0, "dx {} mm", errors[0]);
+    assert!(errors[1].abs() < 3.0, "dz {} mm", errors[1]);
+    assert!(errors[2].abs() < 0.2, "zero {} deg", errors[2]);
+    assert!(errors[3].abs() < 5.0, "lag {} ms", errors[3]);
+    assert_eq!(
+        found("servo_gain_rad_per_us"),
+        ScannerMechanics::nominal().servo_gain_rad_per_us,
+        "a joint's angle has no gain to fit"
+    );
+}
