@@ -270,6 +270,10 @@ fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colo
         "image": images(dir.path(), &scene, SECONDS),
     });
     let input = write_mcap(&python, dir.path(), "joint", &recording);
+    assert_suggests(
+        &input,
+        "--laser --tilt /joint_states:tilt --camera /usb_cam/image_raw",
+    );
     let calib = calibration(dir.path(), m);
     let out = dir.path().join("out");
     let (report, clouds) = process(
@@ -336,6 +340,15 @@ fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colo
     assert_eq!(parameters["camera"], "/usb_cam/image_raw");
 }
 
+/// `scanrig info` on `input` suggests `flags` for `process`.
+fn assert_suggests(input: &Path, flags: &str) {
+    let run = scanrig(&["info", input.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{stdout}");
+    let expected = format!("recorded by ROS drivers: process it with {flags}\n");
+    assert!(stdout.contains(&expected), "{expected:?} not in {stdout}");
+}
+
 /// The `scanrig.provenance` record of a processed folder.
 fn provenance(out: &Path) -> std::collections::BTreeMap<String, String> {
     let info = scanrig_log::info(&out.join("processed.mcap")).expect("info");
@@ -357,6 +370,7 @@ fn laserscan_and_tf_points_lie_within_1_2_sigma_in_the_fixed_frame() {
         "tf": transforms(&m, NOD, SECONDS, 0.0),
     });
     let input = write_mcap(&python, dir.path(), "tf", &recording);
+    assert_suggests(&input, "--laser --tilt tf:base_link:laser");
     // The lever arm, zero and lag of the calibration do not apply: the tf tree has the pose.
     let calib = calibration(dir.path(), ScannerMechanics::nominal());
     let (report, clouds) = process(

@@ -98,6 +98,9 @@ pub fn render(inspection: &Inspection) -> String {
             );
         }
     }
+    if let Some(flags) = scanrig_sweep::suggested_flags(info) {
+        let _ = writeln!(out, "  recorded by ROS drivers: process it with {flags}");
+    }
     for m in &info.metadata {
         let entries: Vec<String> = m
             .entries

@@ -41,6 +41,7 @@ mod ros;
 mod scans;
 pub mod source;
 mod split;
+mod suggest;
 pub mod tf_buffer;
 mod tilt;
 mod timing;
@@ -56,6 +57,7 @@ pub use raw::RawRecording;
 pub use replay::{Reconstruction, Replay, clock_sample, reconstruct};
 pub use source::{LaserSource, TiltSource};
 pub use split::SweepSpan;
+pub use suggest::suggested_flags;
 pub use timing::ClockSource;
 
 /// The topics replay reads.

@@ -144,6 +144,13 @@ impl TransformBuffer {
         Ok([up_source, up_target])
     }
 
+    /// The top of `frame`'s tree: the frame it hangs from through every parent.
+    pub fn root_of(&self, frame: &str) -> String {
+        self.up(frame)
+            .last()
+            .map_or_else(|| frame.to_owned(), |(_, e)| e.parent.clone())
+    }
+
     /// Whether `target` and `source` are linked by some chain (at some time).
     pub fn connects(&self, target: &str, source: &str) -> Result<(), TfError> {
         self.chain(target, source).map(|_| ())
