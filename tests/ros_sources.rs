@@ -515,3 +515,41 @@ fn calibrate_scanner_on_laserscan_and_jointstate_recovers_the_lever_arm_zero_and
         "a joint's angle has no gain to fit"
     );
 }
+
+#[test]
+fn a_laserscan_whose_cdr_does_not_decode_is_refused_with_its_file_and_topic() {
+    use scanrig_log::msg::sensor_msgs::LaserScan;
+    use scanrig_log::{LogWriter, MessageTimes, WriterOptions};
+    let dir = tempfile::tempdir().expect("temp dir");
+    let input = dir.path().join("torn.mcap");
+    let writer = LogWriter::create(&input, WriterOptions::default()).expect("created");
+    let scan = writer.add_channel::<LaserScan>("/scan").expect("channel");
+    let message = LaserScan {
+        ranges: vec![1.0; 100],
+        ..LaserScan::default()
+    };
+    let mut bytes = scanrig_log::msg::encode(&message).expect("encodes");
+    bytes.truncate(bytes.len() / 2);
+    let times = MessageTimes {
+        log_time_ns: T0_NS as u64,
+        publish_time_ns: T0_NS as u64,
+    };
+    writer
+        .write_raw(scan.id(), None, times, &bytes)
+        .expect("written");
+    writer.finish().expect("finished");
+    let calib = calibration(dir.path(), truth());
+    let stderr = refusal(
+        &input,
+        &calib,
+        &dir.path().join("out"),
+        &["--laser", "--tilt", "tilt"],
+    );
+    for part in [
+        input.display().to_string().as_str(),
+        "/scan",
+        "sensor_msgs/msg/LaserScan",
+    ] {
+        assert!(stderr.contains(part), "{part:?} not in {stderr}");
+    }
+}
