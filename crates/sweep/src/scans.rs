@@ -215,3 +215,56 @@ impl RosScans {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::options::SweepOptions;
+    use scanrig_log::msg::std_msgs::Header;
+
+    #[test]
+    fn each_ray_has_its_own_time_and_angle_and_values_outside_the_limits_are_no_return() {
+        let message = LaserScan {
+            header: Header::new(1_000_000_000, "laser"),
+            angle_min: -0.5,
+            angle_increment: 0.25,
+            time_increment: 0.001,
+            range_min: 0.1,
+            range_max: 4.0,
+            ranges: vec![1.0, 0.05, f32::NAN, 4.5, f32::INFINITY, 2.0],
+            intensities: vec![10.0, 20.0],
+            ..LaserScan::default()
+        };
+        let options = SweepOptions {
+            veil: None,
+            ..SweepOptions::default()
+        };
+        let scans = RosScans::new(
+            vec![RosScan {
+                sequence: 3,
+                message,
+            }],
+            RangeFilter::for_laser_scan(&options),
+        );
+        let row = scans.row(0);
+        let beams: Vec<Beam> = row.iter().map(|b| b.beam).collect();
+        assert_eq!(
+            beams,
+            [
+                Beam::Range(1.0),
+                Beam::NoReturn,
+                Beam::NoReturn,
+                Beam::NoReturn,
+                Beam::NoReturn,
+                Beam::Range(2.0)
+            ]
+        );
+        assert_eq!(row[5].time_ns, 1_005_000_000);
+        assert!((row[5].angle_rad - 0.75).abs() < 1e-12);
+        assert_eq!(row[1].intensity, Some(20.0));
+        assert!(
+            row[5].intensity.is_some_and(f32::is_nan),
+            "no intensity sent"
+        );
+    }
+}

@@ -22,6 +22,10 @@
 //!
 //! h = 0 makes the aim the pulse.
 //!
+//! A JointState joint's measured angle goes through the same record
+//! ([`TiltRecord::from_joint`]): each angle as the pulse the calibration's gain turns into it,
+//! without deadband, so φ(t) = angle(t − `servo_lag_s`) + `servo_zero_rad`.
+//!
 //! What the record cannot vouch for is reported rather than guessed:
 //!
 //! * beams outside the record, across a pause in it or while the pulses were off:
@@ -386,6 +390,25 @@ mod tests {
         assert!((tilt.uncertainty_rad - 10.0 * m.servo_gain_rad_per_us).abs() < 1e-12);
         assert_eq!(record.at(4 * MS), Err(NoTilt::OutsideRecord));
         assert_eq!(record.at(25 * MS), Err(NoTilt::OutsideRecord));
+    }
+
+    #[test]
+    fn a_joint_angle_is_the_tilt_before_lag_and_zero_whatever_the_gain() {
+        let m = ScannerMechanics {
+            servo_lag_s: 0.004,
+            servo_zero_rad: 0.01,
+            servo_gain_rad_per_us: 0.0021,
+            servo_deadband_us: 5.0,
+            ..ScannerMechanics::nominal()
+        };
+        // 0.1 rad/s from 0.2 rad, sampled every 10 ms.
+        let samples = (0..20)
+            .map(|k| (k * 10 * MS, 0.2 + 0.001 * k as f64))
+            .collect();
+        let record = TiltRecord::from_joint(samples, m, &SweepOptions::default());
+        // The beam at 54 ms reads the joint at 50 ms (0.205 rad), plus the zero.
+        let tilt = record.at(54 * MS).expect("inside").tilt_rad;
+        assert!((tilt - 0.215).abs() < 1e-12, "{tilt}");
     }
 
     #[test]
