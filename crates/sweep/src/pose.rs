@@ -162,7 +162,7 @@ fn nod_of(poses: &[(i64, RigidTransform)]) -> NodSignal {
     NodSignal {
         stamps_ns: poses.iter().map(|&(t, _)| t).collect(),
         values: rotations.iter().map(|r| r.dot(&axis)).collect(),
-        units_per_rad: 1.0,
+        rad_per_unit: 1.0,
         lag_ns: 0,
     }
 }

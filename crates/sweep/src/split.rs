@@ -22,8 +22,8 @@ pub struct NodSignal {
     /// The command (or the measured angle) at each sample, in its own unit; NaN where the
     /// record has none (the servo's pulses off).
     pub values: Vec<f64>,
-    /// Units of `values` per radian of tilt (magnitude).
-    pub units_per_rad: f64,
+    /// Radians of tilt per unit of `values` (magnitude).
+    pub rad_per_unit: f64,
     /// How long after a command the shaft follows it, ns (0 for a measured angle).
     pub lag_ns: i64,
 }
@@ -99,8 +99,8 @@ pub fn from_events(events: &[SweepEvent], record: &NodSignal) -> Vec<SweepSpan> 
 
 /// Sweeps between the reversals of the commanded position.
 pub fn from_reversals(record: &NodSignal, hysteresis_rad: f64) -> Vec<SweepSpan> {
-    let hysteresis_us = hysteresis_rad * record.units_per_rad;
-    let boundaries: Vec<i64> = reversals(record.samples(), hysteresis_us)
+    let hysteresis = hysteresis_rad / record.rad_per_unit;
+    let boundaries: Vec<i64> = reversals(record.samples(), hysteresis)
         .into_iter()
         .map(|t| beam_time(record, t))
         .collect();

@@ -218,7 +218,7 @@ impl TiltRecord {
         NodSignal {
             stamps_ns: self.stamps_ns.clone(),
             values: self.pulse_us.clone(),
-            units_per_rad: 1.0 / self.mechanics.servo_gain_rad_per_us.abs(),
+            rad_per_unit: self.mechanics.servo_gain_rad_per_us.abs(),
             lag_ns: (self.mechanics.servo_lag_s * 1e9).round() as i64,
         }
     }
