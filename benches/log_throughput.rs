@@ -85,10 +85,16 @@ fn write_scanrig(path: &Path, case: &Case) {
 }
 
 fn write_bare(path: &Path, case: &Case) {
-    write_bare_with(path, case, mcap::Compression::Zstd);
+    write_bare_with(
+        path,
+        case.count,
+        std::slice::from_ref(&case.payload),
+        mcap::Compression::Zstd,
+    );
 }
 
-fn write_bare_with(path: &Path, case: &Case, compression: mcap::Compression) {
+/// `count` messages whose payloads cycle through `payloads`.
+fn write_bare_with(path: &Path, count: u64, payloads: &[Vec<u8>], compression: mcap::Compression) {
     let mut writer = mcap::WriteOptions::new()
         .profile("ros2")
         .compression(Some(compression))
@@ -103,7 +109,7 @@ fn write_bare_with(path: &Path, case: &Case, compression: mcap::Compression) {
     let channel_id = writer
         .add_channel(schema_id, "/urg/scip", "cdr", &BTreeMap::new())
         .unwrap();
-    for i in 0..case.count {
+    for i in 0..count {
         let t = times(i);
         let header = mcap::records::MessageHeader {
             channel_id,
@@ -111,9 +117,8 @@ fn write_bare_with(path: &Path, case: &Case, compression: mcap::Compression) {
             log_time: t.log_time_ns,
             publish_time: t.publish_time_ns,
         };
-        writer
-            .write_to_known_channel(&header, &case.payload)
-            .unwrap();
+        let payload = &payloads[i as usize % payloads.len()];
+        writer.write_to_known_channel(&header, payload).unwrap();
     }
     writer.finish().unwrap();
 }
@@ -196,6 +201,11 @@ fn read_borrowed(path: &Path) -> u64 {
 fn bench_read_compression(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
     let case = cases().into_iter().next().expect("the scan-sized case");
+    // Every scan differs, as recorded ones do: one payload repeated would let zstd's long
+    // matches turn the whole file into copies of one message.
+    let payloads: Vec<Vec<u8>> = (0..case.count)
+        .map(|i| payload(case.payload.len(), 7 + i))
+        .collect();
     let mut group = c.benchmark_group(format!("read_compression/{}", case.name));
     group.sample_size(10);
     group.throughput(Throughput::Bytes(case.payload.len() as u64 * case.count));
@@ -204,7 +214,7 @@ fn bench_read_compression(c: &mut Criterion) {
         ("lz4", mcap::Compression::Lz4),
     ] {
         let path = dir.path().join(format!("{name}.mcap"));
-        write_bare_with(&path, &case, compression);
+        write_bare_with(&path, case.count, &payloads, compression);
         group.bench_function(format!("scanrig_log_cursor_{name}"), |b| {
             b.iter(|| assert_eq!(read_borrowed(&path), case.count * case.payload.len() as u64))
         });

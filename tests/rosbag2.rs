@@ -139,10 +139,15 @@ fn bags_of_both_storages_read_and_process_like_the_mcap_they_came_from() {
 }
 
 #[test]
-fn a_bag_whose_storage_file_is_missing_or_not_sqlite_is_refused_by_name() {
+fn a_folder_without_metadata_or_a_bag_missing_or_not_sqlite_storage_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("bag");
     std::fs::create_dir(&bag).unwrap();
+    let out = scanrig(&["info", bag.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no metadata.yaml"), "{stderr}");
+
     std::fs::write(
         bag.join("metadata.yaml"),
         "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: sqlite3\n  \

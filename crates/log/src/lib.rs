@@ -110,6 +110,12 @@ pub(crate) fn map_file(path: &std::path::Path) -> Result<memmap2::Mmap, LogError
         path: path.to_path_buf(),
         source,
     };
+    if path.is_dir() {
+        return Err(LogError::NotMcap {
+            path: path.to_path_buf(),
+            reason: walk::NotMcap::Directory,
+        });
+    }
     let file = std::fs::File::open(path).map_err(io_error)?;
     // SAFETY: the map is only read. A file changed underneath (a recording still being
     // written) changes bytes we read, never memory safety: nothing holds references into it

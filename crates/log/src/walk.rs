@@ -110,6 +110,8 @@ pub enum NotMcap {
     Empty,
     #[error("not an MCAP file: it does not start with the MCAP magic bytes")]
     BadMagic,
+    #[error("a directory, and not a rosbag2 folder (it holds no metadata.yaml)")]
+    Directory,
 }
 
 /// Walks the records of a whole file held in memory (usually a memory map).

@@ -116,18 +116,6 @@ impl LogReader {
         self.inputs.clone()
     }
 
-    /// The path of every storage file, in the order read: a rosbag2 folder's files in the
-    /// order its `metadata.yaml` lists them.
-    pub fn storage_paths(&self) -> Vec<PathBuf> {
-        self.parts
-            .iter()
-            .map(|p| match p {
-                Part::Mcap(m) => m.path.to_path_buf(),
-                Part::Sqlite(db) => db.path().to_path_buf(),
-            })
-            .collect()
-    }
-
     /// Whether every part is indexed (an MCAP summary with chunk indexes, or SQLite);
     /// otherwise some are walked linearly.
     pub fn all_indexed(&self) -> bool {

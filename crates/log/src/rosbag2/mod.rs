@@ -38,7 +38,6 @@ impl Storage {
 /// A rosbag2 folder: its storage plugin and files, from `metadata.yaml`.
 #[derive(Debug, Clone)]
 pub struct Bag {
-    dir: PathBuf,
     storage: Storage,
     files: Vec<PathBuf>,
     custom_data: BTreeMap<String, String>,
@@ -123,16 +122,10 @@ impl Bag {
             )));
         }
         Ok(Self {
-            dir: dir.to_path_buf(),
             storage,
             files,
             custom_data: info.custom_data.unwrap_or_default(),
         })
-    }
-
-    /// The folder.
-    pub fn dir(&self) -> &Path {
-        &self.dir
     }
 
     pub fn storage(&self) -> Storage {
