@@ -8,8 +8,9 @@
 //! offers: owned messages (`messages`, a copy each) and borrowed ones (`cursor`, no copy or
 //! allocation per message).
 //!
-//! `read_compression` reads the same messages from files bare `mcap` wrote with lz4 and with
-//! zstd chunks: lz4 is chosen for read speed, so it must read at least as fast as zstd.
+//! `read_compression` reads 2000 scans of the URG emulator (SCIP MD replies of about 2 KB)
+//! from files bare `mcap` wrote with lz4 and with zstd chunks: lz4 is chosen for read speed,
+//! so it must read at least as fast as zstd.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -19,6 +20,7 @@ use std::path::Path;
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use enumset::enum_set;
 use scanrig_log::{Filter, LogReader, LogWriter, MessageTimes, WriterOptions};
+use scanrig_sim::urg::{EmulatorConfig, UrgEmulator};
 
 struct Case {
     name: &'static str,
@@ -198,25 +200,52 @@ fn read_borrowed(path: &Path) -> u64 {
     bytes
 }
 
+/// The URG emulator's MD replies for `count` scans of its room: noisy ranges in SCIP's
+/// 3-character encoding, as the recorder stores them on `/urg/scip`.
+fn scip_scans(count: usize) -> Vec<Vec<u8>> {
+    let mut emulator = UrgEmulator::in_room(EmulatorConfig::default(), 0).unwrap();
+    let mut bytes = emulator.feed(b"MD0044072501000\n", 1_000_000);
+    let mut now = 1_000_000;
+    while emulator.counters().scans <= count as u64 {
+        now += 1_000_000;
+        bytes.extend(emulator.poll(now));
+    }
+    bytes
+        .split_inclusive(|&b| b == b'\n')
+        .fold(vec![Vec::new()], |mut replies, line| {
+            replies
+                .last_mut()
+                .expect("one reply open")
+                .extend_from_slice(line);
+            if line == b"\n" {
+                replies.push(Vec::new());
+            }
+            replies
+        })
+        .into_iter()
+        // The command's acknowledgement is a few bytes; each scan about 2 KB.
+        .filter(|reply| reply.len() > 1000)
+        .take(count)
+        .collect()
+}
+
 fn bench_read_compression(c: &mut Criterion) {
     let dir = tempfile::tempdir().unwrap();
-    let case = cases().into_iter().next().expect("the scan-sized case");
-    // Every scan differs, as recorded ones do: one payload repeated would let zstd's long
-    // matches turn the whole file into copies of one message.
-    let payloads: Vec<Vec<u8>> = (0..case.count)
-        .map(|i| payload(case.payload.len(), 7 + i))
-        .collect();
-    let mut group = c.benchmark_group(format!("read_compression/{}", case.name));
+    // Scans as recorded, each different: one payload repeated would let zstd's long matches
+    // turn the whole file into copies of one message.
+    let scans = scip_scans(2000);
+    let bytes: u64 = scans.iter().map(|s| s.len() as u64).sum();
+    let mut group = c.benchmark_group("read_compression/scip_scans");
     group.sample_size(10);
-    group.throughput(Throughput::Bytes(case.payload.len() as u64 * case.count));
+    group.throughput(Throughput::Bytes(bytes));
     for (name, compression) in [
         ("zstd", mcap::Compression::Zstd),
         ("lz4", mcap::Compression::Lz4),
     ] {
         let path = dir.path().join(format!("{name}.mcap"));
-        write_bare_with(&path, case.count, &payloads, compression);
+        write_bare_with(&path, scans.len() as u64, &scans, compression);
         group.bench_function(format!("scanrig_log_cursor_{name}"), |b| {
-            b.iter(|| assert_eq!(read_borrowed(&path), case.count * case.payload.len() as u64))
+            b.iter(|| assert_eq!(read_borrowed(&path), bytes))
         });
     }
     group.finish();
