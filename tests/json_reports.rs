@@ -274,11 +274,13 @@ fn calibrate_intrinsics_from_images() {
             "views_used",
             "views_rejected",
             "images_without_board",
+            "images",
             "zhang",
             "output",
         ],
     );
     assert_keys(&json["views"][0], &["name", "used", "rms_px", "max_px"]);
+    assert_keys(&json["images"][0], &["name", "found"]);
 }
 
 #[test]

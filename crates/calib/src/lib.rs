@@ -8,7 +8,8 @@
 //!   robust losses, a jackknife over clusters of shared error) that becomes the standard
 //!   deviations in the file.
 //! * [`target`]: T_cam←rig from checkerboard poses seen by both sensors (point-to-plane).
-//! * [`detect_board`] ([`chessboard`]): the inner-corner grid of a checkerboard, sub-pixel.
+//! * [`detect_board`] ([`chessboard`]): the inner-corner grid of a checkerboard, sub-pixel;
+//!   [`detect`] says why an image has none ([`Rejection`]).
 //! * [`calibrate_intrinsics`] ([`intrinsics`], with [`zhang`]'s closed form): camera
 //!   intrinsics and their standard deviations from checkerboard [`View`]s.
 //! * [`select_views`] ([`views`]): which frames of a recording to calibrate from.
@@ -48,7 +49,7 @@ pub mod time_offset;
 pub mod views;
 pub mod zhang;
 
-pub use chessboard::{BoardSize, detect_board};
+pub use chessboard::{BoardSize, Detection, Rejection, detect, detect_board};
 pub use intrinsics::{
     Board, CalibError, IntrinsicsOptions, IntrinsicsResult, IntrinsicsStdDev, View, ViewResult,
     calibrate_intrinsics,

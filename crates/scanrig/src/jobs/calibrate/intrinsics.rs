@@ -16,7 +16,7 @@ use crate::jobs::board_frames::{self, BoardFrames};
 use crate::jobs::progress::Progress;
 use scanrig_calib::{
     self as calib, Board, BoardSize, CalibError, FrameDetection, IntrinsicsOptions,
-    IntrinsicsResult, SelectOptions, View,
+    IntrinsicsResult, Rejection, SelectOptions, View,
 };
 use scanrig_core::rig::{CameraModel, InputFile, Section};
 use scanrig_log::LogReader;
@@ -67,6 +67,8 @@ pub struct IntrinsicsReport {
     pub views_used: usize,
     pub views_rejected: Vec<String>,
     pub images_without_board: Vec<String>,
+    /// Every image looked at, in order: whether the board was found, and why not.
+    pub images: Vec<ImageReport>,
     /// The closed-form start (Zhang, no distortion).
     pub zhang: ZhangStart,
     /// The calibration file written.
@@ -81,6 +83,27 @@ pub struct ViewReport {
     pub used: bool,
     pub rms_px: f64,
     pub max_px: f64,
+}
+
+/// Whether the board was found in one image, and why not.
+#[derive(Debug, Clone, Serialize)]
+pub struct ImageReport {
+    pub name: String,
+    pub found: bool,
+    /// Why no board was taken (`reason`: `no_corners`, `no_grid`, `wrong_size`,
+    /// `incomplete`, `cut_by_border`, `ambiguous`, `too_blurred`, with its figures), and
+    /// the sentence the text summary prints (`message`); absent when found or unknown (a
+    /// recording's frames not chosen).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rejection: Option<RejectionReport>,
+}
+
+/// A [`Rejection`] with its sentence.
+#[derive(Debug, Clone, Serialize)]
+pub struct RejectionReport {
+    #[serde(flatten)]
+    pub rejection: Rejection,
+    pub message: String,
 }
 
 /// The closed-form start of the intrinsics.
@@ -98,6 +121,23 @@ struct Looked {
     image_size: [u32; 2],
     gray: Option<GrayImage>,
     corners: Option<Vec<[f64; 2]>>,
+    /// Why there are no corners, where known.
+    rejection: Option<Rejection>,
+    /// The grids of corners seen, for the overlay of a rejected image.
+    grids: Vec<Vec<[f64; 2]>>,
+}
+
+impl Looked {
+    fn report(&self) -> ImageReport {
+        ImageReport {
+            name: self.name.clone(),
+            found: self.corners.is_some(),
+            rejection: self.rejection.map(|rejection| RejectionReport {
+                rejection,
+                message: rejection.to_string(),
+            }),
+        }
+    }
 }
 
 /// Calibrates the camera from `job`'s images into `file`'s `[camera]` (its time offset
@@ -176,10 +216,17 @@ fn calibrate_looked(
         })
         .collect();
     if views.is_empty() {
+        if let Some(dir) = overlay {
+            write_rejected_overlays(dir, looked)?;
+        }
         return Err(CalibrateError::NoBoardFound {
             board: board.size,
             images: looked.len(),
             source_name: source_name.to_string(),
+            reasons: looked
+                .iter()
+                .filter_map(|l| l.rejection.map(|r| format!("\n  {}: {r}", l.name)))
+                .collect(),
         });
     }
     let result = calib::calibrate_intrinsics(&views, board, &IntrinsicsOptions::default())
@@ -205,16 +252,23 @@ fn calibrate_looked(
         .insert(Section::Camera, result.estimation(inputs, notes));
     if let Some(dir) = overlay {
         write_overlays(dir, looked, &result)?;
+        write_rejected_overlays(dir, looked)?;
     }
     let without = looked
         .iter()
         .filter(|l| l.corners.is_none())
         .map(|l| l.name.clone())
         .collect();
-    Ok(report(&result, without, &file.path))
+    let images = looked.iter().map(Looked::report).collect();
+    Ok(report(&result, without, images, &file.path))
 }
 
-fn report(result: &IntrinsicsResult, without: Vec<String>, output: &Path) -> IntrinsicsReport {
+fn report(
+    result: &IntrinsicsResult,
+    without: Vec<String>,
+    images: Vec<ImageReport>,
+    output: &Path,
+) -> IntrinsicsReport {
     let c = &result.camera;
     IntrinsicsReport {
         fx: c.fx,
@@ -247,6 +301,7 @@ fn report(result: &IntrinsicsResult, without: Vec<String>, output: &Path) -> Int
             .map(|v| v.name.clone())
             .collect(),
         images_without_board: without,
+        images,
         zhang: ZhangStart {
             fx: result.zhang.fx,
             fy: result.zhang.fy,
@@ -312,11 +367,16 @@ fn detect_all(grays: Vec<(String, GrayImage)>, board: BoardSize) -> Vec<Looked> 
     use rayon::prelude::*;
     grays
         .into_par_iter()
-        .map(|(name, gray)| Looked {
-            corners: calib::detect_board(&gray, board),
-            image_size: [gray.width(), gray.height()],
-            name,
-            gray: Some(gray),
+        .map(|(name, gray)| {
+            let detection = calib::detect(&gray, board);
+            Looked {
+                corners: detection.corners.as_ref().ok().cloned(),
+                rejection: detection.corners.err(),
+                grids: detection.grids,
+                image_size: [gray.width(), gray.height()],
+                name,
+                gray: Some(gray),
+            }
         })
         .collect()
 }
@@ -349,6 +409,8 @@ fn from_recording(
                 image_size: seen.image_size,
                 gray: None,
                 corners: None,
+                rejection: None,
+                grids: Vec::new(),
             })
             .collect());
     }
@@ -367,6 +429,8 @@ fn from_recording(
                 image_size: seen.image_size,
                 gray: grays.remove(&frame.log_time_ns),
                 corners: frame.detection.corners_px.clone(),
+                rejection: None,
+                grids: Vec::new(),
             }
         })
         .collect())
@@ -397,12 +461,44 @@ fn write_overlays(
         for p in &view.reprojected_px {
             draw_circle(&mut rgb, *p, 3.0, Rgb([255, 40, 40]));
         }
-        let stem = Path::new(&view.name)
-            .file_stem()
-            .map_or_else(|| view.name.clone(), |s| s.to_string_lossy().into_owned());
-        let path = dir.join(format!("{stem}_overlay.png"));
+        let path = dir.join(format!("{}_overlay.png", stem(&view.name)));
         rgb.save(&path)
             .map_err(|source| CalibrateError::Image { path, source })?;
     }
     Ok(())
+}
+
+/// `DIR/<image>_rejected.png` for each image whose board was rejected: every grid of
+/// corners seen in it, the largest in orange and the rest in blue, so the reason the report
+/// gives can be checked on the image.
+fn write_rejected_overlays(dir: &Path, looked: &[Looked]) -> Result<(), CalibrateError> {
+    std::fs::create_dir_all(dir).map_err(|source| CalibrateError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    for l in looked.iter().filter(|l| l.rejection.is_some()) {
+        let Some(gray) = &l.gray else { continue };
+        let mut rgb: RgbImage = image::DynamicImage::ImageLuma8(gray.clone()).to_rgb8();
+        for (k, grid) in l.grids.iter().enumerate() {
+            let colour = if k == 0 {
+                Rgb([255, 140, 0])
+            } else {
+                Rgb([60, 120, 255])
+            };
+            for p in grid {
+                draw_cross(&mut rgb, *p, 4, colour);
+            }
+        }
+        let path = dir.join(format!("{}_rejected.png", stem(&l.name)));
+        rgb.save(&path)
+            .map_err(|source| CalibrateError::Image { path, source })?;
+    }
+    Ok(())
+}
+
+/// A view's file name without its extension, for overlay names.
+fn stem(name: &str) -> String {
+    Path::new(name)
+        .file_stem()
+        .map_or_else(|| name.to_string(), |s| s.to_string_lossy().into_owned())
 }

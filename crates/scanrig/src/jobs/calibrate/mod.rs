@@ -46,12 +46,14 @@ pub enum CalibrateError {
     #[error("{} holds no PNG or JPEG images", dir.display())]
     NoImages { dir: PathBuf },
     #[error(
-        "no {board} checkerboard (inner corners) found in any of the {images} images of {source_name}"
+        "no {board} checkerboard (inner corners) found in any of the {images} images of {source_name}{reasons}"
     )]
     NoBoardFound {
         board: BoardSize,
         images: usize,
         source_name: String,
+        /// Each image's reason, one `\n  NAME: REASON` line per image (empty when unknown).
+        reasons: String,
     },
     #[error("calibrating from {views} views of {source_name}: {source}")]
     Intrinsics {

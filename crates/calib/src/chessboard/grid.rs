@@ -1,0 +1,363 @@
+//! Growing grids of checkerboard corners from the candidates: from a seed, each cell's
+//! position is predicted from its known neighbours and the nearest candidate there is
+//! taken only when it is a corner of the same board — its lines run along the grid, and
+//! the four squares around it are two dark and two light in the colour pattern the seed
+//! sets. Junctions just outside a board (its frame, a hand, the background) fail that test,
+//! so a grid stops at the board's edge.
+
+use std::collections::BTreeMap;
+
+use super::BoardSize;
+use super::candidates::{Candidate, has_line_along, square_parity};
+use super::float_image::FloatImage;
+
+/// A grid cell accepts the nearest candidate within this fraction of the local spacing.
+const GROW_TOLERANCE: f64 = 0.3;
+/// Seeds tried at most on one image (each grid grown takes its corners out of the pool).
+const MAX_SEEDS: usize = 300;
+/// Nearest distance between two corners of one grid, px: smaller squares are not fully
+/// inside the checker test's circle (a checkerboard shown small on a monitor in view).
+const MIN_SPACING_PX: f64 = 7.0;
+/// The next corner outwards must lie this far inside the image for a grid to be a whole
+/// board, px.
+const CUT_MARGIN_PX: f64 = 2.0;
+/// An edge has ended where the contrast across it is below this fraction of its own...
+const ENDED_CONTRAST: f32 = 0.3;
+/// ...over this length, px (longer than the gap an X-junction leaves in a going-on edge).
+const ENDED_RUN_PX: f64 = 3.0;
+/// Grids with more cells are not checkerboards worth calibrating on.
+const MAX_CELLS: usize = 4096;
+
+/// A cell of a grid: its candidate and the grid's steps there (to the next column, row).
+#[derive(Debug, Clone, Copy)]
+struct Cell {
+    k: usize,
+    du: [f64; 2],
+    dv: [f64; 2],
+}
+
+/// A grid of corners found in one image.
+#[derive(Debug, Clone)]
+pub(super) struct Grid {
+    /// Cells (column, row) from (0, 0), and the corner at each.
+    pub cells: BTreeMap<(i32, i32), [f64; 2]>,
+    /// Columns × rows of its bounding box.
+    pub size: BoardSize,
+}
+
+impl Grid {
+    /// Whether every cell of the bounding box holds a corner.
+    pub fn is_complete(&self) -> bool {
+        self.cells.len() == self.size.corner_count()
+    }
+
+    /// The corners row by row (`rows[j][i]`), for a complete grid.
+    pub fn rows(&self) -> Option<Vec<Vec<[f64; 2]>>> {
+        let (c, r) = (self.size.cols as i32, self.size.rows as i32);
+        (0..r)
+            .map(|j| (0..c).map(|i| self.cells.get(&(i, j)).copied()).collect())
+            .collect()
+    }
+
+    /// Whether the board could go on beyond the image: the next corner outwards from a
+    /// corner on the grid's edge (one grid step on) lies outside the image, and the grid line
+    /// out to it does not visibly end (in the board's frame) before the image does. Where
+    /// that corner lies inside, growing stopped because the squares' pattern ends there: the
+    /// grid is the whole board.
+    pub fn is_cut(&self, smooth: &FloatImage) -> bool {
+        let (width, height) = (smooth.width, smooth.height);
+        let margin = CUT_MARGIN_PX;
+        let inside = |p: [f64; 2]| {
+            p[0] >= margin
+                && p[1] >= margin
+                && p[0] <= width as f64 - 1.0 - margin
+                && p[1] <= height as f64 - 1.0 - margin
+        };
+        let at = |i: i32, j: i32| self.cells.get(&(i, j)).copied();
+        let (c, r) = (self.size.cols as i32, self.size.rows as i32);
+        let next = |edge: [f64; 2], di: i32, dj: i32, (i, j): (i32, i32)| {
+            let inner = at(i + di, j + dj)?;
+            Some(next_on_line(edge, inner, at(i + 2 * di, j + 2 * dj)))
+        };
+        self.cells.iter().any(|(&(i, j), &p)| {
+            let beyond = [
+                (i == 0).then(|| next(p, 1, 0, (i, j))),
+                (i == c - 1).then(|| next(p, -1, 0, (i, j))),
+                (j == 0).then(|| next(p, 0, 1, (i, j))),
+                (j == r - 1).then(|| next(p, 0, -1, (i, j))),
+            ];
+            beyond
+                .into_iter()
+                .flatten()
+                .flatten()
+                .any(|q| !inside(q) && !edge_ends(smooth, p, q))
+        })
+    }
+}
+
+/// Whether the grid line from edge corner `p` towards `q` (the next corner's place) stops
+/// being an edge between two squares before the image ends: the outer squares' sides end
+/// where the board's frame begins, and a board going on beyond the image would keep an
+/// edge there (every side of a square continues as another's). The edge counts as ended
+/// when the contrast across it falls below [`ENDED_CONTRAST`] of its contrast half a step
+/// out and stays there for [`ENDED_RUN_PX`] before the image's border.
+fn edge_ends(smooth: &FloatImage, p: [f64; 2], q: [f64; 2]) -> bool {
+    let step = [q[0] - p[0], q[1] - p[1]];
+    let length = step[0].hypot(step[1]);
+    if length < MIN_SPACING_PX {
+        return false;
+    }
+    let dir = [step[0] / length, step[1] / length];
+    let across = [-dir[1] * 0.25 * length, dir[0] * 0.25 * length];
+    let contrast = |s: f64| {
+        let c = [p[0] + s * dir[0], p[1] + s * dir[1]];
+        let a = smooth.sample_at([c[0] + across[0], c[1] + across[1]])?;
+        let b = smooth.sample_at([c[0] - across[0], c[1] - across[1]])?;
+        Some((a - b).abs())
+    };
+    let Some(reference) = contrast(0.5 * length) else {
+        return false;
+    };
+    let mut low_run = 0.0;
+    let mut s = 0.5 * length;
+    while let Some(c) = contrast(s) {
+        if c < ENDED_CONTRAST * reference {
+            low_run += 0.5;
+            if low_run >= ENDED_RUN_PX {
+                return true;
+            }
+        } else {
+            low_run = 0.0;
+        }
+        s += 0.5;
+    }
+    false
+}
+
+/// The next corner on the grid line through `edge`, `inner` and `second` (the corners one
+/// and two steps inwards), beyond `edge`: where the perspective that shrinks or grows the
+/// squares along the line puts it (the cross-ratio of four equally spaced board points is
+/// 4/3), or one step on when only `inner` is known.
+fn next_on_line(edge: [f64; 2], inner: [f64; 2], second: Option<[f64; 2]>) -> [f64; 2] {
+    let step = [edge[0] - inner[0], edge[1] - inner[1]];
+    let linear = [edge[0] + step[0], edge[1] + step[1]];
+    let Some(second) = second else {
+        return linear;
+    };
+    // Positions along the line from `edge`, inwards positive: 0, t1, t2; the next one
+    // outwards t solves (t − t1)(0 − t2) / ((t − t2)(0 − t1)) = 4/3.
+    let length = step[0].hypot(step[1]);
+    if length == 0.0 {
+        return linear;
+    }
+    let dir = [-step[0] / length, -step[1] / length];
+    let t1 = length;
+    let t2 = (second[0] - edge[0]) * dir[0] + (second[1] - edge[1]) * dir[1];
+    let (a, b) = (-t2, -t1);
+    let denominator = 3.0 * a - 4.0 * b;
+    let t = (3.0 * a * t1 - 4.0 * b * t2) / denominator;
+    if !t.is_finite() || t >= 0.0 {
+        return linear;
+    }
+    [edge[0] + t * dir[0], edge[1] + t * dir[1]]
+}
+
+/// Every grid of at least 2 × 2 corners grown from the candidates, largest first.
+pub(super) fn grids(candidates: &[Candidate], smooth: &FloatImage) -> Vec<Grid> {
+    let mut taken = vec![false; candidates.len()];
+    let mut found = Vec::new();
+    let mut tried = 0;
+    for seed in 0..candidates.len() {
+        if taken[seed] {
+            continue;
+        }
+        if tried == MAX_SEEDS {
+            break;
+        }
+        tried += 1;
+        let grower = Grower {
+            candidates,
+            smooth,
+            taken: &taken,
+        };
+        let Some(cells) = grower.grow(seed) else {
+            continue;
+        };
+        for cell in cells.values() {
+            taken[cell.k] = true;
+        }
+        if let Some(grid) = normalise(&cells, candidates) {
+            found.push(grid);
+        }
+    }
+    found.sort_by_key(|g| std::cmp::Reverse(g.cells.len()));
+    found
+}
+
+/// The grid moved to start at (0, 0); `None` below 2 × 2.
+fn normalise(cells: &BTreeMap<(i32, i32), Cell>, candidates: &[Candidate]) -> Option<Grid> {
+    let (i0, i1, j0, j1) = cells.keys().fold(
+        (i32::MAX, i32::MIN, i32::MAX, i32::MIN),
+        |(a, b, c, d), &(i, j)| (a.min(i), b.max(i), c.min(j), d.max(j)),
+    );
+    let size = BoardSize {
+        cols: (i1 - i0 + 1) as u32,
+        rows: (j1 - j0 + 1) as u32,
+    };
+    (size.cols >= 2 && size.rows >= 2).then(|| Grid {
+        cells: cells
+            .iter()
+            .map(|(&(i, j), c)| ((i - i0, j - j0), candidates[c.k].p))
+            .collect(),
+        size,
+    })
+}
+
+/// One grid's growth: the candidates, the smoothed image, and which candidates other grids
+/// took.
+struct Grower<'a> {
+    candidates: &'a [Candidate],
+    smooth: &'a FloatImage,
+    taken: &'a [bool],
+}
+
+impl Grower<'_> {
+    /// The grid grown from candidate `seed`; `None` if the seed is no checkerboard corner
+    /// with neighbours along both of its lines.
+    fn grow(&self, seed: usize) -> Option<BTreeMap<(i32, i32), Cell>> {
+        let s = self.candidates[seed];
+        let mut used = self.taken.to_vec();
+        used[seed] = true;
+        let step = |dir: [f64; 2]| {
+            let back = [-dir[0], -dir[1]];
+            self.nearest_along(s.p, dir, &used)
+                .map(|q| [q[0] - s.p[0], q[1] - s.p[1]])
+                .or_else(|| {
+                    self.nearest_along(s.p, back, &used)
+                        .map(|q| [s.p[0] - q[0], s.p[1] - q[1]])
+                })
+        };
+        let (du, dv) = (step(s.lines[0])?, step(s.lines[1])?);
+        let parity = square_parity(self.smooth, s.p, du, dv)?;
+        let mut cells = BTreeMap::new();
+        cells.insert((0, 0), Cell { k: seed, du, dv });
+        loop {
+            let frontier: std::collections::BTreeSet<(i32, i32)> = cells
+                .keys()
+                .flat_map(|&(i, j)| [(i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)])
+                .filter(|c| !cells.contains_key(c))
+                .collect();
+            let mut added = false;
+            for cell in frontier {
+                let Some((pred, du, dv)) = predict(self.candidates, &cells, cell) else {
+                    continue;
+                };
+                let expected = parity ^ ((cell.0 + cell.1).rem_euclid(2) == 1);
+                if let Some(k) = self.corner_near(pred, du, dv, expected, &used) {
+                    used[k] = true;
+                    cells.insert(cell, Cell { k, du, dv });
+                    added = true;
+                }
+            }
+            if !added {
+                break;
+            }
+            if cells.len() > MAX_CELLS {
+                return None;
+            }
+        }
+        (cells.len() > 1).then_some(cells)
+    }
+
+    /// The nearest unused candidate from `from` within about 25° of `dir`.
+    fn nearest_along(&self, from: [f64; 2], dir: [f64; 2], used: &[bool]) -> Option<[f64; 2]> {
+        self.candidates
+            .iter()
+            .zip(used)
+            .filter(|(_, u)| !**u)
+            .filter_map(|(c, _)| {
+                let d = [c.p[0] - from[0], c.p[1] - from[1]];
+                let dist = d[0].hypot(d[1]);
+                let cos = (d[0] * dir[0] + d[1] * dir[1]) / dist;
+                (dist >= MIN_SPACING_PX && cos >= 0.9).then_some((c.p, dist))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(p, _)| p)
+    }
+
+    /// The nearest unused candidate to `pred` that is a corner of this grid there: within
+    /// the growth tolerance, lines along `du` and `dv`, squares of parity `expected`.
+    fn corner_near(
+        &self,
+        pred: [f64; 2],
+        du: [f64; 2],
+        dv: [f64; 2],
+        expected: bool,
+        used: &[bool],
+    ) -> Option<usize> {
+        let spacing = du[0].hypot(du[1]).min(dv[0].hypot(dv[1]));
+        if spacing < MIN_SPACING_PX {
+            return None;
+        }
+        let tolerance = GROW_TOLERANCE * spacing;
+        let mut near: Vec<(usize, f64)> = self
+            .candidates
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| !used[*k])
+            .map(|(k, c)| (k, (c.p[0] - pred[0]).hypot(c.p[1] - pred[1])))
+            .filter(|(_, d)| *d < tolerance)
+            .collect();
+        near.sort_by(|a, b| a.1.total_cmp(&b.1));
+        near.into_iter().map(|(k, _)| k).find(|&k| {
+            let c = &self.candidates[k];
+            has_line_along(c, du)
+                && has_line_along(c, dv)
+                && square_parity(self.smooth, c.p, du, dv) == Some(expected)
+        })
+    }
+}
+
+/// Where the grid puts `cell`, with the grid's steps there (to the next column, row).
+fn predict(
+    candidates: &[Candidate],
+    cells: &BTreeMap<(i32, i32), Cell>,
+    (i, j): (i32, i32),
+) -> Option<([f64; 2], [f64; 2], [f64; 2])> {
+    let p = |c: (i32, i32)| cells.get(&c).map(|cell| candidates[cell.k].p);
+    let sub = |a: [f64; 2], b: [f64; 2]| [a[0] - b[0], a[1] - b[1]];
+    let scale = |a: [f64; 2], s: i32| [a[0] * f64::from(s), a[1] * f64::from(s)];
+    // Parallelogram: two known neighbours of the cell and their common neighbour.
+    for (di, dj) in [(1, 1), (1, -1), (-1, 1), (-1, -1)] {
+        if let (Some(a), Some(b), Some(c)) = (p((i + di, j)), p((i, j + dj)), p((i + di, j + dj))) {
+            let pred = [a[0] + b[0] - c[0], a[1] + b[1] - c[1]];
+            return Some((pred, scale(sub(a, pred), di), scale(sub(b, pred), dj)));
+        }
+    }
+    // Linear extrapolation along a row or column.
+    for (di, dj) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+        if let (Some(known), Some(b)) = (cells.get(&(i + di, j + dj)), p((i + 2 * di, j + 2 * dj)))
+        {
+            let a = candidates[known.k].p;
+            let pred = [2.0 * a[0] - b[0], 2.0 * a[1] - b[1]];
+            let step = sub(a, pred);
+            return Some(if di != 0 {
+                (pred, scale(step, di), known.dv)
+            } else {
+                (pred, known.du, scale(step, dj))
+            });
+        }
+    }
+    // One step from a single known neighbour with its steps (the seed's first neighbours).
+    for (di, dj) in [(1, 0), (-1, 0), (0, 1), (0, -1)] {
+        if let Some(n) = cells.get(&(i + di, j + dj)) {
+            let a = candidates[n.k].p;
+            let pred = [
+                a[0] - f64::from(di) * n.du[0] - f64::from(dj) * n.dv[0],
+                a[1] - f64::from(di) * n.du[1] - f64::from(dj) * n.dv[1],
+            ];
+            return Some((pred, n.du, n.dv));
+        }
+    }
+    None
+}

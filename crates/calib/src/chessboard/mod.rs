@@ -1,0 +1,237 @@
+//! Checkerboard detection with sub-pixel corners: the whole grid of inner corners, ordered
+//! the same way in every view, or nothing.
+//!
+//! # Why our own detector
+//!
+//! Measured on 20 rendered 752×480 views of the virtual rig's 8×6 board (realistic sensor
+//! noise, poses 0.9–2.4 m, leaning and turned up to 45°), against the true projections of
+//! the board's corners (tests/calib_intrinsics.rs renders them):
+//!
+//! | detector | full grids | RMS vs truth |
+//! |---|---|---|
+//! | calib-targets 0.15.5 (`detect_chessboard`, defaults; the crate's code through its Python wheel) | 19 / 20 | 0.184 px |
+//! | OpenCV 5.1 `findChessboardCorners` + `cornerSubPix` (5×5 half-window) | 20 / 20 | 0.087 px |
+//! | OpenCV 5.1 `findChessboardCornersSB` (`CALIB_CB_ACCURACY`) | 20 / 20 | 0.080 px |
+//! | this module | 20 / 20 | 0.046 px (max 0.17 px) |
+//!
+//! calib-targets (ChESS corners from chess-corners under it) missed a grid and is 4× less
+//! accurate than this module and above the 0.1 px the calibration needs, so the grid is
+//! found here. (With a box hiding one board corner, OpenCV's classic detector still "finds"
+//! the grid; this one rightly does not.)
+//!
+//! 1. **Saddle response**: the image smoothed (σ = 1.5 px); an X-junction is where the
+//!    Hessian's determinant is most negative, so candidates are local maxima of
+//!    `Ixy² − Ixx·Iyy`.
+//! 2. **Checker test**: on a circle around each candidate the intensity must alternate
+//!    dark / light exactly four times with enough contrast — edges, blobs and T-junctions
+//!    fail it. The four crossings give the two grid-line directions at the corner.
+//! 3. **Grid growing**: from a seed with neighbours along both lines, cells are added where
+//!    the grid predicts them (parallelogram from three known neighbours, else linear
+//!    extrapolation), accepting the nearest candidate within 30 % of the local spacing. A
+//!    seed that does not grow into exactly COLS × ROWS is dropped and the next one tried.
+//! 4. **Ordering**: row by row, COLS per row (OpenCV's layout); columns run left-to-right
+//!    and rows top-to-bottom as seen in the image (a right-handed image grid), and of the
+//!    two (for a square grid, four) orders that leaves, the one that starts nearest the
+//!    image's top-left corner.
+//! 5. **Sub-pixel refinement**: Förstner's corner estimate, as OpenCV's `cornerSubPix` —
+//!    the point that every gradient in a Gaussian-weighted window is orthogonal to the
+//!    line towards — iterated, with the window scaled to the local square size (large
+//!    windows average the sensor noise; they stay inside the four squares at the corner).
+
+mod blur;
+mod candidates;
+mod float_image;
+mod grid;
+mod order;
+mod refine;
+#[cfg(test)]
+mod tests;
+
+use image::GrayImage;
+use serde::Serialize;
+
+use self::candidates::{RESPONSE_SIGMA_PX, candidates};
+use self::float_image::FloatImage;
+use self::grid::{Grid, grids};
+
+/// The checkerboard's inner-corner grid, as on the command line (`COLSxROWS`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BoardSize {
+    /// Inner corners per row.
+    pub cols: u32,
+    /// Inner corner rows.
+    pub rows: u32,
+}
+
+impl BoardSize {
+    pub fn corner_count(self) -> usize {
+        self.cols as usize * self.rows as usize
+    }
+
+    /// Parses `COLSxROWS` (`8x6`); both at least 2.
+    pub fn parse(text: &str) -> Option<BoardSize> {
+        let (c, r) = text.trim().split_once(['x', 'X'])?;
+        let (cols, rows) = (c.trim().parse().ok()?, r.trim().parse().ok()?);
+        (cols >= 2 && rows >= 2).then_some(BoardSize { cols, rows })
+    }
+}
+
+impl Serialize for BoardSize {
+    /// As on the command line: `"9x6"`.
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl std::fmt::Display for BoardSize {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}x{}", self.cols, self.rows)
+    }
+}
+
+/// Why no board was taken from an image.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error, Serialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum Rejection {
+    /// Nothing in the image looks like a checkerboard corner.
+    #[error("no checkerboard corners")]
+    NoCorners,
+    /// Corner-like points, but no two rows of a grid.
+    #[error("{candidates} corner candidates but no checkerboard grid")]
+    NoGrid { candidates: usize },
+    /// A whole board of another size (the largest grid seen).
+    #[error("found {found} inner corners; asked for {asked}")]
+    WrongSize { found: BoardSize, asked: BoardSize },
+    /// The largest grid seen has holes: corners hidden, in glare or too blurred to find.
+    #[error("a {found} grid with {missing} of its corners missing; asked for {asked}")]
+    Incomplete {
+        found: BoardSize,
+        missing: usize,
+        asked: BoardSize,
+    },
+    /// The largest grid seen reaches the image's border, so the board may go on beyond it.
+    #[error(
+        "the board is cut by the image border ({found} inner corners inside); asked for {asked}"
+    )]
+    CutByBorder { found: BoardSize, asked: BoardSize },
+    /// More than one board of the asked size.
+    #[error("{count} {asked} checkerboards in view: ambiguous")]
+    Ambiguous { count: usize, asked: BoardSize },
+    /// The board's edges are spread over too large a part of its squares for sub-pixel
+    /// corners (motion blur, defocus).
+    #[error("too blurred: edges spread over {edge_sigma_px:.1} px on {square_px:.0} px squares")]
+    TooBlurred { edge_sigma_px: f64, square_px: f64 },
+}
+
+/// What [`detect`] saw in one image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// The board's inner corners (see [`detect_board`]), or why there are none.
+    pub corners: Result<Vec<[f64; 2]>, Rejection>,
+    /// Every grid of corners seen (at least 2 × 2, before sub-pixel refinement), largest
+    /// first: what an overlay shows of an image whose board was rejected.
+    pub grids: Vec<Vec<[f64; 2]>>,
+}
+
+/// Finds the board's inner corners in `image`: `cols × rows` points (u, v) in pixels (pixel
+/// centres at integers), row by row as described in the module docs; `None` unless the
+/// whole grid is found exactly once ([`detect`] says why not).
+pub fn detect_board(image: &GrayImage, board: BoardSize) -> Option<Vec<[f64; 2]>> {
+    detect(image, board).corners.ok()
+}
+
+/// [`detect_board`] with the reason when there is no board, and every grid seen.
+pub fn detect(image: &GrayImage, board: BoardSize) -> Detection {
+    let (width, height) = (image.width() as usize, image.height() as usize);
+    if width < 16 || height < 16 || board.cols < 2 || board.rows < 2 {
+        return Detection {
+            corners: Err(Rejection::NoCorners),
+            grids: Vec::new(),
+        };
+    }
+    let raw = FloatImage::from_gray(image);
+    let smooth = raw.gaussian(RESPONSE_SIGMA_PX);
+    let candidates = candidates(&smooth);
+    let found = grids(&candidates, &smooth);
+    let corners = choose(&found, board, &smooth, candidates.len()).and_then(|grid| {
+        let rows = grid.rows().ok_or(Rejection::NoGrid {
+            candidates: candidates.len(),
+        })?;
+        let ordered = order::order(rows, board).ok_or(Rejection::NoGrid {
+            candidates: candidates.len(),
+        })?;
+        blur::check(&raw, &ordered, board)?;
+        Ok(refine::refine(
+            &raw.gaussian(0.7).gradients(),
+            &ordered,
+            board,
+        ))
+    });
+    Detection {
+        corners,
+        grids: found
+            .iter()
+            .map(|g| g.cells.values().copied().collect())
+            .collect(),
+    }
+}
+
+/// The one whole grid of `board`'s size inside the image, or why there is none.
+fn choose<'a>(
+    grids: &'a [Grid],
+    board: BoardSize,
+    smooth: &FloatImage,
+    candidates: usize,
+) -> Result<&'a Grid, Rejection> {
+    let transposed = BoardSize {
+        cols: board.rows,
+        rows: board.cols,
+    };
+    let fits = |g: &&Grid| {
+        (g.size == board || g.size == transposed) && g.is_complete() && !g.is_cut(smooth)
+    };
+    let mut matching = grids.iter().filter(fits);
+    match (matching.next(), matching.count()) {
+        (Some(grid), 0) => return Ok(grid),
+        (Some(_), more) => {
+            return Err(Rejection::Ambiguous {
+                count: more + 1,
+                asked: board,
+            });
+        }
+        (None, _) => {}
+    }
+    let Some(largest) = grids.first() else {
+        return Err(if candidates == 0 {
+            Rejection::NoCorners
+        } else {
+            Rejection::NoGrid { candidates }
+        });
+    };
+    // Said in the asked orientation.
+    let found = if (largest.size.cols >= largest.size.rows) != (board.cols >= board.rows) {
+        BoardSize {
+            cols: largest.size.rows,
+            rows: largest.size.cols,
+        }
+    } else {
+        largest.size
+    };
+    Err(if largest.is_cut(smooth) {
+        Rejection::CutByBorder {
+            found,
+            asked: board,
+        }
+    } else if !largest.is_complete() {
+        Rejection::Incomplete {
+            found,
+            missing: largest.size.corner_count() - largest.cells.len(),
+            asked: board,
+        }
+    } else {
+        Rejection::WrongSize {
+            found,
+            asked: board,
+        }
+    })
+}

@@ -1,0 +1,81 @@
+//! Sub-pixel corners: Förstner's estimate, as OpenCV's `cornerSubPix`, in a window scaled
+//! to the local square size.
+
+use super::BoardSize;
+use super::float_image::Gradients;
+
+/// Förstner window half-size as a fraction of the distance to the nearest grid neighbour.
+const REFINE_WINDOW_FRACTION: f64 = 0.4;
+const REFINE_MIN_HALF_PX: i64 = 3;
+const REFINE_MAX_HALF_PX: i64 = 9;
+
+/// Förstner refinement of every corner (see the module docs).
+pub(super) fn refine(
+    gradients: &Gradients,
+    corners: &[[f64; 2]],
+    board: BoardSize,
+) -> Vec<[f64; 2]> {
+    let cols = board.cols as usize;
+    corners
+        .iter()
+        .enumerate()
+        .map(|(k, &p)| {
+            let (r, c) = (k / cols, k % cols);
+            let mut nearest = f64::MAX;
+            for (dr, dc) in [(0i64, 1i64), (0, -1), (1, 0), (-1, 0)] {
+                let (rr, cc) = (r as i64 + dr, c as i64 + dc);
+                if rr >= 0 && cc >= 0 && (cc as usize) < cols && (rr as u32) < board.rows {
+                    let q = corners[rr as usize * cols + cc as usize];
+                    nearest = nearest.min((q[0] - p[0]).hypot(q[1] - p[1]));
+                }
+            }
+            let half = ((REFINE_WINDOW_FRACTION * nearest).round() as i64)
+                .clamp(REFINE_MIN_HALF_PX, REFINE_MAX_HALF_PX);
+            forstner(gradients, p, half)
+        })
+        .collect()
+}
+
+/// Iterates q ← (Σ w·g·gᵀ)⁻¹ Σ w·g·gᵀ·x over the pixels x of a (2·half+1)² window around q,
+/// w Gaussian in the distance to q; stops when q moves < 0.001 px, keeps the start if the
+/// normal matrix is singular or q wanders off more than `half`.
+fn forstner(gradients: &Gradients, start: [f64; 2], half: i64) -> [f64; 2] {
+    let (w, h) = (gradients.width as i64, gradients.height as i64);
+    let sigma = half as f64 / 1.5;
+    let mut q = start;
+    for _ in 0..20 {
+        let (cx, cy) = (q[0].round() as i64, q[1].round() as i64);
+        if cx - half < 1 || cy - half < 1 || cx + half >= w - 1 || cy + half >= h - 1 {
+            return q;
+        }
+        let (mut a, mut b, mut c, mut bx, mut by) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for y in cy - half..=cy + half {
+            for x in cx - half..=cx + half {
+                let [gx, gy] = gradients.g[(y * w + x) as usize];
+                let (gx, gy) = (f64::from(gx), f64::from(gy));
+                let (dx, dy) = (x as f64 - q[0], y as f64 - q[1]);
+                let wt = (-(dx * dx + dy * dy) / (2.0 * sigma * sigma)).exp();
+                let (gxx, gxy, gyy) = (wt * gx * gx, wt * gx * gy, wt * gy * gy);
+                a += gxx;
+                b += gxy;
+                c += gyy;
+                bx += gxx * x as f64 + gxy * y as f64;
+                by += gxy * x as f64 + gyy * y as f64;
+            }
+        }
+        let det = a * c - b * b;
+        if det.is_nan() || det.abs() <= 1e-12 * (a * c).abs().max(1e-30) {
+            return q;
+        }
+        let next = [(c * bx - b * by) / det, (a * by - b * bx) / det];
+        let moved = (next[0] - q[0]).hypot(next[1] - q[1]);
+        if (next[0] - start[0]).hypot(next[1] - start[1]) > half as f64 {
+            return start;
+        }
+        q = next;
+        if moved < 1e-3 {
+            break;
+        }
+    }
+    q
+}
