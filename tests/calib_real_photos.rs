@@ -1,0 +1,368 @@
+//! The checkerboard detector and the intrinsics calibration on real photographs: OpenCV's
+//! stereo sample pair (tests/fixtures/opencv-stereo, 13 + 13 hand-held 640×480 views of a
+//! 9×6 board in a cluttered office), compared with OpenCV on the same images in the same
+//! run, and the same photos altered in known ways.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{python, run_python_tool};
+use image::GrayImage;
+use proptest::prelude::*;
+use scanrig_calib::{
+    Board, BoardSize, IntrinsicsOptions, Rejection, View, calibrate_intrinsics, detect,
+};
+
+const BOARD: BoardSize = BoardSize { cols: 9, rows: 6 };
+const SQUARE_M: f64 = 0.025;
+
+fn camera_dir(camera: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/opencv-stereo")
+        .join(camera)
+}
+
+/// The photos of one camera (`left`, `right`), by name.
+fn photos(camera: &str) -> Vec<PathBuf> {
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(camera_dir(camera))
+        .expect("fixtures")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "jpg"))
+        .collect();
+    paths.sort();
+    assert_eq!(paths.len(), 13, "{camera}: 13 photos");
+    paths
+}
+
+fn gray(path: &Path) -> GrayImage {
+    image::open(path).expect("photo").to_luma8()
+}
+
+/// OpenCV's detection and calibration of the same photos (tools/opencv_calibrate.py).
+fn opencv(python: &Path, paths: &[PathBuf], dir: &Path) -> serde_json::Value {
+    let case = dir.join("case.json");
+    let json = serde_json::json!({
+        "images": paths, "cols": BOARD.cols, "rows": BOARD.rows, "square_m": SQUARE_M,
+    });
+    std::fs::write(&case, serde_json::to_vec(&json).expect("json")).expect("case");
+    serde_json::from_str(&run_python_tool(python, "opencv_calibrate.py", &[&case]))
+        .expect("OpenCV's JSON")
+}
+
+/// RMS distance of each of our corners to the nearest of OpenCV's, px.
+fn rms_to_nearest(ours: &[[f64; 2]], theirs: &[[f64; 2]]) -> (f64, f64) {
+    let d: Vec<f64> = ours
+        .iter()
+        .map(|p| {
+            theirs
+                .iter()
+                .map(|q| (p[0] - q[0]).hypot(p[1] - q[1]))
+                .fold(f64::MAX, f64::min)
+        })
+        .collect();
+    let rms = (d.iter().map(|e| e * e).sum::<f64>() / d.len() as f64).sqrt();
+    (rms, d.iter().copied().fold(0.0, f64::max))
+}
+
+/// Both cameras: the board is found in every photo, and — with OpenCV present — in exactly
+/// the photos OpenCV finds it in, the corners within 0.12 px RMS of OpenCV's `cornerSubPix`;
+/// the calibration's RMS at most 1.1 × OpenCV's and fx, fy, cx, cy within 3σ of OpenCV's.
+#[test]
+fn both_cameras_are_found_and_calibrated_like_opencv_within_0_12_px_and_3_sigma() {
+    for camera in ["left", "right"] {
+        let paths = photos(camera);
+        let mut views = Vec::new();
+        for path in &paths {
+            let image = gray(path);
+            let detection = detect(&image, BOARD);
+            let corners = detection
+                .corners
+                .unwrap_or_else(|r| panic!("{}: {r}", path.display()));
+            views.push(View {
+                name: path.display().to_string(),
+                image_size: [image.width(), image.height()],
+                corners_px: corners,
+            });
+        }
+        let board = Board {
+            size: BOARD,
+            square_m: SQUARE_M,
+        };
+        let ours =
+            calibrate_intrinsics(&views, board, &IntrinsicsOptions::default()).expect("calibrates");
+        let c = ours.camera;
+        eprintln!(
+            "{camera}: scanrig fx {:.2} fy {:.2} cx {:.2} cy {:.2} k {:?}, RMS {:.4} px, {} of 13 views used",
+            c.fx,
+            c.fy,
+            c.cx,
+            c.cy,
+            c.distortion,
+            ours.rms_px,
+            ours.used_views().count()
+        );
+        // OpenCV's own worst view (left02, 1.18 px in its published calibration; right02
+        // here) may be rejected as an outlier.
+        assert!(
+            ours.used_views().count() >= 12,
+            "{camera}: at most one view rejected"
+        );
+        let Some(python) = python() else { continue };
+        let dir = tempfile::tempdir().expect("tempdir");
+        let cv = opencv(&python, &paths, dir.path());
+        let found: Vec<&str> = cv["found"]
+            .as_array()
+            .expect("found")
+            .iter()
+            .map(|v| v.as_str().expect("path"))
+            .collect();
+        assert_eq!(found.len(), 13, "{camera}: OpenCV finds all 13");
+        let mut worst = (0.0f64, String::new());
+        let mut sum_sq = 0.0;
+        let mut agreed = 0;
+        for (view, theirs) in views.iter().zip(cv["corners"].as_array().expect("corners")) {
+            let theirs: Vec<[f64; 2]> = serde_json::from_value(theirs.clone()).expect("corners");
+            let (rms, max) = rms_to_nearest(&view.corners_px, &theirs);
+            let used = ours.views.iter().any(|v| v.name == view.name && v.used);
+            // A view with a corner off OpenCV's by pixels must not reach the calibration.
+            if max >= 2.0 {
+                eprintln!(
+                    "{camera}: {}: a corner {max:.2} px from OpenCV's",
+                    view.name
+                );
+                assert!(
+                    !used,
+                    "{}: a corner {max} px from OpenCV's, used",
+                    view.name
+                );
+                continue;
+            }
+            sum_sq += rms * rms;
+            agreed += 1;
+            if rms > worst.0 {
+                worst = (rms, view.name.clone());
+            }
+        }
+        assert!(
+            agreed >= 12,
+            "{camera}: {agreed} views agree with OpenCV's corners"
+        );
+        let rms = (sum_sq / f64::from(agreed)).sqrt();
+        eprintln!(
+            "{camera}: corners vs OpenCV cornerSubPix: RMS {rms:.4} px, worst view {:.4} px ({})",
+            worst.0, worst.1
+        );
+        assert!(rms < 0.12, "{camera}: {rms} px RMS from OpenCV's corners");
+        let get = |k: &str| cv[k].as_f64().expect(k);
+        let sd = |k: &str| cv["std_dev"][k].as_f64().expect(k);
+        eprintln!(
+            "{camera}: OpenCV fx {:.2}±{:.2} fy {:.2}±{:.2} cx {:.2}±{:.2} cy {:.2}±{:.2}, RMS {:.4} px",
+            get("fx"),
+            sd("fx"),
+            get("fy"),
+            sd("fy"),
+            get("cx"),
+            sd("cx"),
+            get("cy"),
+            sd("cy"),
+            get("rms_px")
+        );
+        assert!(
+            ours.rms_px <= 1.1 * get("rms_px"),
+            "{camera}: RMS {} px vs OpenCV's {} px",
+            ours.rms_px,
+            get("rms_px")
+        );
+        for (name, value) in [("fx", c.fx), ("fy", c.fy), ("cx", c.cx), ("cy", c.cy)] {
+            assert!(
+                (value - get(name)).abs() <= 3.0 * sd(name),
+                "{camera}: {name} {value} vs OpenCV's {} ± {}",
+                get(name),
+                sd(name)
+            );
+        }
+    }
+}
+
+fn left01() -> GrayImage {
+    gray(&photos("left")[0])
+}
+
+/// A board cut by a crop through its squares is rejected as cut by the border, never taken
+/// as a smaller grid.
+#[test]
+fn a_board_cut_by_a_crop_is_rejected_as_cut_by_the_border() {
+    let image = left01();
+    let corners = detect(&image, BOARD).corners.expect("left01");
+    let right = corners.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
+    let left = corners.iter().map(|p| p[0]).fold(f64::MAX, f64::min);
+    // Through the board, between its last two corner columns and a third of the way in.
+    for cut in [right - 10.0, left + 0.35 * (right - left)] {
+        let cropped =
+            image::imageops::crop_imm(&image, 0, 0, cut as u32, image.height()).to_image();
+        let outcome = detect(&cropped, BOARD).corners;
+        assert!(
+            matches!(outcome, Err(Rejection::CutByBorder { .. })),
+            "cropped at x = {cut}: {outcome:?}"
+        );
+    }
+}
+
+/// Two photos side by side: two boards of the asked size make the view ambiguous; asked
+/// for another size, the message says what was seen.
+#[test]
+fn a_second_board_pasted_in_makes_the_view_ambiguous() {
+    let a = left01();
+    let b = gray(&photos("left")[1]);
+    let mut both = GrayImage::new(a.width() + b.width(), a.height());
+    image::imageops::replace(&mut both, &a, 0, 0);
+    image::imageops::replace(&mut both, &b, i64::from(a.width()), 0);
+    let outcome = detect(&both, BOARD).corners;
+    assert_eq!(
+        outcome,
+        Err(Rejection::Ambiguous {
+            count: 2,
+            asked: BOARD
+        })
+    );
+    let asked = BoardSize { cols: 8, rows: 6 };
+    let outcome = detect(&a, asked).corners.expect_err("a 9x6 board");
+    assert_eq!(
+        outcome.to_string(),
+        "found 9x6 inner corners; asked for 8x6"
+    );
+}
+
+/// Gaussian blur of σ px, through OpenCV's definition of the kernel's radius (3σ).
+fn blurred(image: &GrayImage, sigma: f32) -> GrayImage {
+    image::imageops::blur(image, sigma)
+}
+
+/// Moderate blur still gives the board within 0.3 px of the sharp photo's corners; heavy
+/// blur is rejected (its corners no longer look like corners, or it is too blurred), never
+/// a wrong grid.
+#[test]
+fn blur_is_found_while_moderate_and_rejected_as_too_blurred_when_heavy() {
+    let image = left01();
+    let sharp = detect(&image, BOARD).corners.expect("left01");
+    let soft = detect(&blurred(&image, 1.5), BOARD)
+        .corners
+        .expect("σ 1.5 px blur");
+    let (rms, _) = rms_to_nearest(&soft, &sharp);
+    assert!(
+        rms < 0.3,
+        "blurred corners {rms} px RMS from the sharp ones"
+    );
+    let outcome = detect(&blurred(&image, 9.0), BOARD).corners;
+    assert!(
+        matches!(
+            outcome,
+            Err(Rejection::TooBlurred { .. } | Rejection::NoCorners | Rejection::NoGrid { .. })
+        ),
+        "σ 9 px blur: {outcome:?}"
+    );
+}
+
+/// Darkened by gamma 2.2 and with Gaussian noise of σ 8 grey levels (a seeded generator),
+/// the board is found within 0.3 px RMS of the clean photo's corners.
+#[test]
+fn gamma_and_noise_leave_the_corners_within_0_3_px() {
+    let image = left01();
+    let clean = detect(&image, BOARD).corners.expect("left01");
+    let mut rng = scanrig_core::numerics::rng::Rng::seed_from(11);
+    let altered = GrayImage::from_fn(image.width(), image.height(), |x, y| {
+        let v = f64::from(image.get_pixel(x, y)[0]) / 255.0;
+        let noisy = 255.0 * v.powf(2.2) + 8.0 * rng.normal();
+        image::Luma([noisy.round().clamp(0.0, 255.0) as u8])
+    });
+    let found = detect(&altered, BOARD).corners.expect("gamma and noise");
+    let (rms, _) = rms_to_nearest(&found, &clean);
+    assert!(rms < 0.3, "{rms} px RMS from the clean corners");
+}
+
+/// The CLI on a folder of real photos, with the wrong board size: an error naming each
+/// image and what was seen instead.
+#[test]
+fn cli_with_the_wrong_board_size_says_what_it_found() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let output = dir.path().join("calibration.toml");
+    let overlay = dir.path().join("overlay");
+    let out = common::scanrig(&[
+        "calibrate",
+        "intrinsics",
+        "--images",
+        camera_dir("left").to_str().expect("utf-8"),
+        "--board",
+        "8x6",
+        "--square",
+        "0.025",
+        "-o",
+        output.to_str().expect("utf-8"),
+        "--overlay",
+        overlay.to_str().expect("utf-8"),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("left01.jpg: found 9x6 inner corners; asked for 8x6"),
+        "{stderr}"
+    );
+    assert!(
+        overlay.join("left01_rejected.png").is_file(),
+        "rejected overlay"
+    );
+    assert!(!output.exists(), "nothing written");
+}
+
+/// The CLI calibrates the right camera's photos; its JSON lists every image as found.
+#[test]
+fn cli_calibrates_the_right_camera_and_reports_every_image() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let output = dir.path().join("calibration.toml");
+    let json = common::json_of(&common::scanrig(&[
+        "calibrate",
+        "intrinsics",
+        "--images",
+        camera_dir("right").to_str().expect("utf-8"),
+        "--board",
+        "9x6",
+        "--square",
+        "0.025",
+        "-o",
+        output.to_str().expect("utf-8"),
+        "--json",
+    ]));
+    let images = json["images"].as_array().expect("images");
+    assert_eq!(images.len(), 13, "{json}");
+    assert!(images.iter().all(|i| i["found"] == true), "{json}");
+    assert!(
+        json["views_used"].as_u64().is_some_and(|n| n >= 12),
+        "{json}"
+    );
+    assert!(json["rms_px"].as_f64().is_some_and(|r| r < 0.5), "{json}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+    /// No image makes the detector panic: arbitrary sizes and bytes, and real photos with
+    /// arbitrary rectangles painted over them.
+    #[test]
+    fn no_image_makes_the_detector_panic(
+        width in 1u32..96,
+        height in 1u32..96,
+        bytes in proptest::collection::vec(any::<u8>(), 96 * 96),
+        rect in (0u32..640, 0u32..480, 1u32..200, 1u32..200, any::<u8>()),
+    ) {
+        let noise = GrayImage::from_fn(width, height, |x, y| image::Luma([bytes[(y * 96 + x) as usize]]));
+        let _ = detect(&noise, BOARD);
+        let mut photo = left01();
+        let (x0, y0, w, h, v) = rect;
+        for y in y0..(y0 + h).min(photo.height()) {
+            for x in x0..(x0 + w).min(photo.width()) {
+                photo.put_pixel(x, y, image::Luma([v]));
+            }
+        }
+        let _ = detect(&photo, BOARD);
+    }
+}
