@@ -102,12 +102,7 @@ fn both_cameras_are_found_and_calibrated_like_opencv_within_0_12_px_and_3_sigma(
             ours.rms_px,
             ours.used_views().count()
         );
-        // OpenCV's own worst view (left02, 1.18 px in its published calibration; right02
-        // here) may be rejected as an outlier.
-        assert!(
-            ours.used_views().count() >= 12,
-            "{camera}: at most one view rejected"
-        );
+        assert_eq!(ours.used_views().count(), 13, "{camera}: every view used");
         let Some(python) = python() else { continue };
         let dir = tempfile::tempdir().expect("tempdir");
         let cv = opencv(&python, &paths, dir.path());
@@ -120,35 +115,16 @@ fn both_cameras_are_found_and_calibrated_like_opencv_within_0_12_px_and_3_sigma(
         assert_eq!(found.len(), 13, "{camera}: OpenCV finds all 13");
         let mut worst = (0.0f64, String::new());
         let mut sum_sq = 0.0;
-        let mut agreed = 0;
         for (view, theirs) in views.iter().zip(cv["corners"].as_array().expect("corners")) {
             let theirs: Vec<[f64; 2]> = serde_json::from_value(theirs.clone()).expect("corners");
             let (rms, max) = rms_to_nearest(&view.corners_px, &theirs);
-            let used = ours.views.iter().any(|v| v.name == view.name && v.used);
-            // A view with a corner off OpenCV's by pixels must not reach the calibration.
-            if max >= 2.0 {
-                eprintln!(
-                    "{camera}: {}: a corner {max:.2} px from OpenCV's",
-                    view.name
-                );
-                assert!(
-                    !used,
-                    "{}: a corner {max} px from OpenCV's, used",
-                    view.name
-                );
-                continue;
-            }
+            assert!(max < 1.0, "{}: a corner {max} px from OpenCV's", view.name);
             sum_sq += rms * rms;
-            agreed += 1;
             if rms > worst.0 {
                 worst = (rms, view.name.clone());
             }
         }
-        assert!(
-            agreed >= 12,
-            "{camera}: {agreed} views agree with OpenCV's corners"
-        );
-        let rms = (sum_sq / f64::from(agreed)).sqrt();
+        let rms = (sum_sq / views.len() as f64).sqrt();
         eprintln!(
             "{camera}: corners vs OpenCV cornerSubPix: RMS {rms:.4} px, worst view {:.4} px ({})",
             worst.0, worst.1
@@ -336,10 +312,7 @@ fn cli_calibrates_the_right_camera_and_reports_every_image() {
     let images = json["images"].as_array().expect("images");
     assert_eq!(images.len(), 13, "{json}");
     assert!(images.iter().all(|i| i["found"] == true), "{json}");
-    assert!(
-        json["views_used"].as_u64().is_some_and(|n| n >= 12),
-        "{json}"
-    );
+    assert_eq!(json["views_used"], 13, "{json}");
     assert!(json["rms_px"].as_f64().is_some_and(|r| r < 0.5), "{json}");
 }
 

@@ -8,6 +8,11 @@ use super::float_image::Gradients;
 const REFINE_WINDOW_FRACTION: f64 = 0.4;
 const REFINE_MIN_HALF_PX: i64 = 3;
 const REFINE_MAX_HALF_PX: i64 = 9;
+/// A corner refined further than this from its saddle point, px, had its window reach past
+/// its four squares (the thin outer row of a foreshortened board, the board's frame, a
+/// shadow): it is refined again in the smallest window. The saddle point is good to about
+/// half a pixel.
+const MAX_REFINE_SHIFT_PX: f64 = 1.0;
 
 /// Förstner refinement of every corner (see the module docs).
 pub(super) fn refine(
@@ -31,7 +36,12 @@ pub(super) fn refine(
             }
             let half = ((REFINE_WINDOW_FRACTION * nearest).round() as i64)
                 .clamp(REFINE_MIN_HALF_PX, REFINE_MAX_HALF_PX);
-            forstner(gradients, p, half)
+            let refined = forstner(gradients, p, half);
+            if (refined[0] - p[0]).hypot(refined[1] - p[1]) > MAX_REFINE_SHIFT_PX {
+                forstner(gradients, p, REFINE_MIN_HALF_PX)
+            } else {
+                refined
+            }
         })
         .collect()
 }
