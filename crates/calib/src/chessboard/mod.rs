@@ -17,7 +17,9 @@
 //! calib-targets (ChESS corners from chess-corners under it) missed a grid and is 4× less
 //! accurate than this module and above the 0.1 px the calibration needs, so the grid is
 //! found here. (With a box hiding one board corner, OpenCV's classic detector still "finds"
-//! the grid; this one rightly does not.)
+//! the grid; this one rightly does not.) On real photographs (OpenCV's stereo samples,
+//! tests/calib_real_photos.rs) it finds all 26 boards OpenCV finds, its corners 0.10–0.11 px
+//! RMS from OpenCV's `cornerSubPix` without a bias.
 //!
 //! 1. **Saddle response**: the image smoothed (σ = 1.5 px); an X-junction is where the
 //!    Hessian's determinant is most negative, so candidates are local maxima of
@@ -25,18 +27,28 @@
 //! 2. **Checker test**: on a circle around each candidate the intensity must alternate
 //!    dark / light exactly four times with enough contrast — edges, blobs and T-junctions
 //!    fail it. The four crossings give the two grid-line directions at the corner.
-//! 3. **Grid growing**: from a seed with neighbours along both lines, cells are added where
-//!    the grid predicts them (parallelogram from three known neighbours, else linear
-//!    extrapolation), accepting the nearest candidate within 30 % of the local spacing. A
-//!    seed that does not grow into exactly COLS × ROWS is dropped and the next one tried.
-//! 4. **Ordering**: row by row, COLS per row (OpenCV's layout); columns run left-to-right
+//! 3. **Grid growing**: from a seed with neighbours along both lines, cells are
+//!    added where the grid predicts them (parallelogram from three known neighbours, else
+//!    linear extrapolation), taking the nearest candidate within 30 % of the local spacing
+//!    that is a corner of the same board: its lines run along the grid's steps and the four
+//!    squares around it are two dark and two light in the colour pattern the seed set.
+//!    Without that test a grid grows past a real board into the junctions of its frame, the
+//!    hand holding it and the background, and is never the asked size. Every seed not yet
+//!    in a grid is grown, so every board in view is seen.
+//! 4. **Choice** ([`Rejection`]): the one whole grid of the asked size (either way round)
+//!    whose next corners outwards lie inside the image, or where the board's edge visibly
+//!    ends before the border; two such grids are ambiguous, and otherwise the largest grid
+//!    seen says what is wrong (another size, corners missing, cut by the border). A found
+//!    board whose edges are spread over more than a fifth of its squares is too blurred.
+//! 5. **Ordering**: row by row, COLS per row (OpenCV's layout); columns run left-to-right
 //!    and rows top-to-bottom as seen in the image (a right-handed image grid), and of the
 //!    two (for a square grid, four) orders that leaves, the one that starts nearest the
 //!    image's top-left corner.
-//! 5. **Sub-pixel refinement**: Förstner's corner estimate, as OpenCV's `cornerSubPix` —
+//! 6. **Sub-pixel refinement**: Förstner's corner estimate, as OpenCV's `cornerSubPix` —
 //!    the point that every gradient in a Gaussian-weighted window is orthogonal to the
 //!    line towards — iterated, with the window scaled to the local square size (large
-//!    windows average the sensor noise; they stay inside the four squares at the corner).
+//!    windows average the sensor noise; they stay inside the four squares at the corner),
+//!    and again in the smallest window where the estimate moved more than a pixel.
 
 mod blur;
 mod candidates;
