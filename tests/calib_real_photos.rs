@@ -339,3 +339,47 @@ proptest! {
         let _ = detect(&photo, BOARD);
     }
 }
+
+/// The photo as a colour image (channels weighted like a warm light) and as the RGGB Bayer
+/// mosaic a raw camera would deliver, each turned grey the way scanrig reads it (luma; a
+/// recording's Bayer frames debayered first): the board within 0.3 px RMS of the grey
+/// photo's corners.
+#[test]
+fn colour_and_bayer_input_give_the_grey_photos_corners_within_0_3_px() {
+    let image = left01();
+    let grey = detect(&image, BOARD).corners.expect("left01");
+    let gains = [1.0, 0.85, 0.6];
+    let channel =
+        |x: u32, y: u32, c: usize| (f64::from(image.get_pixel(x, y)[0]) * gains[c]).round() as u8;
+    let colour = image::RgbImage::from_fn(image.width(), image.height(), |x, y| {
+        image::Rgb([channel(x, y, 0), channel(x, y, 1), channel(x, y, 2)])
+    });
+    let from_colour = image::DynamicImage::ImageRgb8(colour).to_luma8();
+    // RGGB: red at (even, even), blue at (odd, odd), green elsewhere.
+    let mosaic: Vec<u8> = (0..image.height())
+        .flat_map(|y| (0..image.width()).map(move |x| (x, y)))
+        .map(|(x, y)| match (y % 2, x % 2) {
+            (0, 0) => channel(x, y, 0),
+            (1, 1) => channel(x, y, 2),
+            _ => channel(x, y, 1),
+        })
+        .collect();
+    let bayer = scanrig_log::msg::sensor_msgs::Image {
+        height: image.height(),
+        width: image.width(),
+        encoding: "bayer_rggb8".into(),
+        step: image.width(),
+        data: mosaic,
+        ..Default::default()
+    };
+    let debayered = scanrig_devices::camera::rgb::to_rgb(&bayer).expect("debayer");
+    let from_bayer = image::DynamicImage::ImageRgb8(debayered).to_luma8();
+    for (name, input) in [("colour", from_colour), ("bayer", from_bayer)] {
+        let found = detect(&input, BOARD).corners.expect(name);
+        let (rms, _) = rms_to_nearest(&found, &grey);
+        assert!(
+            rms < 0.3,
+            "{name}: {rms} px RMS from the grey photo's corners"
+        );
+    }
+}
