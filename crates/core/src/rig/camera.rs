@@ -52,6 +52,37 @@ pub struct CameraModel {
     pub time_offset_s: f64,
 }
 
+/// Where a [`CameraModel`]'s radial polynomial turns back ([`CameraModel::radial_fold`]).
+///
+/// Brown–Conrady polynomials turn back beyond some radius (the nominal lens's k3 < 0 does so
+/// near 60° off axis), and a point past the turn would land at a wrong pixel inside the
+/// image; [`CameraModel::project`] refuses such points instead. Exact: d(r·radial)/dr =
+/// g(r²) with g(s) = 1 + 3k1·s + 5k2·s² + 7k3·s³, positive on [0, r2] iff positive at r2
+/// and at every turning point of g inside it. The turning points depend on the lens alone,
+/// so they are solved once and only g(r2) is left per point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RadialFold {
+    three_k1: f64,
+    five_k2: f64,
+    k3: f64,
+    /// The smallest positive turning point of g where g is not positive (+∞: none).
+    first_bad_turn: f64,
+}
+
+impl RadialFold {
+    /// g(s), the slope of the distorted radius at radius² `s`.
+    #[inline]
+    fn slope(&self, s: f64) -> f64 {
+        1.0 + s * (self.three_k1 + s * (self.five_k2 + s * 7.0 * self.k3))
+    }
+
+    /// Whether the radial model is still increasing out to radius² `r2` (false for NaN).
+    #[inline]
+    pub fn allows(&self, r2: f64) -> bool {
+        self.slope(r2) > 0.0 && !(self.first_bad_turn < r2)
+    }
+}
+
 /// Newton iterations allowed for [`CameraModel::undistort_normalized`]; it converges in a
 /// handful inside the image, so hitting the limit means there is no inverse.
 const UNDISTORT_MAX_ITERATIONS: usize = 30;
@@ -101,6 +132,7 @@ impl CameraModel {
     }
 
     /// Applies the lens model to undistorted normalized coordinates.
+    #[inline]
     pub fn distort_normalized(&self, undistorted: [f64; 2]) -> [f64; 2] {
         let [k1, k2, p1, p2, k3] = self.distortion;
         let [x, y] = undistorted;
@@ -132,16 +164,22 @@ impl CameraModel {
         ]
     }
 
-    /// Whether the radial model is still increasing out to radius² `r2`.
-    ///
-    /// Brown–Conrady polynomials turn back beyond some radius (here k3 < 0 does so near 60°
-    /// off axis), and a point past the turn would land at a wrong pixel inside the image;
-    /// [`Self::project`] refuses such points instead. Exact: d(r·radial)/dr = g(r²) with
-    /// g(s) = 1 + 3k1·s + 5k2·s² + 7k3·s³, positive on [0, r2] iff positive at r2 and at
-    /// every turning point of g inside it.
+    /// Whether the radial model is still increasing out to radius² `r2`
+    /// ([`RadialFold::allows`]).
     fn radial_is_monotonic_to(&self, r2: f64) -> bool {
+        self.radial_fold().allows(r2)
+    }
+
+    /// Where the radial model turns back, solved once: what [`Self::project`] checks every
+    /// point against, for callers that project many points through one model.
+    pub fn radial_fold(&self) -> RadialFold {
         let [k1, k2, _, _, k3] = self.distortion;
-        let g = |s: f64| 1.0 + s * (3.0 * k1 + s * (5.0 * k2 + s * 7.0 * k3));
+        let shape = RadialFold {
+            three_k1: 3.0 * k1,
+            five_k2: 5.0 * k2,
+            k3,
+            first_bad_turn: f64::INFINITY,
+        };
         // g'(s) = 3k1 + 10k2·s + 21k3·s²
         let (a, b, c) = (21.0 * k3, 10.0 * k2, 3.0 * k1);
         let turning_points: [Option<f64>; 2] = if a != 0.0 {
@@ -157,12 +195,15 @@ impl CameraModel {
         } else {
             [None, None]
         };
-        g(r2) > 0.0
-            && turning_points
-                .into_iter()
-                .flatten()
-                .filter(|&s| s > 0.0 && s < r2)
-                .all(|s| g(s) > 0.0)
+        let first_bad_turn = turning_points
+            .into_iter()
+            .flatten()
+            .filter(|&s| s > 0.0 && !(shape.slope(s) > 0.0))
+            .fold(f64::INFINITY, f64::min);
+        RadialFold {
+            first_bad_turn,
+            ..shape
+        }
     }
 
     /// Inverts [`Self::distort_normalized`] by Newton's method from the distorted point.
@@ -204,12 +245,18 @@ impl CameraModel {
     /// `None` for points not in front of the camera (z ≤ 0) or beyond the radius where the
     /// distortion polynomial turns back. The pixel may lie outside the image; callers check.
     pub fn project(&self, p_cam: [f64; 3]) -> Option<[f64; 2]> {
+        self.project_within(&self.radial_fold(), p_cam)
+    }
+
+    /// [`Self::project`] with the model's [`RadialFold`] solved beforehand.
+    #[inline]
+    pub fn project_within(&self, fold: &RadialFold, p_cam: [f64; 3]) -> Option<[f64; 2]> {
         let [x, y, z] = p_cam;
         if z.is_nan() || z <= 0.0 {
             return None;
         }
         let n = [x / z, y / z];
-        if !self.radial_is_monotonic_to(n[0] * n[0] + n[1] * n[1]) {
+        if !fold.allows(n[0] * n[0] + n[1] * n[1]) {
             return None;
         }
         let [xd, yd] = self.distort_normalized(n);

@@ -30,7 +30,7 @@ mod transform;
 mod yaml;
 
 pub use calibration::Calibration;
-pub use camera::{CameraModel, DistortionModel};
+pub use camera::{CameraModel, DistortionModel, RadialFold};
 pub use error::{Error, ErrorKind};
 pub use estimation::{Estimation, InputFile, Residuals, Section, pose_std_dev, rfc3339_utc};
 pub use file::FORMAT_VERSION;

@@ -4,10 +4,10 @@
 use image::RgbImage;
 use rayon::prelude::*;
 
+use super::cells::{ProjectedSweep, Vertex};
 use super::frames::FrameChoice;
 use super::occlusion::{OcclusionTest, Sight};
-use super::projector::Projector;
-use scanrig_core::geometry::Vec3;
+use super::projector::PreparedProjector;
 
 /// What happened to the returns of a sweep; `coloured + occluded + outside_image + no_frame
 /// = points`.
@@ -37,19 +37,19 @@ impl std::ops::AddAssign for ColourCounts {
 
 /// One colour per cell (`None`: no return, or see [`ColourCounts`]), rows in parallel.
 pub(crate) fn colour_cells(
-    points: &[Option<Vec3>],
-    width: usize,
+    sweep: &ProjectedSweep,
     frames: &[&RgbImage],
     choice: &FrameChoice,
-    projector: &Projector,
+    projector: &PreparedProjector,
     occlusion: &OcclusionTest,
 ) -> (Vec<Option<[u8; 3]>>, ColourCounts) {
-    let mut colours = vec![None; points.len()];
+    let width = sweep.width.max(1);
+    let mut colours = vec![None; sweep.cells.len()];
     let counts = colours
-        .par_chunks_mut(width.max(1))
-        .zip(points.par_chunks(width.max(1)))
+        .par_chunks_mut(width)
+        .zip(sweep.cells.par_chunks(width))
         .enumerate()
-        .map(|(row, (out, row_points))| {
+        .map(|(row, (out, cells))| {
             let frame = choice
                 .per_row
                 .get(row)
@@ -57,14 +57,14 @@ pub(crate) fn colour_cells(
                 .flatten()
                 .and_then(|i| frames.get(i));
             let mut counts = ColourCounts::default();
-            for (colour, point) in out.iter_mut().zip(row_points) {
-                let Some(p) = *point else { continue };
+            for (colour, cell) in out.iter_mut().zip(cells) {
+                let Some(vertex) = cell else { continue };
                 counts.points += 1;
                 let Some(image) = frame else {
                     counts.no_frame += 1;
                     continue;
                 };
-                *colour = colour_point(p, image, projector, occlusion, &mut counts);
+                *colour = colour_point(vertex, image, projector, occlusion, &mut counts);
             }
             counts
         })
@@ -76,16 +76,16 @@ pub(crate) fn colour_cells(
 }
 
 fn colour_point(
-    p: Vec3,
+    vertex: &Vertex,
     image: &RgbImage,
-    projector: &Projector,
+    projector: &PreparedProjector,
     occlusion: &OcclusionTest,
     counts: &mut ColourCounts,
 ) -> Option<[u8; 3]> {
     let raw = projector
-        .project_raw(p)
-        .filter(|q| projector.contains_pixel(q.pixel));
-    let (Some(raw), Some(rect)) = (raw, projector.project_rectified(p)) else {
+        .project_raw(vertex.point)
+        .filter(|q| projector.projector().contains_pixel(q.pixel));
+    let (Some(raw), Some(rect)) = (raw, vertex.screen) else {
         counts.outside_image += 1;
         return None;
     };

@@ -1,12 +1,12 @@
-//! [`DepthMap`]: a depth image aligned to the camera, and the lock-free z-buffer that fills it.
+//! [`DepthMap`]: a depth image aligned to the camera, and the z-buffer that fills it.
 //!
 //! Depth is metres along the optical axis (camera z), NaN where unknown, row-major
-//! `width × height` f32 — `/camera/depth`'s 32FC1 layout. While it is drawn, rows of the
-//! sweep rasterise in parallel into one shared buffer: a cell keeps the nearest depth offered
-//! with an atomic `fetch_min` on the f32's bits, which for positive floats order as the
-//! floats do, so "nearest wins" needs no locks and no per-thread copies.
+//! `width × height` f32 — `/camera/depth`'s 32FC1 layout. While it is drawn, each thread
+//! owns a band of rows of the buffer, so "nearest wins" is a plain `min` on memory no other
+//! thread touches: no atomics (a locked compare-and-swap per pixel cost more than the
+//! raster itself) and no per-thread copies.
 
-use std::sync::atomic::{AtomicU32, Ordering};
+use rayon::prelude::*;
 
 use super::FuseError;
 
@@ -31,25 +31,6 @@ impl DepthMap {
         d.is_finite().then_some(d)
     }
 
-    /// The `width` × `height` window starting `margin` px in from the top-left: the image
-    /// inside a canvas drawn with a margin on every side.
-    pub(crate) fn crop(&self, margin: u32, width: u32, height: u32) -> DepthMap {
-        let (m, w, canvas_w) = (margin as usize, width as usize, self.width as usize);
-        let depth_m = (0..height as usize)
-            .flat_map(|y| {
-                let start = (y + m) * canvas_w + m;
-                self.depth_m
-                    .get(start..start + w)
-                    .map_or_else(|| vec![f32::NAN; w], <[f32]>::to_vec)
-            })
-            .collect();
-        DepthMap {
-            width,
-            height,
-            depth_m,
-        }
-    }
-
     /// Pixels with a known depth.
     pub fn known_pixels(&self) -> usize {
         self.depth_m.iter().filter(|d| d.is_finite()).count()
@@ -72,16 +53,16 @@ pub(crate) fn pixel_count(width: u32, height: u32) -> Result<usize, FuseError> {
         .ok_or_else(|| refuse("more than 2^31 pixels"))
 }
 
-/// A z-buffer shared by threads: each cell the bits of the nearest depth written so far.
-#[derive(Debug)]
+/// A z-buffer: each cell the nearest depth written so far, +∞ where none (farther than any
+/// depth, so "nearest wins" is a plain minimum and the occlusion test reads empty cells as
+/// hiding nothing). Threads draw disjoint bands of rows ([`Self::bands_mut`]), so no cell
+/// is shared and none needs an atomic.
+#[derive(Debug, Clone)]
 pub(crate) struct ZBuffer {
     width: usize,
     height: usize,
-    cells: Vec<AtomicU32>,
+    depth_m: Vec<f32>,
 }
-
-/// Empty cells hold +∞, farther than any depth.
-const EMPTY: u32 = 0x7f80_0000;
 
 impl ZBuffer {
     pub(crate) fn new(width: u32, height: u32) -> Result<Self, FuseError> {
@@ -89,8 +70,20 @@ impl ZBuffer {
         Ok(ZBuffer {
             width: width as usize,
             height: height as usize,
-            cells: (0..n).map(|_| AtomicU32::new(EMPTY)).collect(),
+            depth_m: vec![f32::INFINITY; n],
         })
+    }
+
+    /// A buffer holding `cells` (row-major, +∞ empty), for tests of what reads one.
+    #[cfg(test)]
+    pub(crate) fn from_cells(width: u32, height: u32, cells: impl Iterator<Item = f32>) -> Self {
+        let depth_m: Vec<f32> = cells.collect();
+        assert_eq!(depth_m.len(), width as usize * height as usize);
+        ZBuffer {
+            width: width as usize,
+            height: height as usize,
+            depth_m,
+        }
     }
 
     pub(crate) fn width(&self) -> usize {
@@ -101,32 +94,71 @@ impl ZBuffer {
         self.height
     }
 
+    /// The cells, row-major, +∞ where empty.
+    pub(crate) fn cells(&self) -> &[f32] {
+        &self.depth_m
+    }
+
+    /// The depth at (x, y), +∞ where empty or off the buffer.
+    pub(crate) fn at(&self, x: usize, y: usize) -> f32 {
+        if x >= self.width {
+            return f32::INFINITY;
+        }
+        self.depth_m
+            .get(y * self.width + x)
+            .copied()
+            .unwrap_or(f32::INFINITY)
+    }
+
     /// Keeps `depth_m` at (x, y) if it is nearer than what is there. Only positive finite
-    /// depths are written (the bit trick needs them, and nothing else is a depth).
-    pub(crate) fn write_nearest(&self, x: usize, y: usize, depth_m: f32) {
+    /// depths are written (nothing else is a depth).
+    pub(crate) fn write_nearest(&mut self, x: usize, y: usize, depth_m: f32) {
         if !(depth_m.is_finite() && depth_m > 0.0) || x >= self.width {
             return;
         }
-        if let Some(cell) = self.cells.get(y * self.width + x) {
-            cell.fetch_min(depth_m.to_bits(), Ordering::Relaxed);
+        if let Some(cell) = self.depth_m.get_mut(y * self.width + x) {
+            *cell = cell.min(depth_m);
         }
     }
 
+    /// Bands of `rows` rows (the last may be shorter), each with the index of its first row,
+    /// for threads to draw one band each.
+    pub(crate) fn bands_mut(
+        &mut self,
+        rows: usize,
+    ) -> impl IndexedParallelIterator<Item = (usize, &mut [f32])> {
+        let rows = rows.max(1);
+        self.depth_m
+            .par_chunks_mut(rows * self.width.max(1))
+            .enumerate()
+            .map(move |(band, cells)| (band * rows, cells))
+    }
+
     pub(crate) fn into_depth_map(self) -> DepthMap {
+        let mut depth_m = self.depth_m;
+        depth_m
+            .par_chunks_mut(PASS_CHUNK)
+            .for_each(|cells| cells.iter_mut().for_each(|d| *d = known_or_nan(*d)));
         DepthMap {
             width: self.width as u32,
             height: self.height as u32,
-            depth_m: self
-                .cells
-                .into_iter()
-                .map(|cell| match cell.into_inner() {
-                    EMPTY => f32::NAN,
-                    bits => f32::from_bits(bits),
-                })
-                .collect(),
+            depth_m,
         }
     }
 }
+
+/// A depth of the buffer as a depth map holds it: +∞ (empty) becomes NaN (unknown).
+pub(crate) fn known_or_nan(depth_m: f32) -> f32 {
+    if depth_m == f32::INFINITY {
+        f32::NAN
+    } else {
+        depth_m
+    }
+}
+
+/// Cells per rayon job in whole-image passes: large enough that a job outweighs its
+/// scheduling, small enough that two threads share a 752×480 image evenly.
+pub(crate) const PASS_CHUNK: usize = 1 << 15;
 
 #[cfg(test)]
 mod tests {
@@ -134,7 +166,7 @@ mod tests {
 
     #[test]
     fn the_nearest_depth_wins_and_empty_cells_are_nan() {
-        let z = ZBuffer::new(3, 2).expect("size");
+        let mut z = ZBuffer::new(3, 2).expect("size");
         z.write_nearest(1, 1, 2.5);
         z.write_nearest(1, 1, 3.0);
         z.write_nearest(1, 1, 1.25);
@@ -147,18 +179,6 @@ mod tests {
         assert_eq!(map.get(0, 0), None);
         assert_eq!(map.get(3, 0), None);
         assert_eq!(map.known_pixels(), 1);
-    }
-
-    #[test]
-    fn cropping_takes_the_inner_window() {
-        let map = DepthMap {
-            width: 4,
-            height: 3,
-            depth_m: (0..12).map(|i| i as f32).collect(),
-        };
-        let inner = map.crop(1, 2, 1);
-        assert_eq!(inner.depth_m, vec![5.0, 6.0]);
-        assert_eq!(map.crop(0, 4, 3), map);
     }
 
     #[test]

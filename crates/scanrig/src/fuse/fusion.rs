@@ -11,6 +11,7 @@
 use image::RgbImage;
 
 use super::FuseError;
+use super::cells::ProjectedSweep;
 use super::colour::{ColourCounts, colour_cells};
 use super::depth_map::{DepthMap, pixel_count};
 use super::frames::{FrameChoice, FramePolicy, choose_frames};
@@ -91,7 +92,6 @@ pub fn fuse_sweep(
             });
         }
     }
-    let (rows, width) = (sweep.rows(), sweep.width);
     let stamps: Vec<i64> = frames.iter().map(|f| f.stamp_ns).collect();
     let choice = choose_frames(
         &stamps,
@@ -100,37 +100,23 @@ pub fn fuse_sweep(
         options.max_frame_gap_ns,
     );
 
-    let points = mesh::points_f64(sweep);
-    let vertices = mesh::screen_vertices(&points, projector);
+    let prepared = projector.prepare();
+    let cells = ProjectedSweep::new(sweep, &prepared);
     // Drawn with a margin so points the raw image sees beyond the rectified one are tested.
     let margin = projector.raw_view_margin_px();
-    let canvas = mesh::dense_depth(
-        &points,
-        &vertices,
-        rows,
-        width,
-        projector,
-        &options.mesh,
-        margin,
-    )?;
-    let sparse_depth = mesh::sparse_depth(&vertices, projector)?;
-    let silhouette_radius_px = match options.occlusion.silhouette_radius_px {
-        Some(r) => r,
-        None => {
-            let spacing =
-                mesh::sample_spacing_px(&points, &vertices, rows, width, projector, &options.mesh);
-            spacing.ceil() as u32
-        }
-    };
+    let (canvas, sparse) = rayon::join(
+        || mesh::dense_depth(&cells, projector, &options.mesh, margin),
+        || mesh::sparse_depth(&cells, projector),
+    );
+    let (canvas, sparse_depth) = (canvas?, sparse?.into_depth_map());
+    let silhouette_radius_px = options
+        .occlusion
+        .silhouette_radius_px
+        .unwrap_or_else(|| mesh::guard_radius_px(&cells, projector, &options.mesh));
     let images: Vec<&RgbImage> = frames.iter().map(|f| f.image).collect();
-    let (colours, counts, depth) = {
-        let occlusion =
-            OcclusionTest::new(&canvas, margin, options.occlusion, silhouette_radius_px);
-        let (colours, counts) =
-            colour_cells(&points, width, &images, &choice, projector, &occlusion);
-        let depth = occlusion.cleaned_depth(projector.width(), projector.height());
-        (colours, counts, depth)
-    };
+    let occlusion = OcclusionTest::new(&canvas, margin, options.occlusion, silhouette_radius_px);
+    let (colours, counts) = colour_cells(&cells, &images, &choice, &prepared, &occlusion);
+    let depth = occlusion.cleaned_depth(projector.width(), projector.height());
     Ok(Fusion {
         colours,
         counts,
@@ -151,17 +137,8 @@ pub fn dense_depth_map(
 ) -> Result<DepthMap, FuseError> {
     rule.validate()?;
     mesh::check_shape(sweep)?;
-    let points = mesh::points_f64(sweep);
-    let vertices = mesh::screen_vertices(&points, projector);
-    mesh::dense_depth(
-        &points,
-        &vertices,
-        sweep.rows(),
-        sweep.width,
-        projector,
-        rule,
-        0,
-    )
+    let cells = ProjectedSweep::new(sweep, &projector.prepare());
+    Ok(mesh::dense_depth(&cells, projector, rule, 0)?.into_depth_map())
 }
 
 /// The sparse depth map of `sweep`: each return at its rounded pixel, nearest wins.
@@ -170,6 +147,6 @@ pub fn sparse_depth_map(
     projector: &Projector,
 ) -> Result<DepthMap, FuseError> {
     mesh::check_shape(sweep)?;
-    let points = mesh::points_f64(sweep);
-    mesh::sparse_depth(&mesh::screen_vertices(&points, projector), projector)
+    let cells = ProjectedSweep::new(sweep, &projector.prepare());
+    Ok(mesh::sparse_depth(&cells, projector)?.into_depth_map())
 }

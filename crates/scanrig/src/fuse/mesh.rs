@@ -22,9 +22,11 @@
 use rayon::prelude::*;
 
 use super::FuseError;
-use super::depth_map::{DepthMap, ZBuffer};
+use super::cells::{ProjectedSweep, Vertex};
+use super::depth_map::ZBuffer;
 use super::projector::Projector;
-use super::raster::{ScreenVertex, rasterize_triangle};
+use super::raster::{ScreenVertex, Triangle, rows_between};
+use super::round;
 use scanrig_core::geometry::{Vec3, vec3};
 use scanrig_sweep::OrganizedSweep;
 
@@ -63,12 +65,33 @@ impl MeshRule {
         Ok(())
     }
 
-    /// Whether the triangle (a, b, c) lies on one surface as seen from `centre`.
-    fn accepts(&self, centre: Vec3, [a, b, c]: [Vec3; 3]) -> bool {
+    /// The rule with its cosine worked out once, seen from `centre`.
+    fn prepare(&self, centre: Vec3) -> PreparedRule {
+        PreparedRule {
+            max_edge_fraction: self.max_edge_fraction,
+            min_cos: self.max_incidence_deg.to_radians().cos(),
+            centre,
+        }
+    }
+}
+
+/// A [`MeshRule`] ready to test triangles seen from `centre`.
+#[derive(Debug, Clone, Copy)]
+struct PreparedRule {
+    max_edge_fraction: f64,
+    /// cos(max_incidence_deg).
+    min_cos: f64,
+    centre: Vec3,
+}
+
+impl PreparedRule {
+    /// Whether the triangle (a, b, c) lies on one surface as seen from the centre.
+    fn accepts(&self, [a, b, c]: [&Vertex; 3]) -> bool {
         let nearest = [a, b, c]
-            .map(|p| vec3::distance(p, centre))
+            .map(|v| v.range_m)
             .into_iter()
             .fold(f64::INFINITY, f64::min);
+        let (a, b, c) = (a.point, b.point, c.point);
         let longest = vec3::distance(a, b)
             .max(vec3::distance(b, c))
             .max(vec3::distance(c, a));
@@ -79,9 +102,9 @@ impl MeshRule {
         }
         let normal = vec3::cross(vec3::sub(b, a), vec3::sub(c, a));
         let centroid = vec3::scale(vec3::add(vec3::add(a, b), c), 1.0 / 3.0);
-        let sight = vec3::sub(centroid, centre);
+        let sight = vec3::sub(centroid, self.centre);
         let cos = vec3::dot(normal, sight).abs() / (vec3::norm(normal) * vec3::norm(sight));
-        cos >= self.max_incidence_deg.to_radians().cos()
+        cos >= self.min_cos
     }
 }
 
@@ -100,44 +123,29 @@ pub(crate) fn check_shape(sweep: &OrganizedSweep) -> Result<(), FuseError> {
     Ok(())
 }
 
-/// Each cell's point in f64, `None` for no return.
-pub(crate) fn points_f64(sweep: &OrganizedSweep) -> Vec<Option<Vec3>> {
-    sweep
-        .points_m
-        .par_iter()
-        .map(|p| p.iter().all(|c| c.is_finite()).then(|| p.map(f64::from)))
-        .collect()
-}
+/// The triangles a cell can be split into, as its corners — 0: (r, c), 1: (r, c+1), 2:
+/// (r+1, c), 3: (r+1, c+1) — in drawing order.
+const SHAPES: [[usize; 3]; 4] = [[0, 1, 3], [0, 3, 2], [0, 1, 2], [1, 3, 2]];
 
-/// Each cell's projection into the depth maps' image.
-pub(crate) fn screen_vertices(
-    points: &[Option<Vec3>],
-    projector: &Projector,
-) -> Vec<Option<ScreenVertex>> {
-    points
-        .par_iter()
-        .map(|p| {
-            let q = projector.project_rectified((*p)?)?;
-            Some(ScreenVertex {
-                pixel: q.pixel,
-                depth_m: q.depth_m,
-            })
-        })
-        .collect()
-}
+/// Canvas rows per band: a band of a 752-px-wide canvas (~100 KB of f32) stays in a
+/// core's L2 cache while its triangles are drawn, and a 480-row image makes ~17 bands, so
+/// two threads share the work evenly.
+const BAND_ROWS: usize = 32;
 
-/// The dense depth map: the meshed sweep rasterised, rows of cells in parallel, on a canvas
-/// `margin` px larger than the image on every side (pixel (u, v) at (u + margin, v +
-/// margin)).
+/// The dense depth map: the meshed sweep rasterised on a canvas `margin` px larger than the
+/// image on every side (pixel (u, v) at (u + margin, v + margin)); +∞ where no triangle is.
+///
+/// Two passes. The first (grid rows in parallel) decides which triangles of each cell are
+/// drawn — on the canvas and accepted by the rule — and the canvas rows each grid row
+/// reaches. The second draws bands of canvas rows in parallel, each band the triangles of
+/// the grid rows that reach it, clipped to it: no two threads write one cell, and each
+/// rule is tested once however many bands a triangle spans.
 pub(crate) fn dense_depth(
-    points: &[Option<Vec3>],
-    vertices: &[Option<ScreenVertex>],
-    rows: usize,
-    width: usize,
+    sweep: &ProjectedSweep,
     projector: &Projector,
     rule: &MeshRule,
     margin: u32,
-) -> Result<DepthMap, FuseError> {
+) -> Result<ZBuffer, FuseError> {
     let grown = |size: u32| {
         margin
             .checked_mul(2)
@@ -148,174 +156,319 @@ pub(crate) fn dense_depth(
                 reason: "too large for the occlusion canvas",
             })
     };
-    let buffer = ZBuffer::new(grown(projector.width())?, grown(projector.height())?)?;
-    let (canvas_w, canvas_h) = (buffer.width() as f64, buffer.height() as f64);
+    let mut buffer = ZBuffer::new(grown(projector.width())?, grown(projector.height())?)?;
+    let (canvas_w, canvas_h) = (buffer.width(), buffer.height());
     let shift = f64::from(margin);
+    let rule = rule.prepare(projector.centre_in_rig_m());
+    let cells_per_row = sweep.width.saturating_sub(1);
+    let mut shapes = vec![0u8; sweep.rows.saturating_sub(1) * cells_per_row];
+    let reach: Vec<Option<(usize, usize)>> = shapes
+        .par_chunks_mut(cells_per_row.max(1))
+        .enumerate()
+        .map(|(r, row)| accept_row(sweep, r, row, &rule, shift, [canvas_w, canvas_h]))
+        .collect();
     let shifted = |v: ScreenVertex| ScreenVertex {
         pixel: [v.pixel[0] + shift, v.pixel[1] + shift],
         ..v
     };
-    let centre = projector.centre_in_rig_m();
-    (0..rows.saturating_sub(1)).into_par_iter().for_each(|r| {
-        for c in 0..width.saturating_sub(1) {
-            for triangle in cell_triangles(points, width, r, c).into_iter().flatten() {
-                let corners = triangle.map(|i| (points[i], vertices[i]));
-                let [
-                    (Some(pa), Some(va)),
-                    (Some(pb), Some(vb)),
-                    (Some(pc), Some(vc)),
-                ] = corners
-                else {
-                    continue;
-                };
-                // Off-canvas triangles are common (the URG sees 240°): skip them before
-                // the rule's square roots.
-                let on_canvas = |axis: usize, size: f64| {
-                    let low = va.pixel[axis].min(vb.pixel[axis]).min(vc.pixel[axis]) + shift;
-                    let high = va.pixel[axis].max(vb.pixel[axis]).max(vc.pixel[axis]) + shift;
-                    high >= -0.5 && low <= size - 0.5
-                };
-                if on_canvas(0, canvas_w)
-                    && on_canvas(1, canvas_h)
-                    && rule.accepts(centre, [pa, pb, pc])
-                {
-                    rasterize_triangle(&buffer, [va, vb, vc].map(shifted));
+    buffer.bands_mut(BAND_ROWS).for_each(|(first, band)| {
+        let last = first + band.len() / canvas_w - 1;
+        let reaching = reach
+            .iter()
+            .enumerate()
+            .filter(|(_, span)| span.is_some_and(|(top, bottom)| top <= last && bottom >= first));
+        for (r, _) in reaching {
+            let row = &shapes[r * cells_per_row..(r + 1) * cells_per_row];
+            for (c, &drawn) in row.iter().enumerate() {
+                for (k, shape) in SHAPES.iter().enumerate() {
+                    if drawn & (1 << k) == 0 {
+                        continue;
+                    }
+                    let Some(vertices) = screen_corners(sweep, r, c, shape) else {
+                        continue;
+                    };
+                    let vertices = vertices.map(shifted);
+                    let v = |i: usize| vertices[i].pixel[1];
+                    let Some(rows) =
+                        rows_between(v(0).min(v(1)).min(v(2)), v(0).max(v(1)).max(v(2)), canvas_h)
+                    else {
+                        continue;
+                    };
+                    if *rows.start() > last || *rows.end() < first {
+                        continue;
+                    }
+                    if let Some(triangle) = Triangle::new(vertices, canvas_w, canvas_h) {
+                        triangle.draw(band, canvas_w, first);
+                    }
                 }
             }
         }
     });
-    Ok(buffer.into_depth_map())
+    Ok(buffer)
 }
 
-/// The (up to two) triangles of grid cell (r, c) — cells (r, c), (r, c+1), (r+1, c),
-/// (r+1, c+1) — as indices of valid points.
-fn cell_triangles(
-    points: &[Option<Vec3>],
-    width: usize,
+/// Marks in `drawn` (one byte per cell of grid row `r`, bit k for [`SHAPES`]\[k\]) the
+/// triangles that lie on the canvas and pass the rule; returns the canvas rows they reach.
+fn accept_row(
+    sweep: &ProjectedSweep,
     r: usize,
-    c: usize,
-) -> [Option<[usize; 3]>; 2] {
-    let [i00, i01, i10, i11] = [
+    drawn: &mut [u8],
+    rule: &PreparedRule,
+    shift: f64,
+    [canvas_w, canvas_h]: [usize; 2],
+) -> Option<(usize, usize)> {
+    let (canvas_w, canvas_h) = (canvas_w as f64, canvas_h as f64);
+    let mut v_span = [f64::INFINITY, f64::NEG_INFINITY];
+    for (c, mask) in drawn.iter_mut().enumerate() {
+        let corners = corner_indices(sweep.width, r, c).map(|i| sweep.at(i));
+        // Off-canvas cells are common (the URG sees 240°): skip them before the rule's
+        // square roots. A triangle is on the canvas only if its cell's pixels are.
+        let mut low = [f64::INFINITY; 2];
+        let mut high = [f64::NEG_INFINITY; 2];
+        for screen in corners.iter().flatten().filter_map(|v| v.screen) {
+            for axis in 0..2 {
+                low[axis] = low[axis].min(screen.pixel[axis]);
+                high[axis] = high[axis].max(screen.pixel[axis]);
+            }
+        }
+        let cell_on_canvas =
+            |axis: usize, size: f64| high[axis] + shift >= -0.5 && low[axis] + shift <= size - 0.5;
+        if !(cell_on_canvas(0, canvas_w) && cell_on_canvas(1, canvas_h)) {
+            continue;
+        }
+        for &k in cell_shapes(corners) {
+            let [a, b, c] = SHAPES[k].map(|i| corners[i]);
+            let (Some(va), Some(vb), Some(vc)) = (a, b, c) else {
+                continue;
+            };
+            let (Some(sa), Some(sb), Some(sc)) = (va.screen, vb.screen, vc.screen) else {
+                continue;
+            };
+            let on_canvas = |axis: usize, size: f64| {
+                let low = sa.pixel[axis].min(sb.pixel[axis]).min(sc.pixel[axis]) + shift;
+                let high = sa.pixel[axis].max(sb.pixel[axis]).max(sc.pixel[axis]) + shift;
+                high >= -0.5 && low <= size - 0.5
+            };
+            if on_canvas(0, canvas_w) && on_canvas(1, canvas_h) && rule.accepts([va, vb, vc]) {
+                *mask |= 1 << k;
+                v_span[0] = v_span[0].min(sa.pixel[1].min(sb.pixel[1]).min(sc.pixel[1]) + shift);
+                v_span[1] = v_span[1].max(sa.pixel[1].max(sb.pixel[1]).max(sc.pixel[1]) + shift);
+            }
+        }
+    }
+    let rows = rows_between(v_span[0], v_span[1], canvas_h as usize)?;
+    Some((*rows.start(), *rows.end()))
+}
+
+/// The sweep indices of grid cell (r, c)'s corners, in [`SHAPES`]' numbering.
+fn corner_indices(width: usize, r: usize, c: usize) -> [usize; 4] {
+    [
         r * width + c,
         r * width + c + 1,
         (r + 1) * width + c,
         (r + 1) * width + c + 1,
-    ];
-    let at = |i: usize| points.get(i).copied().flatten();
-    match [at(i00), at(i01), at(i10), at(i11)] {
+    ]
+}
+
+/// The screen vertices of triangle `shape` of cell (r, c); `None` if a corner has none.
+fn screen_corners(
+    sweep: &ProjectedSweep,
+    r: usize,
+    c: usize,
+    shape: &[usize; 3],
+) -> Option<[ScreenVertex; 3]> {
+    let corners = corner_indices(sweep.width, r, c);
+    let screen = |i: usize| sweep.at(corners[shape[i]])?.screen;
+    Some([screen(0)?, screen(1)?, screen(2)?])
+}
+
+/// The (up to two) triangles of a cell with these corners, as indices into [`SHAPES`]: a
+/// full cell is split along its shorter 3D diagonal, a cell missing one return keeps the
+/// triangle of the other three.
+fn cell_shapes(corners: [Option<&Vertex>; 4]) -> &'static [usize] {
+    match corners.map(|v| v.map(|v| v.point)) {
         [Some(p00), Some(p01), Some(p10), Some(p11)] => {
             if vec3::distance(p00, p11) <= vec3::distance(p01, p10) {
-                [Some([i00, i01, i11]), Some([i00, i11, i10])]
+                &[0, 1]
             } else {
-                [Some([i00, i01, i10]), Some([i01, i11, i10])]
+                &[2, 3]
             }
         }
-        [None, Some(_), Some(_), Some(_)] => [Some([i01, i11, i10]), None],
-        [Some(_), None, Some(_), Some(_)] => [Some([i00, i11, i10]), None],
-        [Some(_), Some(_), None, Some(_)] => [Some([i00, i01, i11]), None],
-        [Some(_), Some(_), Some(_), None] => [Some([i00, i01, i10]), None],
-        _ => [None, None],
+        [None, Some(_), Some(_), Some(_)] => &[3],
+        [Some(_), None, Some(_), Some(_)] => &[1],
+        [Some(_), Some(_), None, Some(_)] => &[0],
+        [Some(_), Some(_), Some(_), None] => &[2],
+        _ => &[],
     }
 }
 
 /// The sparse depth map: every return at its rounded pixel, nearest wins.
 pub(crate) fn sparse_depth(
-    vertices: &[Option<ScreenVertex>],
+    sweep: &ProjectedSweep,
     projector: &Projector,
-) -> Result<DepthMap, FuseError> {
-    let buffer = ZBuffer::new(projector.width(), projector.height())?;
-    vertices.par_iter().flatten().for_each(|v| {
+) -> Result<ZBuffer, FuseError> {
+    let mut buffer = ZBuffer::new(projector.width(), projector.height())?;
+    for v in sweep.cells.iter().flatten().filter_map(|v| v.screen) {
         if projector.contains_pixel(v.pixel) {
-            let [u, w] = v.pixel.map(|p| p.round().max(0.0) as usize);
+            let [u, w] = v.pixel.map(|p| round::round(p).max(0.0) as usize);
             buffer.write_nearest(u, w, v.depth_m as f32);
         }
-    });
-    Ok(buffer.into_depth_map())
+    }
+    Ok(buffer)
 }
 
-/// Largest silhouette guard radius [`sample_spacing_px`] returns, px.
-pub(crate) const MAX_SPACING_PX: f64 = 16.0;
+/// Largest silhouette guard radius [`guard_radius_px`] returns, px.
+pub(crate) const MAX_SPACING_PX: u32 = 16;
 
-/// How far apart neighbouring returns on one surface land in the image: the 90th
-/// percentile of the pixel distance between grid neighbours (along a scan and across
-/// scans) on the image whose 3D gap passes the edge rule; 1 px when there are none. The laser's angular
+/// The silhouette guard's radius: how far apart neighbouring returns on one surface land in
+/// the image, rounded up — the 90th percentile of the pixel distance between grid
+/// neighbours (along a scan and across scans) on the image whose 3D gap passes the edge
+/// rule, clamped to 1 … [`MAX_SPACING_PX`]; 1 px when there are none. The laser's angular
 /// spacing, seen from a camera close beside it, makes this nearly independent of range.
-pub(crate) fn sample_spacing_px(
-    points: &[Option<Vec3>],
-    vertices: &[Option<ScreenVertex>],
-    rows: usize,
-    width: usize,
+///
+/// Only the percentile's ceiling matters, so the distances are counted by their ceiling
+/// (17 bins, rows in parallel) instead of sorted: the k-th smallest distance's ceiling is
+/// the bin where the running count passes k.
+pub(crate) fn guard_radius_px(
+    sweep: &ProjectedSweep,
     projector: &Projector,
     rule: &MeshRule,
-) -> f64 {
-    let centre = projector.centre_in_rig_m();
-    let mut gaps: Vec<f32> = (0..rows)
+) -> u32 {
+    const BINS: usize = MAX_SPACING_PX as usize + 2;
+    let (rows, width) = (sweep.rows, sweep.width);
+    let histogram = (0..rows)
         .into_par_iter()
-        .flat_map_iter(|r| {
-            (0..width).flat_map(move |c| {
+        .map(|r| {
+            let mut bins = [0usize; BINS];
+            for c in 0..width {
                 let i = r * width + c;
                 let right = (c + 1 < width).then_some(i + 1);
                 let below = (r + 1 < rows).then_some(i + width);
-                [right, below].into_iter().flatten().filter_map(move |j| {
-                    let (pa, pb) = (points[i]?, points[j]?);
-                    let (va, vb) = (vertices[i]?, vertices[j]?);
-                    if !(projector.contains_pixel(va.pixel) && projector.contains_pixel(vb.pixel)) {
-                        return None;
+                for j in [right, below].into_iter().flatten() {
+                    if let Some(ceiling) = neighbour_gap_ceiling_px(sweep, projector, rule, i, j) {
+                        bins[ceiling.min(BINS - 1)] += 1;
                     }
-                    let near = vec3::distance(pa, centre).min(vec3::distance(pb, centre));
-                    (vec3::distance(pa, pb) <= rule.max_edge_fraction * near).then(|| {
-                        let du = va.pixel[0] - vb.pixel[0];
-                        let dv = va.pixel[1] - vb.pixel[1];
-                        du.hypot(dv) as f32
-                    })
-                })
-            })
+                }
+            }
+            bins
         })
-        .collect();
-    if gaps.is_empty() {
-        return 1.0;
+        .reduce(
+            || [0; BINS],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
+                a
+            },
+        );
+    let n: usize = histogram.iter().sum();
+    if n == 0 {
+        return 1;
     }
-    let k = (gaps.len() * 9 / 10).min(gaps.len() - 1);
-    let (_, p90, _) = gaps.select_nth_unstable_by(k, f32::total_cmp);
-    f64::from(*p90).clamp(1.0, MAX_SPACING_PX)
+    let k = (n * 9 / 10).min(n - 1);
+    let mut below = 0;
+    let ceiling = histogram
+        .iter()
+        .position(|&count| {
+            below += count;
+            below > k
+        })
+        .unwrap_or(BINS - 1);
+    (ceiling as u32).clamp(1, MAX_SPACING_PX)
+}
+
+/// The ceiling of the pixel distance between cells `i` and `j` (as f32, `hypot`'s) when
+/// both lie on the image and their 3D gap passes the edge rule.
+///
+/// `hypot` is a libm call; the plain square root differs from it by an ulp or two, which
+/// can change the ceiling only within a hair of an integer: there `hypot` decides.
+fn neighbour_gap_ceiling_px(
+    sweep: &ProjectedSweep,
+    projector: &Projector,
+    rule: &MeshRule,
+    i: usize,
+    j: usize,
+) -> Option<usize> {
+    let (a, b) = (sweep.at(i)?, sweep.at(j)?);
+    let (va, vb) = (a.screen?, b.screen?);
+    if !(projector.contains_pixel(va.pixel) && projector.contains_pixel(vb.pixel)) {
+        return None;
+    }
+    let near = a.range_m.min(b.range_m);
+    if !(vec3::distance(a.point, b.point) <= rule.max_edge_fraction * near) {
+        return None;
+    }
+    let du = va.pixel[0] - vb.pixel[0];
+    let dv = va.pixel[1] - vb.pixel[1];
+    let root = (du * du + dv * dv).sqrt();
+    let clear_of_integers = (root - round::round(root)).abs() > 1e-6 * root.max(1.0);
+    let gap = if clear_of_integers {
+        root
+    } else {
+        f64::from(du.hypot(dv) as f32)
+    };
+    Some(round::ceil(gap) as usize)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// A vertex at `point` seen from the origin, with no screen position.
+    fn vertex(point: Vec3) -> Vertex {
+        Vertex {
+            point,
+            range_m: vec3::norm(point),
+            screen: None,
+        }
+    }
+
+    fn accepts(points: [Vec3; 3]) -> bool {
+        let rule = MeshRule::default().prepare([0.0; 3]);
+        let [a, b, c] = points.map(vertex);
+        rule.accepts([&a, &b, &c])
+    }
+
     #[test]
     fn the_rule_keeps_a_face_on_patch_and_drops_jumps_and_grazing_views() {
-        let rule = MeshRule::default();
-        let centre = [0.0, 0.0, 0.0];
-        let patch = [[2.0, 0.0, 0.0], [2.0, 0.02, 0.0], [2.0, 0.0, 0.02]];
-        assert!(rule.accepts(centre, patch));
-        let jump = [[1.2, 0.0, 0.0], [3.0, 0.02, 0.0], [1.2, 0.0, 0.02]];
-        assert!(!rule.accepts(centre, jump));
+        assert!(accepts([
+            [2.0, 0.0, 0.0],
+            [2.0, 0.02, 0.0],
+            [2.0, 0.0, 0.02]
+        ]));
+        assert!(!accepts([
+            [1.2, 0.0, 0.0],
+            [3.0, 0.02, 0.0],
+            [1.2, 0.0, 0.02]
+        ]));
         // A strip along the sight line: short edges, but seen edge-on.
-        let grazing = [[2.0, 0.0, 0.0], [2.1, 0.0, 0.0], [2.0, 0.0005, 0.0]];
-        assert!(!rule.accepts(centre, grazing));
+        assert!(!accepts([
+            [2.0, 0.0, 0.0],
+            [2.1, 0.0, 0.0],
+            [2.0, 0.0005, 0.0]
+        ]));
         let collinear = [[2.0, 0.0, 0.0], [2.0, 0.01, 0.0], [2.0, 0.02, 0.0]];
-        assert!(!rule.accepts(centre, collinear), "no normal, no surface");
+        assert!(!accepts(collinear), "no normal, no surface");
     }
 
     #[test]
     fn cells_split_along_the_shorter_diagonal_and_keep_three_returns() {
-        let p = |x: f64, y: f64| Some([2.0, x, y]);
-        let points = vec![p(0.0, 0.0), p(1.0, 0.0), p(0.0, 1.0), p(1.0, 1.5)];
+        let p = |x: f64, y: f64| Some(vertex([2.0, x, y]));
+        let split = |corners: [Option<Vertex>; 4]| {
+            let shapes = cell_shapes(corners.each_ref().map(Option::as_ref));
+            shapes.iter().map(|&k| SHAPES[k]).collect::<Vec<_>>()
+        };
         assert_eq!(
-            cell_triangles(&points, 2, 0, 0),
-            [Some([0, 1, 2]), Some([1, 3, 2])]
+            split([p(0.0, 0.0), p(1.0, 0.0), p(0.0, 1.0), p(1.0, 1.5)]),
+            [[0, 1, 2], [1, 3, 2]]
         );
-        let points = vec![p(0.0, 0.0), p(1.0, 0.0), p(-0.5, 1.0), p(1.0, 1.0)];
         assert_eq!(
-            cell_triangles(&points, 2, 0, 0),
-            [Some([0, 1, 3]), Some([0, 3, 2])]
+            split([p(0.0, 0.0), p(1.0, 0.0), p(-0.5, 1.0), p(1.0, 1.0)]),
+            [[0, 1, 3], [0, 3, 2]]
         );
-        let points = vec![p(0.0, 0.0), None, p(0.0, 1.0), p(1.0, 1.0)];
-        assert_eq!(cell_triangles(&points, 2, 0, 0), [Some([0, 3, 2]), None]);
-        let points = vec![p(0.0, 0.0), None, None, p(1.0, 1.0)];
-        assert_eq!(cell_triangles(&points, 2, 0, 0), [None, None]);
+        assert_eq!(
+            split([p(0.0, 0.0), None, p(0.0, 1.0), p(1.0, 1.0)]),
+            [[0, 3, 2]]
+        );
+        assert!(split([p(0.0, 0.0), None, None, p(1.0, 1.0)]).is_empty());
     }
 
     #[test]

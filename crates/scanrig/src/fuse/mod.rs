@@ -26,6 +26,7 @@
 //! dense one leaves NaN where the mesh spans a discontinuity and within the guard's radius
 //! of a nearer silhouette.
 
+mod cells;
 mod colour;
 mod depth_map;
 mod error;
@@ -36,6 +37,7 @@ mod occlusion;
 mod projector;
 mod raster;
 mod rectify;
+mod round;
 mod sample;
 
 pub use colour::ColourCounts;

@@ -23,7 +23,8 @@
 use rayon::prelude::*;
 
 use super::FuseError;
-use super::depth_map::DepthMap;
+use super::depth_map::{DepthMap, ZBuffer, known_or_nan};
+use super::round;
 
 /// The occlusion test's thresholds: see the module docs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,7 +91,7 @@ impl OcclusionRule {
 #[derive(Debug, Clone)]
 pub(crate) struct OcclusionTest<'a> {
     /// The dense depth map on a canvas `margin` px wider than the image on every side.
-    depth: &'a DepthMap,
+    depth: &'a ZBuffer,
     margin: u32,
     /// The nearest depth within the guard's radius of each pixel (+∞ where none).
     nearest_around: Vec<f32>,
@@ -106,7 +107,7 @@ pub(crate) enum Sight {
 
 impl<'a> OcclusionTest<'a> {
     pub(crate) fn new(
-        depth: &'a DepthMap,
+        depth: &'a ZBuffer,
         margin: u32,
         rule: OcclusionRule,
         radius_px: u32,
@@ -124,22 +125,19 @@ impl<'a> OcclusionTest<'a> {
     /// point counts as visible; for a point on the raw image that cannot happen, as the
     /// canvas's margin covers the raw view.
     pub(crate) fn sight(&self, pixel: [f64; 2], depth_m: f64) -> Sight {
-        let [x, y] = pixel.map(|p| (p + f64::from(self.margin)).round());
-        let on_canvas = x >= 0.0
-            && y >= 0.0
-            && x < f64::from(self.depth.width)
-            && y < f64::from(self.depth.height);
+        let [x, y] = pixel.map(|p| round::round(p + f64::from(self.margin)));
+        let on_canvas =
+            x >= 0.0 && y >= 0.0 && x < self.depth.width() as f64 && y < self.depth.height() as f64;
         if !on_canvas {
             return Sight::Visible;
         }
-        let (x, y) = (x as u32, y as u32);
+        let (x, y) = (x as usize, y as usize);
         let tolerance = self.rule.tolerance_m + self.rule.tolerance_fraction * depth_m;
-        if let Some(front) = self.depth.get(x, y)
-            && f64::from(front) < depth_m - tolerance
-        {
+        // An empty cell holds +∞, which hides nothing.
+        if f64::from(self.depth.at(x, y)) < depth_m - tolerance {
             return Sight::Occluded;
         }
-        let index = y as usize * self.depth.width as usize + x as usize;
+        let index = y * self.depth.width() + x;
         if let Some(&nearest) = self.nearest_around.get(index)
             && f64::from(nearest) < depth_m * (1.0 - self.rule.silhouette_jump_fraction)
         {
@@ -147,47 +145,60 @@ impl<'a> OcclusionTest<'a> {
         }
         Sight::Visible
     }
-}
 
-impl OcclusionTest<'_> {
     /// The depth map with every pixel that has a nearer surface (by more than the jump
     /// fraction) within the guard's radius set to NaN: there the mesh may show a surface
-    /// that lies hidden behind the unmeshed border of a nearer one.
-    /// Cropped to the `width` × `height` image.
+    /// that lies hidden behind the unmeshed border of a nearer one. Cropped to the
+    /// `width` × `height` image inside the canvas's margin.
     pub(crate) fn cleaned_depth(&self, width: u32, height: u32) -> DepthMap {
         let jump = 1.0 - self.rule.silhouette_jump_fraction as f32;
-        let depth_m = self
-            .depth
-            .depth_m
-            .par_iter()
-            .zip(&self.nearest_around)
-            .map(|(&d, &nearest)| if nearest < d * jump { f32::NAN } else { d })
-            .collect();
+        let (m, w, canvas_w) = (self.margin as usize, width as usize, self.depth.width());
+        let mut depth_m = vec![f32::NAN; w * height as usize];
+        depth_m
+            .par_chunks_mut(w.max(1))
+            .enumerate()
+            .with_min_len(ROWS_PER_JOB)
+            .for_each(|(y, out)| {
+                let start = (y + m) * canvas_w + m;
+                let (Some(depth), Some(nearest)) = (
+                    self.depth.cells().get(start..start + w),
+                    self.nearest_around.get(start..start + w),
+                ) else {
+                    return;
+                };
+                for ((o, &d), &near) in out.iter_mut().zip(depth).zip(nearest) {
+                    *o = if near < d * jump {
+                        f32::NAN
+                    } else {
+                        known_or_nan(d)
+                    };
+                }
+            });
         DepthMap {
+            width,
+            height,
             depth_m,
-            ..*self.depth
         }
-        .crop(self.margin, width, height)
     }
 }
 
-/// The minimum over the (2r+1)² square around each pixel, NaN read as +∞; separable (rows,
-/// then columns), rows in parallel. Each pass takes the minimum of 2r + 1 shifted copies of
-/// whole rows, which the compiler vectorises.
-fn min_filter(map: &DepthMap, radius: usize) -> Vec<f32> {
-    let (w, h) = (map.width as usize, map.height as usize);
-    let known: Vec<f32> = map
-        .depth_m
-        .par_iter()
-        .map(|&d| if d.is_nan() { f32::INFINITY } else { d })
-        .collect();
+/// Rows per rayon job in the per-row image passes (16 rows of 830 px ≈ 53 KB).
+const ROWS_PER_JOB: usize = 16;
+
+/// The minimum over the (2r+1)² square around each cell of the buffer (empty cells are +∞);
+/// separable (rows, then columns), bands of rows in parallel. Each pass takes the minimum
+/// of 2r + 1 shifted copies of whole rows, which the compiler vectorises.
+fn min_filter(buffer: &ZBuffer, radius: usize) -> Vec<f32> {
+    let (w, h) = (buffer.width(), buffer.height());
+    let cells = buffer.cells();
     if radius == 0 || w == 0 {
-        return known;
+        return cells.to_vec();
     }
-    let mut across = known.clone();
+    let mut across = cells.to_vec();
     across
         .par_chunks_mut(w)
-        .zip(known.par_chunks(w))
+        .zip(cells.par_chunks(w))
+        .with_min_len(ROWS_PER_JOB)
         .for_each(|(out, row)| {
             for shift in 1..=radius.min(w - 1) {
                 let (left, right) = (&row[..w - shift], &row[shift..]);
@@ -200,20 +211,35 @@ fn min_filter(map: &DepthMap, radius: usize) -> Vec<f32> {
             }
         });
     let mut result = vec![f32::INFINITY; w * h];
-    result.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
-        for ny in y.saturating_sub(radius)..(y + radius + 1).min(h) {
-            let row = &across[ny * w..(ny + 1) * w];
-            for (o, &d) in out.iter_mut().zip(row) {
-                *o = o.min(d);
+    result
+        .par_chunks_mut(w)
+        .enumerate()
+        .with_min_len(ROWS_PER_JOB)
+        .for_each(|(y, out)| {
+            for ny in y.saturating_sub(radius)..(y + radius + 1).min(h) {
+                let row = &across[ny * w..(ny + 1) * w];
+                for (o, &d) in out.iter_mut().zip(row) {
+                    *o = o.min(d);
+                }
             }
-        }
-    });
+        });
     result
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The z-buffer a raster would have left for `map` (NaN: nothing drawn).
+    fn buffer(map: &DepthMap) -> ZBuffer {
+        ZBuffer::from_cells(
+            map.width,
+            map.height,
+            map.depth_m
+                .iter()
+                .map(|&d| if d.is_nan() { f32::INFINITY } else { d }),
+        )
+    }
 
     fn wall_with_panel() -> DepthMap {
         // 10×10: a wall at 3 m, a panel at 1.2 m over columns 0..4.
@@ -229,7 +255,7 @@ mod tests {
 
     #[test]
     fn a_point_behind_the_surface_seen_is_occluded_within_range_scaled_tolerance() {
-        let map = wall_with_panel();
+        let map = buffer(&wall_with_panel());
         let test = OcclusionTest::new(&map, 0, OcclusionRule::default(), 0);
         assert_eq!(test.sight([2.0, 5.0], 3.0), Sight::Occluded);
         assert_eq!(test.sight([2.0, 5.0], 1.2), Sight::Visible);
@@ -242,7 +268,7 @@ mod tests {
 
     #[test]
     fn the_guard_occludes_points_beside_a_nearer_silhouette_only() {
-        let map = wall_with_panel();
+        let map = buffer(&wall_with_panel());
         let guarded = OcclusionTest::new(&map, 0, OcclusionRule::default(), 2);
         assert_eq!(
             guarded.sight([5.0, 5.0], 3.0),
@@ -269,7 +295,7 @@ mod tests {
             height: 5,
             depth_m,
         };
-        let filtered = min_filter(&map, 2);
+        let filtered = min_filter(&buffer(&map), 2);
         for y in 0..5usize {
             for x in 0..7usize {
                 let mut want = f32::INFINITY;
@@ -288,11 +314,11 @@ mod tests {
 
     #[test]
     fn nan_depths_hide_nothing() {
-        let map = DepthMap {
+        let map = buffer(&DepthMap {
             width: 3,
             height: 3,
             depth_m: vec![f32::NAN; 9],
-        };
+        });
         let test = OcclusionTest::new(&map, 0, OcclusionRule::default(), 1);
         assert_eq!(test.sight([1.0, 1.0], 2.0), Sight::Visible);
     }

@@ -10,8 +10,10 @@
 //! The paper's model has no distortion terms and no rectified image: both projections are
 //! eq. 4–5 itself, and its maps are aligned to the raw image.
 
-use scanrig_core::geometry::{RigCamera, Vec3};
-use scanrig_core::rig::{Calibration, CameraModel, PaperModel, Section};
+use std::sync::{Mutex, PoisonError};
+
+use scanrig_core::geometry::{RigCamera, Vec3, vec3};
+use scanrig_core::rig::{Calibration, CameraModel, PaperModel, RadialFold, Section};
 
 /// A projected point: pixel (u, v), pixel centres at integers (OpenCV), and its depth.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -116,34 +118,29 @@ impl Projector {
     /// `None` behind the camera or past the lens model's fold. The pixel may lie outside
     /// the image: see [`Self::contains_pixel`].
     pub fn project_raw(&self, p_rig_m: Vec3) -> Option<Projection> {
-        match self {
-            Projector::Camera(camera) => {
-                let p = camera.to_camera(p_rig_m);
-                Some(Projection {
-                    pixel: camera.model.project(p)?,
-                    depth_m: p[2],
-                })
-            }
-            Projector::Paper { model, .. } => paper_projection(model, p_rig_m),
-        }
+        self.prepare().project_raw(p_rig_m)
     }
 
     /// The pixel of a rig point in the image depth maps align to (rectified for the camera,
     /// raw for the paper model), with its depth; `None` behind the camera.
     pub fn project_rectified(&self, p_rig_m: Vec3) -> Option<Projection> {
-        match self {
-            Projector::Camera(camera) => {
-                let [x, y, z] = camera.to_camera(p_rig_m);
-                if z.is_nan() || z <= 0.0 {
-                    return None;
-                }
-                let m = &camera.model;
-                Some(Projection {
-                    pixel: [m.fx * x / z + m.cx, m.fy * y / z + m.cy],
-                    depth_m: z,
-                })
-            }
-            Projector::Paper { model, .. } => paper_projection(model, p_rig_m),
+        self.prepare().project_rectified(p_rig_m)
+    }
+
+    /// This projector with its per-point constants worked out, for projecting a sweep.
+    pub(crate) fn prepare(&self) -> PreparedProjector {
+        let lens = match self {
+            Projector::Camera(camera) => Lens::Camera(CameraConstants {
+                model: camera.model,
+                rotation: camera.camera_from_rig.rotation_matrix(),
+                translation_m: camera.camera_from_rig.translation_m,
+                fold: camera.model.radial_fold(),
+            }),
+            Projector::Paper { model, .. } => Lens::Paper(*model),
+        };
+        PreparedProjector {
+            projector: *self,
+            lens,
         }
     }
 
@@ -155,38 +152,125 @@ impl Projector {
         let Projector::Camera(camera) = self else {
             return 0;
         };
-        let m = &camera.model;
-        let (w, h) = (f64::from(m.width), f64::from(m.height));
-        let border = (0..m.width)
-            .step_by(4)
-            .flat_map(|u| [[f64::from(u), -0.5], [f64::from(u), h - 0.5]])
-            .chain(
-                (0..m.height)
-                    .step_by(4)
-                    .flat_map(|v| [[-0.5, f64::from(v)], [w - 0.5, f64::from(v)]]),
-            )
-            .chain([[w - 0.5, h - 0.5]]);
-        let overshoot = border
-            .filter_map(|[u, v]| {
-                let [x, y] = m.undistort_normalized([(u - m.cx) / m.fx, (v - m.cy) / m.fy])?;
-                let [ru, rv] = [m.fx * x + m.cx, m.fy * y + m.cy];
-                Some(
-                    (-0.5 - ru)
-                        .max(ru - (w - 0.5))
-                        .max(-0.5 - rv)
-                        .max(rv - (h - 0.5)),
-                )
-            })
-            .fold(0.0f64, f64::max);
-        // A lens that sees past twice the image is not one this pipeline is for; cap the
-        // canvas rather than allocate without bound.
-        (overshoot.ceil() as u32).min(m.width.max(m.height))
+        let mut known = MARGINS.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(&(_, margin)) = known.iter().find(|(model, _)| model == &camera.model) {
+            return margin;
+        }
+        let margin = raw_view_margin_of(&camera.model);
+        if known.len() == REMEMBERED_MARGINS {
+            known.remove(0);
+        }
+        known.push((camera.model, margin));
+        margin
     }
 
     /// Whether (u, v) lies on the image, which spans −0.5 … size − 0.5.
     pub fn contains_pixel(&self, [u, v]: [f64; 2]) -> bool {
         let inside = |x: f64, size: u32| (-0.5..f64::from(size) - 0.5).contains(&x);
         inside(u, self.width()) && inside(v, self.height())
+    }
+}
+
+/// [`Projector::raw_view_margin_px`] of the last few camera models: it inverts the lens at
+/// ~600 border pixels, and every sweep of a recording asks for the same model's.
+static MARGINS: Mutex<Vec<(CameraModel, u32)>> = Mutex::new(Vec::new());
+const REMEMBERED_MARGINS: usize = 4;
+
+/// See [`Projector::raw_view_margin_px`].
+fn raw_view_margin_of(m: &CameraModel) -> u32 {
+    let (w, h) = (f64::from(m.width), f64::from(m.height));
+    let border = (0..m.width)
+        .step_by(4)
+        .flat_map(|u| [[f64::from(u), -0.5], [f64::from(u), h - 0.5]])
+        .chain(
+            (0..m.height)
+                .step_by(4)
+                .flat_map(|v| [[-0.5, f64::from(v)], [w - 0.5, f64::from(v)]]),
+        )
+        .chain([[w - 0.5, h - 0.5]]);
+    let overshoot = border
+        .filter_map(|[u, v]| {
+            let [x, y] = m.undistort_normalized([(u - m.cx) / m.fx, (v - m.cy) / m.fy])?;
+            let [ru, rv] = [m.fx * x + m.cx, m.fy * y + m.cy];
+            Some(
+                (-0.5 - ru)
+                    .max(ru - (w - 0.5))
+                    .max(-0.5 - rv)
+                    .max(rv - (h - 0.5)),
+            )
+        })
+        .fold(0.0f64, f64::max);
+    // A lens that sees past twice the image is not one this pipeline is for; cap the
+    // canvas rather than allocate without bound.
+    (overshoot.ceil() as u32).min(m.width.max(m.height))
+}
+
+/// A [`Projector`] with what every point needs computed once: T_cam←rig as a rotation
+/// matrix (the transform holds a quaternion) and the lens's [`RadialFold`] (a square root
+/// and a quadratic per point otherwise). The arithmetic per point is the projector's own,
+/// operation for operation, so the pixels are the same to the last bit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PreparedProjector {
+    projector: Projector,
+    lens: Lens,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Lens {
+    Camera(CameraConstants),
+    Paper(PaperModel),
+}
+
+#[derive(Debug, Clone, Copy)]
+struct CameraConstants {
+    model: CameraModel,
+    rotation: [[f64; 3]; 3],
+    translation_m: Vec3,
+    fold: RadialFold,
+}
+
+impl CameraConstants {
+    fn to_camera(&self, p_rig_m: Vec3) -> Vec3 {
+        vec3::add(vec3::mat_vec(&self.rotation, p_rig_m), self.translation_m)
+    }
+}
+
+impl PreparedProjector {
+    /// See [`Projector::project_raw`].
+    pub(crate) fn project_raw(&self, p_rig_m: Vec3) -> Option<Projection> {
+        match &self.lens {
+            Lens::Camera(camera) => {
+                let p = camera.to_camera(p_rig_m);
+                Some(Projection {
+                    pixel: camera.model.project_within(&camera.fold, p)?,
+                    depth_m: p[2],
+                })
+            }
+            Lens::Paper(model) => paper_projection(model, p_rig_m),
+        }
+    }
+
+    /// See [`Projector::project_rectified`].
+    pub(crate) fn project_rectified(&self, p_rig_m: Vec3) -> Option<Projection> {
+        match &self.lens {
+            Lens::Camera(camera) => {
+                let [x, y, z] = camera.to_camera(p_rig_m);
+                if z.is_nan() || z <= 0.0 {
+                    return None;
+                }
+                let m = &camera.model;
+                Some(Projection {
+                    pixel: [m.fx * x / z + m.cx, m.fy * y / z + m.cy],
+                    depth_m: z,
+                })
+            }
+            Lens::Paper(model) => paper_projection(model, p_rig_m),
+        }
+    }
+
+    /// The projector these constants belong to.
+    pub(crate) fn projector(&self) -> &Projector {
+        &self.projector
     }
 }
 

@@ -1,4 +1,5 @@
-//! Triangle rasterisation into a [`ZBuffer`], with perspective-correct depth.
+//! Triangle rasterisation into a z-buffer, a band of rows at a time, with perspective-correct
+//! depth.
 //!
 //! A pixel is covered when its centre (integer coordinates) lies inside the triangle or on
 //! its edges; shared edges are drawn twice, which "nearest wins" makes harmless. Under a
@@ -11,7 +12,9 @@
 //! finite: the triangle's projection would wrap around), and anything off the image (the
 //! bounding box is clipped first, so a huge triangle costs only the pixels it covers).
 
-use super::depth_map::ZBuffer;
+use std::ops::RangeInclusive;
+
+use super::round;
 
 /// A mesh vertex in the image: pixel (u, v) and depth along the optical axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,54 +28,105 @@ const MIN_DOUBLE_AREA_PX2: f64 = 1e-9;
 /// Barycentric slack so pixel centres exactly on an edge are covered despite rounding.
 const EDGE_SLACK: f64 = 1e-9;
 
-/// Draws one triangle; returns the pixels it wrote (covered, before the depth test).
-pub(crate) fn rasterize_triangle(buffer: &ZBuffer, [a, b, c]: [ScreenVertex; 3]) -> usize {
-    let vertices = [a, b, c];
-    let usable = |v: &ScreenVertex| {
-        v.depth_m.is_finite() && v.depth_m > 0.0 && v.pixel.iter().all(|p| p.is_finite())
-    };
-    if !vertices.iter().all(usable) {
-        return 0;
-    }
-    let double_area = edge(a.pixel, b.pixel, c.pixel);
-    // Written so that a NaN area (from far-off vertices) is refused too.
-    let has_area = double_area.abs() > MIN_DOUBLE_AREA_PX2;
-    if !has_area {
-        return 0;
-    }
-    let (w, h) = (buffer.width() as f64, buffer.height() as f64);
-    let min = |i: usize| a.pixel[i].min(b.pixel[i]).min(c.pixel[i]);
-    let max = |i: usize| a.pixel[i].max(b.pixel[i]).max(c.pixel[i]);
-    // Clipped in f64 before any cast, so far-off vertices cannot overflow an integer.
-    let x0 = min(0).ceil().max(0.0);
-    let x1 = max(0).floor().min(w - 1.0);
-    let y0 = min(1).ceil().max(0.0);
-    let y1 = max(1).floor().min(h - 1.0);
-    if x0 > x1 || y0 > y1 {
-        return 0;
-    }
-    let inverse_depth = vertices.map(|v| 1.0 / v.depth_m);
-    let inverse_area = 1.0 / double_area;
-    // Barycentrics are affine in the pixel: start each row at x0 and step by their x slopes.
-    let slope_a = (b.pixel[1] - c.pixel[1]) * inverse_area;
-    let slope_b = (c.pixel[1] - a.pixel[1]) * inverse_area;
-    let mut written = 0;
-    for y in y0 as usize..=y1 as usize {
-        let start = [x0, y as f64];
-        let mut wa = edge(b.pixel, c.pixel, start) * inverse_area;
-        let mut wb = edge(c.pixel, a.pixel, start) * inverse_area;
-        for x in x0 as usize..=x1 as usize {
-            let wc = 1.0 - wa - wb;
-            if wa >= -EDGE_SLACK && wb >= -EDGE_SLACK && wc >= -EDGE_SLACK {
-                let inverse = wa * inverse_depth[0] + wb * inverse_depth[1] + wc * inverse_depth[2];
-                buffer.write_nearest(x, y, (1.0 / inverse) as f32);
-                written += 1;
-            }
-            wa += slope_a;
-            wb += slope_b;
+/// A triangle set up for drawing on a canvas: its bounding box clipped to the canvas and
+/// what each covered row needs. It can be drawn a band of rows at a time ([`Self::draw`]),
+/// each row computed exactly as when the whole triangle is drawn at once.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Triangle {
+    pixels: [[f64; 2]; 3],
+    inverse_depth: [f64; 3],
+    inverse_area: f64,
+    /// How the barycentrics of a and b change per pixel to the right.
+    slopes: [f64; 2],
+    /// Columns drawn, as f64 (each row starts its barycentrics at `x0`).
+    x0: f64,
+    x1: f64,
+    /// Canvas rows it may cover, first and last.
+    rows: [usize; 2],
+}
+
+/// The canvas rows (of `height`) that pixel centres between `v_min` and `v_max` fall on;
+/// `None` when there are none. Clipped in f64 before any cast, so far-off vertices cannot
+/// overflow an integer.
+pub(crate) fn rows_between(v_min: f64, v_max: f64, height: usize) -> Option<RangeInclusive<usize>> {
+    let y0 = round::ceil(v_min).max(0.0);
+    let y1 = round::floor(v_max).min(height as f64 - 1.0);
+    (y0 <= y1).then(|| y0 as usize..=y1 as usize)
+}
+
+impl Triangle {
+    /// Sets (a, b, c) up for a `width` × `height` canvas; `None` when it would draw nothing:
+    /// see the module docs.
+    pub(crate) fn new([a, b, c]: [ScreenVertex; 3], width: usize, height: usize) -> Option<Self> {
+        let vertices = [a, b, c];
+        let usable = |v: &ScreenVertex| {
+            v.depth_m.is_finite() && v.depth_m > 0.0 && v.pixel.iter().all(|p| p.is_finite())
+        };
+        if !vertices.iter().all(usable) {
+            return None;
         }
+        let double_area = edge(a.pixel, b.pixel, c.pixel);
+        // Written so that a NaN area (from far-off vertices) is refused too.
+        let has_area = double_area.abs() > MIN_DOUBLE_AREA_PX2;
+        if !has_area {
+            return None;
+        }
+        let min = |i: usize| a.pixel[i].min(b.pixel[i]).min(c.pixel[i]);
+        let max = |i: usize| a.pixel[i].max(b.pixel[i]).max(c.pixel[i]);
+        let x0 = round::ceil(min(0)).max(0.0);
+        let x1 = round::floor(max(0)).min(width as f64 - 1.0);
+        let rows = rows_between(min(1), max(1), height)?;
+        if x0 > x1 {
+            return None;
+        }
+        let inverse_area = 1.0 / double_area;
+        Some(Triangle {
+            pixels: [a.pixel, b.pixel, c.pixel],
+            inverse_depth: vertices.map(|v| 1.0 / v.depth_m),
+            inverse_area,
+            // Barycentrics are affine in the pixel: each row starts at x0 and steps by these.
+            slopes: [
+                (b.pixel[1] - c.pixel[1]) * inverse_area,
+                (c.pixel[1] - a.pixel[1]) * inverse_area,
+            ],
+            x0,
+            x1,
+            rows: [*rows.start(), *rows.end()],
+        })
     }
-    written
+
+    /// Draws the triangle's rows that fall in `band` — whole canvas rows of `width` cells,
+    /// the first being canvas row `first_row` — keeping the nearest depth per cell. Returns
+    /// the pixels covered (before the depth test).
+    pub(crate) fn draw(&self, band: &mut [f32], width: usize, first_row: usize) -> usize {
+        let band_rows = band.len() / width.max(1);
+        let top = self.rows[0].max(first_row);
+        let bottom = self.rows[1].min((first_row + band_rows).saturating_sub(1));
+        let [a, b, c] = self.pixels;
+        let [slope_a, slope_b] = self.slopes;
+        let [ia, ib, ic] = self.inverse_depth;
+        let columns = self.x0 as usize..=self.x1 as usize;
+        let mut written = 0;
+        for y in top..=bottom {
+            let start = [self.x0, y as f64];
+            let mut wa = edge(b, c, start) * self.inverse_area;
+            let mut wb = edge(c, a, start) * self.inverse_area;
+            let row = (y - first_row) * width;
+            for cell in &mut band[row + columns.start()..=row + columns.end()] {
+                // Branch-free: a tiny triangle's coverage changes every few pixels, which a
+                // branch would mispredict; the division is cheaper than a misprediction.
+                let wc = 1.0 - wa - wb;
+                let covered = (wa >= -EDGE_SLACK) & (wb >= -EDGE_SLACK) & (wc >= -EDGE_SLACK);
+                let depth = (1.0 / (wa * ia + wb * ib + wc * ic)) as f32;
+                let usable = covered & depth.is_finite() & (depth > 0.0);
+                *cell = cell.min(if usable { depth } else { f32::INFINITY });
+                written += usize::from(covered);
+                wa += slope_a;
+                wb += slope_b;
+            }
+        }
+        written
+    }
 }
 
 /// Twice the signed area of (a, b, p): positive when p is left of a→b.
@@ -91,10 +145,42 @@ mod tests {
         }
     }
 
+    use super::super::depth_map::ZBuffer;
+    use rayon::prelude::*;
+
+    /// Draws `triangle` whole into `buffer`; the pixels it covered.
+    fn draw_into(buffer: &mut ZBuffer, triangle: [ScreenVertex; 3]) -> usize {
+        let (w, h) = (buffer.width(), buffer.height());
+        let Some(t) = Triangle::new(triangle, w, h) else {
+            return 0;
+        };
+        buffer
+            .bands_mut(h)
+            .map(|(first, band)| t.draw(band, w, first))
+            .sum()
+    }
+
     fn draw(triangle: [ScreenVertex; 3]) -> (usize, super::super::DepthMap) {
-        let buffer = ZBuffer::new(8, 6).expect("size");
-        let n = rasterize_triangle(&buffer, triangle);
+        let mut buffer = ZBuffer::new(8, 6).expect("size");
+        let n = draw_into(&mut buffer, triangle);
         (n, buffer.into_depth_map())
+    }
+
+    #[test]
+    fn drawing_in_bands_covers_what_drawing_whole_does() {
+        let t = [v(0.3, 0.2, 2.0), v(7.6, 1.1, 3.0), v(2.2, 5.8, 4.0)];
+        let (n, whole) = draw(t);
+        let mut banded = ZBuffer::new(8, 6).expect("size");
+        let triangle = Triangle::new(t, 8, 6).expect("draws");
+        let m: usize = banded
+            .bands_mut(2)
+            .map(|(first, band)| triangle.draw(band, 8, first))
+            .sum();
+        assert_eq!(m, n);
+        let bits = |map: super::super::DepthMap| {
+            map.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+        };
+        assert_eq!(bits(banded.into_depth_map()), bits(whole));
     }
 
     #[test]
@@ -119,17 +205,17 @@ mod tests {
 
     #[test]
     fn the_nearer_of_two_overlapping_triangles_wins() {
-        let buffer = ZBuffer::new(8, 6).expect("size");
-        rasterize_triangle(
-            &buffer,
+        let mut buffer = ZBuffer::new(8, 6).expect("size");
+        draw_into(
+            &mut buffer,
             [v(0.0, 0.0, 3.0), v(6.0, 0.0, 3.0), v(0.0, 5.0, 3.0)],
         );
-        rasterize_triangle(
-            &buffer,
+        draw_into(
+            &mut buffer,
             [v(0.0, 0.0, 1.0), v(2.0, 0.0, 1.0), v(0.0, 2.0, 1.0)],
         );
-        rasterize_triangle(
-            &buffer,
+        draw_into(
+            &mut buffer,
             [v(0.0, 0.0, 5.0), v(7.0, 0.0, 5.0), v(0.0, 5.0, 5.0)],
         );
         let map = buffer.into_depth_map();

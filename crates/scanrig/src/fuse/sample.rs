@@ -5,6 +5,8 @@
 
 use image::RgbImage;
 
+use super::round;
+
 /// The colour at (u, v), interpolated between the four nearest pixel centres; positions in
 /// the half-pixel border (−0.5 … 0, size − 1 … size − 0.5) repeat the edge pixels. `None`
 /// off the image or for non-finite positions.
@@ -14,7 +16,7 @@ pub(crate) fn bilinear(image: &RgbImage, [u, v]: [f64; 2]) -> Option<[u8; 3]> {
     if !(inside(u, w) && inside(v, h)) {
         return None;
     }
-    let (x0, y0) = (u.floor(), v.floor());
+    let (x0, y0) = (round::floor(u), round::floor(v));
     let (fx, fy) = ((u - x0) as f32, (v - y0) as f32);
     let clamp = |i: f64, size: u32| i.clamp(0.0, f64::from(size - 1)) as u32;
     let (xa, xb) = (clamp(x0, w), clamp(x0 + 1.0, w));
