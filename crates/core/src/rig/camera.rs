@@ -5,6 +5,8 @@
 //! coordinates are (x/z, y/z) before (`undistorted`) or after (`distorted`) the lens model;
 //! pixels are (u, v) with the origin at the centre of the top-left pixel, as OpenCV does.
 
+use std::cmp::Ordering;
+
 use serde::{Deserialize, Serialize};
 
 use super::{Error, check};
@@ -79,7 +81,8 @@ impl RadialFold {
     /// Whether the radial model is still increasing out to radius² `r2` (false for NaN).
     #[inline]
     pub fn allows(&self, r2: f64) -> bool {
-        self.slope(r2) > 0.0 && !(self.first_bad_turn < r2)
+        // `first_bad_turn` is never NaN, and a NaN `r2` fails the first test.
+        self.slope(r2) > 0.0 && r2 <= self.first_bad_turn
     }
 }
 
@@ -198,7 +201,7 @@ impl CameraModel {
         let first_bad_turn = turning_points
             .into_iter()
             .flatten()
-            .filter(|&s| s > 0.0 && !(shape.slope(s) > 0.0))
+            .filter(|&s| s > 0.0 && shape.slope(s).partial_cmp(&0.0) != Some(Ordering::Greater))
             .fold(f64::INFINITY, f64::min);
         RadialFold {
             first_bad_turn,

@@ -393,7 +393,9 @@ fn neighbour_gap_ceiling_px(
         return None;
     }
     let near = a.range_m.min(b.range_m);
-    if !(vec3::distance(a.point, b.point) <= rule.max_edge_fraction * near) {
+    // Written so that a NaN length is refused too.
+    let one_surface = vec3::distance(a.point, b.point) <= rule.max_edge_fraction * near;
+    if !one_surface {
         return None;
     }
     let du = va.pixel[0] - vb.pixel[0];

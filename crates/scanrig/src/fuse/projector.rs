@@ -230,7 +230,7 @@ struct CameraConstants {
 }
 
 impl CameraConstants {
-    fn to_camera(&self, p_rig_m: Vec3) -> Vec3 {
+    fn in_camera_frame(&self, p_rig_m: Vec3) -> Vec3 {
         vec3::add(vec3::mat_vec(&self.rotation, p_rig_m), self.translation_m)
     }
 }
@@ -240,7 +240,7 @@ impl PreparedProjector {
     pub(crate) fn project_raw(&self, p_rig_m: Vec3) -> Option<Projection> {
         match &self.lens {
             Lens::Camera(camera) => {
-                let p = camera.to_camera(p_rig_m);
+                let p = camera.in_camera_frame(p_rig_m);
                 Some(Projection {
                     pixel: camera.model.project_within(&camera.fold, p)?,
                     depth_m: p[2],
@@ -254,7 +254,7 @@ impl PreparedProjector {
     pub(crate) fn project_rectified(&self, p_rig_m: Vec3) -> Option<Projection> {
         match &self.lens {
             Lens::Camera(camera) => {
-                let [x, y, z] = camera.to_camera(p_rig_m);
+                let [x, y, z] = camera.in_camera_frame(p_rig_m);
                 if z.is_nan() || z <= 0.0 {
                     return None;
                 }

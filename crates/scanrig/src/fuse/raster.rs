@@ -51,7 +51,7 @@ pub(crate) struct Triangle {
 pub(crate) fn rows_between(v_min: f64, v_max: f64, height: usize) -> Option<RangeInclusive<usize>> {
     let y0 = round::ceil(v_min).max(0.0);
     let y1 = round::floor(v_max).min(height as f64 - 1.0);
-    (y0 <= y1).then(|| y0 as usize..=y1 as usize)
+    (y0 <= y1).then_some(y0 as usize..=y1 as usize)
 }
 
 impl Triangle {
@@ -113,14 +113,14 @@ impl Triangle {
             let mut wb = edge(c, a, start) * self.inverse_area;
             let row = (y - first_row) * width;
             for cell in &mut band[row + columns.start()..=row + columns.end()] {
-                // Branch-free: a tiny triangle's coverage changes every few pixels, which a
-                // branch would mispredict; the division is cheaper than a misprediction.
                 let wc = 1.0 - wa - wb;
-                let covered = (wa >= -EDGE_SLACK) & (wb >= -EDGE_SLACK) & (wc >= -EDGE_SLACK);
-                let depth = (1.0 / (wa * ia + wb * ib + wc * ic)) as f32;
-                let usable = covered & depth.is_finite() & (depth > 0.0);
-                *cell = cell.min(if usable { depth } else { f32::INFINITY });
-                written += usize::from(covered);
+                if wa >= -EDGE_SLACK && wb >= -EDGE_SLACK && wc >= -EDGE_SLACK {
+                    let depth = (1.0 / (wa * ia + wb * ib + wc * ic)) as f32;
+                    if depth.is_finite() && depth > 0.0 {
+                        *cell = cell.min(depth);
+                    }
+                    written += 1;
+                }
                 wa += slope_a;
                 wb += slope_b;
             }

@@ -13,7 +13,8 @@ const FAST_LIMIT: f64 = 2_147_483_647.0;
 /// `x.floor()`.
 #[inline]
 pub(crate) fn floor(x: f64) -> f64 {
-    if !(x.abs() < FAST_LIMIT) {
+    let in_range = x.abs() < FAST_LIMIT;
+    if !in_range {
         return x.floor();
     }
     let t = f64::from(x as i32);
@@ -23,7 +24,8 @@ pub(crate) fn floor(x: f64) -> f64 {
 /// `x.ceil()`.
 #[inline]
 pub(crate) fn ceil(x: f64) -> f64 {
-    if !(x.abs() < FAST_LIMIT) {
+    let in_range = x.abs() < FAST_LIMIT;
+    if !in_range {
         return x.ceil();
     }
     let t = f64::from(x as i32);
@@ -33,7 +35,8 @@ pub(crate) fn ceil(x: f64) -> f64 {
 /// `x.round()`: half-way cases away from zero.
 #[inline]
 pub(crate) fn round(x: f64) -> f64 {
-    if !(x.abs() < FAST_LIMIT) {
+    let in_range = x.abs() < FAST_LIMIT;
+    if !in_range {
         return x.round();
     }
     let t = f64::from(x as i32);
