@@ -128,7 +128,7 @@ fn fuse(c: &mut Criterion) {
         Some(numpy) => println!(
             "fuse against NumPy + OpenCV (tools/numpy_fuse.py, one thread, fastest of 5): \
              scanrig {:.2} ms = {:.1} M returns/s, the script {:.2} ms = {:.1} M returns/s: \
-             scanrig {:.1}× faster",
+             scanrig's rate is {:.2}× the script's",
             ms(scanrig_best),
             rate(scanrig_best),
             ms(numpy),
