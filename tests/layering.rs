@@ -44,6 +44,7 @@ const GRAPH: &[(&str, &[&str])] = &[
             "scanrig-calib",
         ],
     ),
+    ("dataset", &["scanrig-core", "scanrig-log", "scanrig"]),
 ];
 
 fn scanrig_dependencies(manifest: &Path) -> BTreeSet<String> {

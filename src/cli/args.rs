@@ -5,6 +5,8 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand};
 
 pub use super::calibrate::CalibrateCommand;
+pub use super::catalog::CatalogArgs;
+pub use super::dataset::DatasetCommand;
 
 /// Record and reprocess a nodding 2D laser + camera 3D scanning rig.
 #[derive(Debug, Parser)]
@@ -34,6 +36,13 @@ pub enum Command {
     Calibrate(CalibrateCommand),
     /// Rebuild sweeps, fuse with the camera and write processed outputs.
     Process(ProcessArgs),
+    /// Cut and merge recordings: a time window, some topics, rotated parts into one file.
+    Filter(FilterArgs),
+    /// Dataset folders: create (manifest, card, previews), verify, push, pull.
+    #[command(subcommand)]
+    Dataset(DatasetCommand),
+    /// One row per dataset and loose recording under local folders or s3:// prefixes.
+    Catalog(CatalogArgs),
     /// Bring-up of a URG in the field.
     #[command(subcommand)]
     Urg(UrgCommand),
@@ -200,6 +209,47 @@ impl SourceArgs {
             sweep.tilt = tilt.clone();
         }
     }
+}
+
+#[derive(Debug, Args)]
+pub struct FilterArgs {
+    /// Recording(s): one file, the parts of a rotated recording, or several recordings, merged
+    /// in log-time order. Only read.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// The new recording (must not exist).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Only messages logged at least this many seconds after the first scan.
+    #[arg(long, value_name = "SECONDS")]
+    pub start: Option<f64>,
+    /// Only messages logged less than this many seconds after the first scan.
+    #[arg(long, value_name = "SECONDS")]
+    pub end: Option<f64>,
+    /// Keep only this topic (repeatable; default: every topic).
+    #[arg(long, value_name = "TOPIC")]
+    pub topic: Vec<String>,
+    /// Drop this topic (repeatable).
+    #[arg(long, value_name = "TOPIC")]
+    pub exclude_topic: Vec<String>,
+    /// Drop every /camera/… topic.
+    #[arg(long)]
+    pub no_camera: bool,
+    /// Chunk compression of the output.
+    #[arg(long, value_enum, default_value_t = Compression::Zstd)]
+    pub compression: Compression,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// How `filter` compresses the chunks it writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Compression {
+    /// zstd level 3, as the recorder writes.
+    Zstd,
+    /// Uncompressed chunks.
+    None,
 }
 
 #[derive(Debug, Subcommand)]

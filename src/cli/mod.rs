@@ -7,7 +7,10 @@
 
 mod args;
 mod calibrate;
+mod catalog;
+mod dataset;
 mod demo;
+mod filter;
 mod info;
 mod process;
 mod progress;
@@ -48,6 +51,9 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Urg(command) => urg::run(&command),
         Command::Calibrate(command) => calibrate::run(command),
         Command::Process(args) => process::run(&args),
+        Command::Filter(args) => filter::run(&args),
+        Command::Dataset(command) => dataset::run(command),
+        Command::Catalog(args) => catalog::run(&args),
         Command::Sim(args) => match &args.device {
             Some(args::SimDevice::Urg { tcp, profile }) => {
                 sim::run_urg(tcp.as_deref(), profile, args.json)

@@ -56,6 +56,8 @@ pub mod metadata {
     pub const GAPS: &str = "scanrig.gaps";
     /// Inputs, calibration and parameters of a processed file.
     pub const PROVENANCE: &str = "scanrig.provenance";
+    /// What `scanrig filter` kept of which inputs (by SHA-256).
+    pub const FILTER: &str = "scanrig.filter";
 }
 
 /// The frame ids (`docs/architecture.md`, "Frames and geometry").

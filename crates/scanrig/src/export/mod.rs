@@ -28,7 +28,7 @@ pub mod pointcloud2;
 pub mod rerun;
 
 pub use camera_info::camera_info;
-pub use cloud::{SweepCloud, stored_colours};
+pub use cloud::{LIFTED_BLACK, NO_COLOUR, SweepCloud, stored_colours};
 pub use depth::DepthView;
 pub use depth_png::write_depth_png;
 pub use error::ExportError;

@@ -5,6 +5,7 @@
 
 pub mod board_frames;
 pub mod calibrate;
+pub mod filter;
 pub mod inspect;
 pub mod process;
 mod progress;
