@@ -127,6 +127,28 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
         "log-time order"
     );
     assert_eq!(report["messages"], 385);
+    let keys: std::collections::BTreeSet<&str> = report
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    assert_eq!(
+        keys,
+        [
+            "output",
+            "inputs",
+            "topics",
+            "messages",
+            "time_zero_ns",
+            "kept_until_ns",
+            "metadata_records",
+            "attachments",
+            "output_bytes"
+        ]
+        .into_iter()
+        .collect()
+    );
     assert_eq!(report["topics"]["/urg/scip"], 55);
 
     // One channel per topic although every part declared its own.

@@ -22,6 +22,17 @@ fn json(out: &std::process::Output) -> Value {
     serde_json::from_slice(&out.stdout).expect("JSON on stdout")
 }
 
+/// Asserts that `json`'s keys are exactly `expected`.
+fn assert_keys(json: &Value, expected: &[&str]) {
+    let keys: std::collections::BTreeSet<&str> = json
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    assert_eq!(keys, expected.iter().copied().collect(), "{json}");
+}
+
 /// No file of `dir` and nothing printed holds a credential.
 fn assert_no_secret(dir: &Path, printed: &[&std::process::Output]) {
     for (name, bytes) in tree_bytes(dir) {
@@ -268,14 +279,41 @@ fn push_and_pull_through_a_folder_round_trip_and_refuse_entries_leaving_it() {
         "--json",
     ])));
     assert_eq!(again["uploaded"].as_array().unwrap().len(), 0, "{again}");
+    assert_keys(
+        &again,
+        &[
+            "dir",
+            "target",
+            "files",
+            "uploaded",
+            "skipped",
+            "bytes_uploaded",
+            "bytes_total",
+            "elapsed_s",
+        ],
+    );
     let pulled = tmp.path().join("pulled");
-    json(&run(scanrig_without_aws().args([
+    let report = json(&run(scanrig_without_aws().args([
         "dataset",
         "pull",
         path(&share),
         path(&pulled),
         "--json",
     ])));
+    assert_keys(
+        &report,
+        &[
+            "source",
+            "dir",
+            "files",
+            "complete",
+            "downloaded",
+            "skipped",
+            "changed",
+            "bytes_downloaded",
+            "elapsed_s",
+        ],
+    );
     assert_eq!(tree_bytes(&pulled), tree_bytes(&demo().dataset));
 
     // A manifest whose entry climbs out of the target folder is refused before any download.
