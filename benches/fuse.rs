@@ -18,8 +18,9 @@
 mod fuse_support;
 #[path = "support/interleave.rs"]
 mod interleave;
+#[path = "support/python_tool.rs"]
+mod python_tool;
 
-use std::path::Path;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
@@ -149,7 +150,7 @@ fn numpy_reference(
     image: &image::RgbImage,
     camera: RigCamera,
 ) -> Option<Duration> {
-    let python = std::env::var_os("SCANRIG_PYTHON")?;
+    let python = python_tool::python()?;
     let dir = tempfile::tempdir().expect("tempdir");
     let points: Vec<u8> = sweep
         .points_m
@@ -180,19 +181,7 @@ fn numpy_reference(
     });
     let case_path = dir.path().join("case.json");
     std::fs::write(&case_path, case.to_string()).expect("case");
-    let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/numpy_fuse.py");
-    let out = std::process::Command::new(python)
-        .arg(tool)
-        .arg(&case_path)
-        .args(["--repeat", "5"])
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let report = python_tool::run_fastest_of_5(&python, "numpy_fuse.py", &case_path);
     assert_eq!(
         report["points"].as_u64(),
         Some(sweep.valid_points() as u64),

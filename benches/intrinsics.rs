@@ -9,6 +9,9 @@
 //! * `scanrig_one_thread`: the same on a one-thread pool, to compare with OpenCV's single
 //!   thread like for like.
 
+#[path = "support/python_tool.rs"]
+mod python_tool;
+
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -147,7 +150,7 @@ fn intrinsics(c: &mut Criterion) {
         detect_s * 1e3,
         solve_s * 1e3
     );
-    let Some(python) = std::env::var_os("SCANRIG_PYTHON") else {
+    let Some(python) = python_tool::python() else {
         println!("SKIPPED OpenCV comparison: set SCANRIG_PYTHON to a Python with opencv-python");
         return;
     };
@@ -160,19 +163,7 @@ fn intrinsics(c: &mut Criterion) {
         .expect("json"),
     )
     .expect("case");
-    let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/opencv_calibrate.py");
-    let out = std::process::Command::new(python)
-        .arg(tool)
-        .arg(&case)
-        .args(["--repeat", "5"])
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let report = python_tool::run_fastest_of_5(&python, "opencv_calibrate.py", &case);
     let seconds = &report["seconds"];
     let cv_s = seconds["total"].as_f64().expect("total");
     println!(
