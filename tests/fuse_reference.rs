@@ -21,7 +21,7 @@ use scanrig::fuse::{
     sparse_depth_map,
 };
 use scanrig_core::geometry::RigCamera;
-use scanrig_core::rig::{CameraModel, PaperModel, sha256_hex};
+use scanrig_core::rig::sha256_hex;
 use scanrig_sim::camera::{SimCamera, SimCameraConfig};
 use scanrig_sim::rig::TrueRig;
 use scanrig_sim::scene::Scene;
@@ -206,17 +206,7 @@ fn per_scan_frames_and_a_fixed_guard_fuse_bit_for_bit_as_the_reference() {
 fn the_paper_model_fuses_bit_for_bit_as_the_reference() {
     let (camera, mechanics) = nominal_rig();
     let m = camera.model;
-    let paper = PaperModel {
-        cx: [0.0, m.fx, m.cx, 0.0],
-        cy: [100.0, m.fy, m.cy, 0.0],
-    };
-    let pinhole = RigCamera {
-        model: CameraModel {
-            distortion: [0.0; 5],
-            ..m
-        },
-        ..camera
-    };
+    let (paper, pinhole) = paper_model_of(camera);
     let scene = occluder_scene();
     let compiled = scene.compile_at(0.0).expect("scene");
     let image = render(&scene, pinhole);

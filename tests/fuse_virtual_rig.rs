@@ -10,7 +10,7 @@ use scanrig::fuse::{
     fuse_sweep,
 };
 use scanrig_core::geometry::{RigCamera, vec3};
-use scanrig_core::rig::{CameraModel, PaperModel};
+use scanrig_core::rig::CameraModel;
 use scanrig_sim::scene::{CompiledScene, Ray, Scene, SurfaceId};
 
 /// Tilts of the test sweeps: 80 scans from 20° down to 14° up (0.43° apart).
@@ -421,21 +421,9 @@ fn rectification_matches_a_distortion_free_camera_with_the_same_k() {
 
 #[test]
 fn the_paper_model_colours_and_maps_depth_through_its_equations() {
-    // Eq. 4-5 coefficients equal to the nominal camera without distortion: centred on the
-    // camera (0.10 m above the axis, so cy1 = 100 mm), scales fx, fy, centres cx, cy.
     let (camera, mechanics) = nominal_rig();
     let m = camera.model;
-    let paper = PaperModel {
-        cx: [0.0, m.fx, m.cx, 0.0],
-        cy: [100.0, m.fy, m.cy, 0.0],
-    };
-    let pinhole = RigCamera {
-        model: CameraModel {
-            distortion: [0.0; 5],
-            ..m
-        },
-        ..camera
-    };
+    let (paper, pinhole) = paper_model_of(camera);
     let b = bench(pinhole);
     let projector = Projector::Paper {
         model: paper,

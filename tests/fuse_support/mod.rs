@@ -7,7 +7,7 @@
 use image::RgbImage;
 use scanrig_core::geometry::{LaserPose, RigCamera, Vec3};
 use scanrig_core::numerics::rng::Rng;
-use scanrig_core::rig::{Calibration, ScannerMechanics};
+use scanrig_core::rig::{Calibration, CameraModel, PaperModel, ScannerMechanics};
 use scanrig_sim::camera::{SimCamera, SimCameraConfig};
 use scanrig_sim::laser::UrgGeometry;
 use scanrig_sim::scene::{
@@ -175,6 +175,25 @@ pub fn nominal_rig() -> (RigCamera, ScannerMechanics) {
         RigCamera::from_calibration(&calibration),
         calibration.scanner,
     )
+}
+
+/// The paper's eq. 4-5 model equal to `camera` without its distortion (centred on the camera,
+/// 0.10 m above the laser axis, so cy1 = 100 mm; scales fx, fy; centres cx, cy), and that
+/// distortion-free pinhole camera: the two project alike.
+pub fn paper_model_of(camera: RigCamera) -> (PaperModel, RigCamera) {
+    let m = camera.model;
+    let paper = PaperModel {
+        cx: [0.0, m.fx, m.cx, 0.0],
+        cy: [100.0, m.fy, m.cy, 0.0],
+    };
+    let pinhole = RigCamera {
+        model: CameraModel {
+            distortion: [0.0; 5],
+            ..m
+        },
+        ..camera
+    };
+    (paper, pinhole)
 }
 
 /// The raw frame the ideal simulated camera takes of `scene` through `camera`.
