@@ -250,19 +250,27 @@ fn topic_choices_keep_and_drop_exactly_the_topics_named() {
 }
 
 #[test]
-fn filter_outputs_open_in_rosbags_and_python_mcap_with_every_value() {
+fn filter_outputs_in_zstd_and_lz4_open_in_rosbags_and_python_mcap_with_every_value() {
     let dir = tempfile::tempdir().unwrap();
     let recording = write_every_type(&dir.path().join("every.mcap"));
-    let out = dir.path().join("filtered.mcap");
-    filter_json(&[text(&recording.path), "-o", text(&out)]);
-    let Some(python) = python() else { return };
     let expected = write_expected(&recording);
-    for tool in ["check_rosbags.py", "check_mcap_ros2.py"] {
-        let printed = run_python_tool(&python, tool, &[&out, &expected]);
-        assert!(
-            printed.contains(&format!("{} messages match", recording.expected.len())),
-            "{tool}: {printed}"
-        );
+    for compression in ["zstd", "lz4"] {
+        let out = dir.path().join(format!("filtered-{compression}.mcap"));
+        filter_json(&[
+            text(&recording.path),
+            "-o",
+            text(&out),
+            "--compression",
+            compression,
+        ]);
+        let Some(python) = python() else { return };
+        for tool in ["check_rosbags.py", "check_mcap_ros2.py"] {
+            let printed = run_python_tool(&python, tool, &[&out, &expected]);
+            assert!(
+                printed.contains(&format!("{} messages match", recording.expected.len())),
+                "{compression}, {tool}: {printed}"
+            );
+        }
     }
 }
 

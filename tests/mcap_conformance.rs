@@ -20,7 +20,8 @@ use std::path::{Path, PathBuf};
 
 use common::{json_of, python, run_python_tool, scanrig};
 use scanrig_log::{
-    AttachmentTimes, FileHeader, Filter, LogReader, LogWriter, MessageTimes, WriterOptions,
+    AttachmentTimes, ChunkCompression, FileHeader, Filter, LogReader, LogWriter, MessageTimes,
+    WriterOptions,
 };
 use serde_json::Value;
 
@@ -258,10 +259,10 @@ fn files_of_every_option_written_by_python_mcap_read_record_for_record() {
 
 /// The same kind of content through scanrig's writer: out of log-time order, a schemaless
 /// channel, two channels on one schema, attachments and metadata before, between and after.
-fn write_with_scanrig(path: &Path, zstd_level: Option<u32>) -> Expected {
+fn write_with_scanrig(path: &Path, compression: ChunkCompression) -> Expected {
     let options = WriterOptions {
         chunk_size: 700,
-        zstd_level,
+        compression,
         ..WriterOptions::default()
     };
     let writer = LogWriter::create(path, options).unwrap();
@@ -335,9 +336,13 @@ fn write_with_scanrig(path: &Path, zstd_level: Option<u32>) -> Expected {
 fn files_written_by_scanrig_read_the_same_in_python_mcap_and_scanrig() {
     let Some(python) = python() else { return };
     let dir = tempfile::tempdir().unwrap();
-    for (name, level) in [("scanrig-zstd.mcap", Some(3)), ("scanrig-none.mcap", None)] {
+    for (name, compression) in [
+        ("scanrig-zstd.mcap", ChunkCompression::Zstd(3)),
+        ("scanrig-lz4.mcap", ChunkCompression::Lz4),
+        ("scanrig-none.mcap", ChunkCompression::None),
+    ] {
         let path = dir.path().join(name);
-        let expected = write_with_scanrig(&path, level);
+        let expected = write_with_scanrig(&path, compression);
         check_file(&python, &path, &expected, dir.path());
     }
 }

@@ -248,6 +248,8 @@ pub struct FilterArgs {
 pub enum Compression {
     /// zstd level 3, as the recorder writes.
     Zstd,
+    /// LZ4: faster to write and read, larger.
+    Lz4,
     /// Uncompressed chunks.
     None,
 }

@@ -3,6 +3,7 @@
 use std::process::ExitCode;
 
 use scanrig::jobs::filter::{FilterOptions, filter};
+use scanrig_log::ChunkCompression;
 
 use super::args::{Compression, FilterArgs};
 use super::progress::StderrProgress;
@@ -19,9 +20,10 @@ pub fn run(args: &FilterArgs) -> anyhow::Result<ExitCode> {
         topics: args.topic.clone(),
         exclude_topics: args.exclude_topic.clone(),
         no_camera: args.no_camera,
-        zstd_level: match args.compression {
-            Compression::Zstd => Some(3),
-            Compression::None => None,
+        compression: match args.compression {
+            Compression::Zstd => ChunkCompression::Zstd(3),
+            Compression::Lz4 => ChunkCompression::Lz4,
+            Compression::None => ChunkCompression::None,
         },
     };
     let progress = if args.json {

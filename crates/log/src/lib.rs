@@ -26,8 +26,8 @@ pub use reader::{Filter, LogReader, LoggedMessage, MessageCursor, MessageView, M
 pub use recover::{RecoveryReport, recover};
 pub use walk::Damage;
 pub use writer::{
-    AttachmentTimes, Channel, ChannelId, FileHeader, LogWriter, MessageTimes, Rotation,
-    WriterOptions,
+    AttachmentTimes, Channel, ChannelId, ChunkCompression, FileHeader, LogWriter, MessageTimes,
+    Rotation, WriterOptions,
 };
 
 /// The MCAP profile of every file scanrig writes.

@@ -35,14 +35,36 @@ pub struct WriterOptions {
     pub rotation: Option<Rotation>,
     /// Replace an existing file instead of refusing (outputs, never raw recordings).
     pub overwrite: bool,
-    /// zstd level of the chunks; None writes them uncompressed. Level 3 (zstd's default) keeps
-    /// up with laser, servo and compressed images on a small laptop; raw camera frames at
-    /// high rates outrun it (zstd manages ~40 MB/s on noisy pixels here), so such
-    /// recordings are written uncompressed and can be compressed later.
-    pub zstd_level: Option<u32>,
+    /// How the chunks are compressed. zstd level 3 (zstd's default) keeps up with laser,
+    /// servo and compressed images on a small laptop; raw camera frames at high rates outrun
+    /// it (zstd manages ~40 MB/s on noisy pixels here), so such recordings are written with
+    /// LZ4 or uncompressed and can be compressed later.
+    pub compression: ChunkCompression,
     /// The header's profile and library fields: scanrig's own (`ros2`, `scanrig VERSION`)
     /// unless a file written elsewhere is copied (`recover` keeps the input's).
     pub header: FileHeader,
+}
+
+/// The compression of a file's chunks: the three the MCAP specification names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChunkCompression {
+    /// zstd at this level (1 fast ... 22 small).
+    Zstd(u32),
+    /// LZ4 frames: several times faster than zstd to write and to read, larger files.
+    Lz4,
+    /// Stored as they are.
+    None,
+}
+
+impl ChunkCompression {
+    /// The `mcap` crate's compression and level for this choice.
+    fn mcap(self) -> (Option<mcap::Compression>, u32) {
+        match self {
+            Self::Zstd(level) => (Some(mcap::Compression::Zstd), level),
+            Self::Lz4 => (Some(mcap::Compression::Lz4), 0),
+            Self::None => (None, 0),
+        }
+    }
 }
 
 /// The two fields of an MCAP header record.
@@ -78,7 +100,7 @@ impl Default for WriterOptions {
             flush_interval: Duration::from_millis(500),
             rotation: None,
             overwrite: false,
-            zstd_level: Some(3),
+            compression: ChunkCompression::Zstd(3),
             header: FileHeader::default(),
         }
     }
@@ -591,11 +613,12 @@ impl State {
             path: path.clone(),
             source,
         };
+        let (compression, level) = self.options.compression.mcap();
         let mut writer = mcap::WriteOptions::new()
             .profile(&self.options.header.profile)
             .library(&self.options.header.library)
-            .compression(self.options.zstd_level.map(|_| mcap::Compression::Zstd))
-            .compression_level(self.options.zstd_level.unwrap_or(0))
+            .compression(compression)
+            .compression_level(level)
             .chunk_size(Some(self.options.chunk_size))
             .create(BufWriter::new(file))
             .map_err(mcap_error)?;

@@ -24,7 +24,8 @@ use serde::Serialize;
 use scanrig_core::contract::{metadata, topics};
 use scanrig_log::msg::scanrig_msgs::SweepEvent;
 use scanrig_log::{
-    AttachmentTimes, ChannelId, Filter, LogError, LogReader, LogWriter, MessageTimes, WriterOptions,
+    AttachmentTimes, ChannelId, ChunkCompression, Filter, LogError, LogReader, LogWriter,
+    MessageTimes, WriterOptions,
 };
 
 /// What a window keeps after the END event of the last sweep it holds: more than the servo
@@ -49,8 +50,8 @@ pub struct FilterOptions {
     pub exclude_topics: Vec<String>,
     /// Drop every `/camera/…` topic.
     pub no_camera: bool,
-    /// zstd level of the output's chunks; None writes them uncompressed.
-    pub zstd_level: Option<u32>,
+    /// How the output's chunks are compressed.
+    pub compression: ChunkCompression,
 }
 
 /// What `filter` wrote.
@@ -178,7 +179,7 @@ pub fn filter(
     let writer = LogWriter::create(
         &options.output,
         WriterOptions {
-            zstd_level: options.zstd_level,
+            compression: options.compression,
             ..WriterOptions::default()
         },
     )?;

@@ -519,7 +519,7 @@ fn writer_options(config: &RigConfig) -> WriterOptions {
         });
     WriterOptions {
         rotation,
-        zstd_level: config.output.zstd_level(),
+        compression: config.output.chunk_compression(),
         ..WriterOptions::default()
     }
 }

@@ -10,7 +10,7 @@ use scanrig_core::rig::{Calibration, CameraModel};
 use scanrig_log::msg::sensor_msgs::{CameraInfo, Image, PointCloud2};
 use scanrig_log::msg::std_msgs::Header;
 use scanrig_log::msg::tf2_msgs::TfMessage;
-use scanrig_log::{Channel, LogWriter, MessageTimes, WriterOptions};
+use scanrig_log::{Channel, ChunkCompression, LogWriter, MessageTimes, WriterOptions};
 use scanrig_sweep::Sweep;
 
 use super::ProcessError;
@@ -21,7 +21,7 @@ use super::provenance::Provenance;
 /// writer's time compressing them (level 1: a few per cent larger, about twice as fast).
 fn processed_writer_options() -> WriterOptions {
     WriterOptions {
-        zstd_level: Some(1),
+        compression: ChunkCompression::Zstd(1),
         ..WriterOptions::default()
     }
 }

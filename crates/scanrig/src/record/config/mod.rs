@@ -15,6 +15,7 @@ mod tests;
 
 use std::path::{Path, PathBuf};
 
+use scanrig_log::ChunkCompression;
 use serde::{Deserialize, Deserializer};
 
 use scanrig_devices::servo::maestro::{DeviceNumber, Framing};
@@ -214,16 +215,20 @@ pub enum Compression {
     /// At `zstd_level`.
     #[default]
     Zstd,
-    /// For raw camera frames at rates zstd cannot keep up with.
+    /// For raw camera frames at rates zstd cannot keep up with: several times faster,
+    /// larger files.
+    Lz4,
+    /// Stored as they are.
     None,
 }
 
 impl OutputConfig {
-    /// The zstd level chunks are compressed at; `None`: stored uncompressed.
-    pub fn zstd_level(&self) -> Option<u32> {
+    /// How the recorder compresses its chunks.
+    pub fn chunk_compression(&self) -> ChunkCompression {
         match self.compression {
-            Compression::Zstd => Some(self.zstd_level),
-            Compression::None => None,
+            Compression::Zstd => ChunkCompression::Zstd(self.zstd_level),
+            Compression::Lz4 => ChunkCompression::Lz4,
+            Compression::None => ChunkCompression::None,
         }
     }
 }

@@ -50,7 +50,7 @@ fn the_sim_config_records_png_frames_from_the_rigs_socket() {
     assert_eq!(config.camera.stored_as(), Storage::Png);
     assert_eq!(config.sweep.mode, SweepMode::Nodding);
     assert_eq!(config.servo.framing(), Framing::Compact);
-    assert_eq!(config.output.zstd_level(), Some(3));
+    assert_eq!(config.output.chunk_compression(), ChunkCompression::Zstd(3));
 }
 
 #[test]
@@ -111,7 +111,7 @@ fn each_choice_is_read_into_its_variant() {
         }))
     );
     assert_eq!(config.camera.stored_as(), Storage::Jpeg { quality: 75 });
-    assert_eq!(config.output.zstd_level(), None);
+    assert_eq!(config.output.chunk_compression(), ChunkCompression::None);
     let folder = format!(
         "{BASE}[camera]\nsource = \"folder\"\npath = \"stills\"\nrate_hz = 2\nstorage = \"raw\"\n"
     );
@@ -166,9 +166,9 @@ fn an_unknown_choice_names_the_file_the_line_and_the_accepted_values() {
             "camera.storage: unknown variant `gif`, expected one of `raw`, `png`, `jpeg`",
         ),
         (
-            format!("{BASE}[output]\nzstd_level = 3\ncompression = \"lz4\"\n"),
+            format!("{BASE}[output]\nzstd_level = 3\ncompression = \"brotli\"\n"),
             7,
-            "output.compression: unknown variant `lz4`, expected `zstd` or `none`",
+            "output.compression: unknown variant `brotli`, expected one of `zstd`, `lz4`, `none`",
         ),
     ];
     for (text, line, message) in cases {
