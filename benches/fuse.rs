@@ -14,6 +14,8 @@
 //! ratios (each pair timed alternately, see `support/interleave.rs`; the script against
 //! scanrig as the fastest of 5 runs of each).
 
+#[path = "support/best_of.rs"]
+mod best_of;
 #[path = "../tests/fuse_support/mod.rs"]
 mod fuse_support;
 #[path = "support/interleave.rs"]
@@ -21,8 +23,9 @@ mod interleave;
 #[path = "support/python_tool.rs"]
 mod python_tool;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use best_of::best_of;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use interleave::interleaved;
 use rayon::ThreadPool;
@@ -39,17 +42,6 @@ fn pool(threads: usize) -> ThreadPool {
         .num_threads(threads)
         .build()
         .expect("pool")
-}
-
-fn best_of(n: usize, mut f: impl FnMut()) -> Duration {
-    (0..n)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed()
-        })
-        .min()
-        .unwrap_or_default()
 }
 
 fn fuse(c: &mut Criterion) {

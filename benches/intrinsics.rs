@@ -9,12 +9,14 @@
 //! * `scanrig_one_thread`: the same on a one-thread pool, to compare with OpenCV's single
 //!   thread like for like.
 
+#[path = "support/best_of.rs"]
+mod best_of;
 #[path = "support/python_tool.rs"]
 mod python_tool;
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
+use best_of::best_of;
 use criterion::{Criterion, criterion_group, criterion_main};
 use rayon::prelude::*;
 use scanrig_calib::{
@@ -87,17 +89,6 @@ fn scanrig_detect(paths: &[PathBuf]) -> Vec<View> {
         .collect();
     assert_eq!(views.len(), paths.len(), "a board was missed");
     views
-}
-
-fn best_of(n: usize, mut f: impl FnMut()) -> Duration {
-    (0..n)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed()
-        })
-        .min()
-        .unwrap_or_default()
 }
 
 fn intrinsics(c: &mut Criterion) {
