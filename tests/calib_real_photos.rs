@@ -219,7 +219,7 @@ fn blurred(image: &GrayImage, sigma: f32) -> GrayImage {
 /// blur is rejected (its corners no longer look like corners, or it is too blurred), never
 /// a wrong grid.
 #[test]
-fn blur_is_found_while_moderate_and_rejected_as_too_blurred_when_heavy() {
+fn moderate_blur_is_found_within_0_3_px_and_heavy_blur_rejected_never_a_wrong_grid() {
     let image = left01();
     let sharp = detect(&image, BOARD).corners.expect("left01");
     let soft = detect(&blurred(&image, 1.5), BOARD)
