@@ -9,7 +9,9 @@ mod common;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use common::{json_of, python, run_python_tool, scanrig, write_every_type, write_expected};
+use common::{
+    assert_keys, json_of, python, run_python_tool, scanrig, write_every_type, write_expected,
+};
 use scanrig_log::msg::scanrig_msgs::{ScipFrame, ServoState};
 use scanrig_log::msg::sensor_msgs::CompressedImage;
 use scanrig_log::{Filter, LogReader, LogWriter, MessageTimes, Rotation, WriterOptions};
@@ -127,15 +129,9 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
         "log-time order"
     );
     assert_eq!(report["messages"], 385);
-    let keys: std::collections::BTreeSet<&str> = report
-        .as_object()
-        .unwrap()
-        .keys()
-        .map(String::as_str)
-        .collect();
-    assert_eq!(
-        keys,
-        [
+    assert_keys(
+        &report,
+        &[
             "output",
             "inputs",
             "topics",
@@ -144,10 +140,8 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
             "kept_until_ns",
             "metadata_records",
             "attachments",
-            "output_bytes"
-        ]
-        .into_iter()
-        .collect()
+            "output_bytes",
+        ],
     );
     assert_eq!(report["topics"]["/urg/scip"], 55);
 

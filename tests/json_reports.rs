@@ -6,11 +6,10 @@
 
 mod common;
 
-use std::collections::BTreeSet;
 use std::path::Path;
 use std::sync::Arc;
 
-use common::{json_of, scanrig, start_sim, stop_cleanly, write_every_type};
+use common::{assert_keys, json_of, scanrig, start_sim, stop_cleanly, write_every_type};
 use scanrig_calib::Correspondence;
 use scanrig_core::clock::HostClock;
 use scanrig_core::geometry::RigCamera;
@@ -20,18 +19,6 @@ use scanrig_sim::rig::TrueRig;
 use scanrig_sim::scene::{Scene, intrinsics_schedule};
 use scanrig_sim::urg::serve::{self, Endpoint};
 use scanrig_sim::urg::{EmulatorConfig, UrgEmulator};
-
-/// Asserts that `json`'s keys are exactly `expected`.
-fn assert_keys(json: &serde_json::Value, expected: &[&str]) {
-    let keys: BTreeSet<&str> = json
-        .as_object()
-        .unwrap_or_else(|| panic!("not an object: {json}"))
-        .keys()
-        .map(String::as_str)
-        .collect();
-    let expected: BTreeSet<&str> = expected.iter().copied().collect();
-    assert_eq!(keys, expected, "{json}");
-}
 
 /// `calibrate extrinsics --pairs` fits' quality keys, shared by every model.
 const QUALITY: [&str; 8] = [

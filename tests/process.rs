@@ -8,7 +8,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use common::{json_of, python, run_python_tool, scanrig};
+use common::{assert_keys, json_of, python, run_python_tool, scanrig};
 use scanrig_core::contract::processed_topics as topics;
 use scanrig_core::rig::{Calibration, Section};
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
@@ -44,18 +44,6 @@ fn sha256(path: &Path) -> String {
 fn summary(python: &Path, dir: &Path) -> Value {
     let out = run_python_tool(python, "check_processed.py", &[dir]);
     serde_json::from_str(&out).expect("check_processed.py prints JSON")
-}
-
-/// Asserts that `json`'s keys are exactly `expected`.
-fn assert_keys(json: &Value, expected: &[&str]) {
-    let keys: std::collections::BTreeSet<&str> = json
-        .as_object()
-        .unwrap_or_else(|| panic!("not an object: {json}"))
-        .keys()
-        .map(String::as_str)
-        .collect();
-    let expected: std::collections::BTreeSet<&str> = expected.iter().copied().collect();
-    assert_eq!(keys, expected, "{json}");
 }
 
 /// `scanrig process RAW -c CALIBRATION -o OUT_DIR --json`, which must succeed: its report,

@@ -345,6 +345,18 @@ pub fn scanrig(args: &[&str]) -> Output {
         .expect("scanrig runs")
 }
 
+/// Asserts that `json` is an object whose keys are exactly `expected` (a report's schema).
+pub fn assert_keys(json: &serde_json::Value, expected: &[&str]) {
+    let keys: std::collections::BTreeSet<&str> = json
+        .as_object()
+        .unwrap_or_else(|| panic!("not an object: {json}"))
+        .keys()
+        .map(String::as_str)
+        .collect();
+    let expected: std::collections::BTreeSet<&str> = expected.iter().copied().collect();
+    assert_eq!(keys, expected, "{json}");
+}
+
 /// The JSON a `scanrig ... --json` run printed; the run must have succeeded.
 pub fn json_of(out: &Output) -> serde_json::Value {
     assert!(

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-use crate::common::python;
+use crate::common::{assert_keys, python};
 use crate::s3_support::{ACCESS_KEY, SECRET_KEY, SeaweedFs, run, scanrig_without_aws};
 use crate::{TITLE, assert_success, demo, path, tree_bytes};
 
@@ -20,17 +20,6 @@ const BUCKET: &str = "team-scans";
 fn json(out: &std::process::Output) -> Value {
     assert_success(out);
     serde_json::from_slice(&out.stdout).expect("JSON on stdout")
-}
-
-/// Asserts that `json`'s keys are exactly `expected`.
-fn assert_keys(json: &Value, expected: &[&str]) {
-    let keys: std::collections::BTreeSet<&str> = json
-        .as_object()
-        .unwrap()
-        .keys()
-        .map(String::as_str)
-        .collect();
-    assert_eq!(keys, expected.iter().copied().collect(), "{json}");
 }
 
 /// No file of `dir` and nothing printed holds a credential.

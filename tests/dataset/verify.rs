@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::common::scanrig;
+use crate::common::{assert_keys, scanrig};
 use crate::{copy_tree, demo, path};
 
 /// `scanrig dataset verify DIR --json`: (exit status, report).
@@ -49,15 +49,9 @@ fn an_intact_dataset_verifies_as_intact_with_exit_0() {
     for key in ["missing", "changed", "damaged", "unexpected"] {
         assert!(list(&report, key).is_empty(), "{key}: {report}");
     }
-    let keys: std::collections::BTreeSet<&str> = report
-        .as_object()
-        .unwrap()
-        .keys()
-        .map(String::as_str)
-        .collect();
-    assert_eq!(
-        keys,
-        [
+    assert_keys(
+        &report,
+        &[
             "dir",
             "intact",
             "files",
@@ -66,10 +60,8 @@ fn an_intact_dataset_verifies_as_intact_with_exit_0() {
             "changed",
             "damaged",
             "unexpected",
-            "elapsed_s"
-        ]
-        .into_iter()
-        .collect()
+            "elapsed_s",
+        ],
     );
 }
 
