@@ -6,6 +6,7 @@
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 /// The key pair the server accepts (made up for the test; nothing else knows it).
 pub const ACCESS_KEY: &str = "scanrig-test-key";
@@ -14,6 +15,10 @@ pub const SECRET_KEY: &str = "scanrig-test-secret-0123456789";
 /// A running server.
 pub struct SeaweedFs {
     child: Child,
+    /// Held while the server runs (and released after `drop` has ended it): one server at a
+    /// time, so parallel tests neither race for the same free ports nor starve each other's
+    /// uploads on a small machine (seen as 500 errors on multipart parts).
+    _one_at_a_time: MutexGuard<'static, ()>,
     _dir: tempfile::TempDir,
     /// `http://127.0.0.1:PORT`.
     pub endpoint: String,
@@ -39,6 +44,8 @@ impl SeaweedFs {
     /// Starts the server and creates `bucket`; None (with a message) without the test Python,
     /// unless `SCANRIG_REQUIRE_PYTHON=1`.
     pub fn start(python: &Path, bucket: &str) -> SeaweedFs {
+        static ONE_SERVER: Mutex<()> = Mutex::new(());
+        let one_at_a_time = ONE_SERVER.lock().unwrap_or_else(PoisonError::into_inner);
         let weed = python.parent().expect("the venv's bin/").join("weed");
         assert!(
             weed.exists(),
@@ -86,6 +93,7 @@ impl SeaweedFs {
             .expect("weed starts");
         let server = SeaweedFs {
             child,
+            _one_at_a_time: one_at_a_time,
             _dir: dir,
             endpoint: format!("http://127.0.0.1:{s3}"),
             python: python.to_path_buf(),
