@@ -83,7 +83,7 @@ impl SeaweedFs {
                 "-s3.port.iceberg=0",
                 "-s3.port.lance=0",
                 "-master.volumeSizeLimitMB=256",
-                "-volume.max=8",
+                "-volume.max=32",
             ])
             .stdout(Stdio::null())
             .stderr(Stdio::from(
