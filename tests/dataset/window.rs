@@ -5,8 +5,10 @@
 use std::path::Path;
 
 use scanrig::export::pointcloud2::{DecodedCloud, from_point_cloud2};
+use scanrig_core::rig::Calibration;
 use scanrig_log::msg::sensor_msgs::PointCloud2;
 use scanrig_log::{Filter, LogReader};
+use scanrig_sweep::{Replay, SweepOptions};
 
 use crate::common::{json_of, scanrig};
 use crate::{demo, path};
@@ -18,6 +20,36 @@ fn clouds(processed: &Path) -> Vec<DecodedCloud> {
         .unwrap()
         .iter()
         .map(|(_, m)| from_point_cloud2(m).unwrap())
+        .collect()
+}
+
+/// How near a sweep boundary a scan may fall to either sweep: the clock fitted over a cut
+/// differs from the one fitted over the whole recording near the cut's edges (by 0.3 ms on
+/// the demo), so a scan that close to a boundary is in one sweep of the original and in its
+/// neighbour in the cut. The window is placed where every boundary has this much room.
+const BOUNDARY_ROOM_NS: i64 = 2_000_000;
+
+/// For each sweep of `raw`, whether both its boundaries are farther than
+/// [`BOUNDARY_ROOM_NS`] from every scan.
+fn boundaries_with_room(raw: &Path) -> Vec<bool> {
+    let calibration = Calibration::load(&demo().dir.join("calibration.toml")).unwrap();
+    let reader = LogReader::open(&[raw]).unwrap();
+    let replay = Replay::prepare(&reader, &calibration, &SweepOptions::default()).unwrap();
+    let scans: Vec<i64> = replay.scan_clock_residuals().map(|(t, _)| t).collect();
+    let room = |t: i64| {
+        let after = scans.partition_point(|&s| s < t);
+        let nearest = [after.checked_sub(1), Some(after)]
+            .into_iter()
+            .flatten()
+            .filter_map(|i| scans.get(i))
+            .map(|s| s.abs_diff(t))
+            .min();
+        nearest.is_none_or(|d| d > BOUNDARY_ROOM_NS as u64)
+    };
+    replay
+        .spans()
+        .iter()
+        .map(|span| room(span.start_ns) && span.end_ns.is_none_or(room))
         .collect()
 }
 
@@ -49,9 +81,17 @@ fn a_filtered_window_processes_to_the_sweeps_of_that_window_within_1_mm() {
         .unwrap()
         .unwrap()
         .log_time_ns as i64;
-    // Three sweeps from the middle of the recording; the window's edges lie half a sweep
-    // before the first and after the last one's start, far from any sweep boundary.
-    let k = all.len() / 3;
+    // Three sweeps from the middle of the recording whose boundaries are clear of the scans;
+    // the window's edges lie half a sweep before the first and after the last one's start.
+    let clear = boundaries_with_room(&raw);
+    assert_eq!(
+        clear.len(),
+        all.len(),
+        "sweeps of raw.mcap and processed.mcap"
+    );
+    let k = (all.len() / 3..all.len() - 3)
+        .find(|&k| clear[k..k + 3].iter().all(|&c| c))
+        .unwrap_or_else(|| panic!("no three sweeps in a row with clear boundaries: {clear:?}"));
     let half_period = (starts[k + 1] - starts[k]) / 2;
     let seconds = |ns: i64| format!("{:.3}", ns as f64 * 1e-9);
     let start = seconds(starts[k] - first_scan - half_period);
