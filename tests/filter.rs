@@ -151,10 +151,10 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
     assert_eq!(info.topics.len(), 3);
     // Metadata and the attachment once each (every part repeats them), plus scanrig.filter.
     let merged_file = LogReader::open(std::slice::from_ref(&out)).unwrap();
-    let attachments = merged_file.attachments();
+    let attachments = merged_file.attachments().unwrap();
     assert_eq!(attachments.len(), 1);
     assert_eq!(&attachments[0].data[..], b"[urg]\n");
-    let metadata = merged_file.metadata();
+    let metadata = merged_file.metadata().unwrap();
     let names: Vec<&str> = metadata.iter().map(|m| m.name.as_str()).collect();
     assert_eq!(names, ["scanrig.recording", "scanrig.filter"]);
     let record = &metadata[1].metadata;
@@ -194,7 +194,8 @@ fn a_time_window_keeps_exactly_the_messages_logged_inside_it() {
     );
     let record = LogReader::open(std::slice::from_ref(&out))
         .unwrap()
-        .metadata();
+        .metadata()
+        .unwrap();
     let filter = &record
         .iter()
         .find(|m| m.name == "scanrig.filter")

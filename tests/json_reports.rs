@@ -75,6 +75,7 @@ fn info_and_recover() {
             "attachments",
             "drops",
             "damage",
+            "from_summary",
             "clock",
             "clock_problem",
         ],

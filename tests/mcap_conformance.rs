@@ -142,12 +142,14 @@ fn check_file(python: &Path, path: &Path, expected: &Expected, dir: &Path) {
     let reader = LogReader::open(&[path]).unwrap();
     let mut metadata: Vec<Value> = reader
         .metadata()
+        .unwrap()
         .into_iter()
         .map(|m| serde_json::json!({"name": m.name, "metadata": m.metadata}))
         .collect();
     metadata.sort_by_key(|x| x.to_string());
     let mut attachments: Vec<Value> = reader
         .attachments()
+        .unwrap()
         .into_iter()
         .map(|a| {
             serde_json::json!({

@@ -121,9 +121,12 @@ pub struct RecordArgs {
 
 #[derive(Debug, Args)]
 pub struct InfoArgs {
-    /// Recordings: MCAP files or rosbag2 folders (a directory with metadata.yaml).
+    /// Recordings: MCAP files, rosbag2 folders (a directory with metadata.yaml), or
+    /// s3://BUCKET/KEY URLs (reported from their summary alone).
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
+    #[command(flatten)]
+    pub endpoint: crate::cli::dataset::EndpointArgs,
     /// Print a JSON array, one object per file.
     #[arg(long)]
     pub json: bool,
@@ -143,9 +146,12 @@ pub struct RecoverArgs {
 
 #[derive(Debug, Args)]
 pub struct ProcessArgs {
-    /// Raw recording(s): the parts of one recording (OUT_0001.mcap OUT_0002.mcap …). Only read.
+    /// Raw recording(s): the parts of one recording (OUT_0001.mcap OUT_0002.mcap …), files or
+    /// s3://BUCKET/KEY URLs (one ending in / stands for the .mcap objects under it). Only read.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
+    #[command(flatten)]
+    pub endpoint: crate::cli::dataset::EndpointArgs,
     /// Calibration file (TOML) the sweeps, colours and depth maps are computed with.
     #[arg(short, long)]
     pub calibration: PathBuf,

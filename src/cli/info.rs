@@ -9,12 +9,29 @@ use scanrig::jobs::{self, Inspection};
 use scanrig_log::FileInfo;
 
 pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
+    let remote = super::remote::open_urls(&args.files, &args.endpoint)?;
     let mut reports = Vec::with_capacity(args.files.len());
+    // Bytes fetched from object storage for each file (None for local files).
+    let mut fetched = Vec::with_capacity(args.files.len());
     for file in &args.files {
+        let before = remote.as_ref().map(|r| r.fetched_bytes());
         reports.push(jobs::inspect(file)?);
+        fetched.push(
+            before
+                .zip(remote.as_ref())
+                .map(|(b, r)| r.fetched_bytes() - b),
+        );
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&reports)?);
+        let mut json = Vec::with_capacity(reports.len());
+        for (report, fetched) in reports.iter().zip(&fetched) {
+            let mut value = serde_json::to_value(report)?;
+            if let (Some(bytes), Some(fields)) = (fetched, value.as_object_mut()) {
+                fields.insert("fetched_bytes".into(), (*bytes).into());
+            }
+            json.push(value);
+        }
+        println!("{}", serde_json::to_string_pretty(&json)?);
     } else {
         for report in &reports {
             print!("{}", render(report));
@@ -44,6 +61,12 @@ pub fn render(inspection: &Inspection) -> String {
         info.profile,
         info.library,
     );
+    if info.from_summary {
+        let _ = writeln!(
+            out,
+            "  from the summary alone: payload bytes and gaps not known, rates over the whole span"
+        );
+    }
     if !info.has_summary {
         let _ = writeln!(
             out,

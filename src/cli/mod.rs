@@ -16,6 +16,7 @@ mod process;
 mod progress;
 mod record;
 mod recover;
+mod remote;
 mod sim;
 mod urg;
 

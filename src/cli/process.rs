@@ -11,6 +11,7 @@ use super::progress::StderrProgress;
 const BAR: &str = "{spinner} processing [{bar:30}] {pos}/{len} sweeps, {per_sec}, {eta} left";
 
 pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
+    let remote = super::remote::open_urls(&args.inputs, &args.endpoint)?;
     let mut options = ProcessOptions::new(
         args.inputs.clone(),
         args.calibration.clone(),
@@ -29,10 +30,22 @@ pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
         StderrProgress::with_bar(BAR)
     };
     let report = process(&options, &progress)?;
+    let fetched_bytes = remote.map(|r| r.fetched_bytes());
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        let mut json = serde_json::to_value(&report)?;
+        if let (Some(fetched), Some(fields)) = (fetched_bytes, json.as_object_mut()) {
+            fields.insert("fetched_bytes".into(), fetched.into());
+        }
+        println!("{}", serde_json::to_string_pretty(&json)?);
     } else {
         print!("{}", summary(&report));
+        if let Some(fetched) = fetched_bytes {
+            println!(
+                "  fetched {:.1} MB of {:.1} MB from object storage",
+                fetched as f64 / 1e6,
+                report.input_bytes as f64 / 1e6
+            );
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

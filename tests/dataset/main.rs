@@ -9,6 +9,7 @@ mod common;
 mod s3_support;
 
 mod create;
+mod remote;
 mod s3;
 mod verify;
 mod window;

@@ -136,7 +136,7 @@ pub struct Provenance {
 pub fn provenance(processed_mcap: &Path) -> Result<Provenance, DatasetError> {
     let reader = scanrig_log::LogReader::open(&[processed_mcap])?;
     let Some(record) = reader
-        .metadata()
+        .metadata()?
         .into_iter()
         .find(|m| m.name == metadata::PROVENANCE)
     else {

@@ -20,6 +20,7 @@ pub mod manifest;
 pub mod preview;
 mod pull;
 mod push;
+pub mod remote;
 pub mod store;
 pub mod summary;
 mod transfer;

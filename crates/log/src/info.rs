@@ -3,7 +3,9 @@
 //!
 //! It walks every record (see [`super::walk`]) rather than trusting the summary, so it reports
 //! the same on a file cut short as on a finished one, and says which it is. A rosbag2 folder
-//! is reported as one recording over all its storage files.
+//! is reported as one recording over all its storage files. A remote file (a URL, see
+//! [`crate::source`]) is reported from its summary alone ([`FileInfo::from_summary`]), a few
+//! kilobytes read however large it is.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -11,9 +13,12 @@ use std::path::{Path, PathBuf};
 use mcap::records::Record;
 use serde::Serialize;
 
+use super::reader::summary;
 use super::walk::{Walked, Walker};
 use super::{Filter, LogError};
+use crate::chunk;
 use crate::rosbag2::{Bag, Db3, Storage};
+use crate::source::ByteSource;
 use scanrig_core::contract::metadata;
 
 /// The report on one file.
@@ -43,6 +48,10 @@ pub struct FileInfo {
     pub drops: BTreeMap<String, u64>,
     /// Every damaged stretch, described.
     pub damage: Vec<String>,
+    /// Read from the summary alone (a remote file): per-topic payload bytes, first and last
+    /// times and gaps are not known (0 and none), a topic's rate is its count over the
+    /// recording's span, and damage is not looked for.
+    pub from_summary: bool,
 }
 
 /// One topic of a file.
@@ -86,8 +95,12 @@ struct TopicTally {
     log_times_ns: Vec<u64>,
 }
 
-/// Reads `path` (an MCAP file or a rosbag2 folder) and reports what it holds.
+/// Reads `path` (an MCAP file, a rosbag2 folder, or a URL of a remote MCAP file) and reports
+/// what it holds.
 pub fn info(path: &Path) -> Result<FileInfo, LogError> {
+    if crate::source::is_url(path) {
+        return summarized(crate::source::open(path)?.as_ref());
+    }
     let mut tally = Tally::new(path);
     match Bag::open_if_bag(path)? {
         None => {
@@ -141,6 +154,7 @@ impl Tally {
                 attachments: Vec::new(),
                 drops: BTreeMap::new(),
                 damage: Vec::new(),
+                from_summary: false,
             },
             all_complete: true,
             tallies: BTreeMap::new(),
@@ -289,6 +303,101 @@ impl Tally {
         }
         report
     }
+}
+
+/// The report on `source` from its header record and summary, never its chunks.
+fn summarized(source: &dyn ByteSource) -> Result<FileInfo, LogError> {
+    let path = source.name();
+    summary::check_magic(source)?;
+    let mut tally = Tally::new(path);
+    tally.report.storage = MCAP_STORAGE.to_owned();
+    tally.report.file_bytes = source.len();
+    tally.report.from_summary = true;
+    if let Some(Record::Header(h)) = header_record(source)? {
+        tally.report.profile = h.profile;
+        tally.report.library = h.library;
+    }
+    let Some(found) = summary::read(source)? else {
+        tally.report.has_summary = false;
+        tally.all_complete = false;
+        return Ok(tally.finish());
+    };
+    let (metadata, _) = summary::side_records(source, Some(&found))?;
+    for record in metadata {
+        tally.metadata(record);
+    }
+    tally.report.attachments = found
+        .attachment_indexes
+        .iter()
+        .map(|a| AttachmentInfo {
+            name: a.name.clone(),
+            media_type: a.media_type.clone(),
+            bytes: a.data_size,
+            log_time_ns: a.log_time,
+        })
+        .collect();
+    let mut report = tally.finish();
+    let stats = found.stats.unwrap_or_default();
+    if stats.message_count > 0 {
+        report.messages = stats.message_count;
+        report.start_ns = Some(stats.message_start_time);
+        report.end_ns = Some(stats.message_end_time);
+        report.duration_s = stats
+            .message_end_time
+            .saturating_sub(stats.message_start_time) as f64
+            * 1e-9;
+    }
+    let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
+    for (id, channel) in &found.channels {
+        let count = stats.channel_message_counts.get(id).copied().unwrap_or(0);
+        let topic = topics
+            .entry(channel.topic.clone())
+            .or_insert_with(|| TopicInfo {
+                topic: channel.topic.clone(),
+                schema: channel
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default(),
+                message_encoding: channel.message_encoding.clone(),
+                count: 0,
+                bytes: 0,
+                rate_hz: 0.0,
+                largest_gap_s: 0.0,
+                largest_gap_at_ns: None,
+                first_ns: None,
+                last_ns: None,
+            });
+        topic.count += count;
+    }
+    report.topics = topics.into_values().collect();
+    for topic in &mut report.topics {
+        if report.duration_s > 0.0 {
+            topic.rate_hz = topic.count as f64 / report.duration_s;
+        }
+    }
+    Ok(report)
+}
+
+/// The header record, the first after the opening magic.
+fn header_record(source: &dyn ByteSource) -> Result<Option<Record<'static>>, LogError> {
+    let at = super::walk::MAGIC.len() as u64;
+    let prefix = chunk::RECORD_PREFIX as u64;
+    if source.len() < at + prefix {
+        return Ok(None);
+    }
+    let framing = source.read(at, prefix)?;
+    let length = framing
+        .get(1..9)
+        .and_then(|l| l.try_into().ok())
+        .map_or(0, u64::from_le_bytes);
+    if framing.first() != Some(&mcap::records::op::HEADER) || at + prefix + length > source.len() {
+        return Ok(None);
+    }
+    let body = source.read(at + prefix, length)?;
+    Ok(chunk::parse_record(mcap::records::op::HEADER, &body)
+        .ok()
+        .map(Record::into_owned))
 }
 
 fn topic_info(topic: String, mut tally: TopicTally) -> TopicInfo {

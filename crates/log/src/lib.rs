@@ -16,6 +16,7 @@ pub mod msg;
 mod reader;
 pub mod recover;
 pub mod rosbag2;
+pub mod source;
 pub mod walk;
 mod writer;
 
@@ -24,6 +25,7 @@ use std::path::PathBuf;
 pub use info::{FileInfo, info};
 pub use reader::{Filter, LogReader, LoggedMessage, MessageCursor, MessageView, Messages};
 pub use recover::{RecoveryReport, recover};
+pub use source::{ByteSource, MappedFile, RemoteOpener, set_remote_opener};
 pub use walk::Damage;
 pub use writer::{
     AttachmentTimes, Channel, ChannelId, ChunkCompression, FileHeader, LogWriter, MessageTimes,

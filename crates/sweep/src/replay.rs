@@ -88,13 +88,24 @@ impl Replay {
         calibration: &Calibration,
         options: &SweepOptions,
     ) -> Result<Self, SweepError> {
+        Self::prepare_within(reader, calibration, options, &Filter::default())
+    }
+
+    /// [`Self::prepare`] from the messages logged inside `span`'s times only (its topics are
+    /// ignored): the clock is fitted and the sweeps found over that stretch.
+    pub fn prepare_within(
+        reader: &LogReader,
+        calibration: &Calibration,
+        options: &SweepOptions,
+        span: &Filter,
+    ) -> Result<Self, SweepError> {
         let files = Files(reader.paths());
         calibration
             .scanner
             .validate()
             .map_err(|source| SweepError::Calibration(source.within("scanner")))?;
         let mechanics = calibration.scanner;
-        let recorded = Recorded::read(reader, options)?;
+        let recorded = Recorded::read(reader, options, span)?;
         let laser = match &options.laser {
             LaserSource::Scip => scip_scans(recorded.frames, &recorded.clock, &files, options)?,
             LaserSource::LaserScan { topic } => {
@@ -280,7 +291,7 @@ struct Recorded {
 }
 
 impl Recorded {
-    fn read(reader: &LogReader, options: &SweepOptions) -> Result<Self, SweepError> {
+    fn read(reader: &LogReader, options: &SweepOptions, span: &Filter) -> Result<Self, SweepError> {
         let mut recorded = Recorded::default();
         let mut wanted = vec![topics::SWEEP.to_owned()];
         match &options.laser {
@@ -301,7 +312,12 @@ impl Recorded {
             _ => None,
         };
         let tf = matches!(options.tilt, TiltSource::Tf { .. });
-        for message in reader.messages(&Filter::topics(wanted)) {
+        let filter = Filter {
+            start_ns: span.start_ns,
+            end_ns: span.end_ns,
+            ..Filter::topics(wanted)
+        };
+        for message in reader.messages(&filter) {
             let message = message?;
             let topic = message.topic();
             if Some(topic) == laser_topic {

@@ -43,6 +43,8 @@ pub struct ExtrinsicsArgs {
     /// (several parts of one recording allowed).
     #[arg(long, value_name = "FILE", num_args = 1..)]
     pub mcap: Vec<PathBuf>,
+    #[command(flatten)]
+    pub endpoint: crate::cli::dataset::EndpointArgs,
     /// With --mcap: calibrate from a checkerboard of COLSxROWS inner corners seen by both
     /// sensors (point-to-plane over all still poses); needs --square.
     #[arg(long, value_name = "COLSxROWS", value_parser = super::intrinsics::parse_board,
@@ -140,6 +142,7 @@ Every fit reports mean/RMS/max reprojection error, the leave-one-out error (each
 predicted by a fit without it) and one standard deviation per parameter.";
 
 pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
+    crate::cli::remote::open_urls(&args.mcap, &args.endpoint)?;
     let progress = StderrProgress::lines();
     let output = &args.output;
     if let (Some(size), Some(square_m)) = (args.board, args.square) {

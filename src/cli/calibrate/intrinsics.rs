@@ -25,6 +25,8 @@ pub struct IntrinsicsArgs {
     /// still board pose (the sharpest), up to --max-views spread over positions and tilts.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    #[command(flatten)]
+    pub endpoint: crate::cli::dataset::EndpointArgs,
     /// Inner corners of the board, COLSxROWS (8x6 for a board of 9×7 squares).
     #[arg(long, value_name = "COLSxROWS", value_parser = parse_board)]
     pub board: BoardSize,
@@ -49,6 +51,7 @@ pub(super) fn parse_board(text: &str) -> Result<BoardSize, String> {
 }
 
 pub fn run(args: &IntrinsicsArgs) -> anyhow::Result<ExitCode> {
+    crate::cli::remote::open_urls(&args.mcap, &args.endpoint)?;
     let source = match (&args.images, &args.mcap) {
         (Some(dir), _) => ImageSource::Folder(dir.clone()),
         (None, Some(path)) => ImageSource::Recording {

@@ -17,6 +17,8 @@ pub struct ScannerArgs {
     /// recording; sweeps at two nodding speeds separate the servo lag from its deadband.
     #[arg(long = "mcap", value_name = "FILE", num_args = 1.., required = true)]
     pub mcap: Vec<PathBuf>,
+    #[command(flatten)]
+    pub endpoint: crate::cli::dataset::EndpointArgs,
     /// Take the floor as level and estimate the servo zero against it (otherwise zero keeps
     /// its start value: planes alone cannot see it).
     #[arg(long)]
@@ -43,6 +45,7 @@ pub struct ScannerArgs {
 }
 
 pub fn run(args: &ScannerArgs) -> anyhow::Result<ExitCode> {
+    crate::cli::remote::open_urls(&args.mcap, &args.endpoint)?;
     let mut options = ScannerOptions {
         floor_level: args.floor_level,
         walls_plumb: args.walls_plumb,

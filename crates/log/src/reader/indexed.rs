@@ -18,6 +18,7 @@ use mcap::records::{ChunkHeader, ChunkIndex, Record, op};
 use super::{Filter, MessageView};
 use crate::LogError;
 use crate::chunk;
+use crate::source::ByteSource;
 use crate::walk::Damage;
 
 /// Bytes of a chunk record's fields before its compression string.
@@ -48,7 +49,7 @@ struct Queued {
 
 pub(super) struct IndexedCursor<'a> {
     path: &'a Arc<Path>,
-    file: &'a [u8],
+    source: &'a dyn ByteSource,
     filter: Filter,
     channels: HashMap<u16, Known>,
     schemas: HashMap<u16, Arc<mcap::Schema<'static>>>,
@@ -70,7 +71,7 @@ pub(super) struct IndexedCursor<'a> {
 impl<'a> IndexedCursor<'a> {
     pub(super) fn new(
         path: &'a Arc<Path>,
-        file: &'a [u8],
+        source: &'a dyn ByteSource,
         summary: &'a mcap::Summary,
         filter: &Filter,
     ) -> Self {
@@ -100,9 +101,14 @@ impl<'a> IndexedCursor<'a> {
             })
             .collect();
         chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
+        let planned: Vec<_> = chunks
+            .iter()
+            .map(|c| c.chunk_start_offset..c.chunk_start_offset.saturating_add(c.chunk_length))
+            .collect();
+        source.plan(&planned);
         Self {
             path,
-            file,
+            source,
             filter: filter.clone(),
             channels,
             schemas: summary.schemas.clone(),
@@ -188,9 +194,32 @@ impl<'a> IndexedCursor<'a> {
                 reason,
             },
         };
-        let (header, data) = chunk_record(self.file, index.chunk_start_offset).map_err(damaged)?;
+        let source = self.source;
+        if index
+            .chunk_start_offset
+            .checked_add(index.chunk_length)
+            .is_none_or(|end| end > source.len())
+        {
+            return Err(damaged("the chunk is cut short".into()));
+        }
+        let record = source.read(index.chunk_start_offset, index.chunk_length)?;
         let buffer = self.spare.pop().unwrap_or_default();
-        let bytes = chunk::uncompressed(&header, data, buffer).map_err(damaged)?;
+        // A chunk stored uncompressed stays borrowed from a memory-mapped file; one fetched
+        // into memory is decompressed into (or copied to) a buffer of the cursor's.
+        let bytes = match record {
+            Cow::Borrowed(file) => {
+                let (header, data) = chunk_record(file).map_err(damaged)?;
+                chunk::uncompressed(&header, data, buffer).map_err(damaged)?
+            }
+            Cow::Owned(fetched) => {
+                let (header, data) = chunk_record(&fetched).map_err(damaged)?;
+                Cow::Owned(
+                    chunk::uncompressed(&header, data, buffer)
+                        .map_err(damaged)?
+                        .into_owned(),
+                )
+            }
+        };
         let slot = self.free_slots.pop().unwrap_or(self.slots.len());
         self.loading.clear();
         if let Err(reason) = self.queue_records(&bytes, slot) {
@@ -281,13 +310,10 @@ impl<'a> IndexedCursor<'a> {
     }
 }
 
-/// The chunk record at `offset` of `file` (where a chunk index says it is): its header and
-/// its compressed records, borrowed from the file.
-fn chunk_record(file: &[u8], offset: u64) -> Result<(ChunkHeader, &[u8]), String> {
-    let start =
-        usize::try_from(offset).map_err(|_| format!("offset {offset} is beyond the file"))?;
-    let rest = file.get(start..).unwrap_or_default();
-    let (opcode, body) = chunk::split_record(rest).ok_or("the chunk is cut short")?;
+/// The chunk record in `record` (the bytes a chunk index says it spans): its header and its
+/// compressed records, borrowed from it.
+fn chunk_record(record: &[u8]) -> Result<(ChunkHeader, &[u8]), String> {
+    let (opcode, body) = chunk::split_record(record).ok_or("the chunk is cut short")?;
     let Ok(Record::Chunk { header, .. }) = chunk::parse_record(opcode, body) else {
         return Err(format!(
             "the record there is not a readable chunk (opcode {opcode:#04x})"

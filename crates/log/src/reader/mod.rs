@@ -13,18 +13,16 @@ mod linear;
 mod merge;
 mod message;
 mod side;
+pub(crate) mod summary;
 
 use std::collections::{BTreeSet, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use mcap::records::op;
-
 use super::LogError;
-use super::walk::{self, Walker};
-use crate::chunk;
 use crate::msg::RosMessage;
 use crate::rosbag2;
+use crate::source::{self, ByteSource};
 use indexed::IndexedCursor;
 pub use merge::{MessageCursor, Messages};
 use merge::{OwnedSource, PartSource};
@@ -69,7 +67,7 @@ enum Part {
 
 struct McapPart {
     path: Arc<Path>,
-    map: memmap2::Mmap,
+    source: Box<dyn ByteSource>,
     summary: Option<mcap::Summary>,
 }
 
@@ -84,27 +82,35 @@ pub struct LogReader {
 
 impl LogReader {
     /// Opens one recording: an MCAP file, the parts of a rotated recording (in any order), or
-    /// rosbag2 folders (a directory with `metadata.yaml`, in either storage).
+    /// rosbag2 folders (a directory with `metadata.yaml`, in either storage). A URL of remote
+    /// storage (`s3://bucket/key`) is read through the installed
+    /// [`RemoteOpener`](crate::RemoteOpener); one ending in `/` stands for the `.mcap`
+    /// objects under it, the parts of one recording.
     pub fn open<P: AsRef<Path>>(paths: &[P]) -> Result<Self, LogError> {
+        let given: Vec<PathBuf> = paths.iter().map(|p| p.as_ref().to_path_buf()).collect();
+        let paths = source::expand(&given)?;
         let mut parts = Vec::with_capacity(paths.len());
         let mut bag_metadata = Vec::new();
-        for path in paths {
-            let path = path.as_ref();
+        for path in &paths {
+            if source::is_url(path) {
+                parts.push(Part::Mcap(open_mcap(source::open(path)?)?));
+                continue;
+            }
             match rosbag2::Bag::open_if_bag(path)? {
                 Some(bag) => {
                     bag_metadata.extend(bag.metadata_records());
                     for file in bag.storage_files() {
                         parts.push(match bag.storage() {
-                            rosbag2::Storage::Mcap => Part::Mcap(open_mcap(&file)?),
+                            rosbag2::Storage::Mcap => Part::Mcap(open_mcap(source::open(&file)?)?),
                             rosbag2::Storage::Sqlite3 => Part::Sqlite(rosbag2::Db3::open(&file)?),
                         });
                     }
                 }
-                None => parts.push(Part::Mcap(open_mcap(path)?)),
+                None => parts.push(Part::Mcap(open_mcap(source::open(path)?)?)),
             }
         }
         Ok(Self {
-            inputs: paths.iter().map(|p| p.as_ref().to_path_buf()).collect(),
+            inputs: paths,
             parts,
             bag_metadata,
         })
@@ -139,10 +145,16 @@ impl LogReader {
             .map(|part| match part {
                 Part::Mcap(m) => match &m.summary {
                     Some(summary) => PartSource::Indexed(Box::new(IndexedCursor::new(
-                        &m.path, &m.map, summary, filter,
+                        &m.path,
+                        m.source.as_ref(),
+                        summary,
+                        filter,
                     ))),
                     None => PartSource::Owned(OwnedSource::new(
-                        linear::messages(&m.path, &m.map, filter),
+                        match m.source.read(0, m.source.len()) {
+                            Ok(file) => linear::messages(&m.path, &file, filter),
+                            Err(e) => VecDeque::from([Err(e)]),
+                        },
                         None,
                     )),
                 },
@@ -161,27 +173,35 @@ impl LogReader {
     /// Every distinct metadata record: the MCAP files' in file order (a rotated recording
     /// repeats them in every part; each comes once), then the rosbag2 folders' `custom_data`
     /// records. A file cut short gives those before the cut.
-    pub fn metadata(&self) -> Vec<mcap::records::Metadata> {
+    pub fn metadata(&self) -> Result<Vec<mcap::records::Metadata>, LogError> {
         let mut records: Vec<mcap::records::Metadata> = Vec::new();
-        let from_files = self.mcap_parts().flat_map(|m| side::side_records(&m.map).0);
-        for record in from_files.chain(self.bag_metadata.iter().cloned()) {
+        let mut from_files = Vec::new();
+        for part in self.mcap_parts() {
+            from_files.extend(part.side_records()?.0);
+        }
+        for record in from_files
+            .into_iter()
+            .chain(self.bag_metadata.iter().cloned())
+        {
             if !records.contains(&record) {
                 records.push(record);
             }
         }
-        records
+        Ok(records)
     }
 
     /// Every distinct attachment of the MCAP files, in file order (each once, like
     /// [`Self::metadata`]).
-    pub fn attachments(&self) -> Vec<mcap::Attachment<'static>> {
+    pub fn attachments(&self) -> Result<Vec<mcap::Attachment<'static>>, LogError> {
         let mut attachments: Vec<mcap::Attachment<'static>> = Vec::new();
-        for attachment in self.mcap_parts().flat_map(|m| side::side_records(&m.map).1) {
-            if !attachments.contains(&attachment) {
-                attachments.push(attachment);
+        for part in self.mcap_parts() {
+            for attachment in part.side_records()?.1 {
+                if !attachments.contains(&attachment) {
+                    attachments.push(attachment);
+                }
             }
         }
-        attachments
+        Ok(attachments)
     }
 
     fn mcap_parts(&self) -> impl Iterator<Item = &McapPart> {
@@ -203,46 +223,31 @@ impl LogReader {
     }
 }
 
-fn open_mcap(path: &Path) -> Result<McapPart, LogError> {
-    let map = super::map_file(path)?;
-    Walker::new(&map).map_err(|reason| LogError::NotMcap {
-        path: path.to_path_buf(),
-        reason,
-    })?;
-    let summary = if map.ends_with(walk::MAGIC) {
-        mcap::Summary::read(&map)
-            .map_err(|source| LogError::Mcap {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .filter(|s| {
-                !s.chunk_indexes.is_empty()
-                    || s.stats.as_ref().is_some_and(|st| st.message_count == 0)
-            })
-            .filter(|_| !messages_outside_chunks(&map))
-    } else {
-        None
-    };
-    Ok(McapPart {
-        path: Arc::from(path),
-        map,
-        summary,
-    })
+impl McapPart {
+    fn side_records(
+        &self,
+    ) -> Result<(Vec<mcap::records::Metadata>, Vec<mcap::Attachment<'static>>), LogError> {
+        summary::side_records(self.source.as_ref(), self.summary.as_ref())
+    }
 }
 
-/// Whether the data section holds messages outside chunks, which chunk indexes cannot find
-/// (the specification allows both in one file). Steps over record framing only: a chunk is
-/// one jump, never decompressed. A framing error counts as yes, so the record walk reads
-/// (and reports) it.
-fn messages_outside_chunks(file: &[u8]) -> bool {
-    let data = file.get(walk::MAGIC.len()..).unwrap_or_default();
-    for framed in chunk::records(data) {
-        match framed {
-            Ok(f) if f.opcode == op::MESSAGE => return true,
-            Ok(f) if f.opcode == op::DATA_END || f.opcode == op::FOOTER => return false,
-            Ok(_) => {}
-            Err(_) => return true,
+/// Opens one MCAP file: its summary when it has a usable one (chunk indexes that find every
+/// message), else None and it is walked record by record.
+fn open_mcap(source: Box<dyn ByteSource>) -> Result<McapPart, LogError> {
+    summary::check_magic(source.as_ref())?;
+    let usable = match summary::read(source.as_ref())? {
+        Some(s)
+            if !s.chunk_indexes.is_empty()
+                || s.stats.as_ref().is_some_and(|st| st.message_count == 0) =>
+        {
+            let start = summary::summary_start(source.as_ref())?;
+            (!summary::messages_outside_chunks(source.as_ref(), &s, start)?).then_some(s)
         }
-    }
-    false
+        _ => None,
+    };
+    Ok(McapPart {
+        path: Arc::from(source.name()),
+        source,
+        summary: usable,
+    })
 }

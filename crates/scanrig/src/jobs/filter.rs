@@ -156,12 +156,7 @@ pub fn filter(
     let inputs = options
         .inputs
         .iter()
-        .map(|p| {
-            HashedFile::read(p).map_err(|source| FilterError::Io {
-                path: p.clone(),
-                source,
-            })
-        })
+        .map(|p| HashedFile::read(p))
         .collect::<Result<Vec<_>, _>>()?;
     let reader = LogReader::open(&options.inputs)?;
     let time_zero_ns = first_scan_ns(&reader)?;
@@ -183,8 +178,8 @@ pub fn filter(
             ..WriterOptions::default()
         },
     )?;
-    let metadata_records = reader.metadata();
-    let attachments = reader.attachments();
+    let metadata_records = reader.metadata()?;
+    let attachments = reader.attachments()?;
     for m in &metadata_records {
         writer.write_metadata(&m.name, m.metadata.clone())?;
     }

@@ -36,6 +36,12 @@ pub fn inspect(path: &Path) -> Result<Inspection, LogError> {
     {
         return Ok(inspection);
     }
+    if inspection.file.from_summary {
+        // The samples lie in every chunk: estimating would read the whole file.
+        inspection.clock_problem =
+            Some("not estimated from the summary alone (run info on a local copy)".into());
+        return Ok(inspection);
+    }
     let samples: Vec<clock::ClockSample> = match LogReader::open(&[path])
         .and_then(|reader| reader.read_topic::<ClockSample>(scanrig_core::contract::topics::CLOCK))
     {

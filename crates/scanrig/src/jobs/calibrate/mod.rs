@@ -177,7 +177,17 @@ pub fn load_intrinsics(path: &Path) -> Result<CameraModel, CalibrateError> {
 pub fn input_files<P: AsRef<Path>>(paths: &[P]) -> Result<Vec<InputFile>, CalibrateError> {
     paths
         .iter()
-        .map(|p| InputFile::from_path(p.as_ref()).map_err(file_error("hashing")))
+        .map(|p| {
+            let p = p.as_ref();
+            if scanrig_log::source::is_url(p) {
+                let (sha256, _) = scanrig_log::source::sha256(p)?;
+                return Ok(InputFile {
+                    file: file_name(p),
+                    sha256,
+                });
+            }
+            InputFile::from_path(p).map_err(file_error("hashing"))
+        })
         .collect()
 }
 

@@ -20,6 +20,31 @@ use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
 use scanrig_log::{Filter, LogReader, LoggedMessage};
 use scanrig_sweep::SweepSpan;
 
+/// A frame is logged this long after its stamp at most (its transfer and decoding).
+const LOG_DELAY_BOUND_NS: i64 = 1_000_000_000;
+
+/// The log times within which a frame can be used by one of `spans` (start, end; None:
+/// unbounded): their extent widened by the allowed gap, the camera's time offset and
+/// [`LOG_DELAY_BOUND_NS`].
+fn logged_within(
+    spans: &[SweepSpan],
+    gap_ns: i64,
+    camera: &CameraModel,
+) -> (Option<u64>, Option<u64>) {
+    let offset_ns = (camera.time_offset_s.abs() * 1e9) as i64;
+    let margin = gap_ns
+        .saturating_add(offset_ns)
+        .saturating_add(LOG_DELAY_BOUND_NS);
+    let start = spans.iter().map(|s| s.start_ns).min();
+    let ends: Option<Vec<i64>> = spans.iter().map(|s| s.end_ns).collect();
+    let end = ends.and_then(|e| e.into_iter().max());
+    let bound = |t: i64| u64::try_from(t).unwrap_or(0);
+    (
+        start.map(|t| bound(t.saturating_sub(margin))),
+        end.map(|t| bound(t.saturating_add(margin))),
+    )
+}
+
 /// The frames kept for one sweep, in recorded order, each with its host-base instant.
 #[derive(Debug, Clone, Default)]
 pub struct SweepFrames {
@@ -40,9 +65,15 @@ pub fn gather(
     let mut kept = vec![SweepFrames::default(); spans.len()];
     let gap_ns = max_gap_ns.map_or(i64::MAX / 4, |g| g.min(i64::MAX as u64 / 4) as i64);
     let middles: Vec<i64> = spans.iter().map(middle_ns).collect();
-    let filter = match topic {
+    let topics = match topic {
         Some(t) => Filter::topics([t]),
         None => Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED]),
+    };
+    let (start_ns, end_ns) = logged_within(spans, gap_ns, camera);
+    let filter = Filter {
+        start_ns,
+        end_ns,
+        ..topics
     };
     let mut seen = 0usize;
     for message in reader.messages(&filter) {

@@ -10,11 +10,13 @@
 //! 4. Finish the files and report what was made and how fast.
 //!
 //! `--start` and `--end` are seconds after the recording's first scan; a sweep is kept when
-//! its first ray lies in `[start, end)`.
+//! its first ray lies in `[start, end)`. With either, only the stretch they need is read
+//! ([`window`]).
 
 pub mod frames;
 pub mod outputs;
 pub mod provenance;
+pub mod window;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -194,8 +196,9 @@ pub fn process(
     let calibration_bytes =
         std::fs::read(&options.calibration).map_err(io(&options.calibration))?;
     let (calibration, calibration_sha256) = Calibration::load_with_sha256(&options.calibration)?;
-    let (inputs, reader, replay) = read_inputs(options, &calibration)?;
-    let (first_scan_ns, selected) = select_spans(&replay, options)?;
+    let (inputs, reader, prepared) = read_inputs(options, &calibration)?;
+    let (first_scan_ns, selected) = select_spans(&prepared, options)?;
+    let replay = prepared.replay;
 
     options.fuse.validate().map_err(ProcessError::Camera)?;
     let projector = Projector::from_calibration(&calibration);
@@ -290,20 +293,27 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ProcessError {
     move |source| ProcessError::Io { path, source }
 }
 
+/// The replay, and where the recording's first scan lies on its clock.
+struct Prepared {
+    replay: Replay,
+    /// Host-base ns of the first scan: time 0 of `--start` / `--end`.
+    first_scan_ns: Option<i64>,
+}
+
 /// The inputs hashed for the provenance, and the replay prepared: the hashing runs on a
 /// thread of its own while the replay reads the files (hashing 200 MB costs about as much as
 /// reading it).
 fn read_inputs(
     options: &ProcessOptions,
     calibration: &Calibration,
-) -> Result<(Vec<HashedFile>, LogReader, Replay), ProcessError> {
+) -> Result<(Vec<HashedFile>, LogReader, Prepared), ProcessError> {
     let (inputs, prepared) = std::thread::scope(|scope| {
         let hashing = scope.spawn(|| {
             let mut hashed = Vec::new();
             // A rosbag2 folder is hashed file by file.
             for input in &options.inputs {
                 for file in scanrig_log::recording_files(input)? {
-                    hashed.push(HashedFile::read(&file).map_err(io(&file))?);
+                    hashed.push(HashedFile::read(&file)?);
                 }
             }
             Ok::<_, ProcessError>(hashed)
@@ -311,8 +321,8 @@ fn read_inputs(
         let prepared = LogReader::open(&options.inputs)
             .map_err(ProcessError::from)
             .and_then(|reader| {
-                let replay = Replay::prepare(&reader, calibration, &options.sweep)?;
-                Ok((reader, replay))
+                let prepared = prepare(&reader, calibration, options)?;
+                Ok((reader, prepared))
             });
         let inputs = hashing
             .join()
@@ -321,6 +331,37 @@ fn read_inputs(
     });
     let (reader, replay) = prepared?;
     Ok((inputs?, reader, replay))
+}
+
+/// The replay of the whole recording, or of the stretch `--start` / `--end` need. A window's
+/// replay starts later than the recording, so its time 0 is the first scan's log time moved
+/// by the window's first scan's stamp − log time (the same within the clock's drift).
+fn prepare(
+    reader: &LogReader,
+    calibration: &Calibration,
+    options: &ProcessOptions,
+) -> Result<Prepared, ProcessError> {
+    let first_stamp = |replay: &Replay| replay.scan_clock_residuals().next().map(|(t, _)| t);
+    let Some(window) = window::window(reader, options.start_s, options.end_s)? else {
+        let replay = Replay::prepare(reader, calibration, &options.sweep)?;
+        return Ok(Prepared {
+            first_scan_ns: first_stamp(&replay),
+            replay,
+        });
+    };
+    let replay = Replay::prepare_within(reader, calibration, &options.sweep, &window.filter)?;
+    let scans_in_window = scanrig_log::Filter {
+        start_ns: window.filter.start_ns,
+        ..scanrig_log::Filter::topics([scanrig_core::contract::topics::SCIP])
+    };
+    let first_in_window = reader.messages(&scans_in_window).next().transpose()?;
+    let first_scan_ns = first_stamp(&replay)
+        .zip(first_in_window)
+        .map(|(stamp, scan)| stamp - scan.log_time_ns as i64 + window.first_scan_log_ns as i64);
+    Ok(Prepared {
+        replay,
+        first_scan_ns,
+    })
 }
 
 /// Where the built sweeps go.
@@ -477,11 +518,11 @@ fn decode(frame: &RecordedImage) -> Result<image::RgbImage, ProcessError> {
 
 /// The indices of the sweeps whose first ray is inside the requested time range.
 fn select_spans(
-    replay: &Replay,
+    prepared: &Prepared,
     options: &ProcessOptions,
 ) -> Result<(i64, Vec<usize>), ProcessError> {
-    let spans = replay.spans();
-    let Some(t0_ns) = replay.scan_clock_residuals().next().map(|(t, _)| t) else {
+    let spans = prepared.replay.spans();
+    let Some(t0_ns) = prepared.first_scan_ns else {
         return Err(ProcessError::NoSweeps(options.inputs.clone()));
     };
     let seconds = |ns: i64| (ns - t0_ns) as f64 * 1e-9;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use scanrig_core::rig::{rfc3339_utc, sha256_file};
+use scanrig_core::rig::rfc3339_utc;
 
 /// A file identified by content.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -19,9 +19,9 @@ pub struct HashedFile {
 }
 
 impl HashedFile {
-    /// Hashes `path` ([`sha256_file`]).
-    pub fn read(path: &Path) -> std::io::Result<Self> {
-        let (sha256, bytes) = sha256_file(path)?;
+    /// Hashes `path`, a file or a URL of remote storage ([`scanrig_log::source::sha256`]).
+    pub fn read(path: &Path) -> Result<Self, scanrig_log::LogError> {
+        let (sha256, bytes) = scanrig_log::source::sha256(path)?;
         Ok(HashedFile {
             file: path.to_path_buf(),
             sha256,
