@@ -39,9 +39,76 @@ impl Calibration {
         }
     }
 
-    /// Whether `section` is present in this calibration (only the paper model is optional).
+    /// The sections present that hold nominal values (no estimation table), in file order.
+    pub fn nominal_sections(&self) -> Vec<Section> {
+        PartialCalibration::from(self.clone()).nominal_sections()
+    }
+
+    /// Checks every section; errors name the field from the file's root (`camera.fx`,
+    /// `estimation.scanner.date`, …).
+    pub fn validate(&self) -> Result<(), Error> {
+        PartialCalibration::from(self.clone()).validate()
+    }
+}
+
+/// A calibration whose camera intrinsics may be missing: a file may leave `[camera]` out when
+/// the recordings carry them (a ROS camera driver's `sensor_msgs/CameraInfo`). Every other
+/// section is as in [`Calibration`]; [`Self::with_camera`] or [`Self::complete`] make one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PartialCalibration {
+    /// Raw-image intrinsics, when the file has them.
+    pub camera: Option<CameraModel>,
+    /// T_cam←rig.
+    pub camera_from_rig: RigToCamera,
+    pub scanner: ScannerMechanics,
+    /// The paper's eq. 4–5 model, when one was fitted.
+    pub paper_model: Option<PaperModel>,
+    /// How each estimated section was obtained; a section without an entry is nominal.
+    pub estimation: BTreeMap<Section, Estimation>,
+}
+
+impl From<Calibration> for PartialCalibration {
+    fn from(c: Calibration) -> Self {
+        PartialCalibration {
+            camera: Some(c.camera),
+            camera_from_rig: c.camera_from_rig,
+            scanner: c.scanner,
+            paper_model: c.paper_model,
+            estimation: c.estimation,
+        }
+    }
+}
+
+impl PartialCalibration {
+    /// The calibration with `camera` as its intrinsics, whether or not it had its own.
+    pub fn with_camera(self, camera: CameraModel) -> Calibration {
+        Calibration {
+            camera,
+            camera_from_rig: self.camera_from_rig,
+            scanner: self.scanner,
+            paper_model: self.paper_model,
+            estimation: self.estimation,
+        }
+    }
+
+    /// The calibration, refused when it has no `[camera]`.
+    pub fn complete(self) -> Result<Calibration, Error> {
+        match self.camera {
+            Some(camera) => Ok(self.with_camera(camera)),
+            None => Err(Error::field(
+                Section::Camera.name(),
+                "missing section: the raw-image intrinsics",
+            )),
+        }
+    }
+
+    /// Whether `section` is present (the camera and the paper model are optional).
     pub fn has_section(&self, section: Section) -> bool {
-        section != Section::PaperModel || self.paper_model.is_some()
+        match section {
+            Section::Camera => self.camera.is_some(),
+            Section::PaperModel => self.paper_model.is_some(),
+            _ => true,
+        }
     }
 
     /// The sections present that hold nominal values (no estimation table), in file order.
@@ -52,11 +119,13 @@ impl Calibration {
             .collect()
     }
 
-    /// Checks every section; errors name the field from the file's root (`camera.fx`,
-    /// `estimation.scanner.date`, …).
+    /// Checks every section present; errors name the field from the file's root
+    /// (`camera.fx`, `estimation.scanner.date`, …).
     pub fn validate(&self) -> Result<(), Error> {
         let within = |section: Section| move |e: Error| e.within(section.name());
-        self.camera.validate().map_err(within(Section::Camera))?;
+        if let Some(camera) = &self.camera {
+            camera.validate().map_err(within(Section::Camera))?;
+        }
         self.camera_from_rig
             .validate()
             .map_err(within(Section::CameraFromRig))?;
@@ -127,6 +196,27 @@ mod tests {
             e.field_path(),
             Some("estimation.camera_from_rig.residuals.max")
         );
+    }
+
+    #[test]
+    fn a_calibration_without_its_camera_completes_only_with_one() {
+        let mut partial = PartialCalibration::from(Calibration::nominal());
+        partial.camera = None;
+        assert!(partial.validate().is_ok());
+        assert_eq!(
+            partial.nominal_sections(),
+            [Section::CameraFromRig, Section::Scanner]
+        );
+        let e = partial.clone().complete().expect_err("no camera");
+        assert_eq!(e.field_path(), Some("camera"));
+        let mut camera = CameraModel::nominal();
+        camera.fx = 600.0;
+        assert_eq!(partial.clone().with_camera(camera).camera, camera);
+        partial
+            .estimation
+            .insert(Section::Camera, estimation_example());
+        let e = partial.validate().expect_err("estimation of no camera");
+        assert_eq!(e.field_path(), Some("estimation.camera"));
     }
 
     #[test]

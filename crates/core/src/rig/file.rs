@@ -2,7 +2,8 @@
 //!
 //! ```toml
 //! version = 1
-//! [camera]            # width, height, model, fx, fy, cx, cy, distortion, time_offset_s
+//! [camera]            # optional (the recording's CameraInfo then stands in): width, height,
+//!                     # model, fx, fy, cx, cy, distortion, time_offset_s
 //! [camera_from_rig]   # rotation_xyzw, translation_m
 //! [scanner]           # dx_m, dz_m, servo_zero_rad, servo_gain_rad_per_us, servo_lag_s,
 //!                     # servo_deadband_us (optional, default 0: files from before it load)
@@ -22,20 +23,21 @@ use serde::{Deserialize, Serialize};
 use super::error::line_at;
 use super::io::{parse_bytes, parse_file, read_bytes, sha256_hex, write_file_atomic};
 use super::{
-    Calibration, CameraModel, Error, ErrorKind, Estimation, PaperModel, RigToCamera,
-    ScannerMechanics, Section,
+    Calibration, CameraModel, Error, ErrorKind, Estimation, PaperModel, PartialCalibration,
+    RigToCamera, ScannerMechanics, Section,
 };
 
 /// The calibration file version this build reads and writes.
 pub const FORMAT_VERSION: u32 = 1;
 
-/// The file's records, version 1. Kept apart from [`Calibration`] so the version number
-/// lives only in the file.
+/// The file's records, version 1. Kept apart from [`PartialCalibration`] so the version
+/// number lives only in the file.
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FileV1 {
     version: u32,
-    camera: CameraModel,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    camera: Option<CameraModel>,
     camera_from_rig: RigToCamera,
     scanner: ScannerMechanics,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -44,14 +46,14 @@ struct FileV1 {
     estimation: BTreeMap<Section, Estimation>,
 }
 
-impl Calibration {
-    /// Parses and validates calibration TOML.
+impl PartialCalibration {
+    /// Parses and validates calibration TOML, `[camera]` optional.
     pub fn from_toml_str(text: &str) -> Result<Self, Error> {
         check_version(text)?;
         let deserializer = toml::Deserializer::parse(text).map_err(|e| syntax_error(text, &e))?;
         let file: FileV1 =
             serde_path_to_error::deserialize(deserializer).map_err(|e| field_error(text, e))?;
-        let calibration = Calibration {
+        let calibration = PartialCalibration {
             camera: file.camera,
             camera_from_rig: file.camera_from_rig,
             scanner: file.scanner,
@@ -63,7 +65,7 @@ impl Calibration {
     }
 
     /// Validates and writes calibration TOML, with a header comment saying which sections
-    /// are nominal.
+    /// are nominal, and where the intrinsics come from when `[camera]` is absent.
     pub fn to_toml_string(&self) -> Result<String, Error> {
         self.validate()?;
         let file = FileV1 {
@@ -76,16 +78,52 @@ impl Calibration {
         };
         let body = toml::to_string(&file).map_err(ErrorKind::TomlWrite)?;
         let nominal: Vec<&str> = self.nominal_sections().iter().map(|s| s.name()).collect();
+        let no_camera = if self.camera.is_none() {
+            "# No [camera]: the intrinsics come from the recording's sensor_msgs/CameraInfo.\n"
+        } else {
+            ""
+        };
         Ok(format!(
             "# scanrig calibration. Units: metres, radians, seconds; camera intrinsics in pixels;\n\
              # paper_model in mm and px.\n\
-             # Nominal (not estimated) sections: {}.\n{body}",
+             # Nominal (not estimated) sections: {}.\n{no_camera}{body}",
             if nominal.is_empty() {
                 "none".to_string()
             } else {
                 nominal.join(", ")
             }
         ))
+    }
+
+    /// Reads and validates a calibration file; errors carry the path.
+    pub fn load(path: &Path) -> Result<Self, Error> {
+        parse_file(path, PartialCalibration::from_toml_str)
+    }
+
+    /// [`Self::load`], also returning the SHA-256 of the exact bytes parsed, for provenance.
+    pub fn load_with_sha256(path: &Path) -> Result<(Self, String), Error> {
+        let bytes = read_bytes(path)?;
+        let calibration = parse_bytes(path, &bytes, PartialCalibration::from_toml_str)?;
+        Ok((calibration, sha256_hex(&bytes)))
+    }
+
+    /// Writes the file atomically (a reader never sees a half-written calibration).
+    pub fn save(&self, path: &Path) -> Result<(), Error> {
+        let text = self.to_toml_string().map_err(|e| e.in_file(path))?;
+        write_file_atomic(path, text.as_bytes())
+    }
+}
+
+impl Calibration {
+    /// Parses and validates calibration TOML; `[camera]` is required.
+    pub fn from_toml_str(text: &str) -> Result<Self, Error> {
+        PartialCalibration::from_toml_str(text)?.complete()
+    }
+
+    /// Validates and writes calibration TOML, with a header comment saying which sections
+    /// are nominal.
+    pub fn to_toml_string(&self) -> Result<String, Error> {
+        PartialCalibration::from(self.clone()).to_toml_string()
     }
 
     /// Reads and validates a calibration file; errors carry the path.
@@ -102,8 +140,7 @@ impl Calibration {
 
     /// Writes the file atomically (a reader never sees a half-written calibration).
     pub fn save(&self, path: &Path) -> Result<(), Error> {
-        let text = self.to_toml_string().map_err(|e| e.in_file(path))?;
-        write_file_atomic(path, text.as_bytes())
+        PartialCalibration::from(self.clone()).save(path)
     }
 }
 
@@ -227,6 +264,34 @@ mod tests {
             "{written}"
         );
         assert_eq!(Calibration::from_toml_str(&written).expect("reads back"), c);
+    }
+
+    #[test]
+    fn a_file_without_camera_reads_as_partial_and_is_refused_as_complete() {
+        let start = documented_example().find("[camera]").expect("camera");
+        let end = documented_example().find("[camera_from_rig]").expect("next");
+        let text = format!(
+            "{}{}",
+            &documented_example()[..start],
+            &documented_example()[end..]
+        )
+        .replace("[estimation.camera]", "[estimation.scanner]");
+        let partial = PartialCalibration::from_toml_str(&text).expect("partial");
+        assert_eq!(partial.camera, None);
+        assert_eq!(partial.scanner, ScannerMechanics::nominal());
+        let e = Calibration::from_toml_str(&text).expect_err("no camera");
+        assert_eq!(e.field_path(), Some("camera"));
+        assert_eq!(
+            e.to_string(),
+            "camera: missing section: the raw-image intrinsics"
+        );
+        let written = partial.to_toml_string().expect("writes");
+        assert!(!written.contains("\n[camera]\n"), "{written}");
+        assert!(written.contains("# No [camera]"), "{written}");
+        assert_eq!(
+            PartialCalibration::from_toml_str(&written).expect("reads back"),
+            partial
+        );
     }
 
     #[test]

@@ -29,7 +29,7 @@ mod scanner;
 mod transform;
 mod yaml;
 
-pub use calibration::Calibration;
+pub use calibration::{Calibration, PartialCalibration};
 pub use camera::{CameraModel, DistortionModel, RadialFold};
 pub use error::{Error, ErrorKind};
 pub use estimation::{Estimation, InputFile, Residuals, Section, pose_std_dev, rfc3339_utc};
