@@ -9,7 +9,8 @@
 //! * [`Calibration`]: all of the above; TOML via [`Calibration::load`] / [`Calibration::save`].
 //!
 //! Cameras also import from and export to ROS `camera_info` YAML
-//! ([`CameraModel::from_ros_yaml`]) and OpenCV `FileStorage` YAML
+//! ([`CameraModel::from_ros_yaml`]; a `sensor_msgs/CameraInfo` message's parts:
+//! [`CameraModel::from_camera_info`]) and OpenCV `FileStorage` YAML
 //! ([`CameraModel::from_opencv_yaml`]).
 //!
 //! Every value that comes from a file is validated, and every error names the field (and the
@@ -24,6 +25,7 @@ mod file;
 mod io;
 mod opencv_yaml;
 mod paper;
+mod ros_intrinsics;
 mod ros_yaml;
 mod scanner;
 mod transform;

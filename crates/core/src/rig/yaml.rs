@@ -5,7 +5,8 @@
 
 use serde::Deserialize;
 
-use super::{CameraModel, DistortionModel, Error};
+use super::ros_intrinsics::{FieldNames, RosIntrinsics};
+use super::{CameraModel, Error};
 
 /// A matrix as both formats hold it (OpenCV's `dt` is ignored: values are read as f64).
 #[derive(Debug, Deserialize)]
@@ -28,54 +29,34 @@ struct Intrinsics {
     distortion_coefficients: Matrix,
 }
 
-/// Tolerance for entries of K that must be exactly 0 or 1.
-const K_STRUCTURE_TOLERANCE: f64 = 1e-9;
+/// What the YAML formats call the parts, for errors.
+const YAML_FIELDS: FieldNames = FieldNames {
+    width: "image_width",
+    height: "image_height",
+    k: "camera_matrix.data",
+    d: "distortion_coefficients",
+    d_entries: "distortion_coefficients.data",
+};
 
 /// Parses the shared intrinsics fields from YAML text into a camera (time offset 0).
 pub(crate) fn parse_camera(text: &str) -> Result<CameraModel, Error> {
     let yaml: Intrinsics = serde_norway::from_str(text)?;
-    // rational_polynomial is plumb_bob plus k4..k6; it reads if those are zero (checked with
-    // the coefficients).
-    if let Some(model) = &yaml.distortion_model
-        && model != DistortionModel::PlumbBob.name()
-        && model != "rational_polynomial"
-    {
-        return Err(Error::field(
-            "distortion_model",
-            format!(
-                "only plumb_bob (or rational_polynomial with k4..k6 = 0) is supported, got {model:?}"
-            ),
-        ));
-    }
     let k = matrix_data("camera_matrix", &yaml.camera_matrix, |r, c| {
         (r, c) == (3, 3)
     })?;
-    for (i, expected) in [(1, 0.0), (3, 0.0), (6, 0.0), (7, 0.0), (8, 1.0)] {
-        let off = (k[i] - expected).abs();
-        if off.is_nan() || off > K_STRUCTURE_TOLERANCE {
-            return Err(Error::field(
-                format!("camera_matrix.data[{i}]"),
-                format!(
-                    "must be {expected} in an intrinsic matrix [fx 0 cx; 0 fy cy; 0 0 1] \
-                     (no skew), got {}",
-                    k[i]
-                ),
-            ));
-        }
-    }
-    let camera = CameraModel {
+    let d = matrix_data(
+        YAML_FIELDS.d,
+        &yaml.distortion_coefficients,
+        |r, c| r == 1 || c == 1,
+    )?;
+    RosIntrinsics {
         width: yaml.image_width,
         height: yaml.image_height,
-        model: DistortionModel::PlumbBob,
-        fx: k[0],
-        fy: k[4],
-        cx: k[2],
-        cy: k[5],
-        distortion: plumb_bob_coefficients(&yaml.distortion_coefficients)?,
-        time_offset_s: 0.0,
-    };
-    camera.validate().map_err(|e| e.rename_field(yaml_field))?;
-    Ok(camera)
+        distortion_model: yaml.distortion_model.as_deref(),
+        k,
+        d,
+    }
+    .camera(&YAML_FIELDS)
 }
 
 /// The data of a matrix whose shape `shape_ok` accepts, checked against rows × cols.
@@ -104,47 +85,6 @@ fn matrix_data<'a>(
         ));
     }
     Ok(&m.data)
-}
-
-/// k1, k2, p1, p2, k3 from a 1×n or n×1 vector. OpenCV writes 4, 5, 8 (rational model) or
-/// more; 4 means k3 = 0, and longer vectors are plumb_bob only if the extra terms are 0.
-fn plumb_bob_coefficients(m: &Matrix) -> Result<[f64; 5], Error> {
-    let field = "distortion_coefficients";
-    let d = matrix_data(field, m, |r, c| r == 1 || c == 1)?;
-    let mut out = [0.0; 5];
-    match d.len() {
-        4 => out[..4].copy_from_slice(d),
-        5 | 8 => out.copy_from_slice(&d[..5]),
-        n => {
-            return Err(Error::field(
-                field,
-                format!("expected 4, 5 or 8 coefficients (plumb_bob), got {n}"),
-            ));
-        }
-    }
-    if let Some(i) = (5..d.len()).find(|&i| d[i] != 0.0) {
-        return Err(Error::field(
-            format!("{field}.data[{i}]"),
-            format!(
-                "k4..k6 of the rational model must be 0 to read as plumb_bob, got {}",
-                d[i]
-            ),
-        ));
-    }
-    Ok(out)
-}
-
-/// Where a [`CameraModel`] field sits in the YAML formats, for validation errors.
-fn yaml_field(camera_field: &str) -> String {
-    match camera_field {
-        "width" => "image_width".into(),
-        "height" => "image_height".into(),
-        "fx" => "camera_matrix.data[0]".into(),
-        "cx" => "camera_matrix.data[2]".into(),
-        "fy" => "camera_matrix.data[4]".into(),
-        "cy" => "camera_matrix.data[5]".into(),
-        other => other.replacen("distortion", "distortion_coefficients.data", 1),
-    }
 }
 
 /// How a format lays out a matrix.
@@ -206,15 +146,5 @@ mod tests {
             assert_eq!(float(x), text);
             assert_eq!(text.parse::<f64>(), Ok(x));
         }
-    }
-
-    #[test]
-    fn field_names_follow_the_yaml_layout() {
-        assert_eq!(yaml_field("fy"), "camera_matrix.data[4]");
-        assert_eq!(
-            yaml_field("distortion[3]"),
-            "distortion_coefficients.data[3]"
-        );
-        assert_eq!(yaml_field("height"), "image_height");
     }
 }
