@@ -155,7 +155,8 @@ fn images(dir: &Path, scene: &Scene, seconds: f64) -> Value {
     let stamps: Vec<i64> = (0..=seconds as usize).map(|s| ns(s as f64)).collect();
     json!({
         "topic": "/usb_cam/image_raw", "frame_id": "usb_cam", "width": image.width(),
-        "height": image.height(), "encoding": "rgb8", "raw": "frame.rgb", "stamps_ns": stamps,
+        "height": image.height(), "encoding": "rgb8",
+        "frames": [{"raw": "frame.rgb", "stamps_ns": stamps}],
     })
 }
 

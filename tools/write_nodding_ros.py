@@ -11,8 +11,11 @@ SCENE.json (plain data, written by a test from the virtual rig's scene and groun
       (`position` is the first name's; the others get 0, as a multi-joint driver sends them)
   tf (optional): {static: [T], moving: [T]} with T = {stamp_ns, parent, child, translation,
       rotation_xyzw}                                               -> /tf_static, /tf
-  image (optional): {topic, frame_id, width, height, encoding, raw: FILE, stamps_ns: [...]}
-      (FILE holds the pixels, `step` = width x channels)           -> sensor_msgs/Image
+  image (optional): {topic, frame_id, width, height, encoding, frames: [{raw: FILE,
+      stamps_ns: [...]}]} (each FILE holds one frame's pixels, `step` = width x channels,
+      sent at each of its stamps)                                  -> sensor_msgs/Image
+  camera_info (optional): {topic, frame_id, width, height, distortion_model, d, k, p,
+      stamps_ns: [...]}                                            -> sensor_msgs/CameraInfo
 """
 
 import json
@@ -83,13 +86,27 @@ def tf_messages(writer, schemas, tf):
 
 def image_messages(writer, schemas, image, scene_dir):
     schema = writer.register_msgdef("sensor_msgs/msg/Image", compose(schemas, "sensor_msgs/Image"))
-    pixels = (scene_dir / image["raw"]).read_bytes()
-    channels = len(pixels) // (image["width"] * image["height"])
-    for t in image["stamps_ns"]:
-        yield t, image["topic"], schema, {
-            "header": header(t, image["frame_id"]), "height": image["height"],
-            "width": image["width"], "encoding": image["encoding"], "is_bigendian": 0,
-            "step": image["width"] * channels, "data": pixels,
+    for frame in image["frames"]:
+        pixels = (scene_dir / frame["raw"]).read_bytes()
+        channels = len(pixels) // (image["width"] * image["height"])
+        for t in frame["stamps_ns"]:
+            yield t, image["topic"], schema, {
+                "header": header(t, image["frame_id"]), "height": image["height"],
+                "width": image["width"], "encoding": image["encoding"], "is_bigendian": 0,
+                "step": image["width"] * channels, "data": pixels,
+            }
+
+
+def camera_info_messages(writer, schemas, info):
+    schema = writer.register_msgdef("sensor_msgs/msg/CameraInfo",
+                                    compose(schemas, "sensor_msgs/CameraInfo"))
+    roi = {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0, "do_rectify": False}
+    for t in info["stamps_ns"]:
+        yield t, info["topic"], schema, {
+            "header": header(t, info["frame_id"]), "height": info["height"],
+            "width": info["width"], "distortion_model": info["distortion_model"],
+            "d": info["d"], "k": info["k"], "r": [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
+            "p": info["p"], "binning_x": 0, "binning_y": 0, "roi": roi,
         }
 
 
@@ -105,6 +122,8 @@ def main(scene_path, out, schemas):
             messages += tf_messages(writer, schemas, scene["tf"])
         if "image" in scene:
             messages += image_messages(writer, schemas, scene["image"], scene_path.parent)
+        if "camera_info" in scene:
+            messages += camera_info_messages(writer, schemas, scene["camera_info"])
         # As a recorder receives them: in time order across topics.
         messages.sort(key=lambda m: m[0])
         for t, topic, schema, message in messages:

@@ -167,11 +167,8 @@ pub struct ProcessArgs {
     pub end: Option<f64>,
     #[command(flatten)]
     pub sources: SourceArgs,
-    /// Colour from this image topic (sensor_msgs/Image rgb8, bgr8, mono8, bayer_*8, or
-    /// CompressedImage JPEG/PNG), e.g. a ROS camera driver's /camera/image_raw/compressed.
-    /// Default: scanrig's own image topics.
-    #[arg(long, value_name = "TOPIC")]
-    pub camera: Option<String>,
+    #[command(flatten)]
+    pub camera: CameraArg,
     /// Also write pcd/sweep_NNNN.pcd (PCD v0.7, organized, binary).
     #[arg(long)]
     pub pcd: bool,
@@ -203,6 +200,17 @@ pub struct SourceArgs {
     /// instead of scanrig's /servo/state.
     #[arg(long, value_name = "SOURCE")]
     pub tilt: Option<scanrig_sweep::TiltSource>,
+}
+
+/// Where the camera's frames are: scanrig's image topics, or a ROS camera driver's.
+#[derive(Debug, Clone, Args)]
+pub struct CameraArg {
+    /// Take the frames from this image topic (sensor_msgs/Image rgb8, bgr8, mono8, bayer_*8,
+    /// or CompressedImage JPEG/PNG), e.g. a ROS camera driver's /usb_cam/image_raw, and,
+    /// where the calibration file has no [camera], the intrinsics from the CameraInfo beside
+    /// it (/usb_cam/camera_info). Default: scanrig's own image topics and /camera/camera_info.
+    #[arg(long = "camera", value_name = "TOPIC")]
+    pub topic: Option<String>,
 }
 
 impl SourceArgs {

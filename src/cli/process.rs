@@ -21,7 +21,7 @@ pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
     options.end_s = args.end;
     options.pcd = args.pcd;
     options.depth_png = args.depth_png;
-    options.camera_topic = args.camera.clone();
+    options.camera_topic = args.camera.topic.clone();
     args.sources.apply(&mut options.sweep);
     set_live(&mut options, args)?;
     let progress = if args.json {

@@ -142,16 +142,17 @@ pub fn calibrate(
     let target = &recordings.target;
     let looked = || -> Result<_, CalibrateError> {
         let reader = LogReader::open(&[target])?;
-        let seen = board_frames::look_for_board(&reader, board.size, options.frame_step_s)?;
+        let seen = board_frames::look_for_board(&reader, None, board.size, options.frame_step_s)?;
         Ok((reader, seen))
     };
     let (reader, seen) = looked().map_err(in_step(DemoCalibrationError::Intrinsics))?;
     let max_views = SelectOptions::default().max_views;
     let intrinsics = calibrate_from_frames(&reader, &seen, target, board, max_views, None, file)
         .map_err(in_step(DemoCalibrationError::Intrinsics))?;
-    let start = file.calibration.clone();
-    let extrinsics = input_files(&[target])
-        .and_then(|inputs| {
+    let extrinsics = file
+        .complete()
+        .and_then(|start| Ok((start, input_files(&[target])?)))
+        .and_then(|(start, inputs)| {
             FromFrames {
                 reader: &reader,
                 seen: &seen,
@@ -163,7 +164,9 @@ pub fn calibrate(
         })
         .map_err(in_step(DemoCalibrationError::Extrinsics))?;
     Ok(DemoCalibration {
-        calibration: file.calibration.clone(),
+        calibration: file
+            .complete()
+            .map_err(in_step(DemoCalibrationError::Extrinsics))?,
         scanner,
         intrinsics,
         extrinsics,

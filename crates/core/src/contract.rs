@@ -26,6 +26,9 @@ pub mod topics {
     pub const CAMERA_RAW: &str = "/camera/image_raw";
     /// Camera frames stored as `sensor_msgs/CompressedImage` (PNG or JPEG).
     pub const CAMERA_COMPRESSED: &str = "/camera/image_raw/compressed";
+    /// The camera's intrinsics beside its frames (`sensor_msgs/CameraInfo`), where a
+    /// recording carries them.
+    pub const CAMERA_INFO: &str = "/camera/camera_info";
 }
 
 /// The topics of a processed file (beside [`topics::TF`]).
@@ -37,7 +40,7 @@ pub mod processed_topics {
     /// The rectified camera frame each depth map belongs to.
     pub const IMAGE_RECT: &str = "/camera/image_rect";
     /// The rectified camera's intrinsics.
-    pub const CAMERA_INFO: &str = "/camera/camera_info";
+    pub const CAMERA_INFO: &str = super::topics::CAMERA_INFO;
     /// The fixed frames (rig→camera).
     pub const TF_STATIC: &str = "/tf_static";
     /// The moving frames.

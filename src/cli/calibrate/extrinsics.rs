@@ -17,7 +17,9 @@ use scanrig::jobs::calibrate::extrinsics::{
     PaperReport, PoseEstimate, PoseReport, ProjectionReport, QualityReport,
 };
 use scanrig::jobs::target_extrinsics::TargetOptions;
+use crate::cli::args::{CameraArg, SourceArgs};
 use scanrig_calib::{self as calib, target::Sides};
+use scanrig_sweep::SweepOptions;
 
 /// The model to fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -91,6 +93,12 @@ pub struct ExtrinsicsArgs {
     /// DLT model's [camera]).
     #[arg(long, value_name = "IMAGE")]
     pub image: Option<PathBuf>,
+    /// With --mcap: the laser and tilt sources the sweeps are rebuilt from.
+    #[command(flatten)]
+    pub sources: SourceArgs,
+    /// With --mcap.
+    #[command(flatten)]
+    pub camera: CameraArg,
     #[command(flatten)]
     pub output: CalibrationOutput,
 }
@@ -170,9 +178,13 @@ pub fn run(args: &ExtrinsicsArgs) -> anyhow::Result<ExitCode> {
 
 /// The job of `--mcap --board`.
 fn board_job(args: &ExtrinsicsArgs, board: calib::Board) -> BoardJob {
+    let mut sweep = SweepOptions::default();
+    args.sources.apply(&mut sweep);
     BoardJob {
         recording: args.mcap.clone(),
         options: TargetOptions {
+            sweep,
+            camera_topic: args.camera.topic.clone(),
             sides: if args.ignore_board_sides {
                 Sides::Ignore
             } else {
@@ -211,6 +223,8 @@ fn pairs_job(args: &ExtrinsicsArgs) -> anyhow::Result<PairsJob> {
             bail!("--overlay needs --image (the camera frame the pixels were picked in)")
         }
     };
+    let mut sweep = SweepOptions::default();
+    args.sources.apply(&mut sweep);
     Ok(PairsJob {
         source,
         model: match args.model {
@@ -223,6 +237,8 @@ fn pairs_job(args: &ExtrinsicsArgs) -> anyhow::Result<PairsJob> {
         huber_px: args.huber_px,
         image: args.image.clone(),
         overlay,
+        sweep,
+        camera_topic: args.camera.topic.clone(),
     })
 }
 

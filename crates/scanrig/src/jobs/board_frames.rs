@@ -1,4 +1,5 @@
-//! The checkerboard in a recording's camera frames: every frame (at most one per
+//! The checkerboard in a recording's camera frames (on scanrig's image topics or the one
+//! `--camera` names, [`super::images`]): every frame (at most one per
 //! `frame_step_s`) decoded to grey and searched for the board, a batch at a time in parallel,
 //! so memory does not grow with the recording. Intrinsics pick their views from these
 //! ([`scanrig_calib::select_views`]); target-based extrinsics pair them with sweeps.
@@ -9,8 +10,8 @@ use std::path::PathBuf;
 use image::GrayImage;
 use rayon::prelude::*;
 
+use super::images::{ImageTopicError, image_filter, image_topics, recorded_image};
 use scanrig_calib::{self as calib, BoardSize, FrameDetection};
-use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
 use scanrig_devices::camera::encode::EncodeError;
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::{Filter, LogError, LogReader, LoggedMessage};
@@ -43,6 +44,8 @@ pub struct BoardFrames {
 pub enum BoardFramesError {
     #[error(transparent)]
     Log(#[from] LogError),
+    #[error(transparent)]
+    Image(#[from] ImageTopicError),
     #[error("{files}: frame {name}: {source}", files = scanrig_sweep::Files(.files.clone()))]
     Frame {
         files: Vec<PathBuf>,
@@ -61,27 +64,28 @@ pub enum BoardFramesError {
         other: String,
         other_size: [u32; 2],
     },
-    #[error("{files}: no messages on {CAMERA_RAW} or {CAMERA_COMPRESSED}", files = scanrig_sweep::Files(.0.clone()))]
-    NoFrames(Vec<PathBuf>),
+    #[error("{files}: no messages on {}", topics.join(" or "), files = scanrig_sweep::Files(.files.clone()))]
+    NoFrames {
+        files: Vec<PathBuf>,
+        topics: Vec<String>,
+    },
 }
 
-/// Looks for `board` in the frames of `reader`, at most one per `frame_step_s`.
+/// Looks for `board` in the frames of `reader` on `topic` (scanrig's image topics without
+/// one), at most one per `frame_step_s`.
 pub fn look_for_board(
     reader: &LogReader,
+    topic: Option<&str>,
     board: BoardSize,
     frame_step_s: f64,
 ) -> Result<BoardFrames, BoardFramesError> {
-    look(
-        reader,
-        board,
-        frame_step_s,
-        Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED]),
-    )
+    look(reader, topic, board, frame_step_s, image_filter(topic))
 }
 
-/// Looks for `board` in every frame logged in `[start_ns, end_ns)`.
+/// Looks for `board` in every frame on `topic` logged in `[start_ns, end_ns)`.
 pub fn look_for_board_between(
     reader: &LogReader,
+    topic: Option<&str>,
     board: BoardSize,
     start_ns: u64,
     end_ns: u64,
@@ -89,13 +93,14 @@ pub fn look_for_board_between(
     let filter = Filter {
         start_ns: Some(start_ns),
         end_ns: Some(end_ns),
-        ..Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED])
+        ..image_filter(topic)
     };
-    look(reader, board, 0.0, filter)
+    look(reader, topic, board, 0.0, filter)
 }
 
 fn look(
     reader: &LogReader,
+    topic: Option<&str>,
     board: BoardSize,
     frame_step_s: f64,
     filter: Filter,
@@ -128,21 +133,25 @@ fn look(
             frames: seen.frames,
             image_size,
         }),
-        None => Err(BoardFramesError::NoFrames(seen.files)),
+        None => Err(BoardFramesError::NoFrames {
+            files: seen.files,
+            topics: image_topics(topic).into_iter().map(String::from).collect(),
+        }),
     }
 }
 
-/// The frames with these log times, as grey images (for overlays), by log time.
+/// The frames on `topic` with these log times, as grey images (for overlays), by log time.
 pub fn gray_frames(
     reader: &LogReader,
+    topic: Option<&str>,
     log_times: &BTreeSet<u64>,
 ) -> Result<BTreeMap<u64, GrayImage>, BoardFramesError> {
     let mut out = BTreeMap::new();
-    for message in reader.messages(&Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED])) {
+    for message in reader.messages(&image_filter(topic)) {
         let message = message?;
         if log_times.contains(&message.log_time_ns) && !out.contains_key(&message.log_time_ns) {
             let name = format!("logged at {} ns", message.log_time_ns);
-            let gray = to_gray(&recorded(&message)?).map_err(|source| BoardFramesError::Frame {
+            let gray = to_gray(&recorded_image(&message)?).map_err(|source| BoardFramesError::Frame {
                 files: reader.paths(),
                 name,
                 source: Box::new(source),
@@ -151,15 +160,6 @@ pub fn gray_frames(
         }
     }
     Ok(out)
-}
-
-/// Either image topic's message.
-fn recorded(message: &LoggedMessage) -> Result<RecordedImage, LogError> {
-    if message.topic() == CAMERA_COMPRESSED {
-        message.decode().map(RecordedImage::Compressed)
-    } else {
-        message.decode().map(RecordedImage::Raw)
-    }
 }
 
 /// Grey levels of a frame (decoded, debayered, luma).
@@ -192,7 +192,7 @@ impl Seen {
                     name: name.clone(),
                     source: Box::new(source),
                 };
-                let image = recorded(&message)?;
+                let image = recorded_image(&message)?;
                 let stamp_ns = image.stamp_ns();
                 let gray = to_gray(&image).map_err(frame_error)?;
                 let corners = calib::detect_board(&gray, board);

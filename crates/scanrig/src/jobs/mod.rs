@@ -6,7 +6,9 @@
 pub mod board_frames;
 pub mod calibrate;
 pub mod filter;
+pub mod images;
 pub mod inspect;
+pub mod intrinsics;
 pub mod process;
 mod progress;
 pub mod target_extrinsics;

@@ -33,7 +33,10 @@ pub struct TargetOptions {
     pub frame_step_s: f64,
     /// Largest corner motion across a sweep for the board to count as still, px.
     pub still_px: f64,
+    /// The laser and tilt sources ([`SweepOptions::laser`], [`SweepOptions::tilt`]).
     pub sweep: SweepOptions,
+    /// The image topic the board is seen on; `None`: scanrig's image topics.
+    pub camera_topic: Option<String>,
     /// Whether the board's sides, where the scan lines cross them, join the fit.
     pub sides: Sides,
     /// Refine the calibration's intrinsics jointly with the extrinsics.
@@ -47,6 +50,7 @@ impl TargetOptions {
             frame_step_s: 0.25,
             still_px: 1.0,
             sweep: SweepOptions::default(),
+            camera_topic: None,
             sides: Sides::Use,
             refine_intrinsics: false,
         }
@@ -166,7 +170,12 @@ pub fn calibrate_target(
     calibration: &Calibration,
     options: &TargetOptions,
 ) -> Result<TargetReport, TargetCalibError> {
-    let seen = board_frames::look_for_board(reader, options.board.size, options.frame_step_s)?;
+    let seen = board_frames::look_for_board(
+        reader,
+        options.camera_topic.as_deref(),
+        options.board.size,
+        options.frame_step_s,
+    )?;
     calibrate_target_with(reader, &seen, calibration, options)
 }
 
@@ -250,8 +259,7 @@ pub fn calibrate_target_with(
         &reconstruction,
         &camera_calibration,
         &fit.camera_from_rig,
-        &options.board,
-        options.still_px,
+        options,
     )?;
     Ok(TargetReport {
         fit,

@@ -20,6 +20,7 @@ use scanrig_log::LogReader;
 use scanrig_sweep::Reconstruction;
 
 use super::board_frames::{self, BoardFrames, BoardFramesError, SeenFrame};
+use super::target_extrinsics::TargetOptions;
 
 /// Estimates the offset, if the board moved while the camera watched it: `None` when it
 /// never did (the data cannot show the offset), else the fit or why there is none (among
@@ -30,16 +31,16 @@ pub fn estimate_time_offset(
     reconstruction: &Reconstruction,
     calibration: &Calibration,
     camera_from_rig: &RigToCamera,
-    board: &Board,
-    still_px: f64,
+    options: &TargetOptions,
 ) -> Result<Option<Result<TimeOffsetFit, TimeOffsetError>>, BoardFramesError> {
-    let windows = moving_windows(&seen.frames, still_px);
+    let (board, topic) = (&options.board, options.camera_topic.as_deref());
+    let windows = moving_windows(&seen.frames, options.still_px);
     if windows.is_empty() {
         return Ok(None);
     }
     let mut tracks = Vec::new();
     for (start_ns, end_ns) in windows {
-        let frames = board_frames::look_for_board_between(reader, board.size, start_ns, end_ns)?;
+        let frames = board_frames::look_for_board_between(reader, topic, board.size, start_ns, end_ns)?;
         tracks.extend(board_tracks(&frames.frames, calibration, board));
     }
     let tracks = match timeable(tracks) {

@@ -166,7 +166,7 @@ pub fn calibrate_intrinsics(
             frame_step_s,
         } => {
             let reader = LogReader::open(&[path])?;
-            let seen = board_frames::look_for_board(&reader, job.board.size, *frame_step_s)?;
+            let seen = board_frames::look_for_board(&reader, None, job.board.size, *frame_step_s)?;
             progress.status(&format!(
                 "looked at {} frames of {}",
                 seen.frames.len(),
@@ -243,10 +243,10 @@ fn calibrate_looked(
         looked.len()
     );
     let calibration = &mut file.calibration;
-    calibration.camera = CameraModel {
-        time_offset_s: calibration.camera.time_offset_s,
+    calibration.camera = Some(CameraModel {
+        time_offset_s: calibration.camera.map_or(0.0, |c| c.time_offset_s),
         ..result.camera
-    };
+    });
     calibration
         .estimation
         .insert(Section::Camera, result.estimation(inputs, notes));
@@ -416,7 +416,7 @@ fn from_recording(
     }
     let mut grays = if with_images {
         let wanted: BTreeSet<u64> = chosen.iter().map(|&i| seen.frames[i].log_time_ns).collect();
-        board_frames::gray_frames(reader, &wanted)?
+        board_frames::gray_frames(reader, None, &wanted)?
     } else {
         Default::default()
     };

@@ -17,7 +17,9 @@ pub mod scanner;
 use std::path::{Path, PathBuf};
 
 use scanrig_calib::{Board, BoardSize};
-use scanrig_core::rig::{Calibration, CameraModel, InputFile};
+use crate::jobs::Progress;
+use crate::jobs::intrinsics::IntrinsicsSource;
+use scanrig_core::rig::{Calibration, CameraModel, InputFile, PartialCalibration};
 
 /// Why a calibration job failed. Every variant names the file, the setting or the step at
 /// fault.
@@ -64,6 +66,12 @@ pub enum CalibrateError {
     /// The images cannot be calibrated from together (of different sizes).
     #[error(transparent)]
     Images(scanrig_calib::CalibError),
+    #[error(
+        "{}: no [camera] to take the image size from: give --image (the frame the pixels \
+         were picked in) or --intrinsics",
+        calibration.display()
+    )]
+    NoImageSize { calibration: PathBuf },
     #[error("the recording has no laser points in any sweep")]
     NoLaserPoints,
     #[error(
@@ -73,6 +81,8 @@ pub enum CalibrateError {
     PoseTilt { tilt: scanrig_sweep::TiltSource },
     #[error(transparent)]
     Log(#[from] scanrig_log::LogError),
+    #[error(transparent)]
+    RecordedIntrinsics(#[from] crate::jobs::intrinsics::IntrinsicsError),
     #[error(transparent)]
     Sweep(#[from] scanrig_sweep::SweepError),
     #[error(transparent)]
@@ -95,30 +105,45 @@ fn file_error(what: &str) -> impl FnOnce(scanrig_core::rig::Error) -> CalibrateE
 }
 
 /// The calibration file a job updates: loaded when it exists (else the nominal rig), saved
-/// atomically with the job's sections set and every other section kept.
+/// atomically with the job's sections set and every other section kept. A file without
+/// `[camera]` (its intrinsics left to the recordings' CameraInfo) stays without one unless
+/// a job estimates something of the camera.
 #[derive(Debug, Clone)]
 pub struct CalibrationFile {
     pub path: PathBuf,
-    pub calibration: Calibration,
+    pub calibration: PartialCalibration,
 }
 
 impl CalibrationFile {
     /// `calibration`, to be saved at `path`.
     pub fn new(path: PathBuf, calibration: Calibration) -> Self {
-        CalibrationFile { path, calibration }
+        CalibrationFile {
+            path,
+            calibration: calibration.into(),
+        }
     }
 
     /// Loads `path`, or starts from the nominal rig where there is no file yet.
     pub fn open(path: &Path) -> Result<Self, CalibrateError> {
         let calibration = if path.exists() {
-            Calibration::load(path).map_err(file_error("the calibration file to update"))?
+            PartialCalibration::load(path)
+                .map_err(file_error("the calibration file to update"))?
         } else {
-            Calibration::nominal()
+            Calibration::nominal().into()
         };
         Ok(CalibrationFile {
             path: path.to_path_buf(),
             calibration,
         })
+    }
+
+    /// The calibration as it stands, refused while it has no `[camera]`.
+    pub fn complete(&self) -> Result<Calibration, CalibrateError> {
+        let in_file = |e: scanrig_core::rig::Error| e.in_file(&self.path);
+        self.calibration
+            .clone()
+            .complete()
+            .map_err(|e| file_error("the calibration")(in_file(e)))
     }
 
     /// Writes the calibration back (atomically).
@@ -130,15 +155,50 @@ impl CalibrationFile {
 }
 
 /// The calibration a job starts from: the file at `explicit` when given, else the one it
-/// updates (as read, or the nominal rig where there was no file).
+/// updates (as read, or the nominal rig where there was no file); with its path, for
+/// messages (`None`: the nominal rig).
 pub fn start_calibration(
     explicit: Option<&Path>,
     file: &CalibrationFile,
-) -> Result<Calibration, CalibrateError> {
+) -> Result<(PartialCalibration, PathBuf), CalibrateError> {
     match explicit {
-        Some(path) => Calibration::load(path).map_err(file_error("the start calibration")),
-        None => Ok(file.calibration.clone()),
+        Some(path) => Ok((
+            PartialCalibration::load(path).map_err(file_error("the start calibration"))?,
+            path.to_path_buf(),
+        )),
+        None => Ok((file.calibration.clone(), file.path.clone())),
     }
+}
+
+/// `start` with intrinsics: those of `intrinsics` when given (hashed into `inputs`), else its
+/// own `[camera]`, else the CameraInfo beside `image_topic` in `recording`
+/// ([`crate::jobs::intrinsics`], said through `progress`); with a note of where they came
+/// from.
+pub fn with_intrinsics(
+    (start, start_path): (PartialCalibration, PathBuf),
+    intrinsics: Option<&Path>,
+    inputs: &mut Vec<InputFile>,
+    recording: &[PathBuf],
+    image_topic: Option<&str>,
+    progress: &dyn Progress,
+) -> Result<(Calibration, String), CalibrateError> {
+    if let Some(path) = intrinsics {
+        inputs.extend(input_files(&[path])?);
+        return Ok((start.with_camera(load_intrinsics(path)?), file_name(path)));
+    }
+    let (calibration, source) =
+        crate::jobs::intrinsics::resolve(start, &start_path, recording, image_topic)?;
+    let note = match source {
+        IntrinsicsSource::CalibrationFile => "the start calibration".to_string(),
+        IntrinsicsSource::CameraInfo { .. } => {
+            progress.status(&format!(
+                "{}: no [camera]: camera intrinsics from {source}",
+                start_path.display()
+            ));
+            source.to_string()
+        }
+    };
+    Ok((calibration, note))
 }
 
 /// The board of `size` inner corners and squares of `square_m`, refused unless the square is

@@ -68,7 +68,7 @@ pub fn calibrate_mechanics(
     progress: &dyn Progress,
 ) -> Result<ScannerReport, CalibrateError> {
     let (start, options) = for_tilt_source(
-        start_calibration(job.start.as_deref(), file)?.scanner,
+        start_calibration(job.start.as_deref(), file)?.0.scanner,
         &job.options,
     )?;
     let job = &ScannerJob {

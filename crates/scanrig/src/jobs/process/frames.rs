@@ -7,17 +7,14 @@
 //! gap). They stay compressed until the sweep is fused.
 //!
 //! The frames come from scanrig's two image topics, or from the one topic `--camera` names
-//! (a ROS camera driver's `sensor_msgs/Image` or `CompressedImage`, told apart by the
-//! channel's schema).
+//! ([`crate::jobs::images`]).
 
 use super::ProcessError;
 use crate::fuse::FramePolicy;
-use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
+use crate::jobs::images::{image_filter, recorded_image};
 use scanrig_core::rig::CameraModel;
 use scanrig_devices::camera::rgb::RecordedImage;
-use scanrig_log::msg::RosMessage;
-use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
-use scanrig_log::{Filter, LogReader, LoggedMessage};
+use scanrig_log::{Filter, LogReader};
 use scanrig_sweep::SweepSpan;
 
 /// A frame is logged this long after its stamp at most (its transfer and decoding).
@@ -65,15 +62,11 @@ pub fn gather(
     let mut kept = vec![SweepFrames::default(); spans.len()];
     let gap_ns = max_gap_ns.map_or(i64::MAX / 4, |g| g.min(i64::MAX as u64 / 4) as i64);
     let middles: Vec<i64> = spans.iter().map(middle_ns).collect();
-    let topics = match topic {
-        Some(t) => Filter::topics([t]),
-        None => Filter::topics([CAMERA_RAW, CAMERA_COMPRESSED]),
-    };
     let (start_ns, end_ns) = logged_within(spans, gap_ns, camera);
     let filter = Filter {
         start_ns,
         end_ns,
-        ..topics
+        ..image_filter(topic)
     };
     let mut seen = 0usize;
     for message in reader.messages(&filter) {
@@ -109,21 +102,6 @@ pub fn gather(
         });
     }
     Ok(kept)
-}
-
-/// The message as an image, by its channel's schema.
-fn recorded_image(message: &LoggedMessage) -> Result<RecordedImage, ProcessError> {
-    Ok(match message.schema_name() {
-        Some(CompressedImage::TYPE_NAME) => RecordedImage::Compressed(message.decode()?),
-        Some(Image::TYPE_NAME) => RecordedImage::Raw(message.decode()?),
-        found => {
-            return Err(ProcessError::CameraTopicType {
-                path: message.path.to_path_buf(),
-                topic: message.topic().into(),
-                found: found.unwrap_or("no schema").into(),
-            });
-        }
-    })
 }
 
 /// The middle of a span; an open span (the recording ended inside it) counts from its start.

@@ -26,7 +26,8 @@ use rayon::prelude::*;
 use super::progress::Progress;
 use crate::export::stored_colours;
 use crate::fuse::{self, ColourCounts, FuseOptions, Projector, Rectifier, TimedFrame};
-use scanrig_core::rig::Calibration;
+use super::intrinsics::{IntrinsicsError, IntrinsicsSource};
+use scanrig_core::rig::{Calibration, PartialCalibration};
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::LogReader;
 use scanrig_sweep::{BeamCounts, ClockSource, Replay, Sweep, SweepOptions};
@@ -100,6 +101,9 @@ pub struct ProcessReport {
     pub period_s: f64,
     pub clock: ClockSource,
     pub projection: String,
+    /// Where the camera intrinsics came from: the calibration file, or (when it has no
+    /// `[camera]`) the recording's CameraInfo.
+    pub intrinsics: IntrinsicsSource,
     pub calibration_sha256: String,
     /// Host-base ns of the recording's first scan: time 0 of `--start` / `--end`.
     pub first_scan_ns: i64,
@@ -136,6 +140,8 @@ pub enum ProcessError {
     Sweep(#[from] scanrig_sweep::SweepError),
     #[error("{0}")]
     Calibration(#[from] scanrig_core::rig::Error),
+    #[error(transparent)]
+    Intrinsics(#[from] IntrinsicsError),
     #[error(transparent)]
     Export(#[from] crate::export::ExportError),
     #[error(
@@ -174,15 +180,8 @@ pub enum ProcessError {
         files = scanrig_sweep::Files(.files.clone())
     )]
     NoCameraFrames { files: Vec<PathBuf>, topic: String },
-    #[error(
-        "{}: {topic} (--camera) carries {found}, not sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage",
-        path.display()
-    )]
-    CameraTopicType {
-        path: PathBuf,
-        topic: String,
-        found: String,
-    },
+    #[error(transparent)]
+    Image(#[from] crate::jobs::images::ImageTopicError),
 }
 
 /// Runs the job; see the module docs. `progress` counts the sweeps as they are written.
@@ -195,7 +194,20 @@ pub fn process(
     refuse_inputs_as_outputs(&options.inputs, &paths)?;
     let calibration_bytes =
         std::fs::read(&options.calibration).map_err(io(&options.calibration))?;
-    let (calibration, calibration_sha256) = Calibration::load_with_sha256(&options.calibration)?;
+    let (file_calibration, calibration_sha256) =
+        PartialCalibration::load_with_sha256(&options.calibration)?;
+    let (calibration, intrinsics) = super::intrinsics::resolve(
+        file_calibration,
+        &options.calibration,
+        &options.inputs,
+        options.camera_topic.as_deref(),
+    )?;
+    if intrinsics != IntrinsicsSource::CalibrationFile {
+        progress.status(&format!(
+            "{}: no [camera]: camera intrinsics from {intrinsics}",
+            options.calibration.display()
+        ));
+    }
     let (inputs, reader, prepared) = read_inputs(options, &calibration)?;
     let (first_scan_ns, selected) = select_spans(&prepared, options)?;
     let replay = prepared.replay;
@@ -217,6 +229,7 @@ pub fn process(
             "laser": options.sweep.laser.to_string(),
             "tilt": options.sweep.tilt.to_string(),
             "camera": options.camera_topic,
+            "intrinsics": intrinsics.to_string(),
             "start_s": options.start_s,
             "end_s": options.end_s,
             "sweep": options.sweep,
@@ -280,6 +293,7 @@ pub fn process(
         period_s: replay.period_s(),
         clock: replay.clock(),
         projection,
+        intrinsics,
         calibration_sha256,
         first_scan_ns,
         input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),

@@ -12,7 +12,7 @@ use serde::Serialize;
 use super::PoseEstimate;
 use crate::jobs::board_frames::BoardFrames;
 use crate::jobs::calibrate::{
-    CalibrateError, CalibrationFile, file_name, input_files, load_intrinsics, start_calibration,
+    CalibrateError, CalibrationFile, input_files, start_calibration, with_intrinsics,
 };
 use crate::jobs::progress::Progress;
 use crate::jobs::target_extrinsics::{PoseUse, TargetOptions, TargetReport, calibrate_target_with};
@@ -29,7 +29,8 @@ pub struct BoardJob {
     /// The board, how the poses are found and which parts of the fit run.
     pub options: TargetOptions,
     /// Intrinsics to use instead of the start calibration's (a scanrig calibration, an
-    /// OpenCV or ROS YAML).
+    /// OpenCV or ROS YAML); without them and without the start calibration's `[camera]`,
+    /// the recording's CameraInfo beside the image topic.
     pub intrinsics: Option<PathBuf>,
     /// The calibration the sweeps are rebuilt with and the fit starts from (default: the
     /// file updated when it exists, else the nominal rig).
@@ -60,6 +61,9 @@ pub struct BoardReport {
     pub frames_looked: usize,
     pub frames_with_board: usize,
     pub time_offset: TimeOffsetReport,
+    /// Where the intrinsics the board poses were solved with came from: a file, the start
+    /// calibration, or the recording's CameraInfo.
+    pub intrinsics_from: String,
     /// Board points fitted.
     #[serde(skip)]
     pub board_points: usize,
@@ -128,16 +132,19 @@ pub fn calibrate_from_board(
     progress: &dyn Progress,
 ) -> Result<BoardReport, CalibrateError> {
     let mut inputs = input_files(&job.recording)?;
-    let mut start = start_calibration(job.calibration.as_deref(), file)?;
-    let mut intrinsics_from = "the start calibration".to_string();
-    if let Some(path) = &job.intrinsics {
-        inputs.extend(input_files(&[path])?);
-        start.camera = load_intrinsics(path)?;
-        intrinsics_from = file_name(path);
-    }
+    let camera_topic = job.options.camera_topic.as_deref();
+    let (start, intrinsics_from) = with_intrinsics(
+        start_calibration(job.calibration.as_deref(), file)?,
+        job.intrinsics.as_deref(),
+        &mut inputs,
+        &job.recording,
+        camera_topic,
+        progress,
+    )?;
     let reader = LogReader::open(&job.recording)?;
     let seen = crate::jobs::board_frames::look_for_board(
         &reader,
+        camera_topic,
         job.options.board.size,
         job.options.frame_step_s,
     )?;
@@ -202,10 +209,17 @@ impl FromFrames<'_> {
             .estimation
             .insert(Section::CameraFromRig, estimation);
         if let (Some(refined), Some(e)) = (&fit.camera, camera_estimation) {
-            calibration.camera = refined.model;
+            calibration.camera = Some(refined.model);
             calibration.estimation.insert(Section::Camera, e);
         }
-        calibration.camera.time_offset_s = time_offset.time_offset_s;
+        // A file that leaves the intrinsics to the recording gains a [camera] only for an
+        // offset it did not have.
+        if time_offset.estimated || calibration.camera.is_some() {
+            calibration
+                .camera
+                .get_or_insert(self.start.camera)
+                .time_offset_s = time_offset.time_offset_s;
+        }
         Ok(BoardReport {
             model: "pinhole",
             method: target.method(),
@@ -243,6 +257,7 @@ impl FromFrames<'_> {
             frames_looked: target.frames_looked,
             frames_with_board: target.frames_with_board,
             time_offset,
+            intrinsics_from: self.intrinsics_from.to_string(),
             board_points: fit.residuals_m.len(),
             sides_note,
             poses: target.poses,

@@ -13,6 +13,7 @@ use image::Rgb;
 use super::overlay::{draw_circle, draw_cross};
 use super::{
     CalibrateError, CalibrationFile, file_name, input_files, load_intrinsics, start_calibration,
+    with_intrinsics,
 };
 use crate::jobs::progress::Progress;
 use scanrig_calib::{self as calib, ClickOutcome, CornerOptions, Correspondence, Loss, PnpOptions};
@@ -76,6 +77,11 @@ pub struct PairsJob {
     /// `[camera]`) when there are no intrinsics.
     pub image: Option<PathBuf>,
     pub overlay: Option<ExtrinsicsOverlay>,
+    /// With clicked corners: the laser and tilt sources the sweeps are rebuilt from.
+    pub sweep: scanrig_sweep::SweepOptions,
+    /// With clicked corners: the image topic whose CameraInfo stands in for a start
+    /// calibration without `[camera]` (`None`: scanrig's).
+    pub camera_topic: Option<String>,
 }
 
 /// Fits `job`'s model to its correspondences and sets the sections it estimates in `file`
@@ -244,10 +250,10 @@ impl Fitting {
             )
         };
         let calibration = &mut file.calibration;
-        calibration.camera = CameraModel {
-            time_offset_s: calibration.camera.time_offset_s,
+        calibration.camera = Some(CameraModel {
+            time_offset_s: calibration.camera.map_or(0.0, |c| c.time_offset_s),
             ..fit.camera
-        };
+        });
         calibration.camera_from_rig = fit.camera_from_rig;
         calibration
             .estimation
@@ -273,6 +279,11 @@ fn project_all(pairs: &[Correspondence], camera: &RigCamera) -> Drawn {
 
 /// The image size for the DLT model's camera: `image`'s, else the updated file's camera's.
 fn image_size(image: Option<&Path>, file: &CalibrationFile) -> Result<[u32; 2], CalibrateError> {
+    let Some(camera) = &file.calibration.camera else {
+        return Err(CalibrateError::NoImageSize {
+            calibration: file.path.clone(),
+        });
+    };
     if let Some(path) = image {
         let (w, h) = image::image_dimensions(path).map_err(|source| CalibrateError::Image {
             path: path.to_path_buf(),
@@ -280,7 +291,6 @@ fn image_size(image: Option<&Path>, file: &CalibrationFile) -> Result<[u32; 2], 
         })?;
         return Ok([w, h]);
     }
-    let camera = &file.calibration.camera;
     Ok([camera.width, camera.height])
 }
 
@@ -298,13 +308,16 @@ fn clicked_pairs(
     let pixels = calib::pairs::read_pixels(pixels_path)?;
     let mut inputs = input_files(&[pixels_path])?;
     inputs.extend(input_files(recording)?);
-    let calibration = start_calibration(job.calibration.as_deref(), file)?;
-    let reader = scanrig_log::LogReader::open(recording)?;
-    let reconstruction = scanrig_sweep::reconstruct(
-        &reader,
-        &calibration,
-        &scanrig_sweep::SweepOptions::default(),
+    let (calibration, _) = with_intrinsics(
+        start_calibration(job.calibration.as_deref(), file)?,
+        None,
+        &mut inputs,
+        recording,
+        job.camera_topic.as_deref(),
+        progress,
     )?;
+    let reader = scanrig_log::LogReader::open(recording)?;
+    let reconstruction = scanrig_sweep::reconstruct(&reader, &calibration, &job.sweep)?;
     let clouds: Vec<&scanrig_sweep::OrganizedSweep> =
         reconstruction.sweeps.iter().map(|s| &s.cloud).collect();
     let returns = calib::SweepReturns::of(&clouds);

@@ -1,0 +1,59 @@
+//! The camera's image topics, for every job that reads frames: scanrig's own two
+//! (`/camera/image_raw`, `/camera/image_raw/compressed`), or the one topic `--camera` names
+//! (a ROS camera driver's `sensor_msgs/Image` or `CompressedImage`, told apart by the
+//! channel's schema).
+
+use std::path::PathBuf;
+
+use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
+use scanrig_devices::camera::rgb::RecordedImage;
+use scanrig_log::msg::RosMessage;
+use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
+use scanrig_log::{Filter, LogError, LoggedMessage};
+
+/// Why a message is not an image.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ImageTopicError {
+    #[error(transparent)]
+    Log(#[from] LogError),
+    #[error(
+        "{}: {topic} (--camera) carries {found}, not {} or {}",
+        path.display(),
+        Image::TYPE_NAME,
+        CompressedImage::TYPE_NAME
+    )]
+    NotAnImage {
+        path: PathBuf,
+        topic: String,
+        found: String,
+    },
+}
+
+/// The topics read: `topic`, or scanrig's two image topics without one.
+pub fn image_topics(topic: Option<&str>) -> Vec<&str> {
+    match topic {
+        Some(t) => vec![t],
+        None => vec![CAMERA_RAW, CAMERA_COMPRESSED],
+    }
+}
+
+/// A filter for [`image_topics`].
+pub fn image_filter(topic: Option<&str>) -> Filter {
+    Filter::topics(image_topics(topic))
+}
+
+/// The message as an image, by its channel's schema.
+pub fn recorded_image(message: &LoggedMessage) -> Result<RecordedImage, ImageTopicError> {
+    Ok(match message.schema_name() {
+        Some(CompressedImage::TYPE_NAME) => RecordedImage::Compressed(message.decode()?),
+        Some(Image::TYPE_NAME) => RecordedImage::Raw(message.decode()?),
+        found => {
+            return Err(ImageTopicError::NotAnImage {
+                path: message.path.to_path_buf(),
+                topic: message.topic().into(),
+                found: found.unwrap_or("no schema").into(),
+            });
+        }
+    })
+}
