@@ -20,10 +20,10 @@ use common::{python, run_python_tool, scanrig};
 use fuse_support::{hue, occluder_scene, paint_hue, render};
 use scanrig::export::pointcloud2::{DecodedCloud, from_point_cloud2};
 use scanrig_core::geometry::{LaserPose, RigCamera};
-use scanrig_core::rig::{Calibration, ScannerMechanics};
+use scanrig_core::rig::{Calibration, CameraModel, PartialCalibration, ScannerMechanics};
 use scanrig_log::msg::sensor_msgs::PointCloud2;
 use scanrig_sim::laser::{Laser, LaserConfig, ScanTiming, UrgGeometry};
-use scanrig_sim::scene::{CompiledScene, Scene};
+use scanrig_sim::scene::{CompiledScene, Scene, ScheduledPose, calibration_schedule};
 use scanrig_sweep::RangeNoise;
 use serde_json::{Value, json};
 
@@ -75,6 +75,16 @@ fn laser_scans(
     nod: Nod,
     seconds: f64,
 ) -> Value {
+    laser_scans_of(|_| scene, mechanics, nod, seconds)
+}
+
+/// [`laser_scans`] of a scene that changes: `scene_at` is the scene at a scan's time.
+fn laser_scans_of<'s>(
+    scene_at: impl Fn(f64) -> &'s CompiledScene,
+    mechanics: &ScannerMechanics,
+    nod: Nod,
+    seconds: f64,
+) -> Value {
     let geometry = UrgGeometry::UBG_04LX_F01;
     let angles = geometry.angles();
     let mut laser = Laser::new(LaserConfig::new(geometry, *mechanics), 11);
@@ -84,7 +94,9 @@ fn laser_scans(
                 step0_time_s: 0.2 + k as f64 * PERIOD_S,
                 period_s: PERIOD_S,
             };
-            let scan = laser.scan(scene, timing, |t| nod.tilt_rad(t));
+            let scan = laser.scan(scene_at(timing.step0_time_s), timing, |t| {
+                nod.tilt_rad(t)
+            });
             let intensities: Vec<f32> = scan
                 .steps
                 .iter()
@@ -160,6 +172,17 @@ fn images(dir: &Path, scene: &Scene, seconds: f64) -> Value {
     })
 }
 
+/// `camera`'s intrinsics as a camera driver's `/usb_cam/camera_info`, once a second.
+fn camera_info(camera: &CameraModel, seconds: f64) -> Value {
+    let stamps: Vec<i64> = (0..=seconds as usize).map(|s| ns(s as f64)).collect();
+    json!({
+        "topic": "/usb_cam/camera_info", "frame_id": "usb_cam", "width": camera.width,
+        "height": camera.height, "distortion_model": "plumb_bob", "d": camera.distortion,
+        "k": camera.k_matrix().concat(), "p": camera.projection_matrix().concat(),
+        "stamps_ns": stamps,
+    })
+}
+
 /// Writes `scene` (the JSON of `tools/write_nodding_ros.py`) as `name`.mcap with Python.
 fn write_mcap(python: &Path, dir: &Path, name: &str, scene: &Value) -> PathBuf {
     let json_path = dir.join(format!("{name}.json"));
@@ -183,6 +206,18 @@ fn calibration(dir: &Path, scanner: ScannerMechanics) -> PathBuf {
     }
     .save(&path)
     .expect("calibration saved");
+    path
+}
+
+/// A calibration file with `scanner` and no `[camera]`: the intrinsics are the recording's.
+fn calibration_without_camera(dir: &Path, scanner: ScannerMechanics) -> PathBuf {
+    let path = dir.join("calibration_without_camera.toml");
+    let mut partial = PartialCalibration::from(Calibration {
+        scanner,
+        ..Calibration::nominal()
+    });
+    partial.camera = None;
+    partial.save(&path).expect("calibration saved");
     path
 }
 
@@ -269,6 +304,7 @@ fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colo
         "scan": laser_scans(&compiled, &m, NOD, SECONDS),
         "joints": joint_states(&m, NOD, SECONDS),
         "image": images(dir.path(), &scene, SECONDS),
+        "camera_info": camera_info(&CameraModel::nominal(), SECONDS),
     });
     let input = write_mcap(&python, dir.path(), "joint", &recording);
     assert_suggests(
@@ -339,6 +375,57 @@ fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colo
     assert_eq!(parameters["laser"], "/scan");
     assert_eq!(parameters["tilt"], "/joint_states:tilt");
     assert_eq!(parameters["camera"], "/usb_cam/image_raw");
+    assert_eq!(report["intrinsics"], "calibration_file", "{report}");
+
+    // The same recording with a calibration that leaves [camera] out: the intrinsics are the
+    // recording's CameraInfo (the same camera), said so, and every point takes the colour it
+    // took with the file's.
+    let no_camera = calibration_without_camera(dir.path(), m);
+    let out_info = dir.path().join("out_camera_info");
+    let flags = [
+        "--laser",
+        "--tilt",
+        "/joint_states:tilt",
+        "--camera",
+        "/usb_cam/image_raw",
+    ];
+    let run = scanrig(&[
+        &["process", input.to_str().unwrap(), "-c", no_camera.to_str().unwrap()][..],
+        &["-o", out_info.to_str().unwrap(), "--json"],
+        &flags,
+    ]
+    .concat());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("no [camera]: camera intrinsics from the recording's sensor_msgs/msg/CameraInfo on /usb_cam/camera_info"),
+        "{stderr}"
+    );
+    let report_info = common::json_of(&run);
+    assert_eq!(
+        report_info["intrinsics"],
+        json!({"camera_info": {"topic": "/usb_cam/camera_info"}}),
+        "{report_info}"
+    );
+    let clouds_info: Vec<DecodedCloud> = scanrig_log::LogReader::open(&[out_info.join("processed.mcap")])
+        .expect("readable")
+        .read_topic::<PointCloud2>("/sweep/points")
+        .expect("decodes")
+        .into_iter()
+        .map(|(_, m)| from_point_cloud2(&m).expect("a cloud"))
+        .collect();
+    let with_info = points(&clouds_info, [0.0; 3]);
+    assert_eq!(with_info.len(), pts.len());
+    assert!(
+        with_info.iter().zip(&pts).all(|(a, b)| a.rgb == b.rgb),
+        "the colours differ from those through the file's intrinsics"
+    );
+    assert_eq!(report_info["colour"], report["colour"]);
+    let parameters: Value =
+        serde_json::from_str(&self::provenance(&out_info)["parameters"]).expect("JSON");
+    assert_eq!(
+        parameters["intrinsics"],
+        "the recording's sensor_msgs/msg/CameraInfo on /usb_cam/camera_info"
+    );
 }
 
 /// `scanrig info` on `input` suggests `flags` for `process`.
@@ -463,6 +550,18 @@ fn absent_or_mistyped_topics_missing_joints_and_unlinked_or_stale_tf_are_refused
             assert!(stderr.contains(part), "{flags:?}: {part:?} not in {stderr}");
         }
     }
+    // No intrinsics anywhere: the file has no [camera] and the recording no CameraInfo.
+    let no_camera = calibration_without_camera(dir.path(), m);
+    let flags = ["--laser", "--tilt", "tilt", "--camera", "/usb_cam/image_raw"];
+    let stderr = refusal(&input, &no_camera, &out, &flags);
+    for part in [
+        no_camera.display().to_string().as_str(),
+        "no [camera] section",
+        file.as_str(),
+        "sensor_msgs/msg/CameraInfo on /usb_cam/camera_info",
+    ] {
+        assert!(stderr.contains(part), "{part:?} not in {stderr}");
+    }
     assert!(!out.exists(), "nothing written on a refusal");
 }
 
@@ -553,4 +652,167 @@ fn a_laserscan_whose_cdr_does_not_decode_is_refused_with_its_file_and_topic() {
     ] {
         assert!(stderr.contains(part), "{part:?} not in {stderr}");
     }
+}
+
+/// Still checkerboard poses for the target-based extrinsics: the default schedule's first
+/// eight, each held long enough for a whole sweep, as the demo's.
+const BOARD_POSES: usize = 8;
+const BOARD_DWELL_S: f64 = 4.5;
+const BOARD_START_S: f64 = 0.5;
+
+/// The calibration area with the board through [`BOARD_POSES`] still poses.
+fn board_scene() -> Scene {
+    let mut scene = Scene::calibration_area();
+    let schedule = scene.schedule.as_mut().expect("a schedule");
+    let defaults = calibration_schedule(&schedule.target, BOARD_START_S);
+    schedule.start_s = BOARD_START_S;
+    schedule.poses = defaults
+        .poses
+        .iter()
+        .take(BOARD_POSES)
+        .map(|&p| ScheduledPose {
+            dwell_s: BOARD_DWELL_S,
+            ..p
+        })
+        .collect();
+    scene
+}
+
+/// The camera's true pose: the nominal one turned by about a degree and shifted by about a
+/// centimetre, so that a fit left at its start is far outside the targets.
+fn true_camera_from_rig() -> scanrig_core::rig::RigToCamera {
+    let (a, b) = (1.0_f64.to_radians(), -0.7_f64.to_radians());
+    // About the camera's x, then its y.
+    let turn = [
+        [b.cos(), a.sin() * b.sin(), a.cos() * b.sin()],
+        [0.0, a.cos(), -a.sin()],
+        [-b.sin(), a.sin() * b.cos(), a.cos() * b.cos()],
+    ];
+    let tweak = scanrig_core::rig::RigidTransform::from_rotation_matrix(&turn, [0.012, -0.008, 0.006]);
+    tweak.compose(&Calibration::nominal().camera_from_rig)
+}
+
+/// The true camera's frames of `scene` at 2 Hz: one render per board pose, sent at every
+/// instant the board stood there (and the parked board's before and after).
+fn board_images(dir: &Path, scene: &Scene, camera: RigCamera, seconds: f64) -> Value {
+    let mut frames: Vec<Value> = Vec::new();
+    let mut last: Option<(Option<scanrig_sim::scene::Pose>, usize)> = None;
+    for k in 0..=(seconds * 2.0) as usize {
+        let t = k as f64 * 0.5 + 0.25;
+        let pose = scene.board_pose_at(t);
+        let index = match last {
+            Some((p, i)) if p == pose => i,
+            _ => {
+                let image = render(&scene.scene_at(t), camera);
+                let raw = format!("board_{}.rgb", frames.len());
+                std::fs::write(dir.join(&raw), image.as_raw()).expect("pixels written");
+                frames.push(json!({"raw": raw, "stamps_ns": []}));
+                frames.len() - 1
+            }
+        };
+        last = Some((pose, index));
+        frames[index]["stamps_ns"]
+            .as_array_mut()
+            .expect("stamps")
+            .push(json!(ns(t)));
+    }
+    let size = CameraModel::nominal();
+    json!({
+        "topic": "/usb_cam/image_raw", "frame_id": "usb_cam", "width": size.width,
+        "height": size.height, "encoding": "rgb8", "frames": frames,
+    })
+}
+
+/// `calibrate extrinsics --mcap --board` on a LaserScan + JointState + Image recording of the
+/// board's still poses, with a calibration file that leaves the intrinsics to the
+/// recording's CameraInfo: T_cam←rig within the native path's targets (0.2°, 5 mm; see
+/// `process.rs`), from the nominal pose a degree and a centimetre away; the file stays
+/// without [camera].
+#[test]
+fn calibrate_extrinsics_on_laserscan_jointstate_and_image_finds_the_camera_within_0_2_deg_and_5_mm()
+{
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scene = board_scene();
+    let seconds = BOARD_START_S + BOARD_POSES as f64 * BOARD_DWELL_S;
+    let compiled: Vec<CompiledScene> = (0..BOARD_POSES)
+        .map(|i| {
+            let t = BOARD_START_S + (i as f64 + 0.5) * BOARD_DWELL_S;
+            scene.compile_at(t).expect("scene")
+        })
+        .collect();
+    let scene_at = |t: f64| {
+        let i = ((t - BOARD_START_S) / BOARD_DWELL_S).floor().max(0.0) as usize;
+        &compiled[i.min(BOARD_POSES - 1)]
+    };
+    let m = truth();
+    // ±40° at 40°/s: a sweep of 2 s, a whole one in every pose.
+    let nod = Nod {
+        amplitude_rad: 40_f64.to_radians(),
+        speed_rad_per_s: 40_f64.to_radians(),
+    };
+    let camera = RigCamera {
+        model: CameraModel::nominal(),
+        camera_from_rig: true_camera_from_rig(),
+    };
+    let recording = json!({
+        "scan": laser_scans_of(scene_at, &m, nod, seconds - 0.3),
+        "joints": joint_states(&m, nod, seconds),
+        "image": board_images(dir.path(), &scene, camera, seconds),
+        "camera_info": camera_info(&camera.model, seconds),
+    });
+    let input = write_mcap(&python, dir.path(), "board", &recording);
+    let output = calibration_without_camera(dir.path(), m);
+    let run = scanrig(&[
+        "calibrate",
+        "extrinsics",
+        "--mcap",
+        input.to_str().unwrap(),
+        "--board",
+        "8x6",
+        "--square",
+        "0.06",
+        "--laser",
+        "--tilt",
+        "/joint_states:tilt",
+        "--camera",
+        "/usb_cam/image_raw",
+        "-o",
+        output.to_str().unwrap(),
+        "--json",
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("no [camera]: camera intrinsics from the recording's sensor_msgs/msg/CameraInfo on /usb_cam/camera_info"),
+        "{stderr}"
+    );
+    let json = common::json_of(&run);
+    assert_eq!(
+        json["intrinsics_from"],
+        "the recording's sensor_msgs/msg/CameraInfo on /usb_cam/camera_info"
+    );
+    let written = PartialCalibration::load(&output).expect("written");
+    assert_eq!(written.camera, None, "the intrinsics stay the recording's");
+    let (fit, true_pose) = (written.camera_from_rig, camera.camera_from_rig);
+    let translation_mm = 1000.0
+        * (0..3)
+            .map(|k| (fit.translation_m[k] - true_pose.translation_m[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+    let dot: f64 = (0..4)
+        .map(|k| fit.rotation_xyzw[k] * true_pose.rotation_xyzw[k])
+        .sum();
+    let rotation_deg = (2.0 * dot.abs().clamp(0.0, 1.0).acos()).to_degrees();
+    eprintln!(
+        "target extrinsics from LaserScan + JointState + Image ({}): {} poses, rotation \
+         {rotation_deg:.3}°, translation {translation_mm:.1} mm off the truth",
+        json["method"],
+        json["poses"].as_array().map_or(0, Vec::len),
+    );
+    assert!(
+        json["poses"].as_array().is_some_and(|p| p.len() >= BOARD_POSES),
+        "{json}"
+    );
+    assert!(rotation_deg < 0.2, "rotation {rotation_deg}°");
+    assert!(translation_mm < 5.0, "translation {translation_mm} mm");
 }
