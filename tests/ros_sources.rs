@@ -614,6 +614,11 @@ fn calibrate_scanner_on_laserscan_and_jointstate_recovers_the_lever_arm_zero_and
         ScannerMechanics::nominal().servo_gain_rad_per_us,
         "a joint's angle has no gain to fit"
     );
+    // A measured joint has no servo model: nothing about polling, gain or deadband is said.
+    let warnings = report["warnings"].to_string();
+    for servo_only in ["polled", "poll_hz", "deadband", "as asked", "servo_gain"] {
+        assert!(!warnings.contains(servo_only), "{servo_only:?} in {warnings}");
+    }
 }
 
 #[test]

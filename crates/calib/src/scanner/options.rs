@@ -3,7 +3,7 @@
 use super::parameter::MechanicsParameter;
 use crate::planes::PlaneOptions;
 use scanrig_core::rig::ScannerMechanics;
-use scanrig_sweep::SweepOptions;
+use scanrig_sweep::{SweepOptions, TiltSource};
 
 /// Standard deviations above which an estimate is flagged
 /// [`WarningKind::Weak`](super::WarningKind::Weak).
@@ -134,3 +134,12 @@ impl Default for ScannerOptions {
 /// truncation (seen: dx 15–34 mm off from ±30° sweeps, within 10 mm of the noiseless result
 /// with this band). Points off their surface within it are the robust loss's and the gate's.
 pub(super) const INLIER_DISTANCE_M: f64 = 0.12;
+
+impl ScannerOptions {
+    /// Whether the tilt is a measured joint angle (a `sensor_msgs/JointState` joint) rather
+    /// than scanrig's servo record: it has no servo model to fit — no pulse gain, no
+    /// deadband, no controller output stepping between polls.
+    pub fn tilt_is_measured(&self) -> bool {
+        matches!(self.sweep.tilt, TiltSource::Joint { .. })
+    }
+}

@@ -200,7 +200,13 @@ fn std_devs(
     warnings: &mut Vec<ObservabilityWarning>,
 ) -> BTreeMap<String, f64> {
     let sd = round.fit.std_dev();
-    let poll_phase_window_s = poll_phase_window_s(data);
+    // A measured joint angle is interpolated between its samples; there is no controller
+    // output stepping unseen between them.
+    let poll_phase_window_s = if options.tilt_is_measured() {
+        0.0
+    } else {
+        poll_phase_window_s(data)
+    };
     let poll_phase_s = poll_phase_window_s / 12_f64.sqrt();
     let mut std_dev = BTreeMap::new();
     for (i, parameter) in round.free.iter().enumerate() {

@@ -282,11 +282,13 @@ fn free_parameters(
     options: &ScannerOptions,
 ) -> (Vec<MechanicsParameter>, Vec<ObservabilityWarning>) {
     let mut warnings = Vec::new();
-    let mut free = vec![
-        MechanicsParameter::Dx,
-        MechanicsParameter::Dz,
-        MechanicsParameter::ServoGain,
-    ];
+    // A measured joint angle has no pulse gain and no deadband: neither is fitted nor
+    // warned about.
+    let servo_model = !options.tilt_is_measured();
+    let mut free = vec![MechanicsParameter::Dx, MechanicsParameter::Dz];
+    if servo_model {
+        free.push(MechanicsParameter::ServoGain);
+    }
     if options.floor_level || options.walls_plumb {
         free.push(MechanicsParameter::ServoZero);
     } else {
@@ -309,19 +311,23 @@ fn free_parameters(
     let gain0 = start.servo_gain_rad_per_us.abs();
     match (speeds.first(), speeds.last()) {
         (None, _) | (_, None) => {
-            for parameter in [
-                MechanicsParameter::ServoLag,
-                MechanicsParameter::ServoDeadband,
-            ] {
+            let mut unseen = vec![MechanicsParameter::ServoLag];
+            if servo_model {
+                unseen.push(MechanicsParameter::ServoDeadband);
+            }
+            for parameter in unseen {
                 warnings.push(ObservabilityWarning {
                     parameter,
                     kind: WarningKind::NotEstimated,
-                    message: "the servo never moved steadily while the laser scanned (step \
+                    message: "the tilt never moved steadily while the laser scanned (step \
                               mode?): lag and deadband cannot be seen; kept at the start value"
                         .into(),
                 });
             }
         }
+        // Without a deadband the lag alone shifts the angle in proportion to the speed: one
+        // speed shows it.
+        _ if !servo_model => free.push(MechanicsParameter::ServoLag),
         (Some(&slow), Some(&fast)) if fast < options.min_speed_ratio * slow => {
             free.push(MechanicsParameter::ServoLag);
             warnings.push(ObservabilityWarning {

@@ -121,8 +121,8 @@ pub fn calibrate_mechanics(
 
 /// The start mechanics and options for the recordings' tilt source. A joint's angle is the
 /// tilt before zero and lag: the gain does not apply and a measured angle has no deadband, so
-/// both are held (the deadband at 0) and the fit estimates the lever arm, zero and lag. A
-/// `/tf` record has no tilt to fit.
+/// the fit leaves both out ([`ScannerOptions::tilt_is_measured`]; the deadband at 0) and
+/// estimates the lever arm, zero and lag. A `/tf` record has no tilt to fit.
 fn for_tilt_source(
     start: ScannerMechanics,
     options: &ScannerOptions,
@@ -130,20 +130,11 @@ fn for_tilt_source(
     match &options.sweep.tilt {
         TiltSource::Servo => Ok((start, options.clone())),
         TiltSource::Joint { .. } => {
-            let mut options = options.clone();
-            for held in [
-                MechanicsParameter::ServoGain,
-                MechanicsParameter::ServoDeadband,
-            ] {
-                if !options.hold.contains(&held) {
-                    options.hold.push(held);
-                }
-            }
             let start = ScannerMechanics {
                 servo_deadband_us: 0.0,
                 ..start
             };
-            Ok((start, options))
+            Ok((start, options.clone()))
         }
         tilt @ TiltSource::Tf { .. } => Err(CalibrateError::PoseTilt { tilt: tilt.clone() }),
     }
