@@ -94,9 +94,7 @@ fn laser_scans_of<'s>(
                 step0_time_s: 0.2 + k as f64 * PERIOD_S,
                 period_s: PERIOD_S,
             };
-            let scan = laser.scan(scene_at(timing.step0_time_s), timing, |t| {
-                nod.tilt_rad(t)
-            });
+            let scan = laser.scan(scene_at(timing.step0_time_s), timing, |t| nod.tilt_rad(t));
             let intensities: Vec<f32> = scan
                 .steps
                 .iter()
@@ -389,12 +387,19 @@ fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colo
         "--camera",
         "/usb_cam/image_raw",
     ];
-    let run = scanrig(&[
-        &["process", input.to_str().unwrap(), "-c", no_camera.to_str().unwrap()][..],
-        &["-o", out_info.to_str().unwrap(), "--json"],
-        &flags,
-    ]
-    .concat());
+    let run = scanrig(
+        &[
+            &[
+                "process",
+                input.to_str().unwrap(),
+                "-c",
+                no_camera.to_str().unwrap(),
+            ][..],
+            &["-o", out_info.to_str().unwrap(), "--json"],
+            &flags,
+        ]
+        .concat(),
+    );
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(
         stderr.contains("no [camera]: camera intrinsics from the recording's sensor_msgs/msg/CameraInfo on /usb_cam/camera_info"),
@@ -406,13 +411,14 @@ fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colo
         json!({"camera_info": {"topic": "/usb_cam/camera_info"}}),
         "{report_info}"
     );
-    let clouds_info: Vec<DecodedCloud> = scanrig_log::LogReader::open(&[out_info.join("processed.mcap")])
-        .expect("readable")
-        .read_topic::<PointCloud2>("/sweep/points")
-        .expect("decodes")
-        .into_iter()
-        .map(|(_, m)| from_point_cloud2(&m).expect("a cloud"))
-        .collect();
+    let clouds_info: Vec<DecodedCloud> =
+        scanrig_log::LogReader::open(&[out_info.join("processed.mcap")])
+            .expect("readable")
+            .read_topic::<PointCloud2>("/sweep/points")
+            .expect("decodes")
+            .into_iter()
+            .map(|(_, m)| from_point_cloud2(&m).expect("a cloud"))
+            .collect();
     let with_info = points(&clouds_info, [0.0; 3]);
     assert_eq!(with_info.len(), pts.len());
     assert!(
@@ -552,7 +558,13 @@ fn absent_or_mistyped_topics_missing_joints_and_unlinked_or_stale_tf_are_refused
     }
     // No intrinsics anywhere: the file has no [camera] and the recording no CameraInfo.
     let no_camera = calibration_without_camera(dir.path(), m);
-    let flags = ["--laser", "--tilt", "tilt", "--camera", "/usb_cam/image_raw"];
+    let flags = [
+        "--laser",
+        "--tilt",
+        "tilt",
+        "--camera",
+        "/usb_cam/image_raw",
+    ];
     let stderr = refusal(&input, &no_camera, &out, &flags);
     for part in [
         no_camera.display().to_string().as_str(),
@@ -617,7 +629,10 @@ fn calibrate_scanner_on_laserscan_and_jointstate_recovers_the_lever_arm_zero_and
     // A measured joint has no servo model: nothing about polling, gain or deadband is said.
     let warnings = report["warnings"].to_string();
     for servo_only in ["polled", "poll_hz", "deadband", "as asked", "servo_gain"] {
-        assert!(!warnings.contains(servo_only), "{servo_only:?} in {warnings}");
+        assert!(
+            !warnings.contains(servo_only),
+            "{servo_only:?} in {warnings}"
+        );
     }
 }
 
@@ -693,7 +708,8 @@ fn true_camera_from_rig() -> scanrig_core::rig::RigToCamera {
         [0.0, a.cos(), -a.sin()],
         [-b.sin(), a.sin() * b.cos(), a.cos() * b.cos()],
     ];
-    let tweak = scanrig_core::rig::RigidTransform::from_rotation_matrix(&turn, [0.012, -0.008, 0.006]);
+    let tweak =
+        scanrig_core::rig::RigidTransform::from_rotation_matrix(&turn, [0.012, -0.008, 0.006]);
     tweak.compose(&Calibration::nominal().camera_from_rig)
 }
 
@@ -815,7 +831,9 @@ fn calibrate_extrinsics_on_laserscan_jointstate_and_image_finds_the_camera_withi
         json["poses"].as_array().map_or(0, Vec::len),
     );
     assert!(
-        json["poses"].as_array().is_some_and(|p| p.len() >= BOARD_POSES),
+        json["poses"]
+            .as_array()
+            .is_some_and(|p| p.len() >= BOARD_POSES),
         "{json}"
     );
     assert!(rotation_deg < 0.2, "rotation {rotation_deg}°");

@@ -11,13 +11,13 @@ use anyhow::bail;
 use clap::{ArgGroup, Args, ValueEnum};
 
 use super::{CalibrationOutput, print_report, update_file};
+use crate::cli::args::{CameraArg, SourceArgs};
 use crate::cli::progress::StderrProgress;
 use scanrig::jobs::calibrate::extrinsics::{
     self as job, BoardJob, BoardReport, ExtrinsicsOverlay, PairsJob, PairsReport, PairsSource,
     PaperReport, PoseEstimate, PoseReport, ProjectionReport, QualityReport,
 };
 use scanrig::jobs::target_extrinsics::TargetOptions;
-use crate::cli::args::{CameraArg, SourceArgs};
 use scanrig_calib::{self as calib, target::Sides};
 use scanrig_sweep::SweepOptions;
 

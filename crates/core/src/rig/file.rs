@@ -269,7 +269,9 @@ mod tests {
     #[test]
     fn a_file_without_camera_reads_as_partial_and_is_refused_as_complete() {
         let start = documented_example().find("[camera]").expect("camera");
-        let end = documented_example().find("[camera_from_rig]").expect("next");
+        let end = documented_example()
+            .find("[camera_from_rig]")
+            .expect("next");
         let text = format!(
             "{}{}",
             &documented_example()[..start],

@@ -172,25 +172,48 @@ mod tests {
         let nominal = CameraModel::nominal();
         let k: [f64; 9] = nominal.k_matrix().concat().try_into().expect("3x3");
         let d = nominal.distortion;
-        let field = |r: Result<CameraModel, Error>| {
-            r.expect_err("refused").field_path().map(str::to_owned)
-        };
+        let field =
+            |r: Result<CameraModel, Error>| r.expect_err("refused").field_path().map(str::to_owned);
         assert_eq!(
-            field(CameraModel::from_camera_info(752, 480, "plumb_bob", &[0.0; 9], &d)),
+            field(CameraModel::from_camera_info(
+                752,
+                480,
+                "plumb_bob",
+                &[0.0; 9],
+                &d
+            )),
             Some("k[8]".into())
         );
         let mut zero_f = [0.0; 9];
         zero_f[8] = 1.0;
         assert_eq!(
-            field(CameraModel::from_camera_info(752, 480, "plumb_bob", &zero_f, &d)),
+            field(CameraModel::from_camera_info(
+                752,
+                480,
+                "plumb_bob",
+                &zero_f,
+                &d
+            )),
             Some("k[0]".into())
         );
         assert_eq!(
-            field(CameraModel::from_camera_info(752, 480, "plumb_bob", &k, &[])),
+            field(CameraModel::from_camera_info(
+                752,
+                480,
+                "plumb_bob",
+                &k,
+                &[]
+            )),
             Some("d".into())
         );
         assert_eq!(
-            field(CameraModel::from_camera_info(752, 480, "equidistant", &k, &d)),
+            field(CameraModel::from_camera_info(
+                752,
+                480,
+                "equidistant",
+                &k,
+                &d
+            )),
             Some("distortion_model".into())
         );
         assert_eq!(
@@ -200,7 +223,13 @@ mod tests {
         let mut nan = d;
         nan[1] = f64::NAN;
         assert_eq!(
-            field(CameraModel::from_camera_info(752, 480, "plumb_bob", &k, &nan)),
+            field(CameraModel::from_camera_info(
+                752,
+                480,
+                "plumb_bob",
+                &k,
+                &nan
+            )),
             Some("d[1]".into())
         );
     }

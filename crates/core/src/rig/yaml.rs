@@ -44,11 +44,9 @@ pub(crate) fn parse_camera(text: &str) -> Result<CameraModel, Error> {
     let k = matrix_data("camera_matrix", &yaml.camera_matrix, |r, c| {
         (r, c) == (3, 3)
     })?;
-    let d = matrix_data(
-        YAML_FIELDS.d,
-        &yaml.distortion_coefficients,
-        |r, c| r == 1 || c == 1,
-    )?;
+    let d = matrix_data(YAML_FIELDS.d, &yaml.distortion_coefficients, |r, c| {
+        r == 1 || c == 1
+    })?;
     RosIntrinsics {
         width: yaml.image_width,
         height: yaml.image_height,

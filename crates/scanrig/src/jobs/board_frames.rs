@@ -151,11 +151,12 @@ pub fn gray_frames(
         let message = message?;
         if log_times.contains(&message.log_time_ns) && !out.contains_key(&message.log_time_ns) {
             let name = format!("logged at {} ns", message.log_time_ns);
-            let gray = to_gray(&recorded_image(&message)?).map_err(|source| BoardFramesError::Frame {
-                files: reader.paths(),
-                name,
-                source: Box::new(source),
-            })?;
+            let gray =
+                to_gray(&recorded_image(&message)?).map_err(|source| BoardFramesError::Frame {
+                    files: reader.paths(),
+                    name,
+                    source: Box::new(source),
+                })?;
             out.insert(message.log_time_ns, gray);
         }
     }

@@ -17,17 +17,22 @@ use scanrig_log::{Filter, LogError, LoggedMessage};
 pub enum ImageTopicError {
     #[error(transparent)]
     Log(#[from] LogError),
-    #[error(
-        "{}: {topic} (--camera) carries {found}, not {} or {}",
-        path.display(),
-        Image::TYPE_NAME,
-        CompressedImage::TYPE_NAME
-    )]
-    NotAnImage {
-        path: PathBuf,
-        topic: String,
-        found: String,
-    },
+    #[error(transparent)]
+    NotAnImage(Box<NotAnImage>),
+}
+
+/// A topic whose schema is no image type.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{}: {topic} (--camera) carries {found}, not {} or {}",
+    path.display(),
+    Image::TYPE_NAME,
+    CompressedImage::TYPE_NAME
+)]
+pub struct NotAnImage {
+    pub path: PathBuf,
+    pub topic: String,
+    pub found: String,
 }
 
 /// The topics read: `topic`, or scanrig's two image topics without one.
@@ -49,11 +54,11 @@ pub fn recorded_image(message: &LoggedMessage) -> Result<RecordedImage, ImageTop
         Some(CompressedImage::TYPE_NAME) => RecordedImage::Compressed(message.decode()?),
         Some(Image::TYPE_NAME) => RecordedImage::Raw(message.decode()?),
         found => {
-            return Err(ImageTopicError::NotAnImage {
+            return Err(ImageTopicError::NotAnImage(Box::new(NotAnImage {
                 path: message.path.to_path_buf(),
                 topic: message.topic().into(),
                 found: found.unwrap_or("no schema").into(),
-            });
+            })));
         }
     })
 }

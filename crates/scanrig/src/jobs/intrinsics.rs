@@ -59,7 +59,7 @@ pub enum IntrinsicsError {
         path: PathBuf,
         topic: String,
         log_time_ns: u64,
-        source: scanrig_core::rig::Error,
+        source: Box<scanrig_core::rig::Error>,
     },
 }
 
@@ -95,7 +95,10 @@ pub fn resolve<P: AsRef<Path>>(
         files: Files(reader.paths()),
         topic: topic.clone(),
     })?;
-    Ok((file.with_camera(camera), IntrinsicsSource::CameraInfo { topic }))
+    Ok((
+        file.with_camera(camera),
+        IntrinsicsSource::CameraInfo { topic },
+    ))
 }
 
 /// The intrinsics of the first CameraInfo on `topic`, if there is one.
@@ -117,7 +120,7 @@ fn recorded(reader: &LogReader, topic: &str) -> Result<Option<CameraModel>, Intr
         path: message.path.to_path_buf(),
         topic: topic.to_string(),
         log_time_ns: message.log_time_ns,
-        source,
+        source: Box::new(source),
     })
 }
 

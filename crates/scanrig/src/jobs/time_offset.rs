@@ -40,7 +40,8 @@ pub fn estimate_time_offset(
     }
     let mut tracks = Vec::new();
     for (start_ns, end_ns) in windows {
-        let frames = board_frames::look_for_board_between(reader, topic, board.size, start_ns, end_ns)?;
+        let frames =
+            board_frames::look_for_board_between(reader, topic, board.size, start_ns, end_ns)?;
         tracks.extend(board_tracks(&frames.frames, calibration, board));
     }
     let tracks = match timeable(tracks) {

@@ -16,9 +16,9 @@ pub mod scanner;
 
 use std::path::{Path, PathBuf};
 
-use scanrig_calib::{Board, BoardSize};
 use crate::jobs::Progress;
 use crate::jobs::intrinsics::IntrinsicsSource;
+use scanrig_calib::{Board, BoardSize};
 use scanrig_core::rig::{Calibration, CameraModel, InputFile, PartialCalibration};
 
 /// Why a calibration job failed. Every variant names the file, the setting or the step at
@@ -82,7 +82,7 @@ pub enum CalibrateError {
     #[error(transparent)]
     Log(#[from] scanrig_log::LogError),
     #[error(transparent)]
-    RecordedIntrinsics(#[from] crate::jobs::intrinsics::IntrinsicsError),
+    RecordedIntrinsics(#[from] Box<crate::jobs::intrinsics::IntrinsicsError>),
     #[error(transparent)]
     Sweep(#[from] scanrig_sweep::SweepError),
     #[error(transparent)]
@@ -126,8 +126,7 @@ impl CalibrationFile {
     /// Loads `path`, or starts from the nominal rig where there is no file yet.
     pub fn open(path: &Path) -> Result<Self, CalibrateError> {
         let calibration = if path.exists() {
-            PartialCalibration::load(path)
-                .map_err(file_error("the calibration file to update"))?
+            PartialCalibration::load(path).map_err(file_error("the calibration file to update"))?
         } else {
             Calibration::nominal().into()
         };
@@ -187,7 +186,8 @@ pub fn with_intrinsics(
         return Ok((start.with_camera(load_intrinsics(path)?), file_name(path)));
     }
     let (calibration, source) =
-        crate::jobs::intrinsics::resolve(start, &start_path, recording, image_topic)?;
+        crate::jobs::intrinsics::resolve(start, &start_path, recording, image_topic)
+            .map_err(Box::new)?;
     let note = match source {
         IntrinsicsSource::CalibrationFile => "the start calibration".to_string(),
         IntrinsicsSource::CameraInfo { .. } => {

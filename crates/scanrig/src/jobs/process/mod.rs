@@ -23,10 +23,10 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::intrinsics::{IntrinsicsError, IntrinsicsSource};
 use super::progress::Progress;
 use crate::export::stored_colours;
 use crate::fuse::{self, ColourCounts, FuseOptions, Projector, Rectifier, TimedFrame};
-use super::intrinsics::{IntrinsicsError, IntrinsicsSource};
 use scanrig_core::rig::{Calibration, PartialCalibration};
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::LogReader;
