@@ -71,6 +71,7 @@ fn process_json(raw: &Path, calibration: &Path, out_dir: &Path) -> Value {
             "period_s",
             "clock",
             "projection",
+            "intrinsics",
             "calibration_sha256",
             "first_scan_ns",
             "input_bytes",
@@ -442,6 +443,7 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
                 "frames_looked",
                 "frames_with_board",
                 "time_offset",
+                "intrinsics_from",
             ],
         );
         // The time offset from the board carried to and fro after the still poses: within

@@ -45,7 +45,7 @@ pub enum BoardFramesError {
     #[error(transparent)]
     Log(#[from] LogError),
     #[error(transparent)]
-    Image(#[from] ImageTopicError),
+    Image(#[from] Box<ImageTopicError>),
     #[error("{files}: frame {name}: {source}", files = scanrig_sweep::Files(.files.clone()))]
     Frame {
         files: Vec<PathBuf>,
@@ -151,12 +151,13 @@ pub fn gray_frames(
         let message = message?;
         if log_times.contains(&message.log_time_ns) && !out.contains_key(&message.log_time_ns) {
             let name = format!("logged at {} ns", message.log_time_ns);
-            let gray =
-                to_gray(&recorded_image(&message)?).map_err(|source| BoardFramesError::Frame {
+            let gray = to_gray(&recorded_image(&message).map_err(Box::new)?).map_err(|source| {
+                BoardFramesError::Frame {
                     files: reader.paths(),
                     name,
                     source: Box::new(source),
-                })?;
+                }
+            })?;
             out.insert(message.log_time_ns, gray);
         }
     }
@@ -193,7 +194,7 @@ impl Seen {
                     name: name.clone(),
                     source: Box::new(source),
                 };
-                let image = recorded_image(&message)?;
+                let image = recorded_image(&message).map_err(Box::new)?;
                 let stamp_ns = image.stamp_ns();
                 let gray = to_gray(&image).map_err(frame_error)?;
                 let corners = calib::detect_board(&gray, board);
