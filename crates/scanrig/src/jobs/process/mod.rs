@@ -152,7 +152,8 @@ pub enum ProcessError {
     #[error("{}: is an input; the raw recording is never written", path.display())]
     OutputIsInput { path: PathBuf },
     #[error(
-        "--start {start_s:?} s / --end {end_s:?} s: no sweep starts in that range (the recording's sweeps start between {first_s:.1} s and {last_s:.1} s)"
+        "{range}: no sweep starts in that range (the recording's sweeps start between {first_s:.1} s and {last_s:.1} s)",
+        range = time_range(*start_s, *end_s)
     )]
     NoSweepsInRange {
         start_s: Option<f64>,
@@ -528,6 +529,16 @@ fn decode(frame: &RecordedImage) -> Result<image::RgbImage, ProcessError> {
         stamp_ns: frame.stamp_ns(),
         source,
     })
+}
+
+/// `--start` / `--end` as the user gave them, for messages.
+fn time_range(start_s: Option<f64>, end_s: Option<f64>) -> String {
+    let flag = |name: &str, value: Option<f64>| value.map(|s| format!("--{name} {s} s"));
+    [flag("start", start_s), flag("end", end_s)]
+        .into_iter()
+        .flatten()
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// The indices of the sweeps whose first ray is inside the requested time range.

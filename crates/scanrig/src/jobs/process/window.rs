@@ -22,8 +22,9 @@ pub struct Window {
     pub first_scan_log_ns: u64,
 }
 
-/// The stretch `start_s` / `end_s` need; None without either, or in a recording without
-/// scans (everything is read).
+/// The stretch `start_s` / `end_s` need; None without either, in a recording without scans,
+/// or when the stretch holds no scan (everything is read, and the sweep selection then says
+/// where the recording's sweeps are).
 pub fn window(
     reader: &LogReader,
     start_s: Option<f64>,
@@ -43,12 +44,20 @@ pub fn window(
         Some(end) => last_sweep_end(reader, start_ns, at(end))?
             .map(|sweep_end| sweep_end.max(at(end)).saturating_add(SWEEP_TAIL_NS)),
     };
+    let filter = Filter {
+        topics: None,
+        start_ns,
+        end_ns,
+    };
+    let scans_inside = Filter {
+        topics: Filter::topics([topics::SCIP]).topics,
+        ..filter.clone()
+    };
+    if reader.messages(&scans_inside).next().is_none() {
+        return Ok(None);
+    }
     Ok(Some(Window {
-        filter: Filter {
-            topics: None,
-            start_ns,
-            end_ns,
-        },
+        filter,
         first_scan_log_ns,
     }))
 }
