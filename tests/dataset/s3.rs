@@ -326,12 +326,18 @@ fn push_and_pull_through_a_folder_round_trip_and_refuse_entries_leaving_it() {
 }
 
 #[test]
-fn catalog_lists_datasets_and_loose_recordings_as_csv_and_html() {
+fn catalog_lists_datasets_and_loose_recordings_with_their_processed_versions() {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("scans");
     crate::copy_tree(&demo().dataset, &root.join("checkerboard"));
     std::fs::create_dir_all(root.join("loose")).unwrap();
     std::fs::copy(demo().dir.join("raw.mcap"), root.join("loose/field.mcap")).unwrap();
+    // The same size as the dataset's raw recording, one byte of its data changed: a
+    // candidate by size that its hash rules out.
+    let mut altered = std::fs::read(demo().dir.join("raw.mcap")).unwrap();
+    let middle = altered.len() / 2;
+    altered[middle] ^= 0x01;
+    std::fs::write(root.join("loose/altered.mcap"), altered).unwrap();
     let html = tmp.path().join("catalog.html");
     let out =
         run(scanrig_without_aws().args(["catalog", path(&root), "--csv", "--html", path(&html)]));
@@ -342,15 +348,24 @@ fn catalog_lists_datasets_and_loose_recordings_as_csv_and_html() {
         lines[0],
         "kind,location,name,start,duration_s,sweeps,bytes,devices,note,calibrations,processed"
     );
-    assert_eq!(lines.len(), 3, "{csv}");
+    assert_eq!(lines.len(), 4, "{csv}");
     assert!(
         lines[1].starts_with("dataset,") && lines[1].contains(TITLE),
         "{csv}"
     );
     assert!(
-        lines[2].starts_with("recording,") && lines[2].contains("field.mcap"),
+        lines[2].starts_with("recording,") && lines[2].contains("altered.mcap"),
         "{csv}"
     );
+    assert!(
+        lines[3].starts_with("recording,") && lines[3].contains("field.mcap"),
+        "{csv}"
+    );
+    // Processed versions: the dataset's result was made from the recording `field.mcap` is
+    // a copy of; none was made from the altered one.
+    assert!(lines[3].ends_with(",1"), "{csv}");
+    assert!(lines[2].ends_with(",0"), "{csv}");
+    let field = lines[3];
     // The loose recording's row, from its summary alone, agrees with the manifest's
     // description of the same file.
     let manifest: Value =
@@ -358,15 +373,15 @@ fn catalog_lists_datasets_and_loose_recordings_as_csv_and_html() {
             .unwrap();
     let recording = &manifest["recordings"][0];
     assert!(
-        lines[2].contains(recording["start"].as_str().unwrap()),
+        field.contains(recording["start"].as_str().unwrap()),
         "{csv}"
     );
     assert!(
-        lines[2].contains(&format!(",{},", recording["sweeps"])),
+        field.contains(&format!(",{},", recording["sweeps"])),
         "{csv}"
     );
     let device = &recording["devices"][0];
-    assert!(lines[2].contains(&format!(
+    assert!(field.contains(&format!(
         "{} {}",
         device["model"].as_str().unwrap(),
         device["serial"].as_str().unwrap()
@@ -377,5 +392,58 @@ fn catalog_lists_datasets_and_loose_recordings_as_csv_and_html() {
         page.matches("<img src=\"data:").count(),
         2,
         "both previews embedded"
+    );
+}
+
+#[test]
+fn catalog_counts_the_processed_versions_of_loose_recordings_in_a_bucket() {
+    let Some(python) = python() else { return };
+    let server = SeaweedFs::start(&python, BUCKET);
+    assert_success(&run(server.scanrig().args([
+        "dataset",
+        "push",
+        path(&demo().dataset),
+        &format!("s3://{BUCKET}/datasets/checkerboard"),
+    ])));
+    // Loose objects put by boto3, without the SHA-256 metadata push stores: the raw
+    // recording (hashed by reading it, since results name an input of its size), the demo's
+    // processed file made from it, and a recording nothing was made from.
+    let loose = [
+        ("loose/field.mcap", "raw.mcap"),
+        ("loose/out/processed.mcap", "processed.mcap"),
+        ("loose/corner.mcap", "scanner_30dps.mcap"),
+    ];
+    for (key, file) in loose {
+        server.boto3(&["put", BUCKET, key, path(&demo().dir.join(file))]);
+    }
+    let rows = json(&run(server.scanrig().args([
+        "catalog",
+        &format!("s3://{BUCKET}"),
+        "--json",
+    ])));
+    let rows: Vec<(String, String, u64)> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["location"].as_str().unwrap().to_owned(),
+                r["kind"].as_str().unwrap().to_owned(),
+                r["processed"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let row = |key: &str, kind: &str, processed: u64| {
+        (format!("s3://{BUCKET}/{key}"), kind.to_owned(), processed)
+    };
+    assert_eq!(
+        rows,
+        [
+            row("datasets/checkerboard", "dataset", 1),
+            row("loose/corner.mcap", "recording", 0),
+            // The dataset's result and the loose one both name the raw recording.
+            row("loose/field.mcap", "recording", 2),
+            row("loose/out/processed.mcap", "processed", 0),
+        ]
     );
 }

@@ -1,8 +1,10 @@
 //! `scanrig catalog ROOT...`: one row per dataset (from its manifest) and per loose
 //! recording (from its MCAP summary, read with ranged requests, never its data) under local
-//! folders or `s3://` prefixes.
+//! folders or `s3://` prefixes. A loose recording's processed versions are the processed
+//! results found under the roots whose provenance names its SHA-256 ([`versions`]).
 
 mod html;
+mod versions;
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -19,6 +21,7 @@ use crate::store::{Location, Store, StoreOptions};
 use crate::{MANIFEST, describe, summary, transfer};
 
 pub use html::html;
+use versions::ProcessedInputs;
 
 /// One dataset or loose recording.
 #[derive(Debug, Clone, Serialize)]
@@ -38,7 +41,8 @@ pub struct CatalogRow {
     pub note: Option<String>,
     /// Manifest paths of the dataset's calibrations (a loose processed file: the one it names).
     pub calibrations: Vec<String>,
-    /// Processed results the dataset holds.
+    /// A dataset: the processed results it holds. A loose recording: the processed results
+    /// under the catalogued roots made from it (their provenance names its SHA-256).
     pub processed: usize,
     /// Locations of the dataset's previews.
     pub previews: Vec<String>,
@@ -59,11 +63,44 @@ pub fn catalog(
 ) -> Result<Catalog, DatasetError> {
     let runtime = transfer::runtime()?;
     let mut catalog = Catalog::default();
+    let mut found = Found::default();
     for root in roots {
         let store = Store::open(root, options, false)?;
-        runtime.block_on(catalog_root(&store, with_previews, &mut catalog))?;
+        runtime.block_on(catalog_root(
+            &store,
+            with_previews,
+            &mut catalog,
+            &mut found,
+        ))?;
     }
+    runtime.block_on(count_processed_versions(&mut catalog.rows, &found))?;
     Ok(catalog)
+}
+
+/// What the roots hold beyond their rows: every processed result's inputs, and where each
+/// loose recording is (to hash it when a result could name it).
+#[derive(Default)]
+struct Found {
+    processed: ProcessedInputs,
+    recordings: BTreeMap<String, (Store, ObjectPath)>,
+}
+
+/// Fills in each loose recording's processed versions, hashing only the recordings some
+/// result names an input of the same size of.
+async fn count_processed_versions(
+    rows: &mut [CatalogRow],
+    found: &Found,
+) -> Result<(), DatasetError> {
+    for row in rows.iter_mut() {
+        let Some((store, object)) = found.recordings.get(&row.location) else {
+            continue;
+        };
+        if found.processed.could_name(row.bytes) {
+            let sha256 = transfer::sha256_of(store, object).await?;
+            row.processed = found.processed.naming(row.bytes, &sha256);
+        }
+    }
+    Ok(())
 }
 
 /// `object` of `store` as a user would type it.
@@ -78,6 +115,7 @@ async fn catalog_root(
     store: &Store,
     with_previews: bool,
     catalog: &mut Catalog,
+    found: &mut Found,
 ) -> Result<(), DatasetError> {
     transfer::check_reachable(store).await?;
     let objects: Vec<object_store::ObjectMeta> = store
@@ -104,6 +142,7 @@ async fn catalog_root(
             let manifest = Manifest::from_json(&location_of(store, &object.location), &bytes)?;
             let dir = parent(&object.location);
             let row = dataset_row(store, &dir, &manifest);
+            found.processed.add_dataset(&row.location, &manifest);
             if with_previews {
                 for preview in manifest.files.iter().filter(|f| f.role == Role::Preview) {
                     let object =
@@ -115,7 +154,20 @@ async fn catalog_root(
             rows.push(row);
         } else if object.location.extension() == Some("mcap") && !inside_dataset(&object.location) {
             let summary = summary::read(store, &object.location, object.size).await?;
-            rows.push(recording_row(store, object, summary));
+            let row = recording_row(store, object, summary.as_ref());
+            if let Some(provenance) = summary
+                .as_ref()
+                .and_then(|s| s.entries(metadata::PROVENANCE))
+            {
+                let inputs = provenance.get("inputs").map(String::as_str);
+                found.processed.add_provenance(row.location.clone(), inputs);
+            } else {
+                found.recordings.insert(
+                    row.location.clone(),
+                    (store.clone(), object.location.clone()),
+                );
+            }
+            rows.push(row);
         }
     }
     rows.sort_by(|a, b| a.location.cmp(&b.location));
@@ -192,9 +244,10 @@ fn dataset_row(store: &Store, dir: &str, manifest: &Manifest) -> CatalogRow {
 fn recording_row(
     store: &Store,
     object: &object_store::ObjectMeta,
-    summary: Option<summary::RecordingSummary>,
+    summary: Option<&summary::RecordingSummary>,
 ) -> CatalogRow {
-    let summary = summary.unwrap_or_default();
+    let none = summary::RecordingSummary::default();
+    let summary = summary.unwrap_or(&none);
     let urg: BTreeMap<String, String> = summary.entries(metadata::URG).cloned().unwrap_or_default();
     let provenance = summary.entries(metadata::PROVENANCE);
     let note = summary
@@ -240,6 +293,7 @@ fn recording_row(
             .cloned()
             .into_iter()
             .collect(),
+        // Counted once every root is listed (`count_processed_versions`).
         processed: 0,
         previews: Vec::new(),
     }

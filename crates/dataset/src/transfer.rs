@@ -81,6 +81,15 @@ pub async fn remote_identity(
     }
 }
 
+/// The SHA-256 of an existing object: on S3 the one its metadata records (push stores it),
+/// else by streaming the object through the hash.
+pub async fn sha256_of(store: &Store, object: &ObjectPath) -> Result<String, DatasetError> {
+    match remote_identity(store, object).await? {
+        Some((_, Some(sha256))) => Ok(sha256),
+        _ => Ok(hash_object(store, object).await?.1),
+    }
+}
+
 /// Streams an object through SHA-256: (bytes, hex digest).
 async fn hash_object(store: &Store, object: &ObjectPath) -> Result<(u64, String), DatasetError> {
     let mut stream = store
