@@ -447,3 +447,60 @@ fn catalog_counts_the_processed_versions_of_loose_recordings_in_a_bucket() {
         ]
     );
 }
+
+#[test]
+fn credentials_come_from_the_named_profile_of_the_aws_files() {
+    let Some(python) = python() else { return };
+    let server = SeaweedFs::start(&python, BUCKET);
+    let home = tempfile::tempdir().unwrap();
+    let aws = home.path().join(".aws");
+    std::fs::create_dir_all(&aws).unwrap();
+    std::fs::write(
+        aws.join("credentials"),
+        format!(
+            "[default]\naws_access_key_id = someone-else\naws_secret_access_key = not-the-secret\n\n\
+             [field-team]\naws_access_key_id = {ACCESS_KEY}\naws_secret_access_key = {SECRET_KEY}\n"
+        ),
+    )
+    .unwrap();
+    std::fs::write(
+        aws.join("config"),
+        "[profile field-team]\nregion = eu-north-1\n",
+    )
+    .unwrap();
+    let with_profile = |profile: &str| {
+        let mut command = scanrig_without_aws();
+        command
+            .env("HOME", home.path())
+            .env("AWS_PROFILE", profile)
+            .env("AWS_ENDPOINT_URL", &server.endpoint);
+        command
+    };
+    let url = format!("s3://{BUCKET}/profile/checkerboard");
+    let pushed = run(with_profile("field-team").args([
+        "dataset",
+        "push",
+        path(&demo().dataset),
+        &url,
+        "--json",
+    ]));
+    let report = json(&pushed);
+    assert_eq!(
+        server.objects(BUCKET, "profile/checkerboard/").len() as u64,
+        report["files"].as_u64().unwrap() + 1
+    );
+    // The default profile's key is refused: the profile named is the one used.
+    let refused = run(with_profile("default").args(["catalog", &url]));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("refused the credentials"), "{stderr}");
+    for out in [&pushed, &refused] {
+        for stream in [&out.stdout, &out.stderr] {
+            let text = String::from_utf8_lossy(stream);
+            assert!(
+                !text.contains(SECRET_KEY) && !text.contains("not-the-secret"),
+                "{text}"
+            );
+        }
+    }
+}
