@@ -12,7 +12,7 @@
 
 use std::ops::Range;
 
-use mcap::records::{Metadata, Record, op};
+use mcap::records::{Metadata, op};
 use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 
 use super::side;
@@ -167,7 +167,8 @@ pub(crate) fn side_records(
         })
     });
     let Some(summary) = indexed else {
-        return Ok(side::side_records(&source.read(0, source.len())?));
+        let found = side::side_records(&source.read(0, source.len())?);
+        return Ok((found.metadata, found.attachments));
     };
     let mut ranges: Vec<(Range<u64>, u8)> = summary
         .metadata_indexes
@@ -182,35 +183,24 @@ pub(crate) fn side_records(
         .collect();
     ranges.sort_by_key(|(r, _)| r.start);
     source.plan(&ranges.iter().map(|(r, _)| r.clone()).collect::<Vec<_>>());
-    let mut metadata = Vec::new();
-    let mut attachments = Vec::new();
+    let mut found = side::SideRecords::default();
     for (range, expected) in ranges {
         let bytes = source.read(range.start, range.end - range.start)?;
         let record = chunk::split_record(&bytes)
             .filter(|(opcode, _)| *opcode == expected)
             .and_then(|(opcode, body)| chunk::parse_record(opcode, body).ok());
-        match record {
-            Some(Record::Metadata(m)) => metadata.push(m),
-            Some(Record::Attachment { header, data, .. }) => attachments.push(mcap::Attachment {
-                log_time: header.log_time,
-                create_time: header.create_time,
-                name: header.name,
-                media_type: header.media_type,
-                data: data.into_owned().into(),
-            }),
-            _ => {
-                return Err(LogError::Damaged {
-                    path: source.name().to_path_buf(),
-                    damage: walk::Damage::BadRecord {
-                        offset: range.start,
-                        opcode: expected,
-                        reason: "not the record the summary's index says is there".into(),
-                    },
-                });
-            }
+        if !record.is_some_and(|r| found.add(r)) {
+            return Err(LogError::Damaged {
+                path: source.name().to_path_buf(),
+                damage: walk::Damage::BadRecord {
+                    offset: range.start,
+                    opcode: expected,
+                    reason: "not the record the summary's index says is there".into(),
+                },
+            });
         }
     }
-    Ok((metadata, attachments))
+    Ok((found.metadata, found.attachments))
 }
 
 #[cfg(test)]
