@@ -54,8 +54,8 @@ fn an_empty_or_missing_file_is_named() {
     let (code, err) = stderr_of(&["info", missing.to_str().unwrap()]);
     assert_eq!(code, Some(1));
     assert!(
-        err.contains("missing.mcap") && err.contains("No such file"),
-        "{err}"
+        err.contains("missing.mcap") && err.matches("No such file").count() == 1,
+        "said once: {err}"
     );
 }
 
