@@ -1,13 +1,19 @@
 //! Recordings read straight from a real S3-compatible server (SeaweedFS on loopback): `info`
 //! reads the summary alone, `process s3://…` makes the same sweeps and depth maps as on the
 //! local file, a window of a tenth of the recording fetches well under half of it (counted
-//! by the source's own request path), and a missing object or wrong credentials give one
-//! clear error and exit 1.
+//! by the source's own request path), `calibrate … --mcap s3://…` fits what it fits on the
+//! local files, a prefix ending in `/` is the rotated parts under it processed as one
+//! recording, and a missing object or wrong credentials give one clear error and exit 1.
 
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
-use scanrig_log::LogReader;
+use scanrig_core::rig::{Calibration, Section};
 use scanrig_log::msg::sensor_msgs::{Image, PointCloud2};
+use scanrig_log::{
+    AttachmentTimes, ChannelId, ChunkCompression, Filter, LogReader, LogWriter, MessageTimes,
+    Rotation, WriterOptions,
+};
 use serde_json::Value;
 
 use crate::common::python;
@@ -100,6 +106,7 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
     };
     assert_eq!(counts(remote), counts(local));
     let info_fetched = remote["fetched_bytes"].as_u64().unwrap();
+    println!("info s3://…: fetched {info_fetched} of {size} bytes");
     assert!(
         info_fetched < 256 << 10 && info_fetched * 100 < size,
         "info fetched {info_fetched} of {size} bytes"
@@ -114,6 +121,7 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
         "the sweeps and depth maps of s3:// and of the local file"
     );
     let fetched = whole["fetched_bytes"].as_u64().unwrap();
+    println!("process s3://…: fetched {fetched} of {size} bytes");
     assert!(
         fetched <= size + (1 << 20),
         "{fetched} bytes fetched of {size}: a chunk twice"
@@ -145,6 +153,10 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
     let window: Vec<&str> = window.iter().map(String::as_str).collect();
     let from_s3 = process(&server, &raw_url, &tmp.path().join("window-s3"), &window);
     let fetched = from_s3["fetched_bytes"].as_u64().unwrap();
+    println!(
+        "process s3://… --start {start:.3} --end {end:.3}: fetched {fetched} of {size} bytes ({:.1} %)",
+        fetched as f64 * 100.0 / size as f64
+    );
     assert!(
         fetched * 10 < size * 4,
         "a tenth of the recording fetched {fetched} of {size} bytes"
@@ -183,4 +195,177 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
         assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
         assert!(!stderr.contains("not-the-secret"), "{stderr}");
     }
+}
+
+#[test]
+fn calibrate_scanner_on_recordings_in_object_storage_gives_the_local_files_result() {
+    let Some(python) = python() else { return };
+    let server = SeaweedFs::start(&python, BUCKET);
+    let sessions = ["scanner_30dps.mcap", "scanner_60dps.mcap"];
+    for session in sessions {
+        let key = format!("corner/{session}");
+        server.boto3(&["put", BUCKET, &key, path(&demo().dir.join(session))]);
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let calibrate = |inputs: [String; 2], output: &Path| {
+        let mut report = json(&run(server.scanrig().args([
+            "calibrate",
+            "scanner",
+            "--floor-level",
+            "--walls-plumb",
+            "--mcap",
+            &inputs[0],
+            &inputs[1],
+            "-o",
+            path(output),
+            "--json",
+        ])));
+        report.as_object_mut().unwrap().remove("output");
+        (report, Calibration::load(output).unwrap())
+    };
+    let (local, local_file) = calibrate(
+        sessions.map(|s| path(&demo().dir.join(s)).to_owned()),
+        &tmp.path().join("local.toml"),
+    );
+    let (remote, remote_file) = calibrate(
+        sessions.map(|s| format!("s3://{BUCKET}/corner/{s}")),
+        &tmp.path().join("remote.toml"),
+    );
+    assert_eq!(remote, local, "the fit, its residuals and its warnings");
+    assert_eq!(remote_file.scanner, local_file.scanner);
+    // The inputs are named and identified by SHA-256 alike.
+    let inputs = |c: &Calibration| -> Vec<(String, String)> {
+        c.estimation[&Section::Scanner]
+            .inputs
+            .iter()
+            .map(|i| (i.file.clone(), i.sha256.clone()))
+            .collect()
+    };
+    assert_eq!(inputs(&remote_file), inputs(&local_file));
+    assert_eq!(inputs(&local_file).len(), sessions.len());
+}
+
+/// The demo's recording rewritten into `parts` files by rotation (every message, metadata
+/// record and attachment in each, as the recorder rotates), in `dir`.
+fn rotated_copy(recording: &Path, dir: &Path, parts: u64) -> Vec<PathBuf> {
+    let reader = LogReader::open(&[recording]).unwrap();
+    let info = scanrig_log::info(recording).unwrap();
+    let (start_ns, end_ns) = (info.start_ns.unwrap(), info.end_ns.unwrap());
+    let writer = LogWriter::create(
+        dir.join("field.mcap"),
+        WriterOptions {
+            rotation: Some(Rotation {
+                max_bytes: None,
+                max_duration_ns: Some((end_ns - start_ns) / parts + 1),
+            }),
+            compression: ChunkCompression::Lz4,
+            ..WriterOptions::default()
+        },
+    )
+    .unwrap();
+    for m in reader.metadata().unwrap() {
+        writer.write_metadata(&m.name, m.metadata).unwrap();
+    }
+    for a in reader.attachments().unwrap() {
+        let times = AttachmentTimes {
+            log_time_ns: a.log_time,
+            create_time_ns: a.create_time,
+        };
+        writer
+            .attach_with_times(&a.name, &a.media_type, times, &a.data)
+            .unwrap();
+    }
+    let mut channels: BTreeMap<String, ChannelId> = BTreeMap::new();
+    let mut cursor = reader.cursor(&Filter::default());
+    while let Some(message) = cursor.next() {
+        let message = message.unwrap();
+        let channel = message.channel();
+        let id = match channels.get(&channel.topic) {
+            Some(&id) => id,
+            None => {
+                let schema = channel
+                    .schema
+                    .as_ref()
+                    .map(|s| (s.name.as_str(), s.encoding.as_str(), &s.data[..]));
+                let id = writer
+                    .add_raw_channel(
+                        &channel.topic,
+                        schema,
+                        &channel.message_encoding,
+                        channel.metadata.clone(),
+                    )
+                    .unwrap();
+                channels.insert(channel.topic.clone(), id);
+                id
+            }
+        };
+        let times = MessageTimes {
+            log_time_ns: message.log_time_ns,
+            publish_time_ns: message.publish_time_ns,
+        };
+        writer
+            .write_raw(id, Some(message.sequence), times, message.data)
+            .unwrap();
+    }
+    let written = writer.finish().unwrap();
+    assert_eq!(written.len() as u64, parts, "{written:?}");
+    written
+}
+
+#[test]
+fn a_prefix_ending_in_a_slash_is_the_parts_under_it_processed_as_one_recording() {
+    let Some(python) = python() else { return };
+    let server = SeaweedFs::start(&python, BUCKET);
+    let tmp = tempfile::tempdir().unwrap();
+    let raw = demo().dir.join("raw.mcap");
+    // Four parts: a window from 0.45 to 0.55 of the recording spans the second and third.
+    let parts = rotated_copy(&raw, tmp.path(), 4);
+    let mut urls = Vec::new();
+    for part in &parts {
+        let name = part.file_name().unwrap().to_str().unwrap();
+        server.boto3(&["put", BUCKET, &format!("rotated/{name}"), path(part)]);
+        urls.push(format!("s3://{BUCKET}/rotated/{name}"));
+        std::fs::remove_file(part).unwrap();
+    }
+    // Neither an object of another kind nor one in a deeper folder is a part.
+    let other = demo().dir.join("scanner_30dps.mcap");
+    server.boto3(&["put", BUCKET, "rotated/older/field_0001.mcap", path(&other)]);
+    server.boto3(&[
+        "put",
+        BUCKET,
+        "rotated/notes.txt",
+        path(&demo().dir.join("calibration.toml")),
+    ]);
+
+    let info = json(&run(server.scanrig().args(["info", path(&raw), "--json"])));
+    let duration_s = info[0]["duration_s"].as_f64().unwrap();
+    let window = [
+        "--start".to_owned(),
+        format!("{:.3}", 0.45 * duration_s),
+        "--end".to_owned(),
+        format!("{:.3}", 0.55 * duration_s),
+    ];
+    let window: Vec<&str> = window.iter().map(String::as_str).collect();
+    let prefix = format!("s3://{BUCKET}/rotated/");
+    let from_parts = process(&server, &prefix, &tmp.path().join("parts"), &window);
+    let from_file = process(&server, path(&raw), &tmp.path().join("file"), &window);
+    assert!(from_parts["sweeps"].as_u64().unwrap() >= 1, "{from_parts}");
+    assert_eq!(from_parts["sweeps"], from_file["sweeps"]);
+    assert_eq!(from_parts["first_scan_ns"], from_file["first_scan_ns"]);
+    assert_eq!(
+        sweeps_and_depth(&tmp.path().join("parts/processed.mcap")),
+        sweeps_and_depth(&tmp.path().join("file/processed.mcap")),
+        "the parts processed as the recording they were cut from"
+    );
+    // The provenance names the parts, in name order.
+    let provenance = LogReader::open(&[tmp.path().join("parts/processed.mcap")])
+        .unwrap()
+        .metadata()
+        .unwrap()
+        .into_iter()
+        .find(|m| m.name == "scanrig.provenance")
+        .unwrap();
+    let inputs: Vec<Value> = serde_json::from_str(&provenance.metadata["inputs"]).unwrap();
+    let named: Vec<&str> = inputs.iter().map(|i| i["file"].as_str().unwrap()).collect();
+    assert_eq!(named, urls);
 }

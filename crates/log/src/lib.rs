@@ -95,8 +95,12 @@ pub enum LogError {
 }
 
 /// Every file a recording at `path` is made of, for hashing or copying it: the file itself,
-/// or a rosbag2 folder's `metadata.yaml` and storage files.
+/// a rosbag2 folder's `metadata.yaml` and storage files, or the objects a URL stands for (a
+/// prefix ending in `/`: its parts, [`source::expand`]).
 pub fn recording_files(path: &std::path::Path) -> Result<Vec<PathBuf>, LogError> {
+    if source::is_url(path) {
+        return source::expand(&[path.to_path_buf()]);
+    }
     Ok(match rosbag2::Bag::open_if_bag(path)? {
         Some(bag) => std::iter::once(path.join(rosbag2::METADATA_FILE))
             .chain(bag.storage_files())

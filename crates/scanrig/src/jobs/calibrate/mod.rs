@@ -235,20 +235,23 @@ pub fn load_intrinsics(path: &Path) -> Result<CameraModel, CalibrateError> {
 
 /// Each of `paths` named and hashed for an `[estimation.*]` table's `inputs`.
 pub fn input_files<P: AsRef<Path>>(paths: &[P]) -> Result<Vec<InputFile>, CalibrateError> {
-    paths
-        .iter()
-        .map(|p| {
-            let p = p.as_ref();
-            if scanrig_log::source::is_url(p) {
-                let (sha256, _) = scanrig_log::source::sha256(p)?;
-                return Ok(InputFile {
-                    file: file_name(p),
-                    sha256,
-                });
-            }
-            InputFile::from_path(p).map_err(file_error("hashing"))
-        })
-        .collect()
+    let mut inputs = Vec::with_capacity(paths.len());
+    for given in paths {
+        let given = given.as_ref();
+        if !scanrig_log::source::is_url(given) {
+            inputs.push(InputFile::from_path(given).map_err(file_error("hashing"))?);
+            continue;
+        }
+        // A prefix ending in `/` is the parts under it, each named and hashed.
+        for url in scanrig_log::recording_files(given)? {
+            let (sha256, _) = scanrig_log::source::sha256(&url)?;
+            inputs.push(InputFile {
+                file: file_name(&url),
+                sha256,
+            });
+        }
+    }
+    Ok(inputs)
 }
 
 /// The file name of `path` (the whole path when it has none), for notes and messages.
