@@ -45,6 +45,18 @@ fn sweeps_and_depth(processed: &Path) -> (Vec<Vec<u8>>, Vec<Vec<u8>>) {
     (clouds, depth)
 }
 
+/// The `inputs` of a processed file's `scanrig.provenance` record.
+fn provenance_inputs(processed: &Path) -> Value {
+    let provenance = LogReader::open(&[processed])
+        .unwrap()
+        .metadata()
+        .unwrap()
+        .into_iter()
+        .find(|m| m.name == "scanrig.provenance")
+        .unwrap();
+    serde_json::from_str(&provenance.metadata["inputs"]).unwrap()
+}
+
 fn process(server: &SeaweedFs, input: &str, out: &Path, window: &[&str]) -> Value {
     let calibration = demo().dir.join("calibration.toml");
     let mut command = server.scanrig();
@@ -126,14 +138,7 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
         fetched <= size + (1 << 20),
         "{fetched} bytes fetched of {size}: a chunk twice"
     );
-    let provenance = LogReader::open(&[tmp.path().join("whole/processed.mcap")])
-        .unwrap()
-        .metadata()
-        .unwrap()
-        .into_iter()
-        .find(|m| m.name == "scanrig.provenance")
-        .unwrap();
-    let inputs: Value = serde_json::from_str(&provenance.metadata["inputs"]).unwrap();
+    let inputs = provenance_inputs(&tmp.path().join("whole/processed.mcap"));
     assert_eq!(inputs[0]["file"], raw_url.as_str());
     assert_eq!(
         inputs[0]["sha256"],
@@ -358,14 +363,12 @@ fn a_prefix_ending_in_a_slash_is_the_parts_under_it_processed_as_one_recording()
         "the parts processed as the recording they were cut from"
     );
     // The provenance names the parts, in name order.
-    let provenance = LogReader::open(&[tmp.path().join("parts/processed.mcap")])
+    let inputs = provenance_inputs(&tmp.path().join("parts/processed.mcap"));
+    let named: Vec<&str> = inputs
+        .as_array()
         .unwrap()
-        .metadata()
-        .unwrap()
-        .into_iter()
-        .find(|m| m.name == "scanrig.provenance")
-        .unwrap();
-    let inputs: Vec<Value> = serde_json::from_str(&provenance.metadata["inputs"]).unwrap();
-    let named: Vec<&str> = inputs.iter().map(|i| i["file"].as_str().unwrap()).collect();
+        .iter()
+        .map(|i| i["file"].as_str().unwrap())
+        .collect();
     assert_eq!(named, urls);
 }
