@@ -66,10 +66,10 @@ fn rms_to_nearest(ours: &[[f64; 2]], theirs: &[[f64; 2]]) -> (f64, f64) {
 }
 
 /// Both cameras: the board is found in every photo, and — with OpenCV present — in exactly
-/// the photos OpenCV finds it in, the corners within 0.12 px RMS of OpenCV's `cornerSubPix`;
+/// the photos OpenCV finds it in, the corners within 0.1 px RMS of OpenCV's `cornerSubPix`;
 /// the calibration's RMS at most 1.1 × OpenCV's and fx, fy, cx, cy within 3σ of OpenCV's.
 #[test]
-fn both_cameras_are_found_and_calibrated_like_opencv_within_0_12_px_and_3_sigma() {
+fn both_cameras_are_found_and_calibrated_like_opencv_within_0_1_px_and_3_sigma() {
     for camera in ["left", "right"] {
         let paths = photos(camera);
         let mut views = Vec::new();
@@ -129,7 +129,7 @@ fn both_cameras_are_found_and_calibrated_like_opencv_within_0_12_px_and_3_sigma(
             "{camera}: corners vs OpenCV cornerSubPix: RMS {rms:.4} px, worst view {:.4} px ({})",
             worst.0, worst.1
         );
-        assert!(rms < 0.12, "{camera}: {rms} px RMS from OpenCV's corners");
+        assert!(rms < 0.1, "{camera}: {rms} px RMS from OpenCV's corners");
         let get = |k: &str| cv[k].as_f64().expect(k);
         let sd = |k: &str| cv["std_dev"][k].as_f64().expect(k);
         eprintln!(
@@ -178,9 +178,17 @@ fn a_board_cut_by_a_crop_is_rejected_as_cut_by_the_border() {
         let cropped =
             image::imageops::crop_imm(&image, 0, 0, cut as u32, image.height()).to_image();
         let outcome = detect(&cropped, BOARD).corners;
-        assert!(
-            matches!(outcome, Err(Rejection::CutByBorder { .. })),
-            "cropped at x = {cut}: {outcome:?}"
+        let columns_inside = corners.iter().filter(|p| p[0] < cut - 8.0).count() / 6;
+        assert_eq!(
+            outcome,
+            Err(Rejection::CutByBorder {
+                found: BoardSize {
+                    cols: columns_inside as u32,
+                    rows: 6
+                },
+                asked: BOARD
+            }),
+            "cropped at x = {cut}"
         );
     }
 }
@@ -216,10 +224,11 @@ fn blurred(image: &GrayImage, sigma: f32) -> GrayImage {
 }
 
 /// Moderate blur still gives the board within 0.3 px of the sharp photo's corners; heavy
-/// blur is rejected (its corners no longer look like corners, or it is too blurred), never
-/// a wrong grid.
+/// blur (edges spread over more than a tenth of the squares) is rejected as too blurred,
+/// whether the whole grid is still seen or blur has already taken some of its corners, and
+/// blur that leaves nothing like a corner as no corners: never a wrong grid.
 #[test]
-fn moderate_blur_is_found_within_0_3_px_and_heavy_blur_rejected_never_a_wrong_grid() {
+fn moderate_blur_is_found_within_0_3_px_and_heavy_blur_rejected_as_too_blurred() {
     let image = left01();
     let sharp = detect(&image, BOARD).corners.expect("left01");
     let soft = detect(&blurred(&image, 1.5), BOARD)
@@ -230,13 +239,31 @@ fn moderate_blur_is_found_within_0_3_px_and_heavy_blur_rejected_never_a_wrong_gr
         rms < 0.3,
         "blurred corners {rms} px RMS from the sharp ones"
     );
-    let outcome = detect(&blurred(&image, 9.0), BOARD).corners;
-    assert!(
-        matches!(
-            outcome,
-            Err(Rejection::TooBlurred { .. } | Rejection::NoCorners | Rejection::NoGrid { .. })
-        ),
-        "σ 9 px blur: {outcome:?}"
+    // At σ 5 px every corner is still seen, at σ 6 px three are lost.
+    for sigma in [5.0, 6.0] {
+        let detection = detect(&blurred(&image, sigma), BOARD);
+        let largest = detection.grids.first().map_or(0, Vec::len);
+        match detection.corners {
+            Err(Rejection::TooBlurred {
+                edge_sigma_px,
+                square_px,
+            }) => {
+                assert!(
+                    edge_sigma_px > 0.1 * square_px && edge_sigma_px < 1.2 * f64::from(sigma),
+                    "σ {sigma} px blur: edges of σ {edge_sigma_px} px on {square_px} px squares"
+                );
+                assert!(
+                    largest >= 40,
+                    "σ {sigma} px blur: a grid of {largest} corners"
+                );
+            }
+            other => panic!("σ {sigma} px blur: {other:?}"),
+        }
+    }
+    assert_eq!(
+        detect(&blurred(&image, 9.0), BOARD).corners,
+        Err(Rejection::NoCorners),
+        "σ 9 px blur"
     );
 }
 

@@ -3,45 +3,35 @@
 //!
 //! A step edge of contrast C blurred by a Gaussian of σ has a steepest slope of
 //! C / (σ √(2π)), so σ = C / (√(2π) · steepest slope). Blur spread over a large part of the
-//! squares leaves the four squares around a corner mixed, and a corner's position then
-//! depends on how the blur (motion in particular) was distributed in time.
+//! squares mixes the squares around a corner with their neighbours unevenly (a
+//! foreshortened board's squares differ in size), so the corners move: on OpenCV's sample
+//! photos (squares of 33–45 px, edges of σ 1.2–1.6 px sharp) a Gaussian blur moved them by
+//! 0.1 px RMS with the edges spread over 0.07–0.095 of the squares, and by 0.25–0.5 px at
+//! 0.09–0.12; motion blur also makes a corner's place depend on how the motion went.
 
-use super::BoardSize;
 use super::Rejection;
 use super::float_image::FloatImage;
 use scanrig_core::numerics::stats::median;
 
-/// Largest accepted edge spread σ, as a fraction of the square's side.
-pub(super) const MAX_EDGE_SIGMA_FRACTION: f64 = 0.2;
+/// Largest accepted edge spread σ, as a fraction of the square's side: more than twice
+/// that of any sharp view of the tests (the virtual camera's small squares reach 0.044).
+pub(super) const MAX_EDGE_SIGMA_FRACTION: f64 = 0.1;
 /// Half-length of the profile across an edge, as a fraction of the square's side.
 const PROFILE_HALF_FRACTION: f64 = 0.35;
 /// Profile sample spacing, px.
 const PROFILE_STEP_PX: f64 = 0.5;
 
 /// `Err(TooBlurred)` when the median edge spread exceeds [`MAX_EDGE_SIGMA_FRACTION`] of
-/// the median square side; `corners` row by row as [`super::detect_board`] returns them.
+/// the median square side, over the grid lines between the neighbouring corners `pairs`.
 pub(super) fn check(
     raw: &FloatImage,
-    corners: &[[f64; 2]],
-    board: BoardSize,
+    pairs: impl IntoIterator<Item = [[f64; 2]; 2]>,
 ) -> Result<(), Rejection> {
-    let cols = board.cols as usize;
     let mut sigmas = Vec::new();
     let mut sides = Vec::new();
-    for (k, &a) in corners.iter().enumerate() {
-        let (row, col) = (k / cols, k % cols);
-        let right = (col + 1 < cols).then(|| corners[k + 1]);
-        let below = corners
-            .get(k + cols)
-            .filter(|_| row + 1 < board.rows as usize)
-            .copied();
-        for b in right.into_iter().chain(below) {
-            let side = (b[0] - a[0]).hypot(b[1] - a[1]);
-            sides.push(side);
-            if let Some(sigma) = edge_sigma(raw, a, b) {
-                sigmas.push(sigma);
-            }
-        }
+    for [a, b] in pairs {
+        sides.push((b[0] - a[0]).hypot(b[1] - a[1]));
+        sigmas.extend(edge_sigma(raw, a, b));
     }
     let (Some(sigma), Some(side)) = (median(&mut sigmas), median(&mut sides)) else {
         return Ok(());

@@ -51,6 +51,15 @@ impl Grid {
         self.cells.len() == self.size.corner_count()
     }
 
+    /// Every pair of corners next to each other along a row or a column.
+    pub fn neighbour_pairs(&self) -> impl Iterator<Item = [[f64; 2]; 2]> + '_ {
+        self.cells.iter().flat_map(move |(&(i, j), &p)| {
+            [(i + 1, j), (i, j + 1)]
+                .into_iter()
+                .filter_map(move |n| self.cells.get(&n).map(|&q| [p, q]))
+        })
+    }
+
     /// The corners row by row (`rows[j][i]`), for a complete grid.
     pub fn rows(&self) -> Option<Vec<Vec<[f64; 2]>>> {
         let (c, r) = (self.size.cols as i32, self.size.rows as i32);

@@ -18,8 +18,8 @@
 //! accurate than this module and above the 0.1 px the calibration needs, so the grid is
 //! found here. (With a box hiding one board corner, OpenCV's classic detector still "finds"
 //! the grid; this one rightly does not.) On real photographs (OpenCV's stereo samples,
-//! tests/calib_real_photos.rs) it finds all 26 boards OpenCV finds, its corners 0.10–0.11 px
-//! RMS from OpenCV's `cornerSubPix` without a bias.
+//! tests/calib_real_photos.rs) it finds all 26 boards OpenCV finds, its corners 0.054 and
+//! 0.069 px RMS from OpenCV's `cornerSubPix` (left and right camera).
 //!
 //! 1. **Saddle response**: the image smoothed (σ = 1.5 px); an X-junction is where the
 //!    Hessian's determinant is most negative, so candidates are local maxima of
@@ -39,21 +39,26 @@
 //!    whose next corners outwards lie inside the image, or where the board's edge visibly
 //!    ends before the border; two such grids are ambiguous, and otherwise the largest grid
 //!    seen says what is wrong (another size, corners missing, cut by the border). A found
-//!    board whose edges are spread over more than a fifth of its squares is too blurred.
+//!    board whose edges are spread over more than a tenth of its squares is too blurred,
+//!    and so is a grid with holes whose edges are (blur loses the smallest squares' corners
+//!    first).
 //! 5. **Ordering**: row by row, COLS per row (OpenCV's layout); columns run left-to-right
 //!    and rows top-to-bottom as seen in the image (a right-handed image grid), and of the
 //!    two (for a square grid, four) orders that leaves, the one that starts nearest the
 //!    image's top-left corner.
 //! 6. **Sub-pixel refinement**: Förstner's corner estimate, as OpenCV's `cornerSubPix` —
 //!    the point that every gradient in a Gaussian-weighted window is orthogonal to the
-//!    line towards — iterated, with the window scaled to the local square size (large
-//!    windows average the sensor noise; they stay inside the four squares at the corner),
-//!    and again in the smallest window where the estimate moved more than a pixel.
+//!    line towards — iterated, with the window scaled to the local square size (it stays
+//!    inside the four squares at the corner) and capped by the pixel noise measured in the
+//!    board's squares: OpenCV's 11 × 11 on a clean image, up to 19 × 19 on a noisy one,
+//!    where the larger window averages the noise (the `refine` module says why); and again in
+//!    the smallest window where the estimate moved more than a pixel.
 
 mod blur;
 mod candidates;
 mod float_image;
 mod grid;
+mod noise;
 mod order;
 mod refine;
 #[cfg(test)]
@@ -165,18 +170,33 @@ pub fn detect(image: &GrayImage, board: BoardSize) -> Detection {
     let smooth = raw.gaussian(RESPONSE_SIGMA_PX);
     let candidates = candidates(&smooth);
     let found = grids(&candidates, &smooth);
-    let corners = choose(&found, board, &smooth, candidates.len()).and_then(|grid| {
+    let chosen = choose(&found, board, &smooth, candidates.len()).map_err(|rejection| {
+        // Blur loses corners first where the board is farthest or most foreshortened: a
+        // grid with holes whose edges are too spread is said to be too blurred.
+        match (rejection, found.first()) {
+            (Rejection::Incomplete { .. }, Some(largest)) => {
+                blur::check(&raw, largest.neighbour_pairs())
+                    .err()
+                    .unwrap_or(rejection)
+            }
+            _ => rejection,
+        }
+    });
+    let corners = chosen.and_then(|grid| {
+        blur::check(&raw, grid.neighbour_pairs())?;
         let rows = grid.rows().ok_or(Rejection::NoGrid {
             candidates: candidates.len(),
         })?;
         let ordered = order::order(rows, board).ok_or(Rejection::NoGrid {
             candidates: candidates.len(),
         })?;
-        blur::check(&raw, &ordered, board)?;
+        let noise =
+            noise::board_noise(&raw, &smooth, f64::from(RESPONSE_SIGMA_PX), &ordered, board);
         Ok(refine::refine(
             &raw.gaussian(0.7).gradients(),
             &ordered,
             board,
+            noise.unwrap_or(0.0),
         ))
     });
     Detection {
@@ -220,15 +240,7 @@ fn choose<'a>(
             Rejection::NoGrid { candidates }
         });
     };
-    // Said in the asked orientation.
-    let found = if (largest.size.cols >= largest.size.rows) != (board.cols >= board.rows) {
-        BoardSize {
-            cols: largest.size.rows,
-            rows: largest.size.cols,
-        }
-    } else {
-        largest.size
-    };
+    let found = as_asked(largest.size, board);
     Err(if largest.is_cut(smooth) {
         Rejection::CutByBorder {
             found,
@@ -246,4 +258,27 @@ fn choose<'a>(
             asked: board,
         }
     })
+}
+
+/// A grid's size said in the asked board's orientation (a grid's own rows and columns are
+/// either way round): the way it fits inside the asked board, and of two that fit, the one
+/// as wide or as tall as the board (a board cut by the border is whole the other way);
+/// otherwise its longer side along the asked board's longer side.
+fn as_asked(size: BoardSize, asked: BoardSize) -> BoardSize {
+    let transposed = BoardSize {
+        cols: size.rows,
+        rows: size.cols,
+    };
+    let score = |s: BoardSize| {
+        let fits = s.cols <= asked.cols && s.rows <= asked.rows;
+        let whole_one_way = s.cols == asked.cols || s.rows == asked.rows;
+        (fits, fits && whole_one_way)
+    };
+    let same_way = (size.cols >= size.rows) == (asked.cols >= asked.rows);
+    match score(size).cmp(&score(transposed)) {
+        std::cmp::Ordering::Greater => size,
+        std::cmp::Ordering::Less => transposed,
+        std::cmp::Ordering::Equal if same_way => size,
+        std::cmp::Ordering::Equal => transposed,
+    }
 }

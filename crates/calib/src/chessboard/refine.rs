@@ -1,5 +1,13 @@
 //! Sub-pixel corners: Förstner's estimate, as OpenCV's `cornerSubPix`, in a window scaled
-//! to the local square size.
+//! to the local square size and capped by the image's pixel noise.
+//!
+//! A corner's sub-pixel error has two sources: pixel noise, which a larger window averages
+//! down, and whatever in the window departs from two straight edges crossing (lens
+//! curvature, uneven focus and light, JPEG's 8 × 8 blocks), which a larger window takes in
+//! more of and which differs from photo to photo. So the window grows with the noise there
+//! is to average: a clean image keeps OpenCV's default 11 × 11 (half 5), and every
+//! [`NOISE_PER_HALF_PX`] of noise measured in the board's squares adds a pixel to the half
+//! window, up to 19 × 19.
 
 use super::BoardSize;
 use super::float_image::Gradients;
@@ -7,20 +15,38 @@ use super::float_image::Gradients;
 /// Förstner window half-size as a fraction of the distance to the nearest grid neighbour.
 const REFINE_WINDOW_FRACTION: f64 = 0.4;
 const REFINE_MIN_HALF_PX: i64 = 3;
+/// The largest half window on a noise-free image: OpenCV's `cornerSubPix` default.
+const CLEAN_MAX_HALF_PX: i64 = 5;
+/// The largest half window however noisy the image.
 const REFINE_MAX_HALF_PX: i64 = 9;
+/// Pixel noise (σ, grey levels) that lets the half window grow by one pixel.
+const NOISE_PER_HALF_PX: f64 = 0.4;
 /// A corner refined further than this from its saddle point, px, had its window reach past
 /// its four squares (the thin outer row of a foreshortened board, the board's frame, a
 /// shadow): it is refined again in the smallest window. The saddle point is good to about
 /// half a pixel.
 const MAX_REFINE_SHIFT_PX: f64 = 1.0;
 
-/// Förstner refinement of every corner (see the module docs).
+/// The largest half window for an image of `noise_sigma` grey levels of pixel noise.
+fn max_half(noise_sigma: f64) -> i64 {
+    let grown = (noise_sigma / NOISE_PER_HALF_PX).round();
+    if grown.is_finite() {
+        (CLEAN_MAX_HALF_PX + grown as i64).clamp(CLEAN_MAX_HALF_PX, REFINE_MAX_HALF_PX)
+    } else {
+        CLEAN_MAX_HALF_PX
+    }
+}
+
+/// Förstner refinement of every corner (see the module docs), the image's pixel noise σ
+/// `noise_sigma` grey levels.
 pub(super) fn refine(
     gradients: &Gradients,
     corners: &[[f64; 2]],
     board: BoardSize,
+    noise_sigma: f64,
 ) -> Vec<[f64; 2]> {
     let cols = board.cols as usize;
+    let max_half = max_half(noise_sigma);
     corners
         .iter()
         .enumerate()
@@ -35,7 +61,7 @@ pub(super) fn refine(
                 }
             }
             let half = ((REFINE_WINDOW_FRACTION * nearest).round() as i64)
-                .clamp(REFINE_MIN_HALF_PX, REFINE_MAX_HALF_PX);
+                .clamp(REFINE_MIN_HALF_PX, max_half);
             let refined = forstner(gradients, p, half);
             if (refined[0] - p[0]).hypot(refined[1] - p[1]) > MAX_REFINE_SHIFT_PX {
                 forstner(gradients, p, REFINE_MIN_HALF_PX)

@@ -109,3 +109,17 @@ fn no_board_wrong_size_or_a_cut_board_is_none() {
     assert_eq!(BoardSize::parse("8x1"), None);
     assert_eq!(BoardSize::parse("eight"), None);
 }
+
+#[test]
+fn a_grid_is_said_the_way_it_fits_the_asked_board() {
+    let size = |cols, rows| BoardSize { cols, rows };
+    let asked = size(9, 6);
+    // Three columns of a board cut by the border, whichever way the grid was grown.
+    assert_eq!(as_asked(size(3, 6), asked), size(3, 6));
+    assert_eq!(as_asked(size(6, 3), asked), size(3, 6));
+    // Part of the board fitting only one way round.
+    assert_eq!(as_asked(size(4, 8), asked), size(8, 4));
+    // Another board: its longer side along the asked one's.
+    assert_eq!(as_asked(size(7, 10), asked), size(10, 7));
+    assert_eq!(as_asked(size(9, 6), size(8, 6)), size(9, 6));
+}
