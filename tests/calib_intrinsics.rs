@@ -492,7 +492,7 @@ const RECORDED_POSES: usize = 10;
 
 /// A recording of the board walked through the first [`RECORDED_POSES`] poses: 4 still
 /// frames at 5 Hz per pose, one frame in motion between poses (the next pose's image,
-/// shifted as if still moving).
+/// shifted as if still moving), and last a frame of the board taken away (flat grey).
 fn write_recording(path: &Path) {
     use scanrig_log::msg::sensor_msgs::Image;
     use scanrig_log::{LogWriter, MessageTimes, WriterOptions};
@@ -545,11 +545,15 @@ fn write_recording(path: &Path) {
             put(&shifted, next.width, next.height);
         }
     }
+    let last = &poses[RECORDED_POSES - 1];
+    put(&vec![128; last.gray.len()], last.width, last.height);
     writer.finish().expect("finish");
 }
 
+/// The CLI on a recording: one view per still pose, and in `images` every frame looked at,
+/// whether the board was found and why not, and which frames are the views.
 #[test]
-fn cli_picks_one_frame_per_still_pose_from_a_recording() {
+fn cli_picks_one_frame_per_still_pose_from_a_recording_and_says_why_others_have_no_board() {
     let dir = tempfile::tempdir().expect("tempdir");
     let mcap = dir.path().join("board.mcap");
     write_recording(&mcap);
@@ -570,6 +574,29 @@ fn cli_picks_one_frame_per_still_pose_from_a_recording() {
     assert!(ok, "{stderr}");
     let report: serde_json::Value = serde_json::from_str(&stdout).expect("JSON");
     assert_eq!(report["views_used"], RECORDED_POSES, "{report}");
+    let images = report["images"].as_array().expect("images");
+    assert_eq!(
+        images.len(),
+        5 * RECORDED_POSES,
+        "every frame looked at: {report}"
+    );
+    let chosen = images.iter().filter(|i| i["chosen"] == true).count();
+    assert_eq!(chosen, RECORDED_POSES, "{report}");
+    assert!(
+        images
+            .iter()
+            .filter(|i| i["chosen"] == true)
+            .all(|i| i["found"] == true),
+        "{report}"
+    );
+    let without: Vec<&serde_json::Value> = images.iter().filter(|i| i["found"] != true).collect();
+    assert_eq!(without.len(), 1, "only the empty frame: {report}");
+    assert_eq!(without[0]["rejection"]["reason"], "no_corners", "{report}");
+    assert_eq!(
+        without[0]["rejection"]["message"], "no checkerboard corners",
+        "{report}"
+    );
+    assert_eq!(report["images_without_board"][0], without[0]["name"]);
     let truth = true_camera().model;
     let fx = report["fx"].as_f64().expect("fx");
     assert!((fx - truth.fx).abs() < 0.002 * truth.fx, "{report}");

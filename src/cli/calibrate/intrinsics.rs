@@ -119,10 +119,7 @@ fn summary(report: &IntrinsicsReport) -> String {
     if !without.is_empty() {
         let _ = writeln!(out, "no board found in {} images:", without.len());
         for image in report.images.iter().filter(|i| !i.found) {
-            let reason = image
-                .rejection
-                .as_ref()
-                .map_or("not chosen", |r| r.message.as_str());
+            let reason = image.rejection.as_ref().map_or("", |r| r.message.as_str());
             let _ = writeln!(out, "  {:<32} {reason}", image.name);
         }
     }

@@ -11,7 +11,7 @@ use image::GrayImage;
 use rayon::prelude::*;
 
 use super::images::{ImageTopicError, image_filter, image_topics, recorded_image};
-use scanrig_calib::{self as calib, BoardSize, FrameDetection};
+use scanrig_calib::{self as calib, BoardSize, FrameDetection, Rejection};
 use scanrig_devices::camera::encode::EncodeError;
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::{Filter, LogError, LogReader, LoggedMessage};
@@ -29,6 +29,8 @@ pub struct SeenFrame {
     /// `tS.SSSs` after the first frame, for messages and overlay names.
     pub name: String,
     pub detection: FrameDetection,
+    /// Why no board was taken from the frame (`None` when it was found).
+    pub rejection: Option<Rejection>,
 }
 
 /// Every frame looked at, in recorded order, and the image size they share.
@@ -197,7 +199,10 @@ impl Seen {
                 let image = recorded_image(&message).map_err(Box::new)?;
                 let stamp_ns = image.stamp_ns();
                 let gray = to_gray(&image).map_err(frame_error)?;
-                let corners = calib::detect_board(&gray, board);
+                let (corners, rejection) = match calib::detect(&gray, board).corners {
+                    Ok(corners) => (Some(corners), None),
+                    Err(rejection) => (None, Some(rejection)),
+                };
                 let detection = FrameDetection {
                     sharpness: corners
                         .as_ref()
@@ -209,6 +214,7 @@ impl Seen {
                     stamp_ns,
                     name,
                     detection,
+                    rejection,
                 };
                 Ok((frame, [gray.width(), gray.height()]))
             })

@@ -168,7 +168,7 @@ fn timeable(mut tracks: Vec<BoardTrack>) -> Result<Vec<BoardTrack>, TimeOffsetEr
 #[cfg(test)]
 mod tests {
     use super::*;
-    use scanrig_calib::{BoardSize, FrameDetection};
+    use scanrig_calib::{BoardSize, FrameDetection, Rejection};
     use scanrig_core::rig::RigidTransform;
 
     const BOARD: Board = Board {
@@ -195,6 +195,7 @@ mod tests {
             log_time_ns: ns as u64,
             stamp_ns: ns,
             name: format!("t{t_s:.3}s"),
+            rejection: corners.is_none().then_some(Rejection::NoCorners),
             detection: FrameDetection {
                 sharpness: 1.0,
                 corners_px: corners,

@@ -92,10 +92,27 @@ pub struct ImageReport {
     pub found: bool,
     /// Why no board was taken (`reason`: `no_corners`, `no_grid`, `wrong_size`,
     /// `incomplete`, `cut_by_border`, `ambiguous`, `too_blurred`, with its figures), and
-    /// the sentence the text summary prints (`message`); absent when found or unknown (a
-    /// recording's frames not chosen).
+    /// the sentence the text summary prints (`message`); absent when found.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rejection: Option<RejectionReport>,
+    /// A recording's frame: whether it is one of the views calibrated from (one per still
+    /// pose); absent for a folder's images, every one found being a view.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chosen: Option<bool>,
+}
+
+impl ImageReport {
+    fn new(name: &str, found: bool, rejection: Option<Rejection>, chosen: Option<bool>) -> Self {
+        ImageReport {
+            name: name.to_string(),
+            found,
+            rejection: rejection.map(|rejection| RejectionReport {
+                rejection,
+                message: rejection.to_string(),
+            }),
+            chosen,
+        }
+    }
 }
 
 /// A [`Rejection`] with its sentence.
@@ -129,14 +146,7 @@ struct Looked {
 
 impl Looked {
     fn report(&self) -> ImageReport {
-        ImageReport {
-            name: self.name.clone(),
-            found: self.corners.is_some(),
-            rejection: self.rejection.map(|rejection| RejectionReport {
-                rejection,
-                message: rejection.to_string(),
-            }),
-        }
+        ImageReport::new(&self.name, self.corners.is_some(), self.rejection, None)
     }
 }
 
@@ -151,8 +161,10 @@ pub fn calibrate_intrinsics(
         ImageSource::Folder(dir) => {
             let (looked, inputs) = from_folder(dir, job.board.size)?;
             let source_name = dir.display().to_string();
+            let images = looked.iter().map(Looked::report).collect();
             calibrate_looked(
                 &looked,
+                images,
                 inputs,
                 &source_name,
                 job.board,
@@ -190,15 +202,17 @@ pub fn calibrate_from_frames(
     overlay: Option<&Path>,
     file: &mut CalibrationFile,
 ) -> Result<IntrinsicsReport, CalibrateError> {
-    let looked = from_recording(reader, seen, board.size, max_views, overlay.is_some())?;
+    let (looked, images) = from_recording(reader, seen, board.size, max_views, overlay.is_some())?;
     let inputs = input_files(&[recording])?;
     let source_name = recording.display().to_string();
-    calibrate_looked(&looked, inputs, &source_name, board, overlay, file)
+    calibrate_looked(&looked, images, inputs, &source_name, board, overlay, file)
 }
 
-/// The calibration from the images `looked` at (of `source_name`, hashed as `inputs`).
+/// The calibration from the views `looked` at (of `source_name`, hashed as `inputs`);
+/// `images` says what was seen in every image or frame.
 fn calibrate_looked(
     looked: &[Looked],
+    images: Vec<ImageReport>,
     inputs: Vec<InputFile>,
     source_name: &str,
     board: Board,
@@ -221,11 +235,14 @@ fn calibrate_looked(
         }
         return Err(CalibrateError::NoBoardFound {
             board: board.size,
-            images: looked.len(),
+            images: images.len(),
             source_name: source_name.to_string(),
-            reasons: looked
+            reasons: images
                 .iter()
-                .filter_map(|l| l.rejection.map(|r| format!("\n  {}: {r}", l.name)))
+                .filter_map(|i| {
+                    let r = i.rejection.as_ref()?;
+                    Some(format!("\n  {}: {}", i.name, r.message))
+                })
                 .collect(),
         });
     }
@@ -240,7 +257,7 @@ fn calibrate_looked(
         board.size,
         board.square_m,
         result.used_views().count(),
-        looked.len()
+        images.len()
     );
     let calibration = &mut file.calibration;
     calibration.camera = Some(CameraModel {
@@ -254,12 +271,11 @@ fn calibrate_looked(
         write_overlays(dir, looked, &result)?;
         write_rejected_overlays(dir, looked)?;
     }
-    let without = looked
+    let without = images
         .iter()
-        .filter(|l| l.corners.is_none())
-        .map(|l| l.name.clone())
+        .filter(|i| !i.found)
+        .map(|i| i.name.clone())
         .collect();
-    let images = looked.iter().map(Looked::report).collect();
     Ok(report(&result, without, images, &file.path))
 }
 
@@ -382,14 +398,14 @@ fn detect_all(grays: Vec<(String, GrayImage)>, board: BoardSize) -> Vec<Looked> 
 }
 
 /// One frame per still pose of the frames looked at ([`calib::select_views`]), decoded
-/// again only for the overlays; when none is usable, every frame looked at (for the count).
+/// again only for the overlays, and what was seen in every frame looked at.
 fn from_recording(
     reader: &LogReader,
     seen: &BoardFrames,
     board: BoardSize,
     max_views: usize,
     with_images: bool,
-) -> Result<Vec<Looked>, CalibrateError> {
+) -> Result<(Vec<Looked>, Vec<ImageReport>), CalibrateError> {
     let detections: Vec<FrameDetection> = seen.frames.iter().map(|s| s.detection.clone()).collect();
     let chosen = calib::select_views(
         &detections,
@@ -400,27 +416,27 @@ fn from_recording(
             ..SelectOptions::default()
         },
     );
-    if chosen.is_empty() {
-        return Ok(seen
-            .frames
-            .iter()
-            .map(|s| Looked {
-                name: s.name.clone(),
-                image_size: seen.image_size,
-                gray: None,
-                corners: None,
-                rejection: None,
-                grids: Vec::new(),
-            })
-            .collect());
-    }
+    let images = seen
+        .frames
+        .iter()
+        .enumerate()
+        .map(|(i, frame)| {
+            let found = frame.detection.corners_px.is_some();
+            ImageReport::new(
+                &frame.name,
+                found,
+                frame.rejection,
+                Some(chosen.contains(&i)),
+            )
+        })
+        .collect();
     let mut grays = if with_images {
         let wanted: BTreeSet<u64> = chosen.iter().map(|&i| seen.frames[i].log_time_ns).collect();
         board_frames::gray_frames(reader, None, &wanted)?
     } else {
         Default::default()
     };
-    Ok(chosen
+    let looked = chosen
         .iter()
         .map(|&i| {
             let frame = &seen.frames[i];
@@ -433,7 +449,8 @@ fn from_recording(
                 grids: Vec::new(),
             }
         })
-        .collect())
+        .collect();
+    Ok((looked, images))
 }
 
 /// `DIR/<view>_overlay.png`: the image with each detected corner as a green cross and its
