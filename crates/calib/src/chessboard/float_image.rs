@@ -42,6 +42,20 @@ impl FloatImage {
         self.sample(p[0] as f32, p[1] as f32)
     }
 
+    /// The part `[x0, x1) × [y0, y1)`, clamped to the image (at least one pixel).
+    pub fn crop(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> FloatImage {
+        let (x0, y0) = (x0.min(self.width - 1), y0.min(self.height - 1));
+        let (x1, y1) = (x1.clamp(x0 + 1, self.width), y1.clamp(y0 + 1, self.height));
+        FloatImage {
+            width: x1 - x0,
+            height: y1 - y0,
+            data: (y0..y1)
+                .flat_map(|y| &self.data[y * self.width + x0..y * self.width + x1])
+                .copied()
+                .collect(),
+        }
+    }
+
     /// Separable Gaussian blur, borders clamped.
     pub fn gaussian(&self, sigma: f32) -> FloatImage {
         let radius = (3.0 * sigma).ceil() as isize;
@@ -80,8 +94,9 @@ impl FloatImage {
         }
     }
 
-    /// Central-difference gradients (gx, gy); zero on the border.
-    pub fn gradients(&self) -> Gradients {
+    /// Central-difference gradients (gx, gy); zero on the border. `origin` is where this
+    /// image's first pixel lies in the image it was cropped from.
+    pub fn gradients(&self, origin: [usize; 2]) -> Gradients {
         let (w, h) = (self.width, self.height);
         let mut g = vec![[0.0f32; 2]; w * h];
         for y in 1..h.saturating_sub(1) {
@@ -93,6 +108,7 @@ impl FloatImage {
             }
         }
         Gradients {
+            origin,
             width: w,
             height: h,
             g,
@@ -108,8 +124,10 @@ fn add_scaled(dst: &mut [f32], src: &[f32], weight: f32) {
     }
 }
 
-/// Image gradients on the pixel grid.
+/// Image gradients on the pixel grid of a part of an image.
 pub(super) struct Gradients {
+    /// The part's first pixel in the whole image.
+    pub origin: [usize; 2],
     pub width: usize,
     pub height: usize,
     pub g: Vec<[f32; 2]>,

@@ -192,12 +192,7 @@ pub fn detect(image: &GrayImage, board: BoardSize) -> Detection {
         })?;
         let noise =
             noise::board_noise(&raw, &smooth, f64::from(RESPONSE_SIGMA_PX), &ordered, board);
-        Ok(refine::refine(
-            &raw.gaussian(0.7).gradients(),
-            &ordered,
-            board,
-            noise.unwrap_or(0.0),
-        ))
+        Ok(refine::refine(&raw, &ordered, board, noise.unwrap_or(0.0)))
     });
     Detection {
         corners,

@@ -10,7 +10,7 @@
 //! window, up to 19 × 19.
 
 use super::BoardSize;
-use super::float_image::Gradients;
+use super::float_image::{FloatImage, Gradients};
 
 /// Förstner window half-size as a fraction of the distance to the nearest grid neighbour.
 const REFINE_WINDOW_FRACTION: f64 = 0.4;
@@ -21,6 +21,8 @@ const CLEAN_MAX_HALF_PX: i64 = 5;
 const REFINE_MAX_HALF_PX: i64 = 9;
 /// Pixel noise (σ, grey levels) that lets the half window grow by one pixel.
 const NOISE_PER_HALF_PX: f64 = 0.4;
+/// Smoothing of the image before its gradients are taken, px.
+const GRADIENT_SIGMA_PX: f32 = 0.7;
 /// A corner refined further than this from its saddle point, px, had its window reach past
 /// its four squares (the thin outer row of a foreshortened board, the board's frame, a
 /// shadow): it is refined again in the smallest window. The saddle point is good to about
@@ -37,14 +39,15 @@ fn max_half(noise_sigma: f64) -> i64 {
     }
 }
 
-/// Förstner refinement of every corner (see the module docs), the image's pixel noise σ
-/// `noise_sigma` grey levels.
+/// Förstner refinement of every corner (see the module docs) in `raw`, whose pixel noise
+/// σ is `noise_sigma` grey levels.
 pub(super) fn refine(
-    gradients: &Gradients,
+    raw: &FloatImage,
     corners: &[[f64; 2]],
     board: BoardSize,
     noise_sigma: f64,
 ) -> Vec<[f64; 2]> {
+    let gradients = &board_gradients(raw, corners);
     let cols = board.cols as usize;
     let max_half = max_half(noise_sigma);
     corners
@@ -72,22 +75,49 @@ pub(super) fn refine(
         .collect()
 }
 
+/// The gradients of the smoothed image around the board only (the rest of the image is
+/// never looked at): its corners' bounding box widened by every pixel a window can reach —
+/// a corner moves at most a half window before it is given up, its window reaches another
+/// half window on, and the smoothing and the gradients' border a few pixels more — so the
+/// gradients there are those of the whole image's.
+fn board_gradients(raw: &FloatImage, corners: &[[f64; 2]]) -> Gradients {
+    let reach = (2 * REFINE_MAX_HALF_PX + 2) as f64 + (3.0 * GRADIENT_SIGMA_PX).ceil() as f64;
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in corners {
+        for axis in 0..2 {
+            lo[axis] = lo[axis].min(p[axis]);
+            hi[axis] = hi[axis].max(p[axis]);
+        }
+    }
+    let start = |v: f64| (v - reach).floor().max(0.0) as usize;
+    let end = |v: f64| (v + reach).ceil().max(0.0) as usize + 1;
+    let (x0, y0) = (start(lo[0]), start(lo[1]));
+    raw.crop(x0, y0, end(hi[0]), end(hi[1]))
+        .gaussian(GRADIENT_SIGMA_PX)
+        .gradients([x0.min(raw.width - 1), y0.min(raw.height - 1)])
+}
+
 /// Iterates q ← (Σ w·g·gᵀ)⁻¹ Σ w·g·gᵀ·x over the pixels x of a (2·half+1)² window around q,
 /// w Gaussian in the distance to q; stops when q moves < 0.001 px, keeps the start if the
 /// normal matrix is singular or q wanders off more than `half`.
 fn forstner(gradients: &Gradients, start: [f64; 2], half: i64) -> [f64; 2] {
     let (w, h) = (gradients.width as i64, gradients.height as i64);
+    let [x0, y0] = gradients.origin.map(|o| o as i64);
     let sigma = half as f64 / 1.5;
     let mut q = start;
     for _ in 0..20 {
         let (cx, cy) = (q[0].round() as i64, q[1].round() as i64);
-        if cx - half < 1 || cy - half < 1 || cx + half >= w - 1 || cy + half >= h - 1 {
+        if cx - half < x0 + 1
+            || cy - half < y0 + 1
+            || cx + half >= x0 + w - 1
+            || cy + half >= y0 + h - 1
+        {
             return q;
         }
         let (mut a, mut b, mut c, mut bx, mut by) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for y in cy - half..=cy + half {
             for x in cx - half..=cx + half {
-                let [gx, gy] = gradients.g[(y * w + x) as usize];
+                let [gx, gy] = gradients.g[((y - y0) * w + x - x0) as usize];
                 let (gx, gy) = (f64::from(gx), f64::from(gy));
                 let (dx, dy) = (x as f64 - q[0], y as f64 - q[1]);
                 let wt = (-(dx * dx + dy * dy) / (2.0 * sigma * sigma)).exp();
