@@ -108,7 +108,7 @@ pub(crate) struct Inputs<'a> {
 
 impl Inputs<'_> {
     /// The rows of `span` (scans whose reference time is inside it).
-    fn rows(&self, span: &SweepSpan) -> std::ops::Range<usize> {
+    pub fn rows(&self, span: &SweepSpan) -> std::ops::Range<usize> {
         let step0 = self.scans.step0_ns();
         let lo = step0.partition_point(|&t| t < span.start_ns);
         let hi = span
@@ -258,7 +258,7 @@ impl Inputs<'_> {
 mod tests {
     use super::*;
     use crate::filter::RangeFilter;
-    use crate::frames::RecordedScan;
+    use crate::frames::{RecordedScan, ScanHeader};
     use crate::options::SweepOptions;
     use crate::scans::ScipScans;
     use crate::tilt::{Poll, TiltRecord};
@@ -275,11 +275,15 @@ mod tests {
 
     fn scan(sequence: u64, ranges: Vec<u32>, intensities: Option<Vec<u32>>) -> RecordedScan {
         RecordedScan {
-            sequence,
-            device_ms: 0,
-            received_ns: 0,
-            first_step: 384,
-            cluster: 1,
+            header: ScanHeader {
+                sequence,
+                ordinal: sequence as usize,
+                device_ms: 0,
+                received_ns: 0,
+                first_step: 384,
+                cluster: 1,
+                values: ranges.len(),
+            },
             ranges,
             intensities,
         }

@@ -11,8 +11,22 @@ use scanrig_urg::scip::{CommandCode, Parameters, Reply, Success};
 /// One scan of the stream as recorded.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordedScan {
+    pub header: ScanHeader,
+    /// Raw range values: mm, or error codes below DMIN.
+    pub ranges: Vec<u32>,
+    /// ME only.
+    pub intensities: Option<Vec<u32>>,
+}
+
+/// What stamping a scan and placing it in a sweep take: a few bytes, kept for every scan of a
+/// recording while the values are decoded again sweep by sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ScanHeader {
     /// `/urg/scip` sequence number of the frame it came from.
     pub sequence: u64,
+    /// The frame's place among the `/urg/scip` messages in log-time order: where its values
+    /// are found again.
+    pub ordinal: usize,
     /// The raw 24-bit counter at step 0.
     pub device_ms: u32,
     /// Host-base ns the frame's last byte was read (the frame's header stamp).
@@ -21,16 +35,22 @@ pub struct RecordedScan {
     pub first_step: u32,
     /// Steps per value (1 without grouping).
     pub cluster: u32,
-    /// Raw range values: mm, or error codes below DMIN.
-    pub ranges: Vec<u32>,
-    /// ME only.
-    pub intensities: Option<Vec<u32>>,
+    /// Range values in the scan.
+    pub values: usize,
+}
+
+impl ScanHeader {
+    /// What scans of one sweep grid share: first step, cluster, values.
+    pub fn shape(&self) -> (u32, u32, usize) {
+        (self.first_step, self.cluster, self.values)
+    }
 }
 
 /// What `/urg/scip` held.
 #[derive(Debug, Clone, Default)]
 pub struct DecodedFrames {
-    /// Scans in recorded order.
+    /// Scans in recorded order; without their values ([`ScanHeader`] only) when decoded
+    /// for an index.
     pub scans: Vec<RecordedScan>,
     /// The first successful PP reply's parameters.
     pub parameters: Option<Parameters>,
@@ -43,8 +63,9 @@ pub struct DecodedFrames {
     pub first_bad: Option<(u64, String)>,
 }
 
-/// Decodes one frame: `Ok(None)` for a valid reply that is neither a scan nor PP.
-fn decode(frame: &ScipFrame) -> Result<Option<Decoded>, String> {
+/// Decodes one frame, the `ordinal`-th of `/urg/scip`: `Ok(None)` for a valid reply that is
+/// neither a scan nor PP.
+fn decode(frame: &ScipFrame, ordinal: usize) -> Result<Option<Decoded>, String> {
     let reply = Reply::parse(&frame.data).map_err(|e| e.to_string())?;
     let code = reply.echo.code;
     if code == CommandCode::Pp {
@@ -64,11 +85,15 @@ fn decode(frame: &ScipFrame) -> Result<Option<Decoded>, String> {
         .and_then(|r| r.command.step_range());
     match (streamed, reply.scan(), range) {
         (true, Some(scan), Some(range)) => Ok(Some(Decoded::Scan(RecordedScan {
-            sequence: frame.sequence,
-            device_ms: scan.timestamp_ms,
-            received_ns: frame.header.stamp.as_nanos(),
-            first_step: range.start.get(),
-            cluster: range.cluster.get().max(1),
+            header: ScanHeader {
+                sequence: frame.sequence,
+                ordinal,
+                device_ms: scan.timestamp_ms,
+                received_ns: frame.header.stamp.as_nanos(),
+                first_step: range.start.get(),
+                cluster: range.cluster.get().max(1),
+                values: scan.ranges.len(),
+            },
             ranges: scan.ranges.clone(),
             intensities: scan.intensities.clone(),
         }))),
@@ -81,32 +106,46 @@ enum Decoded {
     Parameters(Parameters),
 }
 
-/// Decodes `frames` (in recorded order), on all cores when `parallel`.
-pub fn decode_frames(frames: &[ScipFrame], parallel: bool) -> DecodedFrames {
-    use rayon::prelude::*;
-    let decoded: Vec<Result<Option<Decoded>, String>> = if parallel {
-        frames.par_iter().map(decode).collect()
-    } else {
-        frames.iter().map(decode).collect()
-    };
-    let mut out = DecodedFrames {
-        frames: frames.len(),
-        ..DecodedFrames::default()
-    };
-    for (frame, result) in frames.iter().zip(decoded) {
-        match result {
-            Ok(Some(Decoded::Scan(scan))) => out.scans.push(scan),
+/// Whether a decoded scan keeps its values or only its [`ScanHeader`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Keep {
+    Values,
+    Headers,
+}
+
+impl DecodedFrames {
+    /// Decodes the next frame of `/urg/scip` (frames come in recorded order) and adds what
+    /// it holds.
+    pub fn push(&mut self, frame: &ScipFrame, keep: Keep) {
+        let ordinal = self.frames;
+        self.frames += 1;
+        match decode(frame, ordinal) {
+            Ok(Some(Decoded::Scan(mut scan))) => {
+                if keep == Keep::Headers {
+                    scan.ranges = Vec::new();
+                    scan.intensities = None;
+                }
+                self.scans.push(scan);
+            }
             Ok(Some(Decoded::Parameters(p))) => {
-                out.parameters.get_or_insert(p);
+                self.parameters.get_or_insert(p);
             }
             Ok(None) => {}
             Err(reason) => {
-                out.bad += 1;
-                out.first_bad.get_or_insert((frame.sequence, reason));
+                self.bad += 1;
+                self.first_bad.get_or_insert((frame.sequence, reason));
             }
         }
     }
-    out
+}
+
+/// The scan of the frame `header` describes, decoded again: `None` if the frame is not
+/// that scan (another sequence number, or no longer a scan of its shape).
+pub fn decode_again(frame: &ScipFrame, header: &ScanHeader) -> Option<RecordedScan> {
+    match decode(frame, header.ordinal) {
+        Ok(Some(Decoded::Scan(scan))) if scan.header == *header => Some(scan),
+        _ => None,
+    }
 }
 
 #[cfg(test)]
@@ -162,25 +201,37 @@ mod tests {
             frame(3, 40, torn),
             frame(4, 50, b"garbage".to_vec()),
         ];
-        for parallel in [false, true] {
-            let d = decode_frames(&frames, parallel);
+        for keep in [Keep::Values, Keep::Headers] {
+            let mut d = DecodedFrames::default();
+            for f in &frames {
+                d.push(f, keep);
+            }
             assert_eq!(d.frames, 5);
             assert_eq!(d.bad, 2);
             assert_eq!(d.first_bad.as_ref().map(|b| b.0), Some(3));
             assert_eq!(d.parameters.as_ref().map(|p| p.amin), Some(44));
             assert_eq!(d.scans.len(), 1);
             let s = &d.scans[0];
+            let h = s.header;
             assert_eq!(
                 (
-                    s.sequence,
-                    s.device_ms,
-                    s.received_ns,
-                    s.first_step,
-                    s.cluster
+                    h.sequence,
+                    h.ordinal,
+                    h.device_ms,
+                    h.received_ns,
+                    h.first_step,
+                    h.cluster,
+                    h.values
                 ),
-                (2, 1234, 30, 100, 1)
+                (2, 2, 1234, 30, 100, 1, 4)
             );
-            assert_eq!(s.ranges, [0, 500, 19, 700]);
+            let again = decode_again(&frames[2], &h).expect("the same scan");
+            assert_eq!(again.ranges, [0, 500, 19, 700]);
+            assert_eq!(decode_again(&frames[1], &h), None, "not that scan");
+            match keep {
+                Keep::Values => assert_eq!(s.ranges, again.ranges),
+                Keep::Headers => assert!(s.ranges.is_empty()),
+            }
         }
     }
 }

@@ -5,8 +5,10 @@
 //! [`reconstruct`] takes a recording ([`LogReader`](scanrig_log::LogReader)) and a
 //! [`Calibration`](scanrig_core::rig::Calibration) and returns a
 //! [`Reconstruction`]: one [`Sweep`] per sweep of the nodding scanner, each holding the
-//! [`OrganizedSweep`] every later stage (fusion, export) takes. For streaming or custom
-//! parallelism, [`Replay::prepare`] once and [`Replay::build`] each sweep (from any thread).
+//! [`OrganizedSweep`] every later stage (fusion, export) takes. For custom parallelism,
+//! [`Replay::prepare`] once and [`Replay::build`] each sweep (from any thread); to hold no
+//! more than a sweep's scans, [`Replay::prepare_streamed`] keeps only their headers and
+//! [`Replay::build_from`] takes each sweep's frames as the recording is read again.
 //!
 //! The steps, one module each:
 //!
@@ -156,5 +158,14 @@ pub enum SweepError {
     Tf {
         files: Files,
         source: tf_buffer::TfError,
+    },
+    #[error(
+        "{files}: {} frame {ordinal} (sequence {sequence}) no longer holds the scan it held when the recording was first read: the files changed while being processed",
+        topics::SCIP
+    )]
+    ScanChanged {
+        files: Files,
+        ordinal: usize,
+        sequence: u64,
     },
 }

@@ -4,9 +4,16 @@
 //! (or read the LaserScans), load the tilt record (servo, joint or `/tf`), split into
 //! sweeps. [`Replay::build`] then turns
 //! one sweep into points; it only reads the prepared data, so sweeps can be built in any
-//! order, on any thread, one at a time (streaming: a sweep's cloud can be written and dropped
-//! before the next is built) or all at once. [`reconstruct`] is prepare + build everything
-//! (on all cores with [`SweepOptions::parallel`]).
+//! order, on any thread, one at a time (a sweep's cloud can be written and dropped before the
+//! next is built) or all at once. [`reconstruct`] is prepare + build everything (on all cores
+//! with [`SweepOptions::parallel`]).
+//!
+//! A long recording's scans outweigh everything else replay keeps (~100 kB per second
+//! recorded), so [`Replay::prepare_streamed`] keeps of each SCIP scan only its
+//! [`ScanHeader`] — its stamp and where its frame lies in `/urg/scip` — and
+//! [`Replay::build_from`] decodes a sweep's frames again when the caller reads them a second
+//! time ([`Replay::frames_to_read`] names them). Memory then holds the per-recording tables
+//! (clock, servo record, scan headers) and the sweeps in flight, however long the recording.
 
 use std::collections::BTreeMap;
 
@@ -19,12 +26,12 @@ use scanrig_core::rig::{Calibration, ScannerMechanics};
 use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
 use scanrig_log::msg::sensor_msgs::{JointState, LaserScan};
 use scanrig_log::msg::tf2_msgs::TfMessage;
-use scanrig_log::{Filter, LogReader};
+use scanrig_log::{Filter, LogReader, LoggedMessage};
 use scanrig_urg::scip::Parameters;
 
 use super::build::{BeamCounts, Inputs, RawSweep, Sweep};
 use super::filter::RangeFilter;
-use super::frames::{RecordedScan, decode_frames};
+use super::frames::{DecodedFrames, Keep, RecordedScan, ScanHeader, decode_again};
 use super::options::{SplitSource, SweepOptions};
 use super::params::parameters_from_metadata;
 use super::pose::Poses;
@@ -67,7 +74,12 @@ pub struct Reconstruction {
 pub struct Replay {
     parameters: Option<Parameters>,
     mechanics: ScannerMechanics,
+    /// The recording's files, for messages.
+    files: Files,
     scans: Scans,
+    /// Whether `scans` hold their values ([`Self::prepare`]) or, from SCIP, only their
+    /// headers ([`Self::prepare_streamed`]).
+    keep: Keep,
     clock: ClockSource,
     period_s: f64,
     poses: Poses,
@@ -99,15 +111,57 @@ impl Replay {
         options: &SweepOptions,
         span: &Filter,
     ) -> Result<Self, SweepError> {
+        let keep = Keep::Values;
+        Self::prepare_keeping(reader, calibration, options, span, keep, &[], &mut |_| {})
+    }
+
+    /// Like [`Self::prepare_within`], but keeps of each SCIP scan only its header: its sweep
+    /// is built by [`Self::build_from`] from the frames [`Self::frames_to_read`] names. (A
+    /// LaserScan record is kept whole: its messages are the scans.) The messages of
+    /// `also_topics` inside `span` are handed to `observe` as the same pass reads them, in
+    /// log-time order.
+    pub fn prepare_streamed(
+        reader: &LogReader,
+        calibration: &Calibration,
+        options: &SweepOptions,
+        span: &Filter,
+        also_topics: &[String],
+        observe: &mut dyn FnMut(&LoggedMessage),
+    ) -> Result<Self, SweepError> {
+        let keep = Keep::Headers;
+        Self::prepare_keeping(
+            reader,
+            calibration,
+            options,
+            span,
+            keep,
+            also_topics,
+            observe,
+        )
+    }
+
+    fn prepare_keeping(
+        reader: &LogReader,
+        calibration: &Calibration,
+        options: &SweepOptions,
+        span: &Filter,
+        keep: Keep,
+        also_topics: &[String],
+        observe: &mut dyn FnMut(&LoggedMessage),
+    ) -> Result<Self, SweepError> {
         let files = Files(reader.paths());
         calibration
             .scanner
             .validate()
             .map_err(|source| SweepError::Calibration(source.within("scanner")))?;
         let mechanics = calibration.scanner;
-        let recorded = Recorded::read(reader, options, span)?;
+        let recorded = Recorded::read(reader, options, span, keep, also_topics, observe)?;
+        let keep = match options.laser {
+            LaserSource::Scip => keep,
+            LaserSource::LaserScan { .. } => Keep::Values,
+        };
         let laser = match &options.laser {
-            LaserSource::Scip => scip_scans(recorded.frames, &recorded.clock, &files, options)?,
+            LaserSource::Scip => scip_scans(recorded.scip, &recorded.clock, &files, options)?,
             LaserSource::LaserScan { topic } => {
                 ros::laser_scans(recorded.laser_scans, &files, topic, options)?
             }
@@ -147,7 +201,9 @@ impl Replay {
         Ok(Self {
             parameters: laser.parameters,
             mechanics,
+            files,
             scans: laser.scans,
+            keep,
             clock: laser.clock,
             period_s: laser.period_s,
             poses,
@@ -204,21 +260,88 @@ impl Replay {
         self.clock
     }
 
-    /// Builds sweep `index` (of [`Self::spans`]); `None` if out of range or without scans.
-    /// Takes `&self` only: call it from as many threads as you like.
+    /// Builds sweep `index` (of [`Self::spans`]); `None` if out of range, without scans, or
+    /// when the scans' values were not kept ([`Self::prepare_streamed`]: use
+    /// [`Self::build_from`]). Takes `&self` only: call it from as many threads as you like.
     pub fn build(&self, index: usize) -> Option<Sweep> {
-        self.inputs().build(self.spans.get(index)?)
+        match self.keep {
+            Keep::Values => self.inputs(&self.scans).build(self.spans.get(index)?),
+            Keep::Headers => None,
+        }
+    }
+
+    /// The places in `/urg/scip` (in log-time order, counting every message of the topic
+    /// from 0) of the frames sweep `index`'s rows came from, in row order: what
+    /// [`Self::build_from`] takes. Empty when the scans' values were kept.
+    pub fn frames_to_read(&self, index: usize) -> Vec<usize> {
+        match (&self.scans, self.keep, self.spans.get(index)) {
+            (Scans::Scip(s), Keep::Headers, Some(span)) => s.scans
+                [self.inputs(&self.scans).rows(span)]
+            .iter()
+            .map(|scan| scan.header.ordinal)
+            .collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Builds sweep `index` from `frames`, the `/urg/scip` frames [`Self::frames_to_read`]
+    /// named, in that order (ignored when the scans' values were kept: [`Self::build`]).
+    /// `Ok(None)` as for [`Self::build`]; an error when a frame is not the scan it was when
+    /// the recording was prepared.
+    pub fn build_from(
+        &self,
+        index: usize,
+        frames: &[ScipFrame],
+    ) -> Result<Option<Sweep>, SweepError> {
+        let (Scans::Scip(all), Keep::Headers, Some(span)) =
+            (&self.scans, self.keep, self.spans.get(index))
+        else {
+            return Ok(self.build(index));
+        };
+        let rows = self.inputs(&self.scans).rows(span);
+        let headers = &all.scans[rows.clone()];
+        let changed = |header: &ScanHeader| SweepError::ScanChanged {
+            files: self.files.clone(),
+            ordinal: header.ordinal,
+            sequence: header.sequence,
+        };
+        if let Some(missing) = headers.get(frames.len()) {
+            return Err(changed(&missing.header));
+        }
+        let scans = headers
+            .iter()
+            .zip(frames)
+            .map(|(scan, frame)| {
+                decode_again(frame, &scan.header).ok_or_else(|| changed(&scan.header))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let times = &all.times;
+        let sweep_scans = Scans::Scip(ScipScans {
+            scans,
+            times: ScanTimes {
+                step0_ns: times.step0_ns[rows.clone()].to_vec(),
+                period_ns: times.period_ns[rows.clone()].to_vec(),
+                train_residual_ns: times.train_residual_ns[rows].to_vec(),
+                ..*times
+            },
+            angles: all.angles,
+            filter: all.filter,
+        });
+        Ok(self.inputs(&sweep_scans).build(span))
     }
 
     /// The beams of sweep `index` with a usable range, before the servo model (see
     /// [`RawBeam`](super::RawBeam)): for re-mapping them through other mechanics without replaying again.
     pub fn raw_beams(&self, index: usize) -> Option<RawSweep> {
-        self.inputs().raw_beams(self.spans.get(index)?)
+        match self.keep {
+            Keep::Values => self.inputs(&self.scans).raw_beams(self.spans.get(index)?),
+            Keep::Headers => None,
+        }
     }
 
-    fn inputs(&self) -> Inputs<'_> {
+    fn inputs<'a>(&'a self, scans: &'a Scans) -> Inputs<'a> {
         Inputs {
-            scans: &self.scans,
+            scans,
             poses: &self.poses,
             mechanics: &self.mechanics,
             max_tilt_uncertainty_rad: self.options.max_tilt_uncertainty_rad,
@@ -281,7 +404,7 @@ pub fn clock_sample(msg: &ClockSample) -> clock::ClockSample {
 /// recording (each chunk decompressed once).
 #[derive(Default)]
 struct Recorded {
-    frames: Vec<ScipFrame>,
+    scip: DecodedFrames,
     clock: Vec<ClockSample>,
     servo: Vec<ServoState>,
     sweeps: Vec<SweepEvent>,
@@ -291,9 +414,20 @@ struct Recorded {
 }
 
 impl Recorded {
-    fn read(reader: &LogReader, options: &SweepOptions, span: &Filter) -> Result<Self, SweepError> {
+    /// One pass over the messages logged inside `span`'s times; `/urg/scip` is decoded as
+    /// it streams by (keeping the scans' values or only their headers), and `also_topics`
+    /// go to `observe`.
+    fn read(
+        reader: &LogReader,
+        options: &SweepOptions,
+        span: &Filter,
+        keep: Keep,
+        also_topics: &[String],
+        observe: &mut dyn FnMut(&LoggedMessage),
+    ) -> Result<Self, SweepError> {
         let mut recorded = Recorded::default();
         let mut wanted = vec![topics::SWEEP.to_owned()];
+        wanted.extend(also_topics.iter().cloned());
         match &options.laser {
             LaserSource::Scip => wanted.extend([topics::SCIP.into(), topics::CLOCK.into()]),
             LaserSource::LaserScan { topic } => wanted.push(topic.clone()),
@@ -320,6 +454,9 @@ impl Recorded {
         for message in reader.messages(&filter) {
             let message = message?;
             let topic = message.topic();
+            if also_topics.iter().any(|t| t == topic) {
+                observe(&message);
+            }
             if Some(topic) == laser_topic {
                 recorded.laser_scans.push(message.decode()?);
             } else if Some(topic) == joint_topic {
@@ -330,7 +467,7 @@ impl Recorded {
                     .push((topic == ros::TF_STATIC, message.decode()?));
             } else {
                 match topic {
-                    topics::SCIP => recorded.frames.push(message.decode()?),
+                    topics::SCIP => recorded.scip.push(&message.decode()?, keep),
                     topics::CLOCK => recorded.clock.push(message.decode()?),
                     topics::SERVO_STATE => recorded.servo.push(message.decode()?),
                     topics::SWEEP => recorded.sweeps.push(message.decode()?),
@@ -356,18 +493,16 @@ pub(crate) struct LaserRecord {
 
 /// `/urg/scip` decoded again and stamped through the offline clock.
 fn scip_scans(
-    frames: Vec<ScipFrame>,
+    decoded: DecodedFrames,
     clock: &[ClockSample],
     files: &Files,
     options: &SweepOptions,
 ) -> Result<LaserRecord, SweepError> {
-    if frames.is_empty() {
+    if decoded.frames == 0 {
         return Err(SweepError::NoScipFrames {
             files: files.clone(),
         });
     }
-    let decoded = decode_frames(&frames, options.parallel);
-    drop(frames); // the decoded scans replace the raw bytes from here on
     if let Some((sequence, reason)) = &decoded.first_bad {
         tracing::warn!(
             "{files}: {} of {} {} frames do not decode; the first, sequence {sequence}: {reason}",
@@ -392,8 +527,9 @@ fn scip_scans(
     let scans_other_geometry = scans_decoded - scans.len();
 
     let samples: Vec<clock::ClockSample> = clock.iter().map(clock_sample).collect();
+    let headers: Vec<ScanHeader> = scans.iter().map(|s| s.header).collect();
     let times = scan_times(
-        &scans,
+        &headers,
         &samples,
         &parameters,
         &options.clock,
@@ -458,7 +594,7 @@ fn parameters_from_files(files: &Files) -> Result<Parameters, SweepError> {
 /// The scans of the most common step range (a recorder that changed its command mid-way
 /// leaves a few of another shape, which cannot share the sweep's grid).
 fn main_geometry(scans: Vec<RecordedScan>) -> Vec<RecordedScan> {
-    let shape = |s: &RecordedScan| (s.first_step, s.cluster, s.ranges.len());
+    let shape = |s: &RecordedScan| s.header.shape();
     let mut tally: BTreeMap<(u32, u32, usize), usize> = BTreeMap::new();
     for s in &scans {
         *tally.entry(shape(s)).or_default() += 1;

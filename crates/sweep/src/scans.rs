@@ -53,7 +53,7 @@ impl Scans {
     /// its topic): the provenance of every row.
     pub fn sequence(&self, row: usize) -> u64 {
         match self {
-            Scans::Scip(s) => s.scans[row].sequence,
+            Scans::Scip(s) => s.scans[row].header.sequence,
             Scans::Ros(s) => s.scans[row].sequence,
         }
     }
@@ -61,7 +61,7 @@ impl Scans {
     /// The first beam's SCIP step (0 for a LaserScan, which has no steps).
     pub fn first_step(&self, row: usize) -> u32 {
         match self {
-            Scans::Scip(s) => s.scans[row].first_step,
+            Scans::Scip(s) => s.scans[row].header.first_step,
             Scans::Ros(_) => 0,
         }
     }
@@ -118,10 +118,11 @@ impl ScipScans {
 
     /// The columns of `scan`: one per value, at the centre of its cluster.
     fn columns(&self, scan: &RecordedScan) -> Vec<Column> {
-        let half_cluster = f64::from(scan.cluster.saturating_sub(1)) / 2.0;
+        let header = &scan.header;
+        let half_cluster = f64::from(header.cluster.saturating_sub(1)) / 2.0;
         (0..scan.ranges.len())
             .map(|j| {
-                let start = scan.first_step + j as u32 * scan.cluster;
+                let start = header.first_step + j as u32 * header.cluster;
                 Column {
                     angle_rad: self.angles.angle_rad(start)
                         + half_cluster * self.angles.step_width_rad(),

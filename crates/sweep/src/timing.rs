@@ -20,7 +20,7 @@ use scanrig_core::clock::{
 use scanrig_core::numerics::stats;
 use scanrig_urg::scip::Parameters;
 
-use super::frames::RecordedScan;
+use super::frames::ScanHeader;
 
 /// How the step-0 stamps were obtained.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -59,7 +59,7 @@ const MAX_PHASE_SLIP: f64 = 0.25;
 /// Stamps every scan; see the module docs. `half_window` is the number of scans either side
 /// the train fit uses (0: the clock's stamps as they are).
 pub fn scan_times(
-    scans: &[RecordedScan],
+    scans: &[ScanHeader],
     samples: &[clock::ClockSample],
     parameters: &Parameters,
     config: &OfflineConfig,
@@ -110,7 +110,7 @@ pub fn scan_times(
 }
 
 /// The period from consecutive counter values, s (for the fallback's delay).
-fn counter_period_s(scans: &[RecordedScan]) -> Option<f64> {
+fn counter_period_s(scans: &[ScanHeader]) -> Option<f64> {
     let diffs: Vec<f64> = scans
         .windows(2)
         .map(|w| f64::from(w[1].device_ms.wrapping_sub(w[0].device_ms) & 0xFF_FFFF))
