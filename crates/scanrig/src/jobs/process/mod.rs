@@ -3,10 +3,15 @@
 //! The raw files are only read. The steps:
 //!
 //! 1. Hash the inputs and the calibration ([`provenance`]) — the processed file names both.
-//! 2. Prepare the replay ([`scanrig_sweep::Replay`]): decode `/urg/scip`, the clock, the
-//!    servo record, the sweep spans; keep the spans inside `--start`/`--end`.
-//! 3. Sweep by sweep — in parallel batches (rayon), written in order — rebuild the sweep,
-//!    fuse it with its camera frame, and write it into every output ([`outputs`]).
+//! 2. Prepare the replay ([`scanrig_sweep::Replay::prepare_streamed`]) in one pass: the
+//!    clock, the servo record, the sweep spans, each scan's header and each camera frame's
+//!    instant ([`frames`]), but no scan's values and no image; keep the spans inside
+//!    `--start`/`--end` and choose each sweep's frames.
+//! 3. Read the recording a second time ([`stream`]), three stages joined by bounded queues:
+//!    the reader gathers each sweep's `/urg/scip` frames and camera frames; the builder
+//!    rebuilds and fuses the sweeps in parallel batches (rayon); the writer writes them in
+//!    order into every output ([`outputs`]) and drops them. At most a few sweeps are in
+//!    memory at a time, however long the recording.
 //! 4. Finish the files and report what was made and how fast.
 //!
 //! `--start` and `--end` are seconds after the recording's first scan; a sweep is kept when
@@ -16,6 +21,7 @@
 pub mod frames;
 pub mod outputs;
 pub mod provenance;
+pub mod stream;
 pub mod window;
 
 use std::path::{Path, PathBuf};
@@ -23,6 +29,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::images::image_topics;
 use super::intrinsics::{IntrinsicsError, IntrinsicsSource};
 use super::progress::Progress;
 use crate::export::stored_colours;
@@ -31,6 +38,7 @@ use scanrig_core::rig::{Calibration, PartialCalibration};
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::LogReader;
 use scanrig_sweep::{BeamCounts, ClockSource, Replay, Sweep, SweepOptions};
+use stream::{Gatherer, SweepInput, SweepNeeds};
 
 pub use outputs::{OutputPaths, ProcessedSweep};
 pub use provenance::{HashedFile, Provenance};
@@ -183,6 +191,11 @@ pub enum ProcessError {
     NoCameraFrames { files: Vec<PathBuf>, topic: String },
     #[error(transparent)]
     Image(#[from] crate::jobs::images::ImageTopicError),
+    #[error(
+        "{files}: {what}: the files changed while being processed",
+        files = scanrig_sweep::Files(.files.clone())
+    )]
+    RecordingChanged { files: Vec<PathBuf>, what: String },
 }
 
 /// Runs the job; see the module docs. `progress` counts the sweeps as they are written.
@@ -209,9 +222,14 @@ pub fn process(
             options.calibration.display()
         ));
     }
-    let (inputs, reader, prepared) = read_inputs(options, &calibration)?;
+    let (inputs, prepared) = read_inputs(options, &calibration)?;
     let (first_scan_ns, selected) = select_spans(&prepared, options)?;
-    let replay = prepared.replay;
+    let Prepared {
+        replay,
+        frame_at_ns,
+        span,
+        ..
+    } = prepared;
 
     options.fuse.validate().map_err(ProcessError::Camera)?;
     let projector = Projector::from_calibration(&calibration);
@@ -250,14 +268,22 @@ pub fn process(
     )?;
 
     let spans: Vec<_> = selected.iter().map(|&i| replay.spans()[i]).collect();
-    let frames = frames::gather(
-        &reader,
+    let chosen = frames::select(
+        &frame_at_ns,
         &spans,
         options.fuse.frame_policy,
         options.fuse.max_frame_gap_ns,
-        &calibration.camera,
-        options.camera_topic.as_deref(),
-    )?;
+    );
+    let needs: Vec<SweepNeeds> = selected
+        .iter()
+        .zip(chosen)
+        .map(|(&span, images)| SweepNeeds {
+            span,
+            scip: replay.frames_to_read(span),
+            images: images.into_iter().map(|i| (i, frame_at_ns[i])).collect(),
+        })
+        .collect();
+    drop(frame_at_ns);
     let fusing = Fusing {
         projector: &projector,
         rectifier: rectifier.as_ref(),
@@ -265,13 +291,22 @@ pub fn process(
     };
 
     progress.start(selected.len() as u64);
-    let jobs: Vec<(usize, &frames::SweepFrames)> = selected.iter().copied().zip(&frames).collect();
     let writing = Writing {
         outputs,
         camera_from_rig: calibration.camera_from_rig,
         progress,
     };
-    let (outputs, totals) = writing.build_and_write(&replay, &jobs, &fusing)?;
+    let reading = Reading {
+        inputs: &options.inputs,
+        needs: &needs,
+        camera: &calibration.camera,
+        image_topics: image_topics(options.camera_topic.as_deref())
+            .into_iter()
+            .map(Into::into)
+            .collect(),
+        span,
+    };
+    let (outputs, totals) = writing.build_and_write(&reading, &replay, &fusing)?;
     let Totals {
         sweeps,
         points,
@@ -308,11 +343,15 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ProcessError {
     move |source| ProcessError::Io { path, source }
 }
 
-/// The replay, and where the recording's first scan lies on its clock.
+/// The replay, where the recording's first scan lies on its clock, and the camera frames'
+/// instants ([`frames::FrameIndex`]).
 struct Prepared {
     replay: Replay,
     /// Host-base ns of the first scan: time 0 of `--start` / `--end`.
     first_scan_ns: Option<i64>,
+    frame_at_ns: Vec<i64>,
+    /// The log times read ([`window`]); the second pass reads the same.
+    span: scanrig_log::Filter,
 }
 
 /// The inputs hashed for the provenance, and the replay prepared: the hashing runs on a
@@ -321,7 +360,7 @@ struct Prepared {
 fn read_inputs(
     options: &ProcessOptions,
     calibration: &Calibration,
-) -> Result<(Vec<HashedFile>, LogReader, Prepared), ProcessError> {
+) -> Result<(Vec<HashedFile>, Prepared), ProcessError> {
     let (inputs, prepared) = std::thread::scope(|scope| {
         let hashing = scope.spawn(|| {
             let mut hashed = Vec::new();
@@ -335,17 +374,31 @@ fn read_inputs(
         });
         let prepared = LogReader::open(&options.inputs)
             .map_err(ProcessError::from)
-            .and_then(|reader| {
-                let prepared = prepare(&reader, calibration, options)?;
-                Ok((reader, prepared))
-            });
-        let inputs = hashing
-            .join()
-            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-        (inputs, prepared)
+            .and_then(|reader| prepare(&reader, calibration, options));
+        (joined(hashing), prepared)
     });
-    let (reader, replay) = prepared?;
-    Ok((inputs?, reader, replay))
+    let prepared = prepared?;
+    Ok((inputs?, prepared))
+}
+
+/// Where the second pass reads from and what it gathers ([`stream`]).
+struct Reading<'a> {
+    inputs: &'a [PathBuf],
+    /// The log times the first pass read: messages are found by their place inside them.
+    span: scanrig_log::Filter,
+    needs: &'a [SweepNeeds],
+    camera: &'a scanrig_core::rig::CameraModel,
+    image_topics: Vec<String>,
+}
+
+impl Reading<'_> {
+    /// Reads the recording again (opened anew: a reader belongs to one thread) and hands
+    /// each sweep's messages to `send`, in order.
+    fn run(&self, send: impl FnMut(SweepInput) -> bool) -> Result<(), ProcessError> {
+        let reader = LogReader::open(self.inputs)?;
+        Gatherer::new(self.needs, self.camera, self.image_topics.clone())
+            .run(&reader, &self.span, send)
+    }
 }
 
 /// The replay of the whole recording, or of the stretch `--start` / `--end` need. A window's
@@ -356,26 +409,41 @@ fn prepare(
     calibration: &Calibration,
     options: &ProcessOptions,
 ) -> Result<Prepared, ProcessError> {
-    let first_stamp = |replay: &Replay| replay.scan_clock_residuals().next().map(|(t, _)| t);
-    let Some(window) = window::window(reader, options.start_s, options.end_s)? else {
-        let replay = Replay::prepare(reader, calibration, &options.sweep)?;
-        return Ok(Prepared {
-            first_scan_ns: first_stamp(&replay),
-            replay,
-        });
+    let window = window::window(reader, options.start_s, options.end_s)?;
+    let span = window
+        .as_ref()
+        .map_or_else(scanrig_log::Filter::default, |w| w.filter.clone());
+    let topic = options.camera_topic.as_deref();
+    let mut index = frames::FrameIndex::new(&calibration.camera);
+    let image_topics: Vec<String> = image_topics(topic).into_iter().map(Into::into).collect();
+    let replay = Replay::prepare_streamed(
+        reader,
+        calibration,
+        &options.sweep,
+        &span,
+        &image_topics,
+        &mut |message| index.observe(message),
+    )?;
+    let frame_at_ns = index.finish(reader, topic)?;
+    let first_stamp = replay.scan_clock_residuals().next().map(|(t, _)| t);
+    let first_scan_ns = match window {
+        None => first_stamp,
+        Some(window) => {
+            let scans_in_window = scanrig_log::Filter {
+                start_ns: window.filter.start_ns,
+                ..scanrig_log::Filter::topics([scanrig_core::contract::topics::SCIP])
+            };
+            let first_in_window = reader.messages(&scans_in_window).next().transpose()?;
+            first_stamp.zip(first_in_window).map(|(stamp, scan)| {
+                stamp - scan.log_time_ns as i64 + window.first_scan_log_ns as i64
+            })
+        }
     };
-    let replay = Replay::prepare_within(reader, calibration, &options.sweep, &window.filter)?;
-    let scans_in_window = scanrig_log::Filter {
-        start_ns: window.filter.start_ns,
-        ..scanrig_log::Filter::topics([scanrig_core::contract::topics::SCIP])
-    };
-    let first_in_window = reader.messages(&scans_in_window).next().transpose()?;
-    let first_scan_ns = first_stamp(&replay)
-        .zip(first_in_window)
-        .map(|(stamp, scan)| stamp - scan.log_time_ns as i64 + window.first_scan_log_ns as i64);
     Ok(Prepared {
         replay,
         first_scan_ns,
+        frame_at_ns,
+        span,
     })
 }
 
@@ -387,17 +455,19 @@ struct Writing<'a> {
 }
 
 impl Writing<'_> {
-    /// Builds and fuses the sweeps of `jobs` (index, frames) in parallel batches and writes
-    /// them in order. The writer (MCAP chunks, PLY/PCD/PNG files, rerun) runs on its own
-    /// thread while rayon builds and fuses the next batch; one batch waits between them at
-    /// most.
+    /// The three stages of the second pass, each on its own thread, joined by bounded
+    /// queues: `reading` gathers each sweep's messages; this thread rebuilds and fuses them
+    /// in parallel batches on rayon's pool (the caller's); the writer (MCAP chunks,
+    /// PLY/PCD/PNG files, rerun) writes them in order. One batch waits between stages at
+    /// most, so a handful of sweeps are in memory at any time.
     fn build_and_write(
         self,
+        reading: &Reading,
         replay: &Replay,
-        jobs: &[(usize, &frames::SweepFrames)],
         fusing: &Fusing,
     ) -> Result<(outputs::Outputs, Totals), ProcessError> {
         let batch = (2 * rayon::current_num_threads()).max(1);
+        let (input_sender, input_receiver) = crossbeam_channel::bounded::<SweepInput>(batch);
         let (sender, receiver) =
             crossbeam_channel::bounded::<Vec<(ProcessedSweep, ColourCounts)>>(1);
         let Writing {
@@ -406,6 +476,7 @@ impl Writing<'_> {
             progress,
         } = self;
         std::thread::scope(|scope| {
+            let reader = scope.spawn(move || reading.run(|input| input_sender.send(input).is_ok()));
             let writer = scope.spawn(move || -> Result<_, ProcessError> {
                 let mut totals = Totals::default();
                 for built in receiver {
@@ -417,23 +488,50 @@ impl Writing<'_> {
                 }
                 Ok((outputs, totals))
             });
-            for batch_jobs in jobs.chunks(batch) {
-                let built: Vec<(ProcessedSweep, ColourCounts)> = batch_jobs
-                    .par_iter()
-                    .filter_map(|&(i, frames)| {
-                        replay.build(i).map(|sweep| fusing.fuse(sweep, frames))
-                    })
-                    .collect::<Result<_, _>>()?;
-                if sender.send(built).is_err() {
-                    break; // the writer stopped on an error, which its join returns
-                }
-            }
+            let built = build_batches(&input_receiver, batch, replay, fusing, &sender);
+            drop(input_receiver); // the reader stops at its next sweep
             drop(sender);
-            writer
-                .join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            let read = joined(reader);
+            let written = joined(writer);
+            read?;
+            built?;
+            written
         })
     }
+}
+
+/// Rebuilds and fuses the sweeps of `inputs` in parallel batches of `batch` and sends each
+/// batch on, in order, until `inputs` ends or the writer stops.
+fn build_batches(
+    inputs: &crossbeam_channel::Receiver<SweepInput>,
+    batch: usize,
+    replay: &Replay,
+    fusing: &Fusing,
+    built: &crossbeam_channel::Sender<Vec<(ProcessedSweep, ColourCounts)>>,
+) -> Result<(), ProcessError> {
+    loop {
+        let next: Vec<SweepInput> = inputs.iter().take(batch).collect();
+        if next.is_empty() {
+            return Ok(());
+        }
+        let fused: Vec<(ProcessedSweep, ColourCounts)> = next
+            .into_par_iter()
+            .filter_map(|input| match replay.build_from(input.span, &input.scip) {
+                Ok(sweep) => sweep.map(|sweep| fusing.fuse(sweep, &input.frames)),
+                Err(e) => Some(Err(e.into())),
+            })
+            .collect::<Result<_, ProcessError>>()?;
+        if built.send(fused).is_err() {
+            return Ok(()); // the writer stopped on an error, which its join returns
+        }
+    }
+}
+
+/// A scoped thread's result; its panic goes on up.
+fn joined<T>(handle: std::thread::ScopedJoinHandle<'_, T>) -> T {
+    handle
+        .join()
+        .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
 }
 
 /// What the written sweeps add up to.
