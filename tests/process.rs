@@ -725,3 +725,108 @@ fn the_scanner_calibration_reports_its_keys() {
     let written = Calibration::load(&out_path).expect("written");
     assert_eq!(json["dx_m"].as_f64(), Some(written.scanner.dx_m));
 }
+
+/// The messages of `topic` in `path`, their payloads, in log-time order.
+fn payloads(path: &Path, topic: &str) -> Vec<Vec<u8>> {
+    let reader = scanrig_log::LogReader::open(&[path]).expect("readable");
+    reader
+        .messages(&scanrig_log::Filter::topics([topic]))
+        .map(|m| m.expect("intact").data)
+        .collect()
+}
+
+#[test]
+fn the_streamed_outputs_are_those_of_the_recording_replayed_in_memory() {
+    use scanrig::export::{DepthView, SweepCloud, pointcloud2, stored_colours};
+    use scanrig::fuse::{Projector, Rectifier, TimedFrame, fuse_sweep};
+    use scanrig::jobs::images::{image_filter, recorded_image};
+    use scanrig::jobs::process::frames;
+    // `process` (the demo's) reads a sweep's scans and frames only when it builds it; the
+    // reference keeps every scan in memory (`Replay::prepare`) and fuses each sweep with the
+    // frames chosen from all of the recording's.
+    let demo = demo();
+    let calibration = Calibration::load(&demo.report.calibration).expect("calibration");
+    let reader = scanrig_log::LogReader::open(&[&demo.report.raw]).expect("readable");
+    let replay = scanrig_sweep::Replay::prepare(
+        &reader,
+        &calibration,
+        &scanrig_sweep::SweepOptions::default(),
+    )
+    .expect("replays");
+    let fuse_options =
+        scanrig::jobs::process::ProcessOptions::new(vec![], PathBuf::new(), PathBuf::new()).fuse;
+    let images: Vec<_> = reader
+        .messages(&image_filter(None))
+        .map(|m| {
+            let image = recorded_image(&m.expect("intact")).expect("an image");
+            (calibration.camera.host_ns(image.stamp_ns()), image)
+        })
+        .collect();
+    let at_ns: Vec<i64> = images.iter().map(|(t, _)| *t).collect();
+    let chosen = frames::select(
+        &at_ns,
+        replay.spans(),
+        fuse_options.frame_policy,
+        fuse_options.max_frame_gap_ns,
+    );
+    let projector = Projector::from_calibration(&calibration);
+    let Projector::Camera(camera) = &projector else {
+        panic!("the demo calibrates a pinhole camera");
+    };
+    let rectifier = Rectifier::new(&camera.model).expect("a rectifier");
+
+    let processed = demo.dir.join("processed.mcap");
+    let points = payloads(&processed, topics::POINTS);
+    let depths = payloads(&processed, topics::DEPTH);
+    let rectified = payloads(&processed, topics::IMAGE_RECT);
+    let sweeps: Vec<_> = (0..replay.spans().len())
+        .filter_map(|i| replay.build(i).map(|sweep| (i, sweep)))
+        .collect();
+    assert_eq!(points.len(), sweeps.len(), "one cloud per sweep");
+    let mut depth_at = 0;
+    for ((i, sweep), written) in sweeps.into_iter().zip(&points) {
+        let decoded: Vec<(i64, image::RgbImage)> = chosen[i]
+            .iter()
+            .map(|&k| (images[k].0, images[k].1.to_rgb().expect("decodes")))
+            .collect();
+        let timed: Vec<TimedFrame> = decoded
+            .iter()
+            .map(|(stamp_ns, image)| TimedFrame {
+                stamp_ns: *stamp_ns,
+                image,
+            })
+            .collect();
+        let fusion = fuse_sweep(&sweep.cloud, &timed, &projector, &fuse_options).expect("fuses");
+        let colours = stored_colours(&fusion.colours);
+        let cloud = SweepCloud::new(&sweep.cloud, Some(&colours)).expect("a cloud");
+        let expected = pointcloud2::to_point_cloud2(&cloud).expect("encodes");
+        assert!(
+            scanrig_log::msg::encode(&expected).expect("encodes") == *written,
+            "sweep {i}: the written cloud differs from the in-memory replay's"
+        );
+        let middle = fusion.frames.per_row[sweep.cloud.rows() / 2];
+        if let Some(k) = middle {
+            let (stamp_ns, raw) = &decoded[k];
+            let view = DepthView::new(
+                fusion.depth.width,
+                fusion.depth.height,
+                &fusion.depth.depth_m,
+            )
+            .expect("a depth view");
+            let depth = scanrig_log::msg::encode(&view.to_image_msg(*stamp_ns)).expect("encodes");
+            assert!(
+                depth == depths[depth_at],
+                "sweep {i}: the depth map differs"
+            );
+            let rect = rectifier.rectify(raw).expect("rectifies");
+            assert!(
+                rect.as_raw()[..]
+                    == rectified[depth_at][rectified[depth_at].len() - rect.as_raw().len()..],
+                "sweep {i}: the rectified image differs"
+            );
+            depth_at += 1;
+        }
+    }
+    assert_eq!(depth_at, depths.len(), "one depth map per coloured sweep");
+    assert!(depth_at > points.len() / 2, "most sweeps have a frame");
+}
