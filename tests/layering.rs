@@ -45,6 +45,16 @@ const GRAPH: &[(&str, &[&str])] = &[
         ],
     ),
     ("dataset", &["scanrig-core", "scanrig-log", "scanrig"]),
+    (
+        "batch",
+        &[
+            "scanrig-core",
+            "scanrig-log",
+            "scanrig-sweep",
+            "scanrig",
+            "scanrig-dataset",
+        ],
+    ),
 ];
 
 fn scanrig_dependencies(manifest: &Path) -> BTreeSet<String> {

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 
+pub use super::batch::BatchCommand;
 pub use super::calibrate::CalibrateCommand;
 pub use super::catalog::CatalogArgs;
 pub use super::dataset::DatasetCommand;
@@ -43,6 +44,10 @@ pub enum Command {
     Dataset(DatasetCommand),
     /// One row per dataset and loose recording under local folders or s3:// prefixes.
     Catalog(CatalogArgs),
+    /// Reprocess many recordings: resumable, idempotent, one failure never stops the rest;
+    /// or plan the same work for another scheduler (tools/ray).
+    #[command(subcommand)]
+    Batch(BatchCommand),
     /// Bring-up of a URG in the field.
     #[command(subcommand)]
     Urg(UrgCommand),

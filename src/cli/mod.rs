@@ -3,9 +3,10 @@
 //! binary it reports errors through `anyhow`.
 //!
 //! Exit statuses: 0 success, 1 error, 2 usage error (clap), 3 completed with data lost
-//! (`recover`).
+//! (`recover`), or completed with some recordings failed (`batch process`).
 
 mod args;
+mod batch;
 mod calibrate;
 mod catalog;
 mod dataset;
@@ -72,6 +73,7 @@ fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Filter(args) => filter::run(&args),
         Command::Dataset(command) => dataset::run(command),
         Command::Catalog(args) => catalog::run(&args),
+        Command::Batch(command) => batch::run(command),
         Command::Sim(args) => match &args.device {
             Some(args::SimDevice::Urg { tcp, profile }) => {
                 sim::run_urg(tcp.as_deref(), profile, args.json)

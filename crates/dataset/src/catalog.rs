@@ -103,6 +103,14 @@ async fn count_processed_versions(
     Ok(())
 }
 
+/// The manifest of the dataset at `dataset` (a folder or an `s3://` prefix).
+pub fn manifest_at(dataset: &Location, options: &StoreOptions) -> Result<Manifest, DatasetError> {
+    let store = Store::open(dataset, options, false)?;
+    let object = store.object(MANIFEST);
+    let bytes = transfer::runtime()?.block_on(get(&store, &object))?;
+    Manifest::from_json(&location_of(&store, &object), &bytes)
+}
+
 /// `object` of `store` as a user would type it.
 fn location_of(store: &Store, object: &ObjectPath) -> String {
     match &store.location {

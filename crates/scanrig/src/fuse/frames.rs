@@ -7,7 +7,8 @@
 //! rows stay uncoloured and are counted, never coloured from a stale view.
 
 /// See the module docs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum FramePolicy {
     /// One frame for the whole sweep: the one nearest the midpoint of its first and last
     /// scan stamps.

@@ -28,7 +28,7 @@ pub struct TimedFrame<'a> {
 }
 
 /// How to fuse; the defaults suit the URG at 0.4–0.7° spacing and a camera ~0.1 m from it.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct FuseOptions {
     pub frame_policy: FramePolicy,
     /// Largest |frame stamp − wanted time| for a frame to be used; `None`: any.

@@ -31,7 +31,7 @@ use scanrig_core::geometry::{Vec3, vec3};
 use scanrig_sweep::OrganizedSweep;
 
 /// When a mesh triangle spans a discontinuity: see the module docs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct MeshRule {
     /// Longest edge allowed, as a fraction of the camera's distance to the nearest vertex.
     pub max_edge_fraction: f64,

@@ -27,7 +27,7 @@ use super::depth_map::{DepthMap, ZBuffer, known_or_nan};
 use super::round;
 
 /// The occlusion test's thresholds: see the module docs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct OcclusionRule {
     /// Fixed part of the depth tolerance, metres.
     pub tolerance_m: f64,

@@ -40,8 +40,8 @@ use scanrig_log::LogReader;
 use scanrig_sweep::{BeamCounts, ClockSource, Replay, Sweep, SweepOptions};
 use stream::{Gatherer, SweepInput, SweepNeeds};
 
-pub use outputs::{OutputPaths, ProcessedSweep};
-pub use provenance::{HashedFile, Provenance};
+pub use outputs::{OutputPaths, PROCESSED_FILE, ProcessedSweep};
+pub use provenance::{HashedFile, INTRINSICS_KEY, ProcessParameters, Provenance, TOOL_VERSION};
 
 /// A sweep is coloured only from frames within this time of it: a still rig barely changes
 /// in a second, while a frame from minutes away (the camera stalled) could show anything.
@@ -89,6 +89,23 @@ impl ProcessOptions {
                 max_frame_gap_ns: Some(DEFAULT_MAX_FRAME_GAP_NS),
                 ..FuseOptions::default()
             },
+        }
+    }
+}
+
+impl ProcessOptions {
+    /// The settings that shape the outputs, as the provenance records them.
+    pub fn parameters(&self) -> ProcessParameters {
+        ProcessParameters {
+            laser: self.sweep.laser.to_string(),
+            tilt: self.sweep.tilt.to_string(),
+            camera: self.camera_topic.clone(),
+            start_s: self.start_s,
+            end_s: self.end_s,
+            pcd: self.pcd,
+            depth_png: self.depth_png,
+            sweep: self.sweep.clone(),
+            fuse: self.fuse,
         }
     }
 }
@@ -244,16 +261,7 @@ pub fn process(
         inputs,
         calibration: options.calibration.clone(),
         calibration_sha256: calibration_sha256.clone(),
-        parameters: serde_json::json!({
-            "laser": options.sweep.laser.to_string(),
-            "tilt": options.sweep.tilt.to_string(),
-            "camera": options.camera_topic,
-            "intrinsics": intrinsics.to_string(),
-            "start_s": options.start_s,
-            "end_s": options.end_s,
-            "sweep": options.sweep,
-            "fuse": format!("{:?}", options.fuse),
-        }),
+        parameters: options.parameters().with_intrinsics(intrinsics),
         projection: projection.clone(),
     };
     std::fs::create_dir_all(&options.output_dir).map_err(io(&options.output_dir))?;

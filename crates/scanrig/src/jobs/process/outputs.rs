@@ -26,6 +26,9 @@ fn processed_writer_options() -> WriterOptions {
     }
 }
 
+/// The processed recording's name inside OUT_DIR.
+pub const PROCESSED_FILE: &str = "processed.mcap";
+
 /// Where each output goes inside OUT_DIR.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct OutputPaths {
@@ -41,7 +44,7 @@ impl OutputPaths {
     /// The layout of DESIGN.md under `dir`.
     pub fn new(dir: &Path, pcd: bool, depth_png: bool) -> Self {
         OutputPaths {
-            processed: dir.join("processed.mcap"),
+            processed: dir.join(PROCESSED_FILE),
             rrd: cfg!(feature = "rerun").then(|| dir.join("scan.rrd")),
             ply: dir.join("ply"),
             pcd: pcd.then(|| dir.join("pcd")),

@@ -9,6 +9,9 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use scanrig_core::rig::rfc3339_utc;
+use scanrig_sweep::SweepOptions;
+
+use crate::fuse::FuseOptions;
 
 /// A file identified by content.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -30,13 +33,60 @@ impl HashedFile {
     }
 }
 
+/// The version every provenance record names (`tool_version`).
+pub const TOOL_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// Every setting of `process` that shapes its outputs, in the provenance's `parameters`
+/// (docs/formats.md, "Provenance"). Serialised by serde, field by field, so two results were
+/// made with the same parameters exactly when their `parameters` JSON values are equal —
+/// the comparison `batch` makes before skipping a finished result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessParameters {
+    /// The laser's record (`scip`, or a LaserScan topic).
+    pub laser: String,
+    /// The tilt's record (`servo`, a JointState joint, or `tf:FIXED:LASER`).
+    pub tilt: String,
+    /// The image topic colours come from; `None`: scanrig's own image topics.
+    pub camera: Option<String>,
+    /// Seconds after the first scan.
+    pub start_s: Option<f64>,
+    pub end_s: Option<f64>,
+    /// `pcd/` and `depth/` written besides the default outputs.
+    pub pcd: bool,
+    pub depth_png: bool,
+    pub sweep: SweepOptions,
+    pub fuse: FuseOptions,
+}
+
+/// The key of `parameters` that says where the camera intrinsics came from. It follows from
+/// the inputs and the calibration (the file's `[camera]`, else the recording's CameraInfo),
+/// so a comparison of parameters that has compared those by hash leaves it out.
+pub const INTRINSICS_KEY: &str = "intrinsics";
+
+impl ProcessParameters {
+    /// The parameters as JSON.
+    pub fn to_json(&self) -> serde_json::Value {
+        // Strings, numbers, booleans and options of them: serialising cannot fail.
+        serde_json::to_value(self).unwrap_or_default()
+    }
+
+    /// The provenance's `parameters`: these, and where the intrinsics came from.
+    pub fn with_intrinsics(&self, intrinsics: impl std::fmt::Display) -> serde_json::Value {
+        let mut json = self.to_json();
+        if let Some(object) = json.as_object_mut() {
+            object.insert(INTRINSICS_KEY.into(), intrinsics.to_string().into());
+        }
+        json
+    }
+}
+
 /// The `scanrig.provenance` record's content.
 #[derive(Debug, Clone, Serialize)]
 pub struct Provenance {
     pub inputs: Vec<HashedFile>,
     pub calibration: PathBuf,
     pub calibration_sha256: String,
-    /// The processing parameters, as JSON (sweep and fusion options, time range).
+    /// The processing parameters ([`ProcessParameters::to_json`]).
     pub parameters: serde_json::Value,
     /// How points were projected into the camera (pinhole model, or the paper's eq. 4–5).
     pub projection: String,
@@ -48,7 +98,7 @@ impl Provenance {
     pub fn entries(&self) -> BTreeMap<String, String> {
         BTreeMap::from([
             ("tool".into(), "scanrig".into()),
-            ("tool_version".into(), env!("CARGO_PKG_VERSION").into()),
+            ("tool_version".into(), TOOL_VERSION.into()),
             (
                 "processed_at".into(),
                 rfc3339_utc(std::time::SystemTime::now()),

@@ -1,0 +1,42 @@
+//! Why a batch could not start. A recording that fails is not an error of the batch: it is
+//! a [`crate::Status::Failed`] row with its reason, and the others go on.
+
+use std::path::PathBuf;
+
+/// A failure that stops the whole batch: a source or the calibration unusable.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum BatchError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Dataset(#[from] scanrig_dataset::DatasetError),
+    #[error("{path}: {source}")]
+    Calibration {
+        path: PathBuf,
+        source: scanrig_core::rig::Error,
+    },
+    #[error(
+        "{source_text}: not a folder, a dataset (its folder or dataset.json), a catalogue file (scanrig catalog --json) or an s3:// prefix"
+    )]
+    UnknownSource { source_text: String },
+    #[error("{path}: not a catalogue file (scanrig catalog --json): {reason}")]
+    BadCatalogue { path: PathBuf, reason: String },
+    #[error(
+        "two recordings would both be written to OUT_ROOT/{name}/: {first} and {second}; give them separate runs or rename one"
+    )]
+    DuplicateRecording {
+        name: String,
+        first: String,
+        second: String,
+    },
+}
+
+/// An I/O error on `path`, for `map_err`.
+pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> BatchError {
+    let path = path.to_path_buf();
+    move |source| BatchError::Io { path, source }
+}
