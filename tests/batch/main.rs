@@ -1,0 +1,128 @@
+//! `scanrig batch` end to end on an archive of short virtual-rig recordings — one plain, one
+//! rotated into parts, one filtered, one copied, one damaged: run twice (the second does
+//! nothing), with a second calibration (a second set beside the first), killed with SIGKILL
+//! mid-way and restarted (the rest is finished and every result equals a clean run's), and
+//! the same plan on a local two-node Ray cluster (`ray_cluster`).
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod archive;
+mod ray_cluster;
+mod runs;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use serde_json::Value;
+
+pub fn path(p: &Path) -> &str {
+    p.to_str().expect("UTF-8 path")
+}
+
+/// `scanrig batch process ARCHIVE -c CALIBRATION -o OUT --json`: its exit status and
+/// summary.
+pub fn batch(archive: &Path, calibration: &Path, out: &Path, extra: &[&str]) -> (Output, Value) {
+    let mut args = vec![
+        "batch",
+        "process",
+        path(archive),
+        "-c",
+        path(calibration),
+        "-o",
+        path(out),
+        "--json",
+    ];
+    args.extend(extra);
+    let out = common::scanrig(&args);
+    let json = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{e}: {}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    });
+    (out, json)
+}
+
+/// Each recording's status in a summary.
+pub fn statuses(summary: &Value) -> BTreeMap<String, String> {
+    summary["recordings"]
+        .as_array()
+        .expect("recordings")
+        .iter()
+        .map(|r| {
+            (
+                r["recording"].as_str().unwrap().to_owned(),
+                r["status"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect()
+}
+
+/// Every result under `out_root` (`<recording>/<12 hex>/`), each as its files' content with
+/// the provenance's `processed_at` left out: the same work gives the same map.
+/// `processed.mcap` is compared record by record (its metadata without `processed_at`, and
+/// without the data-section CRC that covers it); every other file byte for byte except
+/// `scan.rrd`, where rerun writes a random recording id.
+pub fn results(out_root: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut found = BTreeMap::new();
+    let mut pending = vec![out_root.to_path_buf()];
+    while let Some(folder) = pending.pop() {
+        for entry in std::fs::read_dir(&folder).expect("readable") {
+            let entry = entry.expect("an entry");
+            let file = entry.path();
+            let relative = file.strip_prefix(out_root).unwrap().display().to_string();
+            if entry.file_type().unwrap().is_dir() {
+                pending.push(file);
+            } else if relative == scanrig_batch::SUMMARY || relative.ends_with("scan.rrd") {
+                continue;
+            } else if relative.ends_with("processed.mcap") {
+                found.insert(relative, mcap_without_time(&file));
+            } else {
+                found.insert(relative, std::fs::read(&file).unwrap());
+            }
+        }
+    }
+    found
+}
+
+fn mcap_without_time(file: &Path) -> Vec<u8> {
+    let bytes = std::fs::read(file).unwrap();
+    let mut canonical = Vec::new();
+    for record in mcap::read::LinearReader::new(&bytes).expect("an MCAP file") {
+        match record.expect("a record") {
+            mcap::records::Record::DataEnd(_) => {}
+            mcap::records::Record::Metadata(mut m) => {
+                assert!(m.metadata.remove("processed_at").is_some() || m.name != "scanrig.provenance");
+                canonical.extend(format!("{m:?}").into_bytes());
+            }
+            other => canonical.extend(format!("{other:?}").into_bytes()),
+        }
+    }
+    canonical
+}
+
+/// The result folders (`<recording>/<12 hex>`) under `out_root`.
+pub fn result_dirs(out_root: &Path) -> Vec<PathBuf> {
+    let mut dirs = Vec::new();
+    for recording in walk_dirs(out_root) {
+        if recording.join("processed.mcap").is_file() {
+            dirs.push(recording);
+        }
+    }
+    dirs.sort();
+    dirs
+}
+
+fn walk_dirs(dir: &Path) -> Vec<PathBuf> {
+    let mut all = Vec::new();
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        if entry.file_type().unwrap().is_dir() {
+            all.push(entry.path());
+            all.extend(walk_dirs(&entry.path()));
+        }
+    }
+    all
+}
