@@ -135,7 +135,9 @@ fn plan(args: &PlanArgs) -> anyhow::Result<ExitCode> {
 fn process(args: &ProcessBatchArgs) -> anyhow::Result<ExitCode> {
     let template = args.batch.template();
     let plan = args.batch.plan(&template)?;
-    let jobs = args.jobs.map_or_else(scanrig_batch::default_jobs, |j| j as usize);
+    let jobs = args
+        .jobs
+        .map_or_else(scanrig_batch::default_jobs, |j| j as usize);
     let progress = BarProgress::new(!args.json);
     let report = scanrig_batch::run(&plan, &template, jobs, &progress);
     let written = report.write()?;
@@ -233,8 +235,7 @@ struct BarProgress {
     recordings: Mutex<(u64, u64)>,
 }
 
-const BAR: &str =
-    "{spinner} batch [{bar:30}] {msg}, {pos}/{len} sweeps, {per_sec}, {eta} left";
+const BAR: &str = "{spinner} batch [{bar:30}] {msg}, {pos}/{len} sweeps, {per_sec}, {eta} left";
 
 impl BarProgress {
     fn new(draw: bool) -> Self {

@@ -57,7 +57,13 @@ fn make() -> Archive {
     let dir = tmp.path().join("archive");
     let truth = tmp.path().join("truth");
     let runtime = tmp.path().join("runtime");
-    for d in [&dir, &truth, &runtime, &dir.join("site"), &dir.join("copies")] {
+    for d in [
+        &dir,
+        &truth,
+        &runtime,
+        &dir.join("site"),
+        &dir.join("copies"),
+    ] {
         std::fs::create_dir_all(d).unwrap();
     }
     let (sim, _) = common::start_sim(&["--truth", path(&truth)], &runtime);
@@ -102,13 +108,15 @@ fn make() -> Archive {
 /// `servo_zero_rad = 0.002 + X` written as one number.
 fn rewrite_zero(text: &str) -> String {
     text.lines()
-        .map(|line| match line.strip_prefix("servo_zero_rad = 0.002 + ") {
-            Some(x) => format!(
-                "servo_zero_rad = {}",
-                0.002 + x.trim().parse::<f64>().expect("a number")
-            ),
-            None => line.to_owned(),
-        })
+        .map(
+            |line| match line.strip_prefix("servo_zero_rad = 0.002 + ") {
+                Some(x) => format!(
+                    "servo_zero_rad = {}",
+                    0.002 + x.trim().parse::<f64>().expect("a number")
+                ),
+                None => line.to_owned(),
+            },
+        )
         .collect::<Vec<_>>()
         .join("\n")
         + "\n"
@@ -116,7 +124,15 @@ fn rewrite_zero(text: &str) -> String {
 
 fn record(runtime: &Path, config: &Path, out: &Path) {
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_scanrig"))
-        .args(["record", "-c", path(config), "-o", path(out), "--sweeps", "3"])
+        .args([
+            "record",
+            "-c",
+            path(config),
+            "-o",
+            path(out),
+            "--sweeps",
+            "3",
+        ])
         .env("XDG_RUNTIME_DIR", runtime)
         .output()
         .expect("scanrig record runs");

@@ -63,9 +63,9 @@ pub fn statuses(summary: &Value) -> BTreeMap<String, String> {
 
 /// Every result under `out_root` (`<recording>/<12 hex>/`), each as its files' content with
 /// the provenance's `processed_at` left out: the same work gives the same map.
-/// `processed.mcap` is compared record by record (its metadata without `processed_at`, and
-/// without the data-section CRC that covers it); every other file byte for byte except
-/// `scan.rrd`, where rerun writes a random recording id.
+/// `processed.mcap` as its records (metadata without `processed_at`) and its messages one by
+/// one, byte for byte; every other file byte for byte except `scan.rrd`, where rerun writes
+/// a random recording id.
 pub fn results(out_root: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut found = BTreeMap::new();
     let mut pending = vec![out_root.to_path_buf()];
@@ -89,26 +89,71 @@ pub fn results(out_root: &Path) -> BTreeMap<String, Vec<u8>> {
 }
 
 fn mcap_without_time(file: &Path) -> Vec<u8> {
+    use mcap::records::Record;
     let bytes = std::fs::read(file).unwrap();
     let mut canonical = Vec::new();
     for record in mcap::read::LinearReader::new(&bytes).expect("an MCAP file") {
         match record.expect("a record") {
-            mcap::records::Record::DataEnd(_) => {}
-            mcap::records::Record::Metadata(mut m) => {
-                assert!(m.metadata.remove("processed_at").is_some() || m.name != "scanrig.provenance");
+            Record::Metadata(mut m) => {
+                if m.name == "scanrig.provenance" {
+                    assert!(m.metadata.remove("processed_at").is_some());
+                }
                 canonical.extend(format!("{m:?}").into_bytes());
             }
-            other => canonical.extend(format!("{other:?}").into_bytes()),
+            record @ (Record::Header(_)
+            | Record::Schema { .. }
+            | Record::Channel(_)
+            | Record::Attachment { .. }) => canonical.extend(format!("{record:?}").into_bytes()),
+            // Where chunks end follows the writer's flush timer: the messages are compared
+            // below, one by one; indexes, statistics and CRCs follow from the chunks.
+            _ => {}
         }
     }
+    for message in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let message = message.expect("a message");
+        canonical.extend(message.channel.topic.as_bytes());
+        canonical.extend(message.sequence.to_le_bytes());
+        canonical.extend(message.log_time.to_le_bytes());
+        canonical.extend(message.publish_time.to_le_bytes());
+        canonical.extend(message.data.iter());
+    }
     canonical
+}
+
+/// Asserts that two `results` maps are equal, naming the files that differ and where.
+pub fn assert_same_results(left: &Path, right: &Path) {
+    let (a, b) = (results(left), results(right));
+    let names = |m: &BTreeMap<String, Vec<u8>>| m.keys().cloned().collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b), "the same files");
+    let differing: Vec<String> = a
+        .iter()
+        .filter(|(name, bytes)| b.get(*name) != Some(bytes))
+        .map(|(name, bytes)| {
+            let other = &b[name];
+            let at = bytes.iter().zip(other).position(|(x, y)| x != y);
+            format!(
+                "{name} ({} / {} bytes, first difference at {at:?})",
+                bytes.len(),
+                other.len()
+            )
+        })
+        .collect();
+    assert!(
+        differing.is_empty(),
+        "{} and {} differ: {differing:#?}",
+        left.display(),
+        right.display()
+    );
 }
 
 /// The result folders (`<recording>/<12 hex>`) under `out_root`.
 pub fn result_dirs(out_root: &Path) -> Vec<PathBuf> {
     let mut dirs = Vec::new();
     for recording in walk_dirs(out_root) {
-        if recording.join("processed.mcap").is_file() {
+        let partial = recording
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().ends_with(".partial"));
+        if !partial && recording.join("processed.mcap").is_file() {
             dirs.push(recording);
         }
     }

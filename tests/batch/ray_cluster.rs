@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use super::archive::{GOOD, archive};
-use super::{batch, path, result_dirs, results, statuses};
+use super::{batch, path, result_dirs, statuses};
 use crate::common::{python, scanrig};
 
 /// A free TCP port on loopback (taken by the OS, released for Ray to bind).
@@ -56,7 +56,10 @@ impl Node {
             if text.contains("Ray runtime started") {
                 return;
             }
-            assert!(Instant::now() < deadline, "ray start did not start:\n{text}");
+            assert!(
+                Instant::now() < deadline,
+                "ray start did not start:\n{text}"
+            );
             std::thread::sleep(Duration::from_millis(200));
         }
     }
@@ -74,7 +77,10 @@ impl Drop for Node {
             std::thread::sleep(Duration::from_millis(200));
         }
         // Whatever of the group outlives its leader's grace period.
-        let _ = Command::new("kill").args(["-KILL", "--", &group]).status();
+        let _ = Command::new("kill")
+            .args(["-KILL", "--", &group])
+            .stderr(Stdio::null())
+            .status();
         let _ = self.child.wait();
     }
 }
@@ -91,7 +97,9 @@ fn scanrig_process_under(out_root: &Path) -> Option<(u32, u32)> {
             .split(|b| *b == 0)
             .map(|a| String::from_utf8_lossy(a).into_owned())
             .collect();
-        if args.get(1).map(String::as_str) == Some("process") && args.iter().any(|a| a.contains(&needle)) {
+        if args.get(1).map(String::as_str) == Some("process")
+            && args.iter().any(|a| a.contains(&needle))
+        {
             let status = std::fs::read_to_string(entry.path().join("status")).unwrap_or_default();
             let ppid = status
                 .lines()
@@ -116,22 +124,34 @@ fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
     std::fs::create_dir_all(&dir).unwrap();
     let ray = python.with_file_name("ray");
     let token = dir.join("token");
-    std::fs::write(&token, "0f1e2d3c4b5a69788796a5b4c3d2e1f00f1e2d3c4b5a69788796a5b4c3d2e1f0\n").unwrap();
+    std::fs::write(
+        &token,
+        "0f1e2d3c4b5a69788796a5b4c3d2e1f00f1e2d3c4b5a69788796a5b4c3d2e1f0\n",
+    )
+    .unwrap();
     let env = [("RAY_AUTH_TOKEN_PATH", token.as_path())];
     let temp = dir.join("t");
     let gcs = free_port();
     let common = |agent: u16| {
         vec![
-            "--num-cpus".into(), "1".into(),
-            "--object-store-memory".into(), "80000000".into(),
-            "--node-ip-address".into(), "127.0.0.1".into(),
-            "--dashboard-agent-listen-port".into(), agent.to_string(),
+            "--num-cpus".into(),
+            "1".into(),
+            "--object-store-memory".into(),
+            "80000000".into(),
+            "--node-ip-address".into(),
+            "127.0.0.1".into(),
+            "--dashboard-agent-listen-port".into(),
+            agent.to_string(),
             "--disable-usage-stats".into(),
         ]
     };
     let mut head_args: Vec<String> = vec![
-        "--head".into(), "--port".into(), gcs.to_string(),
-        "--temp-dir".into(), path(&temp).into(), "--include-dashboard=false".into(),
+        "--head".into(),
+        "--port".into(),
+        gcs.to_string(),
+        "--temp-dir".into(),
+        path(&temp).into(),
+        "--include-dashboard=false".into(),
     ];
     head_args.extend(common(free_port()));
     let head = Node::start(&ray, &head_args, &env, dir.join("head.log"));
@@ -140,16 +160,34 @@ fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
     let node = Node::start(&ray, &node_args, &env, dir.join("node.log"));
 
     let ray_out = dir.join("out");
-    let plan = scanrig(&["batch", "plan", path(&a.dir), "-c", path(&a.calibration), "-o",
-        path(&ray_out), "--json"]);
+    let plan = scanrig(&[
+        "batch",
+        "plan",
+        path(&a.dir),
+        "-c",
+        path(&a.calibration),
+        "-o",
+        path(&ray_out),
+        "--json",
+    ]);
     assert!(plan.status.success(), "{plan:?}");
     let plan_file = dir.join("plan.json");
     std::fs::write(&plan_file, &plan.stdout).unwrap();
 
     let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/ray");
     let mut driver = Command::new(&python)
-        .args(["-m", "scanrig_ray", path(&plan_file), "--address", &format!("127.0.0.1:{gcs}"),
-            "--scanrig", env!("CARGO_BIN_EXE_scanrig"), "--memory-per-task-mb", "512", "--json"])
+        .args([
+            "-m",
+            "scanrig_ray",
+            path(&plan_file),
+            "--address",
+            &format!("127.0.0.1:{gcs}"),
+            "--scanrig",
+            env!("CARGO_BIN_EXE_scanrig"),
+            "--memory-per-task-mb",
+            "512",
+            "--json",
+        ])
         .current_dir(&tools)
         .env("RAY_AUTH_TOKEN_PATH", &token)
         .stdout(Stdio::piped())
@@ -162,42 +200,83 @@ fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
         if let Some(found) = scanrig_process_under(&ray_out) {
             break found;
         }
-        assert!(driver.try_wait().unwrap().is_none(), "the driver ended before a task ran");
+        assert!(
+            driver.try_wait().unwrap().is_none(),
+            "the driver ended before a task ran"
+        );
         assert!(Instant::now() < deadline, "no task started");
         std::thread::sleep(Duration::from_millis(20));
     };
     // Ray names its workers by the task they run.
-    assert!(cmdline(worker).starts_with("ray::run_task"), "{}", cmdline(worker));
-    let killed = Command::new("kill").args(["-KILL", &worker.to_string()]).status().unwrap();
+    assert!(
+        cmdline(worker).starts_with("ray::run_task"),
+        "{}",
+        cmdline(worker)
+    );
+    let killed = Command::new("kill")
+        .args(["-KILL", &worker.to_string()])
+        .status()
+        .unwrap();
     assert!(killed.success());
     let mut stdout = String::new();
-    driver.stdout.take().unwrap().read_to_string(&mut stdout).unwrap();
+    driver
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut stdout)
+        .unwrap();
     let mut stderr = String::new();
-    driver.stderr.take().unwrap().read_to_string(&mut stderr).unwrap();
+    driver
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
     let status = driver.wait().unwrap();
     drop(node);
     drop(head);
-    assert_eq!(status.code(), Some(3), "the damaged recording fails\n{stderr}");
-    assert!(!Path::new(&format!("/proc/{victim}")).exists(), "the killed worker's scanrig died with it");
+    assert_eq!(
+        status.code(),
+        Some(3),
+        "the damaged recording fails\n{stderr}"
+    );
+    assert!(
+        !Path::new(&format!("/proc/{victim}")).exists(),
+        "the killed worker's scanrig died with it"
+    );
 
-    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}\n{stderr}"));
+    let summary: serde_json::Value =
+        serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}\n{stderr}"));
     assert_eq!(summary["runner"], "ray");
-    let mut expected: std::collections::BTreeMap<String, String> =
-        GOOD.iter().map(|r| (r.to_string(), "done".into())).collect();
+    let mut expected: std::collections::BTreeMap<String, String> = GOOD
+        .iter()
+        .map(|r| (r.to_string(), "done".into()))
+        .collect();
     expected.insert("damaged".into(), "failed".into());
-    assert_eq!(statuses(&summary), expected, "every task once, the killed one retried");
+    assert_eq!(
+        statuses(&summary),
+        expected,
+        "every task once, the killed one retried"
+    );
     assert_eq!(result_dirs(&ray_out).len(), GOOD.len());
-    assert!(!super::walk_dirs(&ray_out).iter().any(|d| d.to_string_lossy().ends_with(".partial")));
+    assert!(
+        !super::walk_dirs(&ray_out)
+            .iter()
+            .any(|d| d.to_string_lossy().ends_with(".partial"))
+    );
 
     let local_out = dir.join("local");
     let (_, local) = batch(&a.dir, &a.calibration, &local_out, &[]);
     let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
     assert_eq!(keys(&summary), keys(&local));
-    assert_eq!(keys(&summary["recordings"][0]), keys(&local["recordings"][0]));
+    assert_eq!(
+        keys(&summary["recordings"][0]),
+        keys(&local["recordings"][0])
+    );
     assert_eq!(summary["points"], local["points"]);
     let on_disk: serde_json::Value =
         serde_json::from_slice(&std::fs::read(ray_out.join("batch.json")).unwrap()).unwrap();
     assert_eq!(on_disk["recordings"], summary["recordings"]);
     // Byte-identical (but for processed_at) to a local batch of the same plan.
-    assert_eq!(results(&ray_out), results(&local_out));
+    super::assert_same_results(&ray_out, &local_out);
 }

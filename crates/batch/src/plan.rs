@@ -193,8 +193,7 @@ impl Wanted<'_> {
             return match self.differences(&output, &input_sha256) {
                 Ok(()) => Planned::Skipped(settled(
                     Some(output),
-                    "done already: same inputs, calibration, parameters and scanrig version"
-                        .into(),
+                    "done already: same inputs, calibration, parameters and scanrig version".into(),
                 )),
                 Err(reason) => Planned::Failed(settled(
                     Some(output.clone()),
@@ -244,8 +243,8 @@ impl Wanted<'_> {
                 let files = scanrig_log::recording_files(Path::new(&part.location))
                     .map_err(|e| e.to_string())?;
                 for file in files {
-                    let hashed = HashedFile::read(&file)
-                        .map_err(|e| format!("{}: {e}", file.display()))?;
+                    let hashed =
+                        HashedFile::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
                     hashes.push(hashed.sha256);
                 }
             }
@@ -307,6 +306,5 @@ fn absolute(location: &str) -> String {
     if location.contains("://") {
         return location.to_owned();
     }
-    std::path::absolute(location)
-        .map_or_else(|_| location.to_owned(), |p| p.display().to_string())
+    std::path::absolute(location).map_or_else(|_| location.to_owned(), |p| p.display().to_string())
 }

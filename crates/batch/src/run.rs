@@ -80,12 +80,19 @@ pub fn run(
 
 /// One task, following the plan's protocol: clear a stopped run's temporary folder, process
 /// into it, rename it to the result's name.
-fn run_task(task: &Task, template: &ProcessOptions, progress: &dyn BatchProgress) -> RecordingResult {
+fn run_task(
+    task: &Task,
+    template: &ProcessOptions,
+    progress: &dyn BatchProgress,
+) -> RecordingResult {
     let failed = |reason: String| RecordingResult::failed(task, reason);
     if task.partial.exists()
         && let Err(e) = std::fs::remove_dir_all(&task.partial)
     {
-        return failed(format!("{}: clearing a stopped run's folder: {e}", task.partial.display()));
+        return failed(format!(
+            "{}: clearing a stopped run's folder: {e}",
+            task.partial.display()
+        ));
     }
     let mut options = template.clone();
     options.inputs = task.inputs.iter().map(Into::into).collect();

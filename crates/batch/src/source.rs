@@ -202,7 +202,8 @@ fn refuse_shared_names(recordings: &[Recording]) -> Result<(), BatchError> {
             .windows(2)
             .position(|pair| pair[0].is_none() || pair[0] == pair[1]);
         if let Some(i) = shared
-            && let (Some(first), Some(second)) = (recording.parts.get(i), recording.parts.get(i + 1))
+            && let (Some(first), Some(second)) =
+                (recording.parts.get(i), recording.parts.get(i + 1))
         {
             return Err(duplicate(recording, first, second));
         }
@@ -225,7 +226,10 @@ mod tests {
     #[test]
     fn names_are_relative_to_the_source() {
         assert_eq!(relative_to("/a/b", "/a/b/site/x.mcap"), "site/x.mcap");
-        assert_eq!(relative_to("s3://bk/p/", "s3://bk/p/x_0001.mcap"), "x_0001.mcap");
+        assert_eq!(
+            relative_to("s3://bk/p/", "s3://bk/p/x_0001.mcap"),
+            "x_0001.mcap"
+        );
         assert_eq!(join("s3://bk/ds", "raw/x.mcap"), "s3://bk/ds/raw/x.mcap");
         assert_eq!(file_name("s3://bk/ds/"), "ds");
     }

@@ -108,12 +108,7 @@ pub struct BatchReport {
 
 impl BatchReport {
     /// The report of `plan` whose tasks ended as `results`.
-    pub fn new(
-        plan: &Plan,
-        runner: &str,
-        results: Vec<RecordingResult>,
-        elapsed_s: f64,
-    ) -> Self {
+    pub fn new(plan: &Plan, runner: &str, results: Vec<RecordingResult>, elapsed_s: f64) -> Self {
         let mut recordings = results;
         recordings.extend(
             plan.skipped

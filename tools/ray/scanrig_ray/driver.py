@@ -156,6 +156,9 @@ def main(argv=None):
     parser.add_argument("--timings", help="also write per-task timings (JSON) here")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     args = parser.parse_args(argv)
+    # Standard output carries the summary only; Ray's own messages (a worker died, a task
+    # is retried) go to standard error with everything else.
+    out, sys.stdout = sys.stdout, sys.stderr
     try:
         text = sys.stdin.read() if args.plan == "-" else open(args.plan).read()
         plan = json.loads(text)
@@ -175,8 +178,8 @@ def main(argv=None):
         with open(args.timings, "w") as f:
             json.dump(timings, f, indent=2)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(summary, indent=2), file=out)
     else:
         print(f"{summary['done']} done, {summary['skipped']} skipped, "
-              f"{summary['failed']} failed; summary: {path}")
+              f"{summary['failed']} failed; summary: {path}", file=out)
     return 3 if summary["failed"] else 0
