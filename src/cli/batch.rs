@@ -112,6 +112,12 @@ impl BatchArgs {
             .collect::<Result<Vec<_>, _>>()?;
         let store = self.endpoint.options();
         let recordings = discover(&sources, &store)?;
+        let inputs: Vec<PathBuf> = recordings
+            .iter()
+            .flat_map(|r| &r.parts)
+            .map(|p| PathBuf::from(&p.location))
+            .collect();
+        super::remote::open_urls(&inputs, &self.endpoint)?;
         Ok(scanrig_batch::plan(
             &recordings,
             &self.calibration,

@@ -19,7 +19,6 @@ use scanrig::jobs::process::{
 use scanrig_core::contract::metadata;
 use scanrig_core::rig::Calibration;
 use scanrig_dataset::StoreOptions;
-use scanrig_dataset::store::object_sha256;
 use scanrig_sweep::{LaserSource, TiltSource};
 
 use crate::error::{BatchError, io};
@@ -214,6 +213,9 @@ impl Wanted<'_> {
             partial.display().to_string(),
         ]);
         command.extend(self.flags.iter().cloned());
+        if let Some(endpoint) = &self.store.endpoint {
+            command.extend(["--endpoint".to_owned(), endpoint.clone()]);
+        }
         command.push("--json".to_owned());
         Planned::Task(Task {
             recording: recording.name.clone(),
@@ -229,16 +231,13 @@ impl Wanted<'_> {
     }
 
     /// The SHA-256 of every file the recording's processing reads, in the order `process`
-    /// hashes them; a reason when one cannot be read.
+    /// hashes them (an `s3://` object through the installed remote opener); a reason when
+    /// one cannot be read.
     fn hash(&self, recording: &Recording) -> Result<Vec<String>, String> {
         let mut hashes = Vec::new();
         for part in &recording.parts {
             if let Some(sha256) = &part.sha256 {
                 hashes.push(sha256.clone());
-            } else if part.location.contains("://") {
-                let (_, sha256) =
-                    object_sha256(&part.location, self.store).map_err(|e| e.to_string())?;
-                hashes.push(sha256);
             } else {
                 let files = scanrig_log::recording_files(Path::new(&part.location))
                     .map_err(|e| e.to_string())?;
@@ -258,8 +257,10 @@ impl Wanted<'_> {
         let processed = output.join(PROCESSED_FILE);
         let reader = scanrig_log::LogReader::open(&[&processed])
             .map_err(|e| format!("not a finished result ({e})"))?;
-        let Some(record) = reader
+        let records = reader
             .metadata()
+            .map_err(|e| format!("not a finished result ({e})"))?;
+        let Some(record) = records
             .into_iter()
             .find(|m| m.name == metadata::PROVENANCE)
         else {

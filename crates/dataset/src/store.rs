@@ -174,28 +174,6 @@ impl Store {
     }
 }
 
-/// The SHA-256 of the object at `url` (`s3://bucket/key`), streamed, never stored: (bytes,
-/// hex digest).
-pub fn object_sha256(url: &str, options: &StoreOptions) -> Result<(u64, String), DatasetError> {
-    let Location::S3 { bucket, prefix } = Location::parse(url)? else {
-        return Err(DatasetError::BadLocation {
-            location: url.to_owned(),
-            url: url.to_owned(),
-            reason: "not an s3:// URL".into(),
-        });
-    };
-    let store = Store::open(
-        &Location::S3 {
-            bucket,
-            prefix: String::new(),
-        },
-        options,
-        false,
-    )?;
-    let object = store.object(&prefix);
-    crate::transfer::runtime()?.block_on(crate::transfer::hash_object(&store, &object))
-}
-
 fn first_line(text: &str) -> &str {
     text.lines().next().unwrap_or(text)
 }

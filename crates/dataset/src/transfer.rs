@@ -91,10 +91,7 @@ pub async fn sha256_of(store: &Store, object: &ObjectPath) -> Result<String, Dat
 }
 
 /// Streams an object through SHA-256: (bytes, hex digest).
-pub async fn hash_object(
-    store: &Store,
-    object: &ObjectPath,
-) -> Result<(u64, String), DatasetError> {
+async fn hash_object(store: &Store, object: &ObjectPath) -> Result<(u64, String), DatasetError> {
     let mut stream = store
         .store
         .get(object)

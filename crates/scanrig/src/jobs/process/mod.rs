@@ -261,7 +261,7 @@ pub fn process(
         inputs,
         calibration: options.calibration.clone(),
         calibration_sha256: calibration_sha256.clone(),
-        parameters: options.parameters().with_intrinsics(intrinsics),
+        parameters: options.parameters().with_intrinsics(&intrinsics),
         projection: projection.clone(),
     };
     std::fs::create_dir_all(&options.output_dir).map_err(io(&options.output_dir))?;
