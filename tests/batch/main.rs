@@ -46,6 +46,25 @@ pub fn batch(archive: &Path, calibration: &Path, out: &Path, extra: &[&str]) -> 
     (out, json)
 }
 
+/// `scanrig batch plan ARCHIVE -c CALIBRATION -o OUT EXTRA… --json`, which must succeed: its
+/// plan as printed.
+pub fn plan(archive: &Path, calibration: &Path, out: &Path, extra: &[&str]) -> Vec<u8> {
+    let mut args = vec![
+        "batch",
+        "plan",
+        path(archive),
+        "-c",
+        path(calibration),
+        "-o",
+        path(out),
+    ];
+    args.extend(extra);
+    args.push("--json");
+    let run = common::scanrig(&args);
+    assert!(run.status.success(), "{run:?}");
+    run.stdout
+}
+
 /// Each recording's status in a summary.
 pub fn statuses(summary: &Value) -> BTreeMap<String, String> {
     summary["recordings"]

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use super::archive::{GOOD, archive};
 use super::{batch, path, result_dirs, statuses};
-use crate::common::{python, scanrig};
+use crate::common::python;
 
 /// A free TCP port on loopback (taken by the OS, released for Ray to bind).
 fn free_port() -> u16 {
@@ -160,19 +160,12 @@ fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
     let node = Node::start(&ray, &node_args, &env, dir.join("node.log"));
 
     let ray_out = dir.join("out");
-    let plan = scanrig(&[
-        "batch",
-        "plan",
-        path(&a.dir),
-        "-c",
-        path(&a.calibration),
-        "-o",
-        path(&ray_out),
-        "--json",
-    ]);
-    assert!(plan.status.success(), "{plan:?}");
     let plan_file = dir.join("plan.json");
-    std::fs::write(&plan_file, &plan.stdout).unwrap();
+    std::fs::write(
+        &plan_file,
+        super::plan(&a.dir, &a.calibration, &ray_out, &[]),
+    )
+    .unwrap();
 
     let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/ray");
     let mut driver = Command::new(&python)

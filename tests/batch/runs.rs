@@ -96,19 +96,8 @@ fn plan_lists_process_invocations_and_leaves_out_finished_results() {
     let a = archive();
     let out = a.scratch.join("plan");
     let plan_json = || {
-        let run = scanrig(&[
-            "batch",
-            "plan",
-            path(&a.dir),
-            "-c",
-            path(&a.calibration),
-            "-o",
-            path(&out),
-            "--pcd",
-            "--json",
-        ]);
-        assert!(run.status.success(), "{run:?}");
-        serde_json::from_slice::<serde_json::Value>(&run.stdout).unwrap()
+        let printed = super::plan(&a.dir, &a.calibration, &out, &["--pcd"]);
+        serde_json::from_slice::<serde_json::Value>(&printed).unwrap()
     };
     let plan = plan_json();
     assert_keys(

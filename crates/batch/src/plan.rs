@@ -260,10 +260,7 @@ impl Wanted<'_> {
         let records = reader
             .metadata()
             .map_err(|e| format!("not a finished result ({e})"))?;
-        let Some(record) = records
-            .into_iter()
-            .find(|m| m.name == metadata::PROVENANCE)
-        else {
+        let Some(record) = records.into_iter().find(|m| m.name == metadata::PROVENANCE) else {
             return Err(format!("{PROCESSED_FILE} has no provenance record"));
         };
         let entries: &BTreeMap<String, String> = &record.metadata;
