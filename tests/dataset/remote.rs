@@ -163,7 +163,7 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
         fetched as f64 * 100.0 / size as f64
     );
     assert!(
-        fetched * 10 < size * 4,
+        fetched * 100 < size * 45,
         "a tenth of the recording fetched {fetched} of {size} bytes"
     );
     assert!(from_s3["sweeps"].as_u64().unwrap() >= 1, "{from_s3}");

@@ -5,8 +5,9 @@
 //! * Reads the reader announces ([`ByteSource::plan`]: the chunks a cursor will load, in
 //!   order) are coalesced: a read fetches its range and the planned ranges that follow it
 //!   closely, up to [`FETCH_BYTES`] in one request.
-//! * What was fetched is kept ([`CACHE_BYTES`], the oldest dropped first), so a chunk read by
-//!   two passes (the scans, then the camera frames) is fetched once.
+//! * What was fetched is kept ([`CACHE_BYTES`], the oldest dropped first), and a URL opened
+//!   again gets the same source, so a chunk read by two passes (the first keeps the tables,
+//!   the second gathers each sweep's scans and frames) is fetched once.
 //! * The first read at the file's end fetches its last [`TAIL_BYTES`]: the footer and, in
 //!   most files, the whole summary section in one request.
 //! * Every byte fetched is counted ([`RemoteRecordings::fetched_bytes`]).
@@ -45,6 +46,8 @@ pub struct RemoteRecordings {
     options: StoreOptions,
     runtime: Arc<tokio::runtime::Runtime>,
     stores: Mutex<HashMap<String, Store>>,
+    /// Every object opened, by URL: opened again, it keeps what it fetched.
+    sources: Mutex<HashMap<String, Arc<ObjectSource>>>,
     fetched: Arc<AtomicU64>,
 }
 
@@ -54,6 +57,7 @@ impl RemoteRecordings {
             options,
             runtime: Arc::new(transfer::runtime()?),
             stores: Mutex::new(HashMap::new()),
+            sources: Mutex::new(HashMap::new()),
             fetched: Arc::new(AtomicU64::new(0)),
         })
     }
@@ -84,10 +88,9 @@ impl RemoteRecordings {
         };
         Ok((store, ObjectPath::from(prefix)))
     }
-}
 
-impl RemoteOpener for RemoteRecordings {
-    fn open(&self, url: &str) -> Result<Box<dyn ByteSource>, LogError> {
+    /// The object at `url`, its size and stored SHA-256 asked of the server.
+    fn open_object(&self, url: &str) -> Result<ObjectSource, LogError> {
         let (store, object) = self.locate(url)?;
         let identity = self
             .runtime
@@ -99,7 +102,7 @@ impl RemoteOpener for RemoteRecordings {
                 format!("no such object on {}", store.endpoint),
             ));
         };
-        Ok(Box::new(ObjectSource {
+        Ok(ObjectSource {
             name: PathBuf::from(url),
             store,
             object,
@@ -108,7 +111,19 @@ impl RemoteOpener for RemoteRecordings {
             runtime: Arc::clone(&self.runtime),
             fetched: Arc::clone(&self.fetched),
             cache: Mutex::new(Cache::default()),
-        }))
+        })
+    }
+}
+
+impl RemoteOpener for RemoteRecordings {
+    fn open(&self, url: &str) -> Result<Box<dyn ByteSource>, LogError> {
+        let mut sources = self.sources.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(source) = sources.get(url) {
+            return Ok(Box::new(Arc::clone(source)));
+        }
+        let source = Arc::new(self.open_object(url)?);
+        sources.insert(url.to_owned(), Arc::clone(&source));
+        Ok(Box::new(source))
     }
 
     fn expand(&self, url: &str) -> Result<Vec<String>, LogError> {

@@ -43,6 +43,29 @@ pub trait ByteSource: Send + Sync {
     }
 }
 
+/// A source shared by several readers (a remote object opened by two passes keeps one cache).
+impl<S: ByteSource + ?Sized> ByteSource for Arc<S> {
+    fn name(&self) -> &Path {
+        (**self).name()
+    }
+
+    fn len(&self) -> u64 {
+        (**self).len()
+    }
+
+    fn read(&self, offset: u64, len: u64) -> Result<Cow<'_, [u8]>, LogError> {
+        (**self).read(offset, len)
+    }
+
+    fn plan(&self, ranges: &[Range<u64>]) {
+        (**self).plan(ranges)
+    }
+
+    fn stored_sha256(&self) -> Option<String> {
+        (**self).stored_sha256()
+    }
+}
+
 /// Opens the URLs of remote storage as [`ByteSource`]s.
 pub trait RemoteOpener: Send + Sync {
     /// The object at `url`.
