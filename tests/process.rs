@@ -500,16 +500,8 @@ fn the_cli_calibrates_the_extrinsics_from_the_recorded_board_poses() {
             json["poses"].as_array().is_some_and(|p| p.len() >= 8),
             "{json}"
         );
-        let (fit, true_pose) = (written.camera_from_rig, truth.camera_from_rig);
-        let translation_mm = 1000.0
-            * (0..3)
-                .map(|k| (fit.translation_m[k] - true_pose.translation_m[k]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-        let dot: f64 = (0..4)
-            .map(|k| fit.rotation_xyzw[k] * true_pose.rotation_xyzw[k])
-            .sum();
-        let rotation_deg = (2.0 * dot.abs().clamp(0.0, 1.0).acos()).to_degrees();
+        let (rotation_deg, translation_mm) =
+            common::transform_error(&written.camera_from_rig, &truth.camera_from_rig);
         eprintln!(
             "target extrinsics from the demo recording ({}): {} poses, rotation \
              {rotation_deg:.3}°, translation {translation_mm:.1} mm off the truth; σ {} / {}; \

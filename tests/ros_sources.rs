@@ -814,16 +814,8 @@ fn calibrate_extrinsics_on_laserscan_jointstate_and_image_finds_the_camera_withi
     );
     let written = PartialCalibration::load(&output).expect("written");
     assert_eq!(written.camera, None, "the intrinsics stay the recording's");
-    let (fit, true_pose) = (written.camera_from_rig, camera.camera_from_rig);
-    let translation_mm = 1000.0
-        * (0..3)
-            .map(|k| (fit.translation_m[k] - true_pose.translation_m[k]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-    let dot: f64 = (0..4)
-        .map(|k| fit.rotation_xyzw[k] * true_pose.rotation_xyzw[k])
-        .sum();
-    let rotation_deg = (2.0 * dot.abs().clamp(0.0, 1.0).acos()).to_degrees();
+    let (rotation_deg, translation_mm) =
+        common::transform_error(&written.camera_from_rig, &camera.camera_from_rig);
     eprintln!(
         "target extrinsics from LaserScan + JointState + Image ({}): {} poses, rotation \
          {rotation_deg:.3}°, translation {translation_mm:.1} mm off the truth",

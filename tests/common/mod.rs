@@ -338,6 +338,23 @@ pub fn write_every_type(path: &Path) -> SampleRecording {
 }
 
 /// Runs the `scanrig` binary.
+/// How far an estimated transform is from the true one: (rotation °, translation mm).
+pub fn transform_error(
+    fit: &scanrig_core::rig::RigidTransform,
+    truth: &scanrig_core::rig::RigidTransform,
+) -> (f64, f64) {
+    let translation_mm = 1000.0
+        * (0..3)
+            .map(|k| (fit.translation_m[k] - truth.translation_m[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+    let dot: f64 = (0..4)
+        .map(|k| fit.rotation_xyzw[k] * truth.rotation_xyzw[k])
+        .sum();
+    let rotation_deg = (2.0 * dot.abs().clamp(0.0, 1.0).acos()).to_degrees();
+    (rotation_deg, translation_mm)
+}
+
 pub fn scanrig(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_scanrig"))
         .args(args)
