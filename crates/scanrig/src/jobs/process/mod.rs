@@ -436,16 +436,9 @@ fn prepare(
     let first_stamp = replay.scan_clock_residuals().next().map(|(t, _)| t);
     let first_scan_ns = match window {
         None => first_stamp,
-        Some(window) => {
-            let scans_in_window = scanrig_log::Filter {
-                start_ns: window.filter.start_ns,
-                ..scanrig_log::Filter::topics([scanrig_core::contract::topics::SCIP])
-            };
-            let first_in_window = reader.messages(&scans_in_window).next().transpose()?;
-            first_stamp.zip(first_in_window).map(|(stamp, scan)| {
-                stamp - scan.log_time_ns as i64 + window.first_scan_log_ns as i64
-            })
-        }
+        Some(window) => first_stamp.map(|stamp| {
+            stamp - window.first_scan_inside_log_ns as i64 + window.first_scan_log_ns as i64
+        }),
     };
     Ok(Prepared {
         replay,

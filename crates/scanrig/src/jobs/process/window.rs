@@ -20,6 +20,8 @@ pub struct Window {
     pub filter: Filter,
     /// Log time of the recording's first scan, the zero of `--start` / `--end`.
     pub first_scan_log_ns: u64,
+    /// Log time of the first scan inside the stretch.
+    pub first_scan_inside_log_ns: u64,
 }
 
 /// The stretch `start_s` / `end_s` need; None without either, in a recording without scans,
@@ -53,12 +55,13 @@ pub fn window(
         topics: Filter::topics([topics::SCIP]).topics,
         ..filter.clone()
     };
-    if reader.messages(&scans_inside).next().is_none() {
+    let Some(first_inside) = reader.messages(&scans_inside).next() else {
         return Ok(None);
-    }
+    };
     Ok(Some(Window {
         filter,
         first_scan_log_ns,
+        first_scan_inside_log_ns: first_inside?.log_time_ns,
     }))
 }
 
