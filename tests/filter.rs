@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use common::{
     assert_keys, json_of, python, run_python_tool, scanrig, write_every_type, write_expected,
 };
-use scanrig_log::msg::scanrig_msgs::{ScipFrame, ServoState};
+use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState};
 use scanrig_log::msg::sensor_msgs::CompressedImage;
 use scanrig_log::{Filter, LogReader, LogWriter, MessageTimes, Rotation, WriterOptions};
 
@@ -40,8 +40,8 @@ fn rows(paths: &[PathBuf], filter: &Filter) -> Vec<Row> {
 }
 
 /// A 6 s recording rotated every 2 s into parts: servo polls at 50 Hz from T0, SCIP frames at
-/// 10 Hz from T0 + 0.5 s (the first scan), compressed camera frames at 5 Hz; metadata and an
-/// attachment in every part. Returns the parts.
+/// 10 Hz from T0 + 0.5 s (the first scan), compressed camera frames at 5 Hz, a clock sample
+/// every second; metadata and an attachment in every part. Returns the parts.
 fn rotated_recording(dir: &Path) -> Vec<PathBuf> {
     let writer = LogWriter::create(
         dir.join("rotated.mcap"),
@@ -72,6 +72,9 @@ fn rotated_recording(dir: &Path) -> Vec<PathBuf> {
     let camera = writer
         .add_channel::<CompressedImage>("/camera/image_raw/compressed")
         .expect("channel");
+    let clock = writer
+        .add_channel::<ClockSample>("/urg/clock")
+        .expect("channel");
     let samples = common::samples();
     let times = |t: u64| MessageTimes {
         log_time_ns: t,
@@ -91,6 +94,11 @@ fn rotated_recording(dir: &Path) -> Vec<PathBuf> {
             writer
                 .write(camera, times(t + 2 * MS), &samples.compressed)
                 .expect("camera");
+        }
+        if tick % 50 == 7 {
+            writer
+                .write(clock, times(t + 3 * MS), &samples.clock)
+                .expect("clock");
         }
     }
     let parts = writer.finish().expect("finished");
@@ -119,7 +127,7 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
 
     let original = rows(&parts, &Filter::default());
     let merged = rows(std::slice::from_ref(&out), &Filter::default());
-    assert_eq!(merged.len(), 300 + 55 + 30);
+    assert_eq!(merged.len(), 300 + 55 + 30 + 6);
     assert_eq!(
         merged, original,
         "the same messages, times, sequences and bytes"
@@ -128,7 +136,7 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
         merged.windows(2).all(|w| w[0].1 <= w[1].1),
         "log-time order"
     );
-    assert_eq!(report["messages"], 385);
+    assert_eq!(report["messages"], 391);
     assert_keys(
         &report,
         &[
@@ -148,7 +156,7 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
     // One channel per topic although every part declared its own.
     let info = scanrig_log::info(&out).unwrap();
     assert!(info.complete && info.has_summary);
-    assert_eq!(info.topics.len(), 3);
+    assert_eq!(info.topics.len(), 4);
     // Metadata and the attachment once each (every part repeats them), plus scanrig.filter.
     let merged_file = LogReader::open(std::slice::from_ref(&out)).unwrap();
     let attachments = merged_file.attachments().unwrap();
@@ -168,7 +176,7 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
 }
 
 #[test]
-fn a_time_window_keeps_exactly_the_messages_logged_inside_it() {
+fn a_time_window_keeps_exactly_the_messages_logged_inside_it_and_every_clock_sample() {
     let dir = tempfile::tempdir().unwrap();
     let parts = rotated_recording(dir.path());
     let out = dir.path().join("window.mcap");
@@ -188,10 +196,23 @@ fn a_time_window_keeps_exactly_the_messages_logged_inside_it() {
         },
     );
     assert!(!expected.is_empty());
-    assert_eq!(
-        rows(std::slice::from_ref(&out), &Filter::default()),
-        expected
+    let clock = |start_ns, end_ns| {
+        rows(
+            &parts,
+            &Filter {
+                start_ns,
+                end_ns,
+                ..Filter::topics(["/urg/clock"])
+            },
+        )
+    };
+    let (before, after) = (
+        clock(None, Some(zero + 1_250 * MS)),
+        clock(Some(zero + 3_500 * MS), None),
     );
+    assert!(!before.is_empty() && !after.is_empty());
+    let kept = [before, expected, after].concat();
+    assert_eq!(rows(std::slice::from_ref(&out), &Filter::default()), kept);
     let record = LogReader::open(std::slice::from_ref(&out))
         .unwrap()
         .metadata()
@@ -241,7 +262,7 @@ fn topic_choices_keep_and_drop_exactly_the_topics_named() {
         "--no-camera",
     ]);
     filter_json(&args);
-    assert_eq!(topics_of(&without), ["/servo/state"]);
+    assert_eq!(topics_of(&without), ["/servo/state", "/urg/clock"]);
 }
 
 #[test]

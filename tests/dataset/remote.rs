@@ -145,9 +145,9 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
         scanrig_core::rig::sha256_file(&raw).unwrap().0
     );
 
-    // A tenth of the recording, from its middle: a fraction of the bytes (38–51 % on demo
-    // recordings, where well under half is the aim), and the same sweeps as that window of
-    // the local file.
+    // A tenth of the recording, from its middle: well under half of the bytes (31 % on the
+    // demo recording: its stretch, 5 s before to 0.5 s after its sweeps, is about a quarter),
+    // and the same sweeps as that window of the local file.
     let duration_s = local["duration_s"].as_f64().unwrap();
     let (start, end) = (0.45 * duration_s, 0.55 * duration_s);
     let window = [
@@ -164,7 +164,7 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
         fetched as f64 * 100.0 / size as f64
     );
     assert!(
-        fetched * 100 < size * 60,
+        fetched * 100 < size * 40,
         "a tenth of the recording fetched {fetched} of {size} bytes"
     );
     assert!(from_s3["sweeps"].as_u64().unwrap() >= 1, "{from_s3}");

@@ -1,6 +1,8 @@
-//! A time window cut out of the demo recording with `scanrig filter` processes to exactly
-//! the sweeps `scanrig process --start --end` makes of that window of the original: the same
-//! sweeps, starting at the same instants, with the same points.
+//! A time window cut out of the demo recording with `scanrig filter` processes to the sweeps
+//! the whole recording makes over that window: the same sweeps, starting at the same instants,
+//! with the same points (the cut keeps every clock sample, so it is timed by the original's
+//! clock). `scanrig process --start --end` on the original makes those sweeps too, timed by
+//! the clock of the stretch it reads.
 
 use std::path::Path;
 
@@ -23,11 +25,61 @@ fn clouds(processed: &Path) -> Vec<DecodedCloud> {
         .collect()
 }
 
-/// How near a sweep boundary a scan may fall to either sweep: the clock fitted over a cut
-/// differs from the one fitted over the whole recording near the cut's edges (by 0.3 ms on
-/// the demo), so a scan that close to a boundary is in one sweep of the original and in its
-/// neighbour in the cut. The window is placed where every boundary has this much room.
+/// How near a sweep boundary a scan may fall to either sweep: `process --start --end` fits
+/// the clock over the stretch it reads, which differs from the whole recording's fit by up to
+/// a millisecond near the stretch's edges, so a scan that close to a boundary is in one sweep
+/// of the whole and in its neighbour in the window. The window is placed where every
+/// boundary has this much room.
 const BOUNDARY_ROOM_NS: i64 = 2_000_000;
+
+/// The cut is timed by the original's clock samples; what differs is the scans' envelope the
+/// clock's shape rests on (measured: 99 % of points within 0.14 mm of the whole's).
+const CUT_P99_M: f32 = 0.5e-3;
+
+/// A window's clock rests on the one or two TM1 bursts of its stretch: a millisecond of clock
+/// error moves a point 2.6 mm at 5 m under a 30 °/s nod (measured: within 0.52 mm).
+const WINDOW_P99_M: f32 = 2.0e-3;
+
+/// The 99th percentile of the distances between the points both clouds have.
+fn p99_distance_m(a: &DecodedCloud, b: &DecodedCloud) -> f32 {
+    let mut distances: Vec<f32> = a
+        .points_m
+        .iter()
+        .zip(&b.points_m)
+        .filter(|(p, q)| p[0].is_finite() && q[0].is_finite())
+        .map(|(p, q)| {
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        })
+        .collect();
+    distances.sort_by(f32::total_cmp);
+    distances[distances.len() * 99 / 100]
+}
+
+/// `made` is `whole`, the sweep of the whole recording: same start, grid and points within
+/// `p99_m` (99 % of them), and no more than 1 % of points more or fewer.
+fn assert_same_sweep(what: &str, made: &DecodedCloud, whole: &DecodedCloud, p99_m: f32) {
+    let (t, t_whole) = (made.header.stamp.as_nanos(), whole.header.stamp.as_nanos());
+    assert!(
+        t.abs_diff(t_whole) < 1_000_000,
+        "{what}: starts at {t}, the whole recording's sweep at {t_whole}"
+    );
+    assert_eq!(
+        (made.height, made.width),
+        (whole.height, whole.width),
+        "{what}"
+    );
+    let valid = |c: &DecodedCloud| c.points_m.iter().filter(|p| p[0].is_finite()).count();
+    let (n, n_whole) = (valid(made), valid(whole));
+    assert!(
+        n.abs_diff(n_whole) * 100 <= n_whole,
+        "{what}: {n} points, the whole recording's sweep {n_whole}"
+    );
+    let p99 = p99_distance_m(made, whole);
+    assert!(
+        p99 < p99_m,
+        "{what}: 99 % of points within {p99} m of the whole recording's"
+    );
+}
 
 /// For each sweep of `raw`, whether both its boundaries are farther than
 /// [`BOUNDARY_ROOM_NS`] from every scan.
@@ -69,7 +121,7 @@ fn process(raw: &Path, out: &Path, window: &[&str]) -> serde_json::Value {
 }
 
 #[test]
-fn a_filtered_window_processes_to_the_sweeps_of_that_window_within_1_mm() {
+fn a_filtered_window_processes_to_the_whole_recordings_sweeps_of_that_window() {
     let raw = demo().dir.join("raw.mcap");
     let all = clouds(&demo().dir.join("processed.mcap"));
     assert!(all.len() >= 6, "{} sweeps", all.len());
@@ -120,37 +172,15 @@ fn a_filtered_window_processes_to_the_sweeps_of_that_window_within_1_mm() {
     assert_eq!(of_original["sweeps"], 3, "{of_original}");
     assert_eq!(of_cut["sweeps"], 3, "{of_cut}");
 
-    let a = clouds(&tmp.path().join("a/processed.mcap"));
-    let b = clouds(&tmp.path().join("b/processed.mcap"));
-    for (i, (a, b)) in a.iter().zip(&b).enumerate() {
-        let (ta, tb) = (a.header.stamp.as_nanos(), b.header.stamp.as_nanos());
-        assert!(
-            ta.abs_diff(tb) < 1_000_000,
-            "sweep {i}: starts {ta} and {tb}"
+    let window = clouds(&tmp.path().join("a/processed.mcap"));
+    let cut = clouds(&tmp.path().join("b/processed.mcap"));
+    for (i, whole) in all[k..k + 3].iter().enumerate() {
+        assert_same_sweep(&format!("sweep {i} of the cut"), &cut[i], whole, CUT_P99_M);
+        assert_same_sweep(
+            &format!("sweep {i} of the window"),
+            &window[i],
+            whole,
+            WINDOW_P99_M,
         );
-        assert!(
-            ta.abs_diff(starts[k + i]) < 1_000_000,
-            "sweep {i} is sweep {} of the whole",
-            k + i
-        );
-        assert_eq!((a.height, a.width), (b.height, b.width), "sweep {i}");
-        let mut distances: Vec<f32> = a
-            .points_m
-            .iter()
-            .zip(&b.points_m)
-            .filter(|(p, q)| p[0].is_finite() && q[0].is_finite())
-            .map(|(p, q)| {
-                ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-            })
-            .collect();
-        let valid_a = a.points_m.iter().filter(|p| p[0].is_finite()).count();
-        let valid_b = b.points_m.iter().filter(|p| p[0].is_finite()).count();
-        assert!(
-            valid_a.abs_diff(valid_b) * 100 <= valid_a,
-            "sweep {i}: {valid_a} and {valid_b} points"
-        );
-        distances.sort_by(f32::total_cmp);
-        let p99 = distances[distances.len() * 99 / 100];
-        assert!(p99 < 1e-3, "sweep {i}: 99 % of points within {p99} m");
     }
 }

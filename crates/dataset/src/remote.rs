@@ -4,12 +4,16 @@
 //!
 //! * Reads the reader announces ([`ByteSource::plan`]: the chunks a cursor will load, in
 //!   order) are coalesced: a read fetches its range and the planned ranges that follow it
-//!   closely, up to [`FETCH_BYTES`] in one request.
+//!   closely and are not held yet. How far ahead grows as the plan is followed, as a disk's
+//!   readahead does: the first read of a plan fetches its own range, each next one twice what
+//!   the last request fetched, up to [`FETCH_BYTES`]; so a look-up that stops at its first
+//!   message (where the first scan lies, where a window's last sweep ends) costs one chunk,
+//!   and a pass through many chunks soon asks for 8 MiB at a time.
 //! * What was fetched is kept ([`CACHE_BYTES`], the oldest dropped first), and a URL opened
 //!   again gets the same source, so a chunk read by two passes (the first keeps the tables,
 //!   the second gathers each sweep's scans and frames) is fetched once.
-//! * The first read at the file's end fetches its last [`TAIL_BYTES`]: the footer and, in
-//!   most files, the whole summary section in one request.
+//! * The first read that reaches the file's end fetches its last [`TAIL_BYTES`]: the footer
+//!   and, in most files, the whole summary section in one request.
 //! * Every byte fetched is counted ([`RemoteRecordings::fetched_bytes`]).
 //!
 //! A URL ending in `/` stands for the `.mcap` objects directly under that prefix, in name
@@ -188,27 +192,37 @@ struct Cache {
     held_bytes: u64,
     /// Announced ranges, by start.
     planned: Vec<Range<u64>>,
+    /// What the last request for the current plan fetched: the next may take twice as much.
+    last_fetch_bytes: u64,
 }
 
 impl Cache {
     /// The bytes `range` covers, if one piece holds them all.
     fn get(&self, range: &Range<u64>) -> Option<Vec<u8>> {
+        self.piece_of(range).map(<[u8]>::to_vec)
+    }
+
+    fn piece_of(&self, range: &Range<u64>) -> Option<&[u8]> {
         let (&start, piece) = self.pieces.range(..=range.start).next_back()?;
         let from = usize::try_from(range.start - start).ok()?;
         let to = usize::try_from(range.end - start).ok()?;
-        piece.get(from..to).map(<[u8]>::to_vec)
+        piece.get(from..to)
     }
 
     /// What to fetch for a read of `range` of an object of `size` bytes: the range, grown to
-    /// the file's tail when it reaches the end, and the planned ranges that follow closely.
+    /// the file's tail when it reaches an end not fetched yet, and the planned ranges not held
+    /// yet that follow closely, within this request's readahead.
     fn fetch_for(&self, range: &Range<u64>, size: u64) -> Range<u64> {
         let mut fetch = range.clone();
-        if fetch.end == size && self.pieces.is_empty() {
+        if fetch.end == size && self.piece_of(&(size.saturating_sub(1)..size)).is_none() {
             fetch.start = fetch.start.min(size.saturating_sub(TAIL_BYTES));
         }
+        let readahead = (2 * self.last_fetch_bytes).min(FETCH_BYTES);
         let first = self.planned.partition_point(|p| p.start < range.start);
         for next in &self.planned[first..] {
-            if next.start > fetch.end + NEIGHBOUR_GAP_BYTES || next.end - fetch.start > FETCH_BYTES
+            if next.start > fetch.end + NEIGHBOUR_GAP_BYTES
+                || next.end - fetch.start > readahead.max(range.end - range.start)
+                || self.piece_of(next).is_some()
             {
                 break;
             }
@@ -248,6 +262,12 @@ impl ObjectSource {
             })?;
         self.fetched
             .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+        tracing::debug!(
+            object = %self.name.display(),
+            start = range.start,
+            end = range.end,
+            "fetched"
+        );
         Ok(bytes)
     }
 }
@@ -278,6 +298,7 @@ impl ByteSource for ObjectSource {
         }
         let fetch = cache.fetch_for(&range, self.size);
         let bytes = self.fetch(fetch.clone())?;
+        cache.last_fetch_bytes = fetch.end - fetch.start;
         cache.keep(fetch.start, bytes);
         cache.get(&range).map(Cow::Owned).ok_or_else(|| {
             log_error(
@@ -294,6 +315,7 @@ impl ByteSource for ObjectSource {
         let mut cache = self.cache.lock().unwrap_or_else(|p| p.into_inner());
         cache.planned = ranges.to_vec();
         cache.planned.sort_by_key(|r| r.start);
+        cache.last_fetch_bytes = 0;
     }
 
     fn stored_sha256(&self) -> Option<String> {
@@ -306,14 +328,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_read_takes_the_planned_ranges_that_follow_it_closely() {
+    fn a_read_takes_the_planned_ranges_that_follow_it_closely_within_its_readahead() {
         let mut cache = Cache {
             planned: vec![0..100, 110..200, 5_000_000..5_000_100],
             ..Cache::default()
         };
-        cache.pieces.insert(0, Bytes::new());
+        assert_eq!(
+            cache.fetch_for(&(0..100), 1 << 30),
+            0..100,
+            "the first read of a plan fetches its own range"
+        );
+        cache.last_fetch_bytes = 100;
         assert_eq!(cache.fetch_for(&(0..100), 1 << 30), 0..200);
         assert_eq!(cache.fetch_for(&(300..400), 1 << 30), 300..400);
+        cache.last_fetch_bytes = FETCH_BYTES;
         let far = 2 * NEIGHBOUR_GAP_BYTES;
         cache.planned = vec![0..10, far..far + 10];
         assert_eq!(cache.fetch_for(&(0..10), 1 << 30), 0..10);
@@ -326,12 +354,49 @@ mod tests {
     }
 
     #[test]
+    fn the_readahead_doubles_up_to_its_limit_and_stops_at_what_is_held() {
+        let chunk = 1 << 20;
+        let mut cache = Cache {
+            planned: (0..20).map(|i| i * chunk..(i + 1) * chunk).collect(),
+            ..Cache::default()
+        };
+        let mut fetched = Vec::new();
+        let mut at = 0;
+        while at < 20 * chunk {
+            let fetch = cache.fetch_for(&(at..at + chunk), 1 << 30);
+            fetched.push((fetch.end - fetch.start) / chunk);
+            cache.last_fetch_bytes = fetch.end - fetch.start;
+            at = fetch.end;
+        }
+        assert_eq!(fetched, [1, 2, 4, 8, 5]);
+
+        cache.last_fetch_bytes = FETCH_BYTES;
+        cache.keep(3 * chunk, Bytes::from(vec![0u8; chunk as usize]));
+        assert_eq!(
+            cache.fetch_for(&(0..chunk), 1 << 30),
+            0..3 * chunk,
+            "a held chunk is not fetched again"
+        );
+    }
+
+    #[test]
     fn the_first_read_at_the_end_fetches_the_tail() {
-        let cache = Cache::default();
+        let mut cache = Cache::default();
         let size = 10 * TAIL_BYTES;
+        cache.keep(0, Bytes::from_static(b"\x89MCAP0\r\n"));
         assert_eq!(
             cache.fetch_for(&(size - 8..size), size),
-            size - TAIL_BYTES..size
+            size - TAIL_BYTES..size,
+            "after the magic at the start"
+        );
+        cache.keep(
+            size - TAIL_BYTES,
+            Bytes::from(vec![0u8; TAIL_BYTES as usize]),
+        );
+        assert_eq!(
+            cache.fetch_for(&(size - 3 * TAIL_BYTES..size), size),
+            size - 3 * TAIL_BYTES..size,
+            "the tail is held: a longer read at the end fetches its own range"
         );
     }
 

@@ -14,6 +14,12 @@
 //! is extended to that sweep's END event plus [`SWEEP_TAIL_NS`] (the scans and servo polls
 //! replay needs up to the end of its beams), and no later `/rig/sweep` event is kept, so the
 //! cut holds exactly the sweeps that start inside the window.
+//!
+//! The laser's clock samples (`/urg/clock`, a few kilobytes per hour) are kept over the whole
+//! input whatever the window: replay fits the device clock to them, and a cut that kept only
+//! the one or two bursts inside its window would be timed by a clock whose level and drift rest
+//! on those few samples, off the original's by tenths of a millisecond at the window's edges.
+//! With every sample kept, a window is timed by the same clock as the recording it came from.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
@@ -25,7 +31,7 @@ use scanrig_core::contract::{metadata, topics};
 use scanrig_log::msg::scanrig_msgs::SweepEvent;
 use scanrig_log::{
     AttachmentTimes, ChannelId, ChunkCompression, Filter, LogError, LogReader, LogWriter,
-    MessageTimes, WriterOptions,
+    LoggedMessage, MessageTimes, WriterOptions,
 };
 
 /// What a window keeps after the END event of the last sweep it holds: more than the servo
@@ -193,7 +199,7 @@ pub fn filter(
     progress.start(inputs.iter().map(|f| f.bytes).sum());
     let mut channels = Channels::default();
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
-    for message in reader.messages(&window) {
+    for message in with_every_clock_sample(&reader, &window) {
         let message = message?;
         if !options.keeps(message.topic())
             || (message.topic() == topics::SWEEP
@@ -275,6 +281,25 @@ fn whole_sweeps(
         ..window
     };
     Ok((extended, dropped))
+}
+
+/// The messages inside `window`, and the clock samples before and after it, in log-time order.
+fn with_every_clock_sample<'r>(
+    reader: &'r LogReader,
+    window: &Filter,
+) -> impl Iterator<Item = Result<LoggedMessage, LogError>> + 'r {
+    let clock = |start_ns, end_ns| Filter {
+        start_ns,
+        end_ns,
+        ..Filter::topics([topics::CLOCK])
+    };
+    let before = window.start_ns.map(|start| clock(None, Some(start)));
+    let after = window.end_ns.map(|end| clock(Some(end), None));
+    let parts = [before, Some(window.clone()), after];
+    parts
+        .into_iter()
+        .flatten()
+        .flat_map(move |part| reader.messages(&part))
 }
 
 /// Log time of the first `/urg/scip` message, else of the first message; None when empty.

@@ -2,7 +2,9 @@
 //! the start to [`crate::jobs::filter::SWEEP_TAIL_NS`] after the END event of the last sweep
 //! that starts before the end. Only the chunks of that stretch are loaded, so a window of a
 //! long recording (or of one in object storage) reads a fraction of it. The clock is fitted
-//! over the stretch, as it is for the same window cut out by `scanrig filter`.
+//! over the stretch, whose clock samples are all a window reads: reading every sample would
+//! mean loading every chunk. (A cut made by `scanrig filter` keeps every clock sample, and so
+//! is timed as the whole recording is.)
 
 use scanrig_core::contract::topics;
 use scanrig_log::msg::scanrig_msgs::SweepEvent;
