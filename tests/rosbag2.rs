@@ -1,8 +1,8 @@
 //! rosbag2 folders as recordings: a recording of the virtual rig converted by the `rosbags`
 //! Python package (`tools/mcap_to_rosbag2.py`, raw CDR passed through) into bags of both
 //! storage plugins, `sqlite3` (`.db3`) and `mcap`. Each bag reads back message for message
-//! like the MCAP it came from, `scanrig info` reports it, and `scanrig process` turns it into
-//! the same points as the MCAP. Broken bags are refused with the file and the reason.
+//! like the MCAP it came from, `scanrig info` reports it, `scanrig process` turns it into
+//! the same points as the MCAP, and `scanrig filter` into one MCAP file with every message. Broken bags are refused with the file and the reason.
 
 mod common;
 mod sweep_support;
@@ -134,6 +134,32 @@ fn bags_of_both_storages_read_and_process_like_the_mcap_they_came_from() {
         assert!(
             clouds == reference_clouds,
             "{storage}: the sweep clouds differ"
+        );
+
+        // `scanrig filter` on the folder: one MCAP file with every message, naming the bag's
+        // files by SHA-256.
+        let merged = dir.join(format!("from_{storage}.mcap"));
+        let filtered = json_of(&scanrig(&[
+            "filter",
+            bag.to_str().unwrap(),
+            "-o",
+            merged.to_str().unwrap(),
+            "--json",
+        ]));
+        let hashed: Vec<&str> = filtered["inputs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|i| i["file"].as_str().unwrap())
+            .collect();
+        assert_eq!(hashed.len(), 2, "{storage}: {filtered}");
+        assert!(
+            hashed[0].ends_with("metadata.yaml") && hashed[1].ends_with(extension),
+            "{storage}: {hashed:?}"
+        );
+        assert!(
+            messages(&merged) == original,
+            "{storage}: the filtered bag's messages differ from the MCAP's"
         );
     }
 }

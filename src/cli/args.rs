@@ -233,9 +233,12 @@ impl SourceArgs {
 #[derive(Debug, Args)]
 pub struct FilterArgs {
     /// Recording(s): one file, the parts of a rotated recording, or several recordings, merged
-    /// in log-time order. Only read.
+    /// in log-time order; files, rosbag2 folders or s3://BUCKET/KEY URLs (one ending in /
+    /// stands for the .mcap objects under it). Only read.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
+    #[command(flatten)]
+    pub endpoint: crate::cli::dataset::EndpointArgs,
     /// The new recording (must not exist).
     #[arg(short, long)]
     pub output: PathBuf,

@@ -12,6 +12,7 @@ use super::progress::StderrProgress;
 const BAR: &str = "{spinner} filtering [{bar:30}] {bytes}/{total_bytes}, {bytes_per_sec}";
 
 pub fn run(args: &FilterArgs) -> anyhow::Result<ExitCode> {
+    super::remote::open_urls(&args.inputs, &args.endpoint)?;
     let options = FilterOptions {
         inputs: args.inputs.clone(),
         output: args.output.clone(),

@@ -1,9 +1,10 @@
 //! Recordings read straight from a real S3-compatible server (SeaweedFS on loopback): `info`
 //! reads the summary alone, `process s3://…` makes the same sweeps and depth maps as on the
 //! local file, a window of a tenth of the recording fetches well under half of it (counted
-//! by the source's own request path), `calibrate … --mcap s3://…` fits what it fits on the
-//! local files, a prefix ending in `/` is the rotated parts under it processed as one
-//! recording, and a missing object or wrong credentials give one clear error and exit 1.
+//! by the source's own request path) and `filter` cuts it as from the file, `calibrate …
+//! --mcap s3://…` fits what it fits on the local files, a prefix ending in `/` is the rotated
+//! parts under it processed as one recording, and a missing object or wrong credentials give
+//! one clear error and exit 1.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -179,6 +180,29 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
     assert_eq!(
         sweeps_and_depth(&tmp.path().join("window-s3/processed.mcap")),
         sweeps_and_depth(&tmp.path().join("window-file/processed.mcap")),
+    );
+
+    // `filter` cuts the same window out of the object as out of the local file.
+    let cut = |input: &str, name: &str| {
+        let out = tmp.path().join(name);
+        let mut command = server.scanrig();
+        command.args(["filter", input, "-o", path(&out), "--json"]);
+        command.args(&window);
+        json(&run(&mut command));
+        LogReader::open(&[&out])
+            .unwrap()
+            .messages(&Filter::default())
+            .map(|m| {
+                let m = m.unwrap();
+                (m.topic().to_owned(), m.log_time_ns, m.data)
+            })
+            .collect::<Vec<_>>()
+    };
+    let cut_from_s3 = cut(&raw_url, "cut-s3.mcap");
+    assert!(cut_from_s3.len() > 1000, "{} messages", cut_from_s3.len());
+    assert!(
+        cut_from_s3 == cut(path(&raw), "cut-file.mcap"),
+        "the cuts of the object and of the file differ"
     );
 
     // A missing object and wrong credentials: one clear error each, exit 1.

@@ -159,11 +159,10 @@ pub fn filter(
     progress: &dyn Progress,
 ) -> Result<FilterReport, FilterError> {
     options.validate()?;
-    let inputs = options
-        .inputs
-        .iter()
-        .map(|p| HashedFile::read(p))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut inputs = Vec::new();
+    for input in &options.inputs {
+        inputs.extend(HashedFile::recording(input)?);
+    }
     let reader = LogReader::open(&options.inputs)?;
     let time_zero_ns = first_scan_ns(&reader)?;
     let seconds_after_zero = |s: Option<f64>| {

@@ -372,11 +372,8 @@ fn read_inputs(
     let (inputs, prepared) = std::thread::scope(|scope| {
         let hashing = scope.spawn(|| {
             let mut hashed = Vec::new();
-            // A rosbag2 folder is hashed file by file.
             for input in &options.inputs {
-                for file in scanrig_log::recording_files(input)? {
-                    hashed.push(HashedFile::read(&file)?);
-                }
+                hashed.extend(HashedFile::recording(input)?);
             }
             Ok::<_, ProcessError>(hashed)
         });

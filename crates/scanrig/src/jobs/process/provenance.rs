@@ -31,6 +31,16 @@ impl HashedFile {
             bytes,
         })
     }
+
+    /// Hashes every file the recording at `path` is made of: the file, a rosbag2 folder's
+    /// metadata and storage files, or the objects a URL stands for
+    /// ([`scanrig_log::recording_files`]).
+    pub fn recording(path: &Path) -> Result<Vec<Self>, scanrig_log::LogError> {
+        scanrig_log::recording_files(path)?
+            .iter()
+            .map(|file| Self::read(file))
+            .collect()
+    }
 }
 
 /// The version every provenance record names (`tool_version`).
