@@ -748,7 +748,8 @@ fn board_images(dir: &Path, scene: &Scene, camera: RigCamera, seconds: f64) -> V
 /// board's still poses, with a calibration file that leaves the intrinsics to the
 /// recording's CameraInfo: T_cam←rig within the native path's targets (0.2°, 5 mm; see
 /// `process.rs`), from the nominal pose a degree and a centimetre away; the file stays
-/// without [camera].
+/// without [camera]. `calibrate intrinsics --mcap --camera` finds the rendering camera from
+/// the same frames.
 #[test]
 fn calibrate_extrinsics_on_laserscan_jointstate_and_image_finds_the_camera_within_0_2_deg_and_5_mm()
 {
@@ -830,4 +831,36 @@ fn calibrate_extrinsics_on_laserscan_jointstate_and_image_finds_the_camera_withi
     );
     assert!(rotation_deg < 0.2, "rotation {rotation_deg}°");
     assert!(translation_mm < 5.0, "translation {translation_mm} mm");
+
+    // The intrinsics from the same frames of the driver's topic: fx, fy within 0.3 % and the
+    // principal point within 1.5 px of the camera that rendered them (eight poses; the demo's
+    // twenty reach 0.2 % and 0.5 px).
+    let intrinsics = common::json_of(&scanrig(&[
+        "calibrate",
+        "intrinsics",
+        "--mcap",
+        input.to_str().unwrap(),
+        "--camera",
+        "/usb_cam/image_raw",
+        "--board",
+        "8x6",
+        "--square",
+        "0.06",
+        "-o",
+        dir.path().join("intrinsics.toml").to_str().unwrap(),
+        "--json",
+    ]));
+    let truth = CameraModel::nominal();
+    let get = |key: &str| intrinsics[key].as_f64().unwrap_or(f64::NAN);
+    let (fx, fy) = (get("fx") / truth.fx - 1.0, get("fy") / truth.fy - 1.0);
+    let (cx, cy) = (get("cx") - truth.cx, get("cy") - truth.cy);
+    eprintln!(
+        "intrinsics from /usb_cam/image_raw: fx {:+.3} %, fy {:+.3} %, cx {cx:+.2} px, cy {cy:+.2} px, {} views",
+        fx * 100.0,
+        fy * 100.0,
+        intrinsics["views_used"]
+    );
+    assert!(intrinsics["views_used"].as_u64() >= Some(BOARD_POSES as u64 - 1));
+    assert!(fx.abs() < 0.003 && fy.abs() < 0.003, "fx {fx}, fy {fy}");
+    assert!(cx.abs() < 1.5 && cy.abs() < 1.5, "cx {cx} px, cy {cy} px");
 }

@@ -21,10 +21,16 @@ pub struct IntrinsicsArgs {
     /// A folder of PNG/JPEG images of the checkerboard (every file is used, by name order).
     #[arg(long, value_name = "DIR")]
     pub images: Option<PathBuf>,
-    /// A recording: frames of /camera/image_raw or /camera/image_raw/compressed, one per
-    /// still board pose (the sharpest), up to --max-views spread over positions and tilts.
+    /// A recording: frames of /camera/image_raw or /camera/image_raw/compressed (or the
+    /// --camera topic), one per still board pose (the sharpest), up to --max-views spread
+    /// over positions and tilts.
     #[arg(long, value_name = "FILE")]
     pub mcap: Option<PathBuf>,
+    /// With --mcap: take the frames from this image topic (sensor_msgs/Image rgb8, bgr8,
+    /// mono8, bayer_*8, or CompressedImage JPEG/PNG), e.g. a ROS camera driver's
+    /// /usb_cam/image_raw.
+    #[arg(long = "camera", value_name = "TOPIC", requires = "mcap")]
+    pub camera_topic: Option<String>,
     #[command(flatten)]
     pub endpoint: crate::cli::dataset::EndpointArgs,
     /// Inner corners of the board, COLSxROWS (8x6 for a board of 9×7 squares).
@@ -56,6 +62,7 @@ pub fn run(args: &IntrinsicsArgs) -> anyhow::Result<ExitCode> {
         (Some(dir), _) => ImageSource::Folder(dir.clone()),
         (None, Some(path)) => ImageSource::Recording {
             path: path.clone(),
+            camera_topic: args.camera_topic.clone(),
             max_views: args.max_views,
             frame_step_s: args.frame_step_s,
         },

@@ -33,11 +33,13 @@ pub struct SeenFrame {
     pub rejection: Option<Rejection>,
 }
 
-/// Every frame looked at, in recorded order, and the image size they share.
+/// Every frame looked at, in recorded order, the image size they share, and the topic they
+/// were read from (`None`: scanrig's image topics), to read chosen frames again.
 #[derive(Debug, Clone)]
 pub struct BoardFrames {
     pub frames: Vec<SeenFrame>,
     pub image_size: [u32; 2],
+    pub topic: Option<String>,
 }
 
 /// Why the frames could not be searched.
@@ -134,6 +136,7 @@ fn look(
         Some((_, image_size)) => Ok(BoardFrames {
             frames: seen.frames,
             image_size,
+            topic: topic.map(str::to_owned),
         }),
         None => Err(BoardFramesError::NoFrames {
             files: seen.files,

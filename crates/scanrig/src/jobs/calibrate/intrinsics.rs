@@ -30,6 +30,8 @@ pub enum ImageSource {
     /// of them, one per still pose.
     Recording {
         path: PathBuf,
+        /// The image topic (`--camera`); `None`: scanrig's image topics.
+        camera_topic: Option<String>,
         max_views: usize,
         frame_step_s: f64,
     },
@@ -174,11 +176,13 @@ pub fn calibrate_intrinsics(
         }
         ImageSource::Recording {
             path,
+            camera_topic,
             max_views,
             frame_step_s,
         } => {
             let reader = LogReader::open(&[path])?;
-            let seen = board_frames::look_for_board(&reader, None, job.board.size, *frame_step_s)?;
+            let topic = camera_topic.as_deref();
+            let seen = board_frames::look_for_board(&reader, topic, job.board.size, *frame_step_s)?;
             progress.status(&format!(
                 "looked at {} frames of {}",
                 seen.frames.len(),
@@ -432,7 +436,7 @@ fn from_recording(
         .collect();
     let mut grays = if with_images {
         let wanted: BTreeSet<u64> = chosen.iter().map(|&i| seen.frames[i].log_time_ns).collect();
-        board_frames::gray_frames(reader, None, &wanted)?
+        board_frames::gray_frames(reader, seen.topic.as_deref(), &wanted)?
     } else {
         Default::default()
     };
