@@ -98,7 +98,7 @@ pub fn summary(report: &ProcessReport) -> String {
     );
     let c = &report.counts;
     out += &format!(
-        "  empty cells: {} error codes, {} out of range, {} veiling, {} without servo record, {} servo unsettled\n",
+        "  empty cells: {} error codes, {} out of range, {} veiling, {} outside the tilt record, {} servo unsettled\n",
         c.error_codes, c.out_of_range, c.veiling, c.outside_servo_record, c.servo_unsettled
     );
     out += &format!("  projection: {}\n", report.projection);
