@@ -400,11 +400,7 @@ fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colo
         ]
         .concat(),
     );
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(
-        stderr.contains("no [camera]: camera intrinsics from the recording's sensor_msgs/msg/CameraInfo on /usb_cam/camera_info"),
-        "{stderr}"
-    );
+    assert_says_intrinsics_from_camera_info(&run);
     let report_info = common::json_of(&run);
     assert_eq!(
         report_info["intrinsics"],
@@ -435,6 +431,18 @@ fn laserscan_and_jointstate_points_lie_within_1_2_sigma_and_take_the_native_colo
 }
 
 /// `scanrig info` on `input` suggests `flags` for `process`.
+/// `run` said on stderr that the intrinsics came from the driver's CameraInfo.
+fn assert_says_intrinsics_from_camera_info(run: &std::process::Output) {
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains(
+            "no [camera]: camera intrinsics from the recording's sensor_msgs/msg/CameraInfo \
+             on /usb_cam/camera_info"
+        ),
+        "{stderr}"
+    );
+}
+
 fn assert_suggests(input: &Path, flags: &str) {
     let run = scanrig(&["info", input.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&run.stdout);
@@ -803,11 +811,7 @@ fn calibrate_extrinsics_on_laserscan_jointstate_and_image_finds_the_camera_withi
         output.to_str().unwrap(),
         "--json",
     ]);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert!(
-        stderr.contains("no [camera]: camera intrinsics from the recording's sensor_msgs/msg/CameraInfo on /usb_cam/camera_info"),
-        "{stderr}"
-    );
+    assert_says_intrinsics_from_camera_info(&run);
     let json = common::json_of(&run);
     assert_eq!(
         json["intrinsics_from"],
