@@ -17,14 +17,7 @@ const GROW_TOLERANCE: f64 = 0.3;
 const MAX_SEEDS: usize = 300;
 /// Nearest distance between two corners of one grid, px: smaller squares are not fully
 /// inside the checker test's circle (a checkerboard shown small on a monitor in view).
-const MIN_SPACING_PX: f64 = 7.0;
-/// The next corner outwards must lie this far inside the image for a grid to be a whole
-/// board, px.
-const CUT_MARGIN_PX: f64 = 2.0;
-/// An edge has ended where the contrast across it is below this fraction of its own...
-const ENDED_CONTRAST: f32 = 0.3;
-/// ...over this length, px (longer than the gap an X-junction leaves in a going-on edge).
-const ENDED_RUN_PX: f64 = 3.0;
+pub(super) const MIN_SPACING_PX: f64 = 7.0;
 /// Grids with more cells are not checkerboards worth calibrating on.
 const MAX_CELLS: usize = 4096;
 
@@ -67,108 +60,6 @@ impl Grid {
             .map(|j| (0..c).map(|i| self.cells.get(&(i, j)).copied()).collect())
             .collect()
     }
-
-    /// Whether the board could go on beyond the image: the next corner outwards from a
-    /// corner on the grid's edge (one grid step on) lies outside the image, and the grid line
-    /// out to it does not visibly end (in the board's frame) before the image does. Where
-    /// that corner lies inside, growing stopped because the squares' pattern ends there: the
-    /// grid is the whole board.
-    pub fn is_cut(&self, smooth: &FloatImage) -> bool {
-        let (width, height) = (smooth.width, smooth.height);
-        let margin = CUT_MARGIN_PX;
-        let inside = |p: [f64; 2]| {
-            p[0] >= margin
-                && p[1] >= margin
-                && p[0] <= width as f64 - 1.0 - margin
-                && p[1] <= height as f64 - 1.0 - margin
-        };
-        let at = |i: i32, j: i32| self.cells.get(&(i, j)).copied();
-        let (c, r) = (self.size.cols as i32, self.size.rows as i32);
-        let next = |edge: [f64; 2], di: i32, dj: i32, (i, j): (i32, i32)| {
-            let inner = at(i + di, j + dj)?;
-            Some(next_on_line(edge, inner, at(i + 2 * di, j + 2 * dj)))
-        };
-        self.cells.iter().any(|(&(i, j), &p)| {
-            let beyond = [
-                (i == 0).then(|| next(p, 1, 0, (i, j))),
-                (i == c - 1).then(|| next(p, -1, 0, (i, j))),
-                (j == 0).then(|| next(p, 0, 1, (i, j))),
-                (j == r - 1).then(|| next(p, 0, -1, (i, j))),
-            ];
-            beyond
-                .into_iter()
-                .flatten()
-                .flatten()
-                .any(|q| !inside(q) && !edge_ends(smooth, p, q))
-        })
-    }
-}
-
-/// Whether the grid line from edge corner `p` towards `q` (the next corner's place) stops
-/// being an edge between two squares before the image ends: the outer squares' sides end
-/// where the board's frame begins, and a board going on beyond the image would keep an
-/// edge there (every side of a square continues as another's). The edge counts as ended
-/// when the contrast across it falls below [`ENDED_CONTRAST`] of its contrast half a step
-/// out and stays there for [`ENDED_RUN_PX`] before the image's border.
-fn edge_ends(smooth: &FloatImage, p: [f64; 2], q: [f64; 2]) -> bool {
-    let step = [q[0] - p[0], q[1] - p[1]];
-    let length = step[0].hypot(step[1]);
-    if length < MIN_SPACING_PX {
-        return false;
-    }
-    let dir = [step[0] / length, step[1] / length];
-    let across = [-dir[1] * 0.25 * length, dir[0] * 0.25 * length];
-    let contrast = |s: f64| {
-        let c = [p[0] + s * dir[0], p[1] + s * dir[1]];
-        let a = smooth.sample_at([c[0] + across[0], c[1] + across[1]])?;
-        let b = smooth.sample_at([c[0] - across[0], c[1] - across[1]])?;
-        Some((a - b).abs())
-    };
-    let Some(reference) = contrast(0.5 * length) else {
-        return false;
-    };
-    let mut low_run = 0.0;
-    let mut s = 0.5 * length;
-    while let Some(c) = contrast(s) {
-        if c < ENDED_CONTRAST * reference {
-            low_run += 0.5;
-            if low_run >= ENDED_RUN_PX {
-                return true;
-            }
-        } else {
-            low_run = 0.0;
-        }
-        s += 0.5;
-    }
-    false
-}
-
-/// The next corner on the grid line through `edge`, `inner` and `second` (the corners one
-/// and two steps inwards), beyond `edge`: where the perspective that shrinks or grows the
-/// squares along the line puts it (the cross-ratio of four equally spaced board points is
-/// 4/3), or one step on when only `inner` is known.
-fn next_on_line(edge: [f64; 2], inner: [f64; 2], second: Option<[f64; 2]>) -> [f64; 2] {
-    let step = [edge[0] - inner[0], edge[1] - inner[1]];
-    let linear = [edge[0] + step[0], edge[1] + step[1]];
-    let Some(second) = second else {
-        return linear;
-    };
-    // Positions along the line from `edge`, inwards positive: 0, t1, t2; the next one
-    // outwards t solves (t − t1)(0 − t2) / ((t − t2)(0 − t1)) = 4/3.
-    let length = step[0].hypot(step[1]);
-    if length == 0.0 {
-        return linear;
-    }
-    let dir = [-step[0] / length, -step[1] / length];
-    let t1 = length;
-    let t2 = (second[0] - edge[0]) * dir[0] + (second[1] - edge[1]) * dir[1];
-    let (a, b) = (-t2, -t1);
-    let denominator = 3.0 * a - 4.0 * b;
-    let t = (3.0 * a * t1 - 4.0 * b * t2) / denominator;
-    if !t.is_finite() || t >= 0.0 {
-        return linear;
-    }
-    [edge[0] + t * dir[0], edge[1] + t * dir[1]]
 }
 
 /// Every grid of at least 2 × 2 corners grown from the candidates, largest first.
@@ -239,10 +130,10 @@ impl Grower<'_> {
         used[seed] = true;
         let step = |dir: [f64; 2]| {
             let back = [-dir[0], -dir[1]];
-            self.nearest_along(s.p, dir, &used)
+            self.nearest_along(&s, dir, &used)
                 .map(|q| [q[0] - s.p[0], q[1] - s.p[1]])
                 .or_else(|| {
-                    self.nearest_along(s.p, back, &used)
+                    self.nearest_along(&s, back, &used)
                         .map(|q| [s.p[0] - q[0], s.p[1] - q[1]])
                 })
         };
@@ -275,15 +166,21 @@ impl Grower<'_> {
                 return None;
             }
         }
+        prune_hanging(&mut cells);
         (cells.len() > 1).then_some(cells)
     }
 
-    /// The nearest unused candidate from `from` within about 25° of `dir`.
-    fn nearest_along(&self, from: [f64; 2], dir: [f64; 2], used: &[bool]) -> Option<[f64; 2]> {
+    /// The nearest unused candidate from `seed` within about 25° of `dir` whose lines run
+    /// along the seed's: a saddle inside a blurred square or on the board's frame, nearer
+    /// than the next corner, would give the grid a wrong step.
+    fn nearest_along(&self, seed: &Candidate, dir: [f64; 2], used: &[bool]) -> Option<[f64; 2]> {
+        let from = seed.p;
         self.candidates
             .iter()
             .zip(used)
-            .filter(|(_, u)| !**u)
+            .filter(|(c, u)| {
+                !**u && has_line_along(c, seed.lines[0]) && has_line_along(c, seed.lines[1])
+            })
             .filter_map(|(c, _)| {
                 let d = [c.p[0] - from[0], c.p[1] - from[1]];
                 let dist = d[0].hypot(d[1]);
@@ -324,6 +221,33 @@ impl Grower<'_> {
                 && has_line_along(c, dv)
                 && square_parity(self.smooth, c.p, du, dv) == Some(expected)
         })
+    }
+}
+
+/// Takes out, until none is left, every cell with fewer than two neighbours in the grid. A
+/// board's corner has a neighbour along each of its lines (its grid's own corners too);
+/// what hangs from a grid by a single step is a junction just outside the board that looks
+/// like one of its corners — blur closing a thin frame lets the background's edges continue
+/// the outer squares' — or a row of corners with no grid around it.
+fn prune_hanging(cells: &mut BTreeMap<(i32, i32), Cell>) {
+    loop {
+        let hanging: Vec<(i32, i32)> = cells
+            .keys()
+            .filter(|&&(i, j)| {
+                [(i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)]
+                    .iter()
+                    .filter(|n| cells.contains_key(n))
+                    .count()
+                    < 2
+            })
+            .copied()
+            .collect();
+        if hanging.is_empty() {
+            return;
+        }
+        for cell in hanging {
+            cells.remove(&cell);
+        }
     }
 }
 

@@ -33,11 +33,15 @@
 //!    that is a corner of the same board: its lines run along the grid's steps and the four
 //!    squares around it are two dark and two light in the colour pattern the seed set.
 //!    Without that test a grid grows past a real board into the junctions of its frame, the
-//!    hand holding it and the background, and is never the asked size. Every seed not yet
+//!    hand holding it and the background, and is never the asked size. A seed's first steps
+//!    go to neighbours whose lines run along its own, and a corner left hanging from the
+//!    grid by a single step (blur closing a thin frame can make a true-looking junction of
+//!    the background's edges and the outer squares') is taken out again. Every seed not yet
 //!    in a grid is grown, so every board in view is seen.
 //! 4. **Choice** ([`Rejection`]): the one whole grid of the asked size (either way round)
 //!    whose next corners outwards lie inside the image, or where the board's edge visibly
-//!    ends before the border; two such grids are ambiguous, and otherwise the largest grid
+//!    ends before the border (the contrast across a grid line, against the same line's one
+//!    step inwards, falls away in the frame); two such grids are ambiguous, and otherwise the largest grid
 //!    seen says what is wrong (another size, corners missing, cut by the border). A found
 //!    board whose edges are spread over more than a tenth of its squares is too blurred,
 //!    and so is a grid with holes whose edges are (blur loses the smallest squares' corners
@@ -56,6 +60,7 @@
 
 mod blur;
 mod candidates;
+mod cut;
 mod float_image;
 mod grid;
 mod noise;
