@@ -165,32 +165,69 @@ fn left01() -> GrayImage {
     gray(&photos("left")[0])
 }
 
-/// A board cut by a crop through its squares is rejected as cut by the border, never taken
-/// as a smaller grid.
+/// A board cut by a crop — through its squares, just inside or outside a line of corners,
+/// from the right and from below, sharp and blurred — is rejected as cut by the border,
+/// never taken as a smaller grid; the grid it reports fits in the corners left inside and
+/// lacks at most one line of those more than 8 px inside (corners nearer the new border
+/// cannot be found, and a line cut aslant is partly so near).
 #[test]
 fn a_board_cut_by_a_crop_is_rejected_as_cut_by_the_border() {
     let image = left01();
     let corners = detect(&image, BOARD).corners.expect("left01");
-    let right = corners.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
-    let left = corners.iter().map(|p| p[0]).fold(f64::MAX, f64::min);
-    // Through the board, between its last two corner columns and a third of the way in.
-    for cut in [right - 10.0, left + 0.35 * (right - left)] {
-        let cropped =
-            image::imageops::crop_imm(&image, 0, 0, cut as u32, image.height()).to_image();
-        let outcome = detect(&cropped, BOARD).corners;
-        let columns_inside = corners.iter().filter(|p| p[0] < cut - 8.0).count() / 6;
-        assert_eq!(
-            outcome,
-            Err(Rejection::CutByBorder {
-                found: BoardSize {
-                    cols: columns_inside as u32,
-                    rows: 6
-                },
-                asked: BOARD
-            }),
-            "cropped at x = {cut}"
-        );
+    let xs: Vec<f64> = corners.iter().map(|p| p[0]).collect();
+    let ys: Vec<f64> = corners.iter().map(|p| p[1]).collect();
+    let (left, right) = (min(&xs), max(&xs));
+    let (top, bottom) = (min(&ys), max(&ys));
+    // (crop width, crop height): through the last corner column and row, 4 px either side
+    // of it, a third of the way in.
+    let crops = [
+        (right - 10.0, f64::from(image.height())),
+        (right - 4.0, f64::from(image.height())),
+        (right + 4.0, f64::from(image.height())),
+        (left + 0.35 * (right - left), f64::from(image.height())),
+        (f64::from(image.width()), bottom - 4.0),
+        (f64::from(image.width()), bottom + 4.0),
+        (f64::from(image.width()), top + 0.5 * (bottom - top)),
+    ];
+    for sigma in [0.0, 1.5] {
+        for &(width, height) in &crops {
+            let cropped =
+                image::imageops::crop_imm(&image, 0, 0, width as u32, height as u32).to_image();
+            let input = if sigma > 0.0 {
+                blurred(&cropped, sigma)
+            } else {
+                cropped
+            };
+            let inside = |margin: f64| {
+                corners
+                    .iter()
+                    .filter(|p| p[0] < width - margin && p[1] < height - margin)
+                    .count()
+            };
+            let outcome = detect(&input, BOARD).corners;
+            let Err(Rejection::CutByBorder { found, asked }) = outcome else {
+                panic!("σ {sigma} px blur, cropped to {width:.0} × {height:.0}: {outcome:?}");
+            };
+            assert_eq!(asked, BOARD);
+            let count = found.corner_count();
+            let line = BOARD.cols.max(BOARD.rows) as usize;
+            assert!(
+                count <= inside(0.0) && count + line >= inside(8.0),
+                "σ {sigma} px blur, cropped to {width:.0} × {height:.0}: {found} grid reported, \
+                 {} to {} corners inside",
+                inside(8.0),
+                inside(0.0)
+            );
+        }
     }
+}
+
+fn min(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::MAX, f64::min)
+}
+
+fn max(v: &[f64]) -> f64 {
+    v.iter().copied().fold(f64::MIN, f64::max)
 }
 
 /// Two photos side by side: two boards of the asked size make the view ambiguous; asked
@@ -265,6 +302,98 @@ fn moderate_blur_is_found_within_0_3_px_and_heavy_blur_rejected_as_too_blurred()
         Err(Rejection::NoCorners),
         "σ 9 px blur"
     );
+}
+
+/// The blurs every sample photo is put through, σ px, each with the bound on how far its
+/// found corners may lie from the sharp photo's, px RMS: up to σ 2 px the edges stay well
+/// within the detector's limit; at σ 3 px some reach the tenth of the squares it takes,
+/// which moves the corners by up to half a pixel.
+const BLURS: [(f32, f64); 4] = [(1.0, 0.15), (1.5, 0.15), (2.0, 0.15), (3.0, 0.5)];
+
+/// Every sample photo, left and right, blurred by each of [`BLURS`]: the board is found
+/// with its corners within the bound of the sharp photo's, or rejected as too blurred —
+/// never as cut by the border or for any other reason. The photos are shared out over the
+/// machine's cores; the outcomes per blur are printed (docs/validation.md, "Too blurred").
+#[test]
+fn every_photo_blurred_up_to_3_px_is_found_near_its_sharp_corners_or_rejected_as_too_blurred() {
+    let paths: Vec<PathBuf> = ["left", "right"].into_iter().flat_map(photos).collect();
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let chunk = paths.len().div_ceil(threads);
+    let outcomes: Vec<BlurOutcome> = std::thread::scope(|scope| {
+        let workers: Vec<_> = paths
+            .chunks(chunk)
+            .map(|part| {
+                scope.spawn(move || {
+                    part.iter()
+                        .flat_map(|p| blurred_outcomes(p))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().expect("worker"))
+            .collect()
+    });
+    let mut failures = Vec::new();
+    for (sigma, bound) in BLURS {
+        let of_sigma: Vec<&BlurOutcome> = outcomes.iter().filter(|o| o.sigma == sigma).collect();
+        let mut moved: Vec<f64> = of_sigma
+            .iter()
+            .filter_map(|o| o.corners.as_ref().ok().copied())
+            .collect();
+        moved.sort_by(f64::total_cmp);
+        let too_blurred = of_sigma
+            .iter()
+            .filter(|o| matches!(o.corners, Err(Rejection::TooBlurred { .. })))
+            .count();
+        eprintln!(
+            "σ {sigma} px: {} of {} found, corners moved {:.3}–{:.3} px RMS (median {:.3}); {too_blurred} too blurred",
+            moved.len(),
+            of_sigma.len(),
+            moved.first().unwrap_or(&f64::NAN),
+            moved.last().unwrap_or(&f64::NAN),
+            moved.get(moved.len() / 2).unwrap_or(&f64::NAN),
+        );
+        for o in of_sigma {
+            match o.corners {
+                Ok(rms) if rms >= bound => failures.push(format!(
+                    "{}, σ {sigma} px: corners {rms:.3} px RMS from the sharp ones",
+                    o.name
+                )),
+                Ok(_) | Err(Rejection::TooBlurred { .. }) => {}
+                Err(other) => failures.push(format!("{}, σ {sigma} px: {other}", o.name)),
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// One photo under one blur: how far its corners moved from the sharp photo's (px RMS), or
+/// why it was rejected.
+struct BlurOutcome {
+    name: String,
+    sigma: f32,
+    corners: Result<f64, Rejection>,
+}
+
+/// One photo under each of [`BLURS`].
+fn blurred_outcomes(path: &Path) -> Vec<BlurOutcome> {
+    let image = gray(path);
+    let sharp = detect(&image, BOARD).corners.expect("sharp photo");
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    BLURS
+        .into_iter()
+        .map(|(sigma, _)| BlurOutcome {
+            name: name.clone(),
+            sigma,
+            corners: detect(&blurred(&image, sigma), BOARD)
+                .corners
+                .map(|corners| rms_to_nearest(&corners, &sharp).0),
+        })
+        .collect()
 }
 
 /// Darkened by gamma 2.2 and with Gaussian noise of σ 8 grey levels (a seeded generator),
