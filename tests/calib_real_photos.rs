@@ -161,6 +161,45 @@ fn both_cameras_are_found_and_calibrated_like_opencv_within_0_1_px_and_3_sigma()
     }
 }
 
+/// Where OpenCV finds no board, none is found either: each of the left camera's photos
+/// cropped through the middle of its board (the board cut by the border) next to the whole
+/// photos, given to OpenCV in one run. OpenCV finds exactly the whole ones, and so does the
+/// detector, the crops each rejected as cut by the border.
+#[test]
+fn no_board_is_found_where_opencv_finds_none() {
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let whole = photos("left");
+    let mut crops = Vec::new();
+    for path in &whole {
+        let image = gray(path);
+        let corners = detect(&image, BOARD).corners.expect("whole photo");
+        let xs: Vec<f64> = corners.iter().map(|p| p[0]).collect();
+        let cut = 0.5 * (min(&xs) + max(&xs));
+        let cropped =
+            image::imageops::crop_imm(&image, 0, 0, cut as u32, image.height()).to_image();
+        let outcome = detect(&cropped, BOARD).corners;
+        assert!(
+            matches!(outcome, Err(Rejection::CutByBorder { .. })),
+            "{} cropped at x = {cut:.0}: {outcome:?}",
+            path.display()
+        );
+        let name = path.file_stem().expect("name").to_string_lossy();
+        let crop = dir.path().join(format!("{name}_cropped.png"));
+        cropped.save(&crop).expect("crop");
+        crops.push(crop);
+    }
+    let all: Vec<PathBuf> = whole.iter().chain(&crops).cloned().collect();
+    let cv = opencv(&python, &all, dir.path());
+    let found: Vec<PathBuf> = cv["found"]
+        .as_array()
+        .expect("found")
+        .iter()
+        .map(|v| PathBuf::from(v.as_str().expect("path")))
+        .collect();
+    assert_eq!(found, whole, "OpenCV finds the whole photos' boards only");
+}
+
 fn left01() -> GrayImage {
     gray(&photos("left")[0])
 }

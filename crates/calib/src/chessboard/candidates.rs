@@ -24,7 +24,7 @@ const SQUARE_SEPARATION: f32 = 0.4;
 /// Where a corner's four squares are sampled: this fraction of the grid steps along each,
 /// short of the squares' centres (½) because a foreshortened board's squares shrink from
 /// one row to the next.
-const SQUARE_SAMPLE_FRACTION: f64 = 0.3;
+pub(super) const SQUARE_SAMPLE_FRACTION: f64 = 0.3;
 
 /// A corner candidate: position, saddle strength and the two grid-line directions.
 #[derive(Debug, Clone, Copy)]

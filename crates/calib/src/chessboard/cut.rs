@@ -2,24 +2,21 @@
 //! from each corner on the grid's edge, and whether the grid line out to it visibly ends in
 //! the board's frame.
 
-use super::candidates::DETECTION_MARGIN_PX;
+use super::candidates::{DETECTION_MARGIN_PX, SQUARE_SAMPLE_FRACTION};
 use super::float_image::FloatImage;
 use super::grid::{Grid, MIN_SPACING_PX};
 
-/// Where the next corner outwards lies this far inside the image, px, a corner there would
-/// have been found (candidates are looked for [`DETECTION_MARGIN_PX`] inside the border):
-/// growing stopped because the board's pattern ends, and the grid is a whole board.
-const FOUND_MARGIN_PX: f64 = DETECTION_MARGIN_PX as f64 + 1.0;
-/// Nearer the border than [`FOUND_MARGIN_PX`] but this far inside, px, the next corner's
-/// place is looked at (is the edge gone just past it?); nearer still, or outside, only the
-/// way out to it is.
+/// Where the next corner outwards lies inside the image but too near its border for a corner
+/// there to have been found, and at least this far inside, px, its place is looked at (is
+/// the edge gone just past it?); nearer still, or outside, only the way out to it is.
 const NEAR_MARGIN_PX: f64 = 2.0;
 /// Just past the next corner's place, the contrast across the line is taken between
 /// samples this far to either side of it, px: close enough for the junction a going-on
 /// board would have there to dim the edge only briefly.
 const NEAR_ACROSS_PX: f64 = 2.0;
-/// ...and must stay low over at least this length, px, up to the border.
-const NEAR_RUN_PX: f64 = 1.5;
+/// ...and must stay low over at least this length, px, up to the border: longer than the
+/// dip a junction there leaves when its place is predicted a pixel or two short.
+const NEAR_RUN_PX: f64 = 2.5;
 /// An edge has ended where the contrast across it is below this fraction of the same grid
 /// line's contrast one step inwards...
 const ENDED_CONTRAST: f32 = 0.3;
@@ -32,7 +29,8 @@ const NEXT_CORNER_SLACK: f64 = 0.1;
 impl Grid {
     /// Whether the board could go on beyond the image: the next corner outwards from a
     /// corner on the grid's edge (one grid step on) lies outside the image or too near its
-    /// border for a corner there to have been found, and the grid line out to it does not
+    /// border for a corner there to have been found ([`LineOut::next_findable`]), and the
+    /// grid line out to it does not
     /// visibly end (in the board's frame) before the image does, nor — where that place is
     /// inside — just past it. Where the next corner's place lies well inside, growing
     /// stopped because the squares' pattern ends there: the grid is the whole board.
@@ -68,7 +66,7 @@ impl Grid {
                     line.visibly_ends(smooth)
                         || (inside >= NEAR_MARGIN_PX && line.ends_past_next(smooth))
                 };
-                inside < FOUND_MARGIN_PX && !ended()
+                !line.next_findable(inside_by) && !ended()
             })
         })
     }
@@ -155,6 +153,29 @@ impl LineOut {
             t += 0.5;
         }
         low >= NEAR_RUN_PX
+    }
+
+    /// Whether a corner at the next corner's place would have been found, `inside_by` giving
+    /// a point's distance inside the image: candidates are looked for
+    /// [`DETECTION_MARGIN_PX`] inside the border, and a corner joins the grid only where the
+    /// four squares around it, sampled [`SQUARE_SAMPLE_FRACTION`] of the grid's steps out
+    /// along both diagonals, are inside. Where it would have been, growing stopped because
+    /// the board's pattern ends there.
+    fn next_findable(&self, inside_by: impl Fn([f64; 2]) -> f64) -> bool {
+        let q = self.next;
+        let du = [q[0] - self.edge[0], q[1] - self.edge[1]];
+        let dv = self.side.unwrap_or([-du[1], du[0]]);
+        let margin = DETECTION_MARGIN_PX as f64 + 1.0;
+        inside_by(q) >= margin
+            && [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)]
+                .iter()
+                .all(|&(su, sv)| {
+                    let f = SQUARE_SAMPLE_FRACTION;
+                    inside_by([
+                        q[0] + f * (su * du[0] + sv * dv[0]),
+                        q[1] + f * (su * du[1] + sv * dv[1]),
+                    ]) >= 1.0
+                })
     }
 
     /// The distance from `edge` to the next corner's place, px.

@@ -41,11 +41,11 @@
 //! 4. **Choice** ([`Rejection`]): the one whole grid of the asked size (either way round)
 //!    whose next corners outwards lie inside the image, or where the board's edge visibly
 //!    ends before the border (the contrast across a grid line, against the same line's one
-//!    step inwards, falls away in the frame); two such grids are ambiguous, and otherwise the largest grid
-//!    seen says what is wrong (another size, corners missing, cut by the border). A found
-//!    board whose edges are spread over more than a tenth of its squares is too blurred,
-//!    and so is a grid with holes whose edges are (blur loses the smallest squares' corners
-//!    first).
+//!    step inwards, falls away in the frame); two such grids are ambiguous, and otherwise
+//!    the largest grid seen says what is wrong (another size, corners missing, cut by the
+//!    border). A found board whose edges are spread over more than a tenth of its squares
+//!    is too blurred, and so is a grid with holes whose edges are (blur loses the smallest
+//!    squares' corners first).
 //! 5. **Ordering**: row by row, COLS per row (OpenCV's layout); columns run left-to-right
 //!    and rows top-to-bottom as seen in the image (a right-handed image grid), and of the
 //!    two (for a square grid, four) orders that leaves, the one that starts nearest the
