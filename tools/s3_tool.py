@@ -4,6 +4,7 @@ usage: s3_tool.py ENDPOINT COMMAND ARGS...
   make-bucket BUCKET              create a bucket, retrying while the server starts
   list BUCKET PREFIX              print `KEY SIZE` lines of every object under PREFIX
   put BUCKET KEY FILE             upload FILE as KEY (no scanrig metadata)
+  delete BUCKET KEY               remove the object KEY
   upload BUCKET PREFIX DIR        upload_file every file under DIR; print seconds taken
   download BUCKET PREFIX DIR      download_file every object under PREFIX; print seconds taken
 
@@ -60,6 +61,8 @@ def main():
             print(key, size)
     elif command == "put":
         s3.upload_file(args[2], args[0], args[1])
+    elif command == "delete":
+        s3.delete_object(Bucket=args[0], Key=args[1])
     elif command == "upload":
         bucket, prefix, root = args[0], args[1].strip("/"), Path(args[2])
         started = time.perf_counter()

@@ -161,7 +161,8 @@ pub struct ProcessArgs {
     #[arg(short, long)]
     pub calibration: PathBuf,
     /// Output folder: processed.mcap, scan.rrd, ply/ (and pcd/, depth/). Existing results in it
-    /// are never overwritten.
+    /// are never overwritten. An s3://BUCKET/PREFIX URL: made in a temporary folder here and
+    /// uploaded, processed.mcap last.
     #[arg(short, long)]
     pub output: PathBuf,
     /// Only sweeps starting at least this many seconds after the first scan.

@@ -39,7 +39,8 @@ pub struct BatchArgs {
     /// Calibration file (TOML) every recording is processed with.
     #[arg(short, long)]
     pub calibration: PathBuf,
-    /// Results go to OUT_ROOT/<recording>/<first 12 hex of the calibration's SHA-256>/.
+    /// Results go to OUT_ROOT/<recording>/<first 12 hex of the calibration's SHA-256>/;
+    /// a folder or an s3://BUCKET/PREFIX URL.
     #[arg(short, long, value_name = "OUT_ROOT")]
     pub output: PathBuf,
     #[command(flatten)]
@@ -112,12 +113,14 @@ impl BatchArgs {
             .collect::<Result<Vec<_>, _>>()?;
         let store = self.endpoint.options();
         let recordings = discover(&sources, &store)?;
-        let inputs: Vec<PathBuf> = recordings
+        // Inputs and finished results' provenance are read from object storage alike.
+        let read: Vec<PathBuf> = recordings
             .iter()
             .flat_map(|r| &r.parts)
             .map(|p| PathBuf::from(&p.location))
+            .chain([self.output.clone()])
             .collect();
-        super::remote::open_urls(&inputs, &self.endpoint)?;
+        super::remote::open_urls(&read, &self.endpoint)?;
         Ok(scanrig_batch::plan(
             &recordings,
             &self.calibration,
@@ -145,8 +148,9 @@ fn process(args: &ProcessBatchArgs) -> anyhow::Result<ExitCode> {
         .jobs
         .map_or_else(scanrig_batch::default_jobs, |j| j as usize);
     let progress = BarProgress::new(!args.json);
-    let report = scanrig_batch::run(&plan, &template, jobs, &progress);
-    let written = report.write()?;
+    let store = args.batch.endpoint.options();
+    let report = scanrig_batch::run(&plan, &template, &store, jobs, &progress);
+    let written = report.write(&store)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -160,8 +164,8 @@ fn process(args: &ProcessBatchArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
-/// The plan as a shell script: the protocol of each task on one line, skipped and failed
-/// recordings as comments.
+/// The plan as a shell script: the protocol of each task on one line (a task into object
+/// storage is its command alone), skipped and failed recordings as comments.
 fn shell_lines(plan: &Plan) -> String {
     let mut out = String::new();
     for s in &plan.skipped {
@@ -172,12 +176,15 @@ fn shell_lines(plan: &Plan) -> String {
     }
     for task in &plan.tasks {
         let command: Vec<String> = task.command.iter().map(|a| quote(a)).collect();
-        out += &format!(
-            "rm -rf {partial} && {} >/dev/null && mv {partial} {}\n",
-            command.join(" "),
-            quote(&task.output.display().to_string()),
-            partial = quote(&task.partial.display().to_string()),
-        );
+        let command = command.join(" ");
+        out += &match &task.partial {
+            Some(partial) => format!(
+                "rm -rf {partial} && {command} >/dev/null && mv {partial} {}\n",
+                quote(&task.output.display().to_string()),
+                partial = quote(&partial.display().to_string()),
+            ),
+            None => format!("{command} >/dev/null\n"),
+        };
     }
     out
 }

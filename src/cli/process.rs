@@ -1,4 +1,5 @@
-//! `scanrig process`: runs [`scanrig::jobs::process`] and prints its report.
+//! `scanrig process`: runs [`scanrig::jobs::process`] and prints its report; an `s3://`
+//! output folder is made here and published ([`scanrig_batch::process_to_store`]).
 
 use std::process::ExitCode;
 
@@ -29,7 +30,12 @@ pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
     } else {
         StderrProgress::with_bar(BAR)
     };
-    let report = process(&options, &progress)?;
+    let report = if scanrig_log::source::is_url(&args.output) {
+        let store = args.endpoint.options();
+        scanrig_batch::process_to_store(&options, &args.output, &store, &progress)?
+    } else {
+        process(&options, &progress)?
+    };
     let fetched_bytes = remote.map(|r| r.fetched_bytes());
     if args.json {
         let mut json = serde_json::to_value(&report)?;

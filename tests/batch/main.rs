@@ -2,12 +2,16 @@
 //! rotated into parts, one filtered, one copied, one damaged: run twice (the second does
 //! nothing), with a second calibration (a second set beside the first), killed with SIGKILL
 //! mid-way and restarted (the rest is finished and every result equals a clean run's), and
-//! the same plan on a local two-node Ray cluster (`ray_cluster`).
+//! the same plan on a local two-node Ray cluster (`ray_cluster`); from and into a real
+//! S3-compatible server (`object_storage`).
 
 #[path = "../common/mod.rs"]
 mod common;
+#[path = "../s3_support/mod.rs"]
+mod s3_support;
 
 mod archive;
+mod object_storage;
 mod ray_cluster;
 mod runs;
 
@@ -86,6 +90,13 @@ pub fn statuses(summary: &Value) -> BTreeMap<String, String> {
 /// one, byte for byte; every other file byte for byte except `scan.rrd`, where rerun writes
 /// a random recording id.
 pub fn results(out_root: &Path) -> BTreeMap<String, Vec<u8>> {
+    results_read_from(out_root, "")
+}
+
+/// [`results`], the provenance's input names taken relative to `source` (the folder or
+/// `s3://` prefix they were read from): the same work on copies of one archive gives the
+/// same map.
+pub fn results_read_from(out_root: &Path, source: &str) -> BTreeMap<String, Vec<u8>> {
     let mut found = BTreeMap::new();
     let mut pending = vec![out_root.to_path_buf()];
     while let Some(folder) = pending.pop() {
@@ -98,7 +109,7 @@ pub fn results(out_root: &Path) -> BTreeMap<String, Vec<u8>> {
             } else if relative == scanrig_batch::SUMMARY || relative.ends_with("scan.rrd") {
                 continue;
             } else if relative.ends_with("processed.mcap") {
-                found.insert(relative, mcap_without_time(&file));
+                found.insert(relative, mcap_without_time(&file, source));
             } else {
                 found.insert(relative, std::fs::read(&file).unwrap());
             }
@@ -107,7 +118,7 @@ pub fn results(out_root: &Path) -> BTreeMap<String, Vec<u8>> {
     found
 }
 
-fn mcap_without_time(file: &Path) -> Vec<u8> {
+fn mcap_without_time(file: &Path, source: &str) -> Vec<u8> {
     use mcap::records::Record;
     let bytes = std::fs::read(file).unwrap();
     let mut canonical = Vec::new();
@@ -116,6 +127,14 @@ fn mcap_without_time(file: &Path) -> Vec<u8> {
             Record::Metadata(mut m) => {
                 if m.name == "scanrig.provenance" {
                     assert!(m.metadata.remove("processed_at").is_some());
+                    let inputs = m.metadata.get_mut("inputs").expect("inputs");
+                    let mut named: Vec<Value> = serde_json::from_str(inputs).expect("a list");
+                    for input in &mut named {
+                        let file = input["file"].as_str().expect("a name");
+                        let relative = file.strip_prefix(source).expect("read from the source");
+                        input["file"] = relative.into();
+                    }
+                    *inputs = serde_json::to_string(&named).expect("JSON");
                 }
                 canonical.extend(format!("{m:?}").into_bytes());
             }

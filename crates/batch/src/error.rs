@@ -1,5 +1,6 @@
 //! Why a batch could not start. A recording that fails is not an error of the batch: it is
-//! a [`crate::Status::Failed`] row with its reason, and the others go on.
+//! a [`crate::Status::Failed`] row with its reason, and the others go on. (`process` into
+//! object storage, [`crate::process_to_store`], fails with one of these too.)
 
 use std::path::PathBuf;
 
@@ -14,6 +15,12 @@ pub enum BatchError {
     },
     #[error(transparent)]
     Dataset(#[from] scanrig_dataset::DatasetError),
+    #[error(transparent)]
+    Process(#[from] scanrig::jobs::process::ProcessError),
+    #[error(
+        "{target}: exists; a published result is never overwritten: choose another output or remove it"
+    )]
+    Published { target: PathBuf },
     #[error("{path}: {source}")]
     Calibration {
         path: PathBuf,

@@ -9,7 +9,8 @@
 //!   recognised by their provenance and skipped — each with the exact `scanrig process`
 //!   invocation, for any scheduler;
 //! * [`run()`] runs a plan's tasks here, several at once, each written under a temporary
-//!   name and renamed when complete;
+//!   name and renamed when complete — or, with an `s3://` OUT_ROOT, made here and
+//!   published with its `processed.mcap` last ([`process_to_store`]);
 //! * [`BatchReport`] is what a run did, printed and written to `OUT_ROOT/batch.json`.
 
 mod error;
@@ -17,12 +18,14 @@ pub mod group;
 mod plan;
 mod run;
 pub mod source;
+mod stored;
 mod summary;
 
 pub use error::BatchError;
 pub use group::{Part, Recording};
 pub use plan::{Plan, Settled, Task, plan, process_flags};
 pub use run::{BatchProgress, default_jobs, run};
+pub use stored::process_to_store;
 pub use summary::{BatchReport, RecordingResult, Status};
 
 /// The summary's file name in `OUT_ROOT`.

@@ -6,6 +6,10 @@
 //! [`Task::partial`] if a stopped run left it, run [`Task::command`] (it writes into
 //! `partial`), then rename `partial` to [`Task::output`]. A result is therefore either
 //! absent or complete; a half-written one only ever sits under the temporary name.
+//!
+//! With an `s3://` OUT_ROOT a task has no `partial`: its command writes the result to
+//! [`Task::output`] itself, publishing `processed.mcap` last ([`crate::process_to_store`]),
+//! and a result counts as finished when its `processed.mcap` object is there.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,7 +22,7 @@ use scanrig::jobs::process::{
 };
 use scanrig_core::contract::metadata;
 use scanrig_core::rig::Calibration;
-use scanrig_dataset::StoreOptions;
+use scanrig_dataset::{Location, Publisher, StoreOptions};
 use scanrig_sweep::{LaserSource, TiltSource};
 
 use crate::error::{BatchError, io};
@@ -37,10 +41,12 @@ pub struct Task {
     pub input_sha256: Vec<String>,
     pub calibration: PathBuf,
     pub calibration_sha256: String,
-    /// `OUT_ROOT/<recording>/<12 hex>`: where the result is once complete.
+    /// `OUT_ROOT/<recording>/<12 hex>`: where the result is once complete (a path, or an
+    /// `s3://` URL).
     pub output: PathBuf,
-    /// Where it is written: `OUT_ROOT/<recording>/.<12 hex>.partial`.
-    pub partial: PathBuf,
+    /// Where it is written: `OUT_ROOT/<recording>/.<12 hex>.partial`; `None` when OUT_ROOT
+    /// is an `s3://` prefix (the command publishes to `output` itself).
+    pub partial: Option<PathBuf>,
     /// Sweeps the recording's summary announces (a progress estimate).
     pub expected_sweeps: u64,
     /// The invocation, `scanrig` first (a runner puts its binary's path there); it prints
@@ -63,6 +69,7 @@ pub struct Plan {
     pub tool_version: String,
     pub calibration: PathBuf,
     pub calibration_sha256: String,
+    /// A folder, or an `s3://` prefix.
     pub out_root: PathBuf,
     pub tasks: Vec<Task>,
     pub skipped: Vec<Settled>,
@@ -76,10 +83,11 @@ enum Planned {
     Failed(Settled),
 }
 
-/// Plans `recordings` processed with `calibration` into `out_root` (created) with the
-/// settings of `template` (its files are ignored). Inputs are hashed in parallel; a
-/// recording whose inputs cannot be read, or whose result folder holds a result made
-/// otherwise, is failed with its reason.
+/// Plans `recordings` processed with `calibration` into `out_root` (a folder, created, or an
+/// `s3://` prefix) with the settings of `template` (its files are ignored). Inputs are hashed
+/// in parallel; a recording whose inputs cannot be read, or whose result folder holds a
+/// result made otherwise, is failed with its reason. The provenance of a result in object
+/// storage is read from there, through the log reader's remote opener.
 pub fn plan(
     recordings: &[Recording],
     calibration: &Path,
@@ -93,12 +101,12 @@ pub fn plan(
             path: calibration.clone(),
             source,
         })?;
-    std::fs::create_dir_all(out_root).map_err(io(out_root))?;
-    let out_root = std::fs::canonicalize(out_root).map_err(io(out_root))?;
+    let results = Results::open(out_root, store)?;
+    let out_root = results.root().to_path_buf();
     let wanted = Wanted {
         calibration: &calibration,
         calibration_sha256: &calibration_sha256,
-        out_root: &out_root,
+        results: &results,
         parameters: template.parameters().to_json(),
         flags: process_flags(template),
         store,
@@ -155,11 +163,62 @@ pub fn process_flags(options: &ProcessOptions) -> Vec<String> {
     flags
 }
 
+/// Where a batch's results go.
+enum Results {
+    /// A folder: each result written under a temporary name and renamed.
+    Folder(PathBuf),
+    /// An `s3://` prefix: each result published, `processed.mcap` last.
+    Store { url: PathBuf, publisher: Publisher },
+}
+
+impl Results {
+    fn open(out_root: &Path, store: &StoreOptions) -> Result<Results, BatchError> {
+        if scanrig_log::source::is_url(out_root) {
+            let location = Location::parse(&out_root.display().to_string())?;
+            let publisher = Publisher::open(&location, store)?;
+            return Ok(Results::Store {
+                url: PathBuf::from(location.to_string()),
+                publisher,
+            });
+        }
+        std::fs::create_dir_all(out_root).map_err(io(out_root))?;
+        Ok(Results::Folder(
+            std::fs::canonicalize(out_root).map_err(io(out_root))?,
+        ))
+    }
+
+    fn root(&self) -> &Path {
+        match self {
+            Results::Folder(root) => root,
+            Results::Store { url, .. } => url,
+        }
+    }
+
+    /// Whether the result `name` (`<recording>/<12 hex>`) is there: a folder (complete,
+    /// since it was renamed into place) or a published `processed.mcap`.
+    fn finished(&self, name: &str) -> Result<bool, String> {
+        match self {
+            Results::Folder(root) => Ok(root.join(name).exists()),
+            Results::Store { publisher, .. } => publisher
+                .has(&format!("{name}/{PROCESSED_FILE}"))
+                .map_err(|e| e.to_string()),
+        }
+    }
+
+    /// Where the result `digits` of `recording` is written before it is complete.
+    fn partial(&self, recording: &str, digits: &str) -> Option<PathBuf> {
+        match self {
+            Results::Folder(root) => Some(root.join(recording).join(format!(".{digits}.partial"))),
+            Results::Store { .. } => None,
+        }
+    }
+}
+
 /// What every result of the batch must be made from.
 struct Wanted<'a> {
     calibration: &'a Path,
     calibration_sha256: &'a str,
-    out_root: &'a Path,
+    results: &'a Results,
     parameters: serde_json::Value,
     flags: Vec<String>,
     store: &'a StoreOptions,
@@ -176,8 +235,7 @@ impl Wanted<'_> {
             .calibration_sha256
             .get(..CALIBRATION_DIGITS)
             .unwrap_or(self.calibration_sha256);
-        let folder = self.out_root.join(&recording.name);
-        let output = folder.join(digits);
+        let output = self.results.root().join(&recording.name).join(digits);
         let settled = |output: Option<PathBuf>, reason: String| Settled {
             recording: recording.name.clone(),
             inputs: inputs.clone(),
@@ -188,7 +246,14 @@ impl Wanted<'_> {
             Ok(hashes) => hashes,
             Err(reason) => return Planned::Failed(settled(None, reason)),
         };
-        if output.exists() {
+        let finished = self
+            .results
+            .finished(&format!("{}/{digits}", recording.name));
+        let finished = match finished {
+            Ok(finished) => finished,
+            Err(reason) => return Planned::Failed(settled(Some(output), reason)),
+        };
+        if finished {
             return match self.differences(&output, &input_sha256) {
                 Ok(()) => Planned::Skipped(settled(
                     Some(output),
@@ -203,14 +268,14 @@ impl Wanted<'_> {
                 )),
             };
         }
-        let partial = folder.join(format!(".{digits}.partial"));
+        let partial = self.results.partial(&recording.name, digits);
         let mut command = vec!["scanrig".to_owned(), "process".to_owned()];
         command.extend(inputs.iter().cloned());
         command.extend([
             "-c".to_owned(),
             self.calibration.display().to_string(),
             "-o".to_owned(),
-            partial.display().to_string(),
+            partial.as_ref().unwrap_or(&output).display().to_string(),
         ]);
         command.extend(self.flags.iter().cloned());
         if let Some(endpoint) = &self.store.endpoint {

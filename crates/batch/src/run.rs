@@ -1,14 +1,17 @@
 //! Running a plan's tasks on this machine: `jobs` recordings at once, each with the same
 //! code as `scanrig process` (its sweeps in parallel on rayon's one pool, which the
 //! concurrent recordings share, so more jobs overlap reading, hashing and writing without
-//! oversubscribing the cores), each into its temporary folder, renamed when complete.
+//! oversubscribing the cores), each into its temporary folder, renamed when complete, or
+//! published to an `s3://` OUT_ROOT ([`crate::process_to_store`]).
 
+use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use scanrig::jobs::Progress;
 use scanrig::jobs::process::{ProcessOptions, process};
+use scanrig_dataset::StoreOptions;
 
 use crate::plan::{Plan, Task};
 use crate::summary::{BatchReport, RecordingResult};
@@ -44,9 +47,11 @@ pub fn default_jobs() -> usize {
 
 /// Runs `plan`'s tasks, `jobs` at once, with `template`'s settings; one task failing never
 /// stops the others. The report covers the plan's skipped and failed recordings too.
+/// `store` reaches the object storage of `s3://` inputs and outputs.
 pub fn run(
     plan: &Plan,
     template: &ProcessOptions,
+    store: &StoreOptions,
     jobs: usize,
     progress: &dyn BatchProgress,
 ) -> BatchReport {
@@ -61,7 +66,7 @@ pub fn run(
         for _ in 0..jobs.clamp(1, plan.tasks.len().max(1)) {
             scope.spawn(|| {
                 while let Some(task) = plan.tasks.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    let result = run_task(task, template, progress);
+                    let result = run_task(task, template, store, progress);
                     progress.finished(&result);
                     results
                         .lock()
@@ -78,35 +83,52 @@ pub fn run(
     BatchReport::new(plan, "local", results, started.elapsed().as_secs_f64())
 }
 
-/// One task, following the plan's protocol: clear a stopped run's temporary folder, process
-/// into it, rename it to the result's name.
+/// One task, following the plan's protocol.
 fn run_task(
     task: &Task,
     template: &ProcessOptions,
+    store: &StoreOptions,
     progress: &dyn BatchProgress,
 ) -> RecordingResult {
-    let failed = |reason: String| RecordingResult::failed(task, reason);
-    if task.partial.exists()
-        && let Err(e) = std::fs::remove_dir_all(&task.partial)
-    {
-        return failed(format!(
-            "{}: clearing a stopped run's folder: {e}",
-            task.partial.display()
-        ));
-    }
     let mut options = template.clone();
     options.inputs = task.inputs.iter().map(Into::into).collect();
     options.calibration = task.calibration.clone();
-    options.output_dir = task.partial.clone();
     let counting = TaskProgress {
         expected: task.expected_sweeps,
         batch: progress,
     };
-    let report = match process(&options, &counting) {
+    let Some(partial) = &task.partial else {
+        return match crate::process_to_store(&options, &task.output, store, &counting) {
+            Ok(report) => RecordingResult::done(task, &report),
+            Err(e) => RecordingResult::failed(task, e.to_string()),
+        };
+    };
+    options.output_dir = partial.clone();
+    run_into_folder(task, &options, partial, &counting)
+}
+
+/// A task into a folder: clear a stopped run's temporary folder, process into it, rename it
+/// to the result's name.
+fn run_into_folder(
+    task: &Task,
+    options: &ProcessOptions,
+    partial: &Path,
+    counting: &TaskProgress,
+) -> RecordingResult {
+    let failed = |reason: String| RecordingResult::failed(task, reason);
+    if partial.exists()
+        && let Err(e) = std::fs::remove_dir_all(partial)
+    {
+        return failed(format!(
+            "{}: clearing a stopped run's folder: {e}",
+            partial.display()
+        ));
+    }
+    let report = match process(options, counting) {
         Ok(report) => report,
         Err(e) => {
             // Nothing of a failed task is kept; a leftover would be cleared by the next run.
-            let _ = std::fs::remove_dir_all(&task.partial);
+            let _ = std::fs::remove_dir_all(partial);
             return failed(e.to_string());
         }
     };
@@ -114,14 +136,14 @@ fn run_task(
         return failed(format!(
             "{}: appeared while this task ran (another batch into the same OUT_ROOT?); kept, and this run's result left in {}",
             task.output.display(),
-            task.partial.display()
+            partial.display()
         ));
     }
-    match std::fs::rename(&task.partial, &task.output) {
+    match std::fs::rename(partial, &task.output) {
         Ok(()) => RecordingResult::done(task, &report),
         Err(e) => failed(format!(
             "renaming {} to {}: {e}",
-            task.partial.display(),
+            partial.display(),
             task.output.display()
         )),
     }

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use scanrig::jobs::process::ProcessReport;
+use scanrig_dataset::{Location, Publisher, StoreOptions};
 
 use crate::error::{BatchError, io};
 use crate::plan::{Plan, Settled, Task};
@@ -137,13 +138,19 @@ impl BatchReport {
         }
     }
 
-    /// Writes `OUT_ROOT/batch.json` under a temporary name, then renames it: a reader
-    /// never sees half a summary.
-    pub fn write(&self) -> Result<PathBuf, BatchError> {
+    /// Writes `OUT_ROOT/batch.json` under a temporary name, then renames it, or into an
+    /// `s3://` OUT_ROOT in one request (reached with `store`): a reader never sees half a
+    /// summary.
+    pub fn write(&self, store: &StoreOptions) -> Result<PathBuf, BatchError> {
         let path = self.out_root.join(crate::SUMMARY);
-        let partial = self.out_root.join(format!(".{}.partial", crate::SUMMARY));
         let mut text = serde_json::to_vec_pretty(self).unwrap_or_default();
         text.push(b'\n');
+        if scanrig_log::source::is_url(&self.out_root) {
+            let root = Location::parse(&self.out_root.display().to_string())?;
+            Publisher::open(&root, store)?.put(crate::SUMMARY, text)?;
+            return Ok(path);
+        }
+        let partial = self.out_root.join(format!(".{}.partial", crate::SUMMARY));
         std::fs::write(&partial, text).map_err(io(&partial))?;
         std::fs::rename(&partial, &path).map_err(io(&path))?;
         Ok(path)

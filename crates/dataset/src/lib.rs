@@ -7,6 +7,8 @@
 //!   [`VerifyReport`];
 //! * [`push()`] and [`pull()`] copy a dataset to and from a [`Location`]: an `s3://` bucket
 //!   (AWS or any S3-compatible server) or a folder, resuming where a copy stopped;
+//! * [`Publisher`] copies result folders there, a marker file last (`scanrig batch`'s
+//!   `s3://` outputs);
 //! * [`catalog()`] lists every dataset and loose recording under some roots, reading only
 //!   manifests and MCAP summaries ([`summary`]).
 
@@ -18,6 +20,7 @@ mod error;
 mod files;
 pub mod manifest;
 pub mod preview;
+pub mod publish;
 mod pull;
 mod push;
 pub mod remote;
@@ -30,6 +33,7 @@ pub use catalog::{CatalogRow, catalog};
 pub use create::{CreateOptions, create};
 pub use error::DatasetError;
 pub use manifest::Manifest;
+pub use publish::Publisher;
 pub use pull::{PullReport, pull};
 pub use push::{PushReport, push};
 pub use store::{Location, StoreOptions};

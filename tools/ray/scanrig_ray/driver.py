@@ -23,10 +23,12 @@ def _die_with_parent():
 
 
 def run_task(task, scanrig):
-    """One task on this machine, by the plan's protocol; a result row of batch.json."""
+    """One task on this machine, by the plan's protocol; a result row of batch.json. A task
+    without `partial` (an s3:// OUT_ROOT) is its command alone: scanrig publishes the
+    result itself, processed.mcap last."""
     started = time.monotonic()
     partial, output = task["partial"], task["output"]
-    if os.path.exists(partial):
+    if partial and os.path.exists(partial):
         shutil.rmtree(partial)
     command = [scanrig] + task["command"][1:]
     run = subprocess.run(
@@ -44,16 +46,18 @@ def run_task(task, scanrig):
         "elapsed_s": None,
     }
     if run.returncode != 0:
-        shutil.rmtree(partial, ignore_errors=True)
+        if partial:
+            shutil.rmtree(partial, ignore_errors=True)
         lines = [l for l in run.stderr.splitlines() if l.startswith("error: ")]
         reason = lines[-1][len("error: "):] if lines else run.stderr.strip()
         row["reason"] = reason or f"scanrig process exited with {run.returncode}"
         return row, time.monotonic() - started
     report = json.loads(run.stdout)
-    if os.path.exists(output):
-        row["reason"] = f"{output}: appeared while this task ran; kept, this run's result left in {partial}"
-        return row, time.monotonic() - started
-    os.rename(partial, output)
+    if partial:
+        if os.path.exists(output):
+            row["reason"] = f"{output}: appeared while this task ran; kept, this run's result left in {partial}"
+            return row, time.monotonic() - started
+        os.rename(partial, output)
     points = report["points"]
     row.update(
         status="done",
@@ -126,13 +130,26 @@ def run_plan(plan, scanrig, cpus_per_task=1, memory_per_task_mb=2048, max_retrie
     return summary, timings
 
 
-def write_summary(summary):
-    """OUT_ROOT/batch.json under a temporary name, then renamed."""
-    path = os.path.join(summary["out_root"], "batch.json")
-    partial = os.path.join(summary["out_root"], ".batch.json.partial")
+def write_summary(summary, endpoint=None):
+    """OUT_ROOT/batch.json under a temporary name, then renamed; into an s3:// OUT_ROOT in
+    one request (boto3, with the AWS settings scanrig takes, `endpoint` first)."""
+    text = json.dumps(summary, indent=2) + "\n"
+    root = summary["out_root"]
+    if root.startswith("s3://"):
+        import boto3
+        from botocore.config import Config
+
+        bucket, _, prefix = root[len("s3://"):].partition("/")
+        key = f"{prefix.strip('/')}/batch.json".lstrip("/")
+        endpoint = endpoint or os.environ.get("AWS_ENDPOINT_URL")
+        style = {"addressing_style": "path"} if endpoint else {}
+        s3 = boto3.client("s3", endpoint_url=endpoint, config=Config(s3=style))
+        s3.put_object(Bucket=bucket, Key=key, Body=text.encode())
+        return f"s3://{bucket}/{key}"
+    path = os.path.join(root, "batch.json")
+    partial = os.path.join(root, ".batch.json.partial")
     with open(partial, "w") as f:
-        json.dump(summary, f, indent=2)
-        f.write("\n")
+        f.write(text)
     os.rename(partial, path)
     return path
 
@@ -153,6 +170,8 @@ def main(argv=None):
                         help="Ray memory each task holds, MiB (default 2048)")
     parser.add_argument("--max-retries", type=int, default=3,
                         help="retries of a task whose worker died (default 3)")
+    parser.add_argument("--endpoint",
+                        help="the S3 server of an s3:// OUT_ROOT (default AWS_ENDPOINT_URL, else AWS)")
     parser.add_argument("--timings", help="also write per-task timings (JSON) here")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     args = parser.parse_args(argv)
@@ -173,7 +192,7 @@ def main(argv=None):
              runtime_env={"py_modules": [package]})
     summary, timings = run_plan(plan, args.scanrig, args.cpus_per_task,
                                 args.memory_per_task_mb, args.max_retries)
-    path = write_summary(summary)
+    path = write_summary(summary, args.endpoint)
     if args.timings:
         with open(args.timings, "w") as f:
             json.dump(timings, f, indent=2)
