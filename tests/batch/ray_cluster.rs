@@ -1,17 +1,21 @@
 //! The Ray driver (`tools/ray`, `python -m scanrig_ray`) on a local cluster the test starts
 //! on loopback: a head and a second node, one CPU each, small object stores, ended by their
 //! process groups. The plan runs to the local batch's results, and a worker killed during a
-//! task is survived: the task is retried, nothing duplicated or lost.
+//! task is survived: the task is retried, nothing duplicated or lost. A plan from and into
+//! object storage runs there too, to the local batch's results.
 
 use std::io::Read;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
 use super::archive::{GOOD, archive};
-use super::{batch, path, result_dirs, statuses};
+use super::object_storage::{SOURCE, serve_archive};
+use super::{batch, path, result_dirs, results_read_from, statuses};
 use crate::common::python;
+use crate::s3_support::{ACCESS_KEY, SECRET_KEY};
 
 /// A free TCP port on loopback (taken by the OS, released for Ray to bind).
 fn free_port() -> u16 {
@@ -28,7 +32,7 @@ struct Node {
 }
 
 impl Node {
-    fn start(ray: &Path, args: &[String], env: &[(&str, &Path)], log: PathBuf) -> Node {
+    fn start(ray: &Path, args: &[String], env: &[(&str, &str)], log: PathBuf) -> Node {
         use std::os::unix::process::CommandExt;
         let file = std::fs::File::create(&log).unwrap();
         let mut command = Command::new(ray);
@@ -116,49 +120,122 @@ fn cmdline(pid: u32) -> String {
         .replace('\0', " ")
 }
 
+/// A head and a second node on loopback, one CPU each, small object stores; one cluster at
+/// a time (each wants a core of the machine's two).
+struct Cluster {
+    // Dropped in this order: the second node, then the head, then the turn is passed on.
+    _node: Node,
+    _head: Node,
+    _one_at_a_time: MutexGuard<'static, ()>,
+    address: String,
+    token: PathBuf,
+}
+
+impl Cluster {
+    /// Starts it in `dir`, `env` in every node's (and so every worker's) environment.
+    fn start(python: &Path, dir: &Path, env: &[(&str, &str)]) -> Cluster {
+        static ONE_CLUSTER: Mutex<()> = Mutex::new(());
+        let one_at_a_time = ONE_CLUSTER.lock().unwrap_or_else(PoisonError::into_inner);
+        std::fs::create_dir_all(dir).unwrap();
+        let ray = python.with_file_name("ray");
+        let token = dir.join("token");
+        std::fs::write(
+            &token,
+            "0f1e2d3c4b5a69788796a5b4c3d2e1f00f1e2d3c4b5a69788796a5b4c3d2e1f0\n",
+        )
+        .unwrap();
+        let mut env = env.to_vec();
+        env.push(("RAY_AUTH_TOKEN_PATH", path(&token)));
+        let temp = dir.join("t");
+        let gcs = free_port();
+        let common = |agent: u16| {
+            vec![
+                "--num-cpus".into(),
+                "1".into(),
+                "--object-store-memory".into(),
+                "80000000".into(),
+                "--node-ip-address".into(),
+                "127.0.0.1".into(),
+                "--dashboard-agent-listen-port".into(),
+                agent.to_string(),
+                "--disable-usage-stats".into(),
+            ]
+        };
+        let mut head_args: Vec<String> = vec![
+            "--head".into(),
+            "--port".into(),
+            gcs.to_string(),
+            "--temp-dir".into(),
+            path(&temp).into(),
+            "--include-dashboard=false".into(),
+        ];
+        head_args.extend(common(free_port()));
+        let head = Node::start(&ray, &head_args, &env, dir.join("head.log"));
+        let mut node_args: Vec<String> = vec!["--address".into(), format!("127.0.0.1:{gcs}")];
+        node_args.extend(common(free_port()));
+        let node = Node::start(&ray, &node_args, &env, dir.join("node.log"));
+        Cluster {
+            _node: node,
+            _head: head,
+            _one_at_a_time: one_at_a_time,
+            address: format!("127.0.0.1:{gcs}"),
+            token,
+        }
+    }
+
+    /// `python -m scanrig_ray PLAN --address … --scanrig … EXTRA… --json`, its output
+    /// piped.
+    fn driver(&self, python: &Path, plan: &Path, extra: &[&str]) -> Command {
+        let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/ray");
+        let mut command = Command::new(python);
+        command
+            .args([
+                "-m",
+                "scanrig_ray",
+                path(plan),
+                "--address",
+                &self.address,
+                "--scanrig",
+                env!("CARGO_BIN_EXE_scanrig"),
+                "--memory-per-task-mb",
+                "512",
+                "--json",
+            ])
+            .args(extra)
+            .current_dir(&tools)
+            .env("RAY_AUTH_TOKEN_PATH", &self.token)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        command
+    }
+}
+
+/// A driver's standard output and error once it ended, and its exit status.
+fn finish(mut driver: Child) -> (String, String, Option<i32>) {
+    let mut stdout = String::new();
+    driver
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut stdout)
+        .unwrap();
+    let mut stderr = String::new();
+    driver
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    let status = driver.wait().unwrap();
+    (stdout, stderr, status.code())
+}
+
 #[test]
 fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
     let Some(python) = python() else { return };
     let a = archive();
     let dir = a.scratch.join("ray");
-    std::fs::create_dir_all(&dir).unwrap();
-    let ray = python.with_file_name("ray");
-    let token = dir.join("token");
-    std::fs::write(
-        &token,
-        "0f1e2d3c4b5a69788796a5b4c3d2e1f00f1e2d3c4b5a69788796a5b4c3d2e1f0\n",
-    )
-    .unwrap();
-    let env = [("RAY_AUTH_TOKEN_PATH", token.as_path())];
-    let temp = dir.join("t");
-    let gcs = free_port();
-    let common = |agent: u16| {
-        vec![
-            "--num-cpus".into(),
-            "1".into(),
-            "--object-store-memory".into(),
-            "80000000".into(),
-            "--node-ip-address".into(),
-            "127.0.0.1".into(),
-            "--dashboard-agent-listen-port".into(),
-            agent.to_string(),
-            "--disable-usage-stats".into(),
-        ]
-    };
-    let mut head_args: Vec<String> = vec![
-        "--head".into(),
-        "--port".into(),
-        gcs.to_string(),
-        "--temp-dir".into(),
-        path(&temp).into(),
-        "--include-dashboard=false".into(),
-    ];
-    head_args.extend(common(free_port()));
-    let head = Node::start(&ray, &head_args, &env, dir.join("head.log"));
-    let mut node_args: Vec<String> = vec!["--address".into(), format!("127.0.0.1:{gcs}")];
-    node_args.extend(common(free_port()));
-    let node = Node::start(&ray, &node_args, &env, dir.join("node.log"));
-
+    let cluster = Cluster::start(&python, &dir, &[]);
     let ray_out = dir.join("out");
     let plan_file = dir.join("plan.json");
     std::fs::write(
@@ -167,24 +244,8 @@ fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
     )
     .unwrap();
 
-    let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/ray");
-    let mut driver = Command::new(&python)
-        .args([
-            "-m",
-            "scanrig_ray",
-            path(&plan_file),
-            "--address",
-            &format!("127.0.0.1:{gcs}"),
-            "--scanrig",
-            env!("CARGO_BIN_EXE_scanrig"),
-            "--memory-per-task-mb",
-            "512",
-            "--json",
-        ])
-        .current_dir(&tools)
-        .env("RAY_AUTH_TOKEN_PATH", &token)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
+    let mut driver = cluster
+        .driver(&python, &plan_file, &[])
         .spawn()
         .expect("the driver starts");
     // Kill the Ray worker running the first task, mid-task.
@@ -211,28 +272,9 @@ fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
         .status()
         .unwrap();
     assert!(killed.success());
-    let mut stdout = String::new();
-    driver
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut stdout)
-        .unwrap();
-    let mut stderr = String::new();
-    driver
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut stderr)
-        .unwrap();
-    let status = driver.wait().unwrap();
-    drop(node);
-    drop(head);
-    assert_eq!(
-        status.code(),
-        Some(3),
-        "the damaged recording fails\n{stderr}"
-    );
+    let (stdout, stderr, status) = finish(driver);
+    drop(cluster);
+    assert_eq!(status, Some(3), "the damaged recording fails\n{stderr}");
     assert!(
         !Path::new(&format!("/proc/{victim}")).exists(),
         "the killed worker's scanrig died with it"
@@ -272,4 +314,67 @@ fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
     assert_eq!(on_disk["recordings"], summary["recordings"]);
     // Byte-identical (but for processed_at) to a local batch of the same plan.
     super::assert_same_results(&ray_out, &local_out);
+}
+
+#[test]
+fn ray_runs_an_s3_plan_from_the_store_into_the_store() {
+    let Some(python) = python() else { return };
+    let a = archive();
+    let server = serve_archive(&python);
+    let dir = a.scratch.join("ray-s3");
+    // The workers' own AWS settings, as a node of a real cluster has them.
+    let credentials = [
+        ("AWS_ACCESS_KEY_ID", ACCESS_KEY),
+        ("AWS_SECRET_ACCESS_KEY", SECRET_KEY),
+    ];
+    let cluster = Cluster::start(&python, &dir, &credentials);
+    let out = "s3://scans/ray";
+    let mut plan = server.scanrig();
+    plan.env_remove("AWS_ENDPOINT_URL").args([
+        "batch",
+        "plan",
+        SOURCE,
+        "-c",
+        path(&a.calibration),
+        "-o",
+        out,
+        "--endpoint",
+        &server.endpoint,
+        "--json",
+    ]);
+    let planned = plan.output().unwrap();
+    assert!(planned.status.success(), "{planned:?}");
+    let plan_file = dir.join("plan.json");
+    std::fs::write(&plan_file, &planned.stdout).unwrap();
+    // The driver uploads the summary with boto3: its AWS settings are the user's.
+    let driver = cluster
+        .driver(&python, &plan_file, &["--endpoint", &server.endpoint])
+        .envs(credentials)
+        .spawn()
+        .expect("the driver starts");
+    let (stdout, stderr, status) = finish(driver);
+    drop(cluster);
+    assert_eq!(status, Some(3), "the damaged recording fails\n{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}\n{stderr}"));
+    let mut expected: std::collections::BTreeMap<String, String> = GOOD
+        .iter()
+        .map(|r| (r.to_string(), "done".into()))
+        .collect();
+    expected.insert("damaged".into(), "failed".into());
+    assert_eq!(statuses(&summary), expected);
+    assert_eq!(summary["out_root"], out);
+
+    let fetched = dir.join("fetched");
+    server.boto3(&["download", "scans", "ray", path(&fetched)]);
+    let on_store: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(fetched.join("batch.json")).unwrap()).unwrap();
+    assert_eq!(on_store["recordings"], summary["recordings"]);
+    let local = dir.join("local");
+    batch(&a.dir, &a.calibration, &local, &[]);
+    assert!(
+        results_read_from(&fetched, &format!("{SOURCE}/"))
+            == results_read_from(&local, &format!("{}/", a.dir.display())),
+        "the local batch's results"
+    );
 }
