@@ -47,6 +47,14 @@ pub struct Archive {
 /// The recordings that process (every one but the damaged).
 pub const GOOD: [&str; 4] = ["a", "copies/a", "filtered", "site/r"];
 
+/// Each recording's status when every good one ends as `good` (the damaged one fails).
+pub fn expected_statuses(good: &str) -> std::collections::BTreeMap<String, String> {
+    let mut expected: std::collections::BTreeMap<String, String> =
+        GOOD.iter().map(|r| (r.to_string(), good.into())).collect();
+    expected.insert("damaged".into(), "failed".into());
+    expected
+}
+
 pub fn archive() -> &'static Archive {
     static ARCHIVE: OnceLock<Archive> = OnceLock::new();
     ARCHIVE.get_or_init(make)

@@ -40,14 +40,19 @@ pub fn batch(archive: &Path, calibration: &Path, out: &Path, extra: &[&str]) -> 
     ];
     args.extend(extra);
     let out = common::scanrig(&args);
-    let json = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+    let json = json_of(&out);
+    (out, json)
+}
+
+/// A command's standard output as JSON (or a panic showing what it printed).
+pub fn json_of(out: &Output) -> Value {
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
         panic!(
             "{e}: {}\n{}",
             String::from_utf8_lossy(&out.stdout),
             String::from_utf8_lossy(&out.stderr)
         )
-    });
-    (out, json)
+    })
 }
 
 /// `scanrig batch plan ARCHIVE -c CALIBRATION -o OUT EXTRA… --json`, which must succeed: its

@@ -5,14 +5,13 @@
 //! `processed.mcap`, a stray object) is made again; and the plan's tasks name only `s3://`
 //! inputs and outputs, so a worker needs no copy of the archive.
 
-use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Output;
+use std::process::{Command, Output};
 
 use serde_json::Value;
 
-use super::archive::{GOOD, archive};
-use super::{batch, path, results, results_read_from, statuses};
+use super::archive::{GOOD, archive, expected_statuses as expected};
+use super::{batch, json_of, path, results, results_read_from, statuses};
 use crate::common::python;
 use crate::s3_support::{SeaweedFs, run};
 
@@ -28,23 +27,27 @@ pub fn serve_archive(python: &Path) -> SeaweedFs {
 
 /// How the server is named to scanrig.
 #[derive(Clone, Copy)]
-enum Endpoint {
+pub enum Endpoint {
     /// `AWS_ENDPOINT_URL`.
     Environment,
     /// `--endpoint`.
     Flag,
 }
 
-/// `scanrig batch process SOURCE -c CALIBRATION -o OUT --json` against `server`.
-fn batch_s3(server: &SeaweedFs, out: &str, endpoint: Endpoint) -> (Output, Value) {
-    let a = archive();
+/// `scanrig batch SUBCOMMAND SOURCE -c CALIBRATION -o OUT --json` against `server`.
+pub fn batch_command(
+    server: &SeaweedFs,
+    subcommand: &str,
+    out: &str,
+    endpoint: Endpoint,
+) -> Command {
     let mut command = server.scanrig();
     command.args([
         "batch",
-        "process",
+        subcommand,
         SOURCE,
         "-c",
-        path(&a.calibration),
+        path(&archive().calibration),
         "-o",
         out,
         "--json",
@@ -54,23 +57,26 @@ fn batch_s3(server: &SeaweedFs, out: &str, endpoint: Endpoint) -> (Output, Value
             .env_remove("AWS_ENDPOINT_URL")
             .args(["--endpoint", &server.endpoint]);
     }
-    let out = run(&mut command);
-    let json = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "{e}: {}\n{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        )
-    });
+    command
+}
+
+/// `scanrig batch process` into `out`: its exit status and summary.
+fn batch_s3(server: &SeaweedFs, out: &str, endpoint: Endpoint) -> (Output, Value) {
+    let out = run(&mut batch_command(server, "process", out, endpoint));
+    let json = json_of(&out);
     (out, json)
 }
 
-/// What the good recordings and the damaged one end as when `good` is their status.
-fn expected(good: &str) -> BTreeMap<String, String> {
-    let mut expected: BTreeMap<String, String> =
-        GOOD.iter().map(|r| (r.to_string(), good.into())).collect();
-    expected.insert("damaged".into(), "failed".into());
-    expected
+/// `scanrig batch plan` into `out`, which must succeed: the plan.
+fn plan_s3(server: &SeaweedFs, out: &str) -> Value {
+    let printed = run(&mut batch_command(
+        server,
+        "plan",
+        out,
+        Endpoint::Environment,
+    ));
+    assert!(printed.status.success(), "{printed:?}");
+    json_of(&printed)
 }
 
 /// The objects under `prefix`, downloaded into `dir` by the independent client.
@@ -182,23 +188,9 @@ fn a_batch_from_s3_into_s3_equals_a_local_one_and_a_second_run_skips_everything(
 #[test]
 fn an_s3_plan_names_only_s3_inputs_and_outputs_and_its_tasks_run_from_anywhere() {
     let Some(python) = python() else { return };
-    let a = archive();
     let server = serve_archive(&python);
     let out = "s3://scans/planned";
-    let mut command = server.scanrig();
-    command.args([
-        "batch",
-        "plan",
-        SOURCE,
-        "-c",
-        path(&a.calibration),
-        "-o",
-        out,
-        "--json",
-    ]);
-    let printed = run(&mut command);
-    assert!(printed.status.success(), "{printed:?}");
-    let plan: Value = serde_json::from_slice(&printed.stdout).unwrap();
+    let plan = plan_s3(&server, out);
     assert_eq!(plan["out_root"], out);
     let tasks = plan["tasks"].as_array().unwrap();
     assert_eq!(tasks.len(), GOOD.len() + 1);
@@ -222,7 +214,7 @@ fn an_s3_plan_names_only_s3_inputs_and_outputs_and_its_tasks_run_from_anywhere()
     command.args(&words[1..]).current_dir(elsewhere.path());
     let ran = run(&mut command);
     assert!(ran.status.success(), "{ran:?}");
-    let report: Value = serde_json::from_slice(&ran.stdout).unwrap();
+    let report = json_of(&ran);
     let output = task["output"].as_str().unwrap();
     assert_eq!(
         report["outputs"]["processed"],
@@ -236,18 +228,7 @@ fn an_s3_plan_names_only_s3_inputs_and_outputs_and_its_tasks_run_from_anywhere()
         "nothing written where it ran"
     );
     // Done: planned again, it is left out; run again by hand, it is refused.
-    let mut command = server.scanrig();
-    command.args([
-        "batch",
-        "plan",
-        SOURCE,
-        "-c",
-        path(&a.calibration),
-        "-o",
-        out,
-        "--json",
-    ]);
-    let again: Value = serde_json::from_slice(&run(&mut command).stdout).unwrap();
+    let again = plan_s3(&server, out);
     assert_eq!(again["tasks"].as_array().unwrap().len(), GOOD.len());
     assert_eq!(again["skipped"][0]["recording"], "a");
     let mut command = server.scanrig();

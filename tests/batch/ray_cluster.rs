@@ -11,8 +11,8 @@ use std::process::{Child, Command, Stdio};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
-use super::archive::{GOOD, archive};
-use super::object_storage::{SOURCE, serve_archive};
+use super::archive::{GOOD, archive, expected_statuses};
+use super::object_storage::{Endpoint, SOURCE, batch_command, serve_archive};
 use super::{batch, path, result_dirs, results_read_from, statuses};
 use crate::common::python;
 use crate::s3_support::{ACCESS_KEY, SECRET_KEY};
@@ -283,11 +283,7 @@ fn ray_runs_the_plan_to_the_local_results_and_survives_a_killed_worker() {
     let summary: serde_json::Value =
         serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}\n{stderr}"));
     assert_eq!(summary["runner"], "ray");
-    let mut expected: std::collections::BTreeMap<String, String> = GOOD
-        .iter()
-        .map(|r| (r.to_string(), "done".into()))
-        .collect();
-    expected.insert("damaged".into(), "failed".into());
+    let expected = expected_statuses("done");
     assert_eq!(
         statuses(&summary),
         expected,
@@ -329,20 +325,10 @@ fn ray_runs_an_s3_plan_from_the_store_into_the_store() {
     ];
     let cluster = Cluster::start(&python, &dir, &credentials);
     let out = "s3://scans/ray";
-    let mut plan = server.scanrig();
-    plan.env_remove("AWS_ENDPOINT_URL").args([
-        "batch",
-        "plan",
-        SOURCE,
-        "-c",
-        path(&a.calibration),
-        "-o",
-        out,
-        "--endpoint",
-        &server.endpoint,
-        "--json",
-    ]);
-    let planned = plan.output().unwrap();
+    // With --endpoint, which the plan's commands then carry.
+    let planned = batch_command(&server, "plan", out, Endpoint::Flag)
+        .output()
+        .unwrap();
     assert!(planned.status.success(), "{planned:?}");
     let plan_file = dir.join("plan.json");
     std::fs::write(&plan_file, &planned.stdout).unwrap();
@@ -357,11 +343,7 @@ fn ray_runs_an_s3_plan_from_the_store_into_the_store() {
     assert_eq!(status, Some(3), "the damaged recording fails\n{stderr}");
     let summary: serde_json::Value =
         serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}\n{stderr}"));
-    let mut expected: std::collections::BTreeMap<String, String> = GOOD
-        .iter()
-        .map(|r| (r.to_string(), "done".into()))
-        .collect();
-    expected.insert("damaged".into(), "failed".into());
+    let expected = expected_statuses("done");
     assert_eq!(statuses(&summary), expected);
     assert_eq!(summary["out_root"], out);
 

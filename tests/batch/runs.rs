@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use super::archive::{GOOD, archive};
+use super::archive::{GOOD, archive, expected_statuses};
 use super::{batch, path, result_dirs, results, statuses};
 use crate::common::{assert_keys, scanrig};
 
@@ -28,11 +28,7 @@ fn a_second_run_skips_everything_and_a_second_calibration_makes_a_second_set() {
     let (first, summary) = batch(&a.dir, &a.calibration, &out, &[]);
     assert_eq!(first.status.code(), Some(3), "the damaged recording fails");
     assert_keys(&summary, &SUMMARY_KEYS);
-    let mut expected: std::collections::BTreeMap<String, String> = GOOD
-        .iter()
-        .map(|r| (r.to_string(), "done".into()))
-        .collect();
-    expected.insert("damaged".into(), "failed".into());
+    let expected = expected_statuses("done");
     assert_eq!(statuses(&summary), expected);
     let row = |name: &str| {
         summary["recordings"]

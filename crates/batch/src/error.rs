@@ -15,8 +15,9 @@ pub enum BatchError {
     },
     #[error(transparent)]
     Dataset(#[from] scanrig_dataset::DatasetError),
+    /// Boxed: a process error is large, and every `Result` of the batch would carry it.
     #[error(transparent)]
-    Process(#[from] scanrig::jobs::process::ProcessError),
+    Process(Box<scanrig::jobs::process::ProcessError>),
     #[error(
         "{target}: exists; a published result is never overwritten: choose another output or remove it"
     )]
@@ -40,6 +41,12 @@ pub enum BatchError {
         first: String,
         second: String,
     },
+}
+
+impl From<scanrig::jobs::process::ProcessError> for BatchError {
+    fn from(error: scanrig::jobs::process::ProcessError) -> Self {
+        BatchError::Process(Box::new(error))
+    }
 }
 
 /// An I/O error on `path`, for `map_err`.
