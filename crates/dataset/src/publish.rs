@@ -32,10 +32,6 @@ impl Publisher {
         Ok(Publisher { store, runtime })
     }
 
-    pub fn location(&self) -> &Location {
-        &self.store.location
-    }
-
     /// The object `name` (`/`-separated, relative to the root).
     fn object(&self, name: &str) -> ObjectPath {
         name.split('/')
