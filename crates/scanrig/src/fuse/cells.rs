@@ -47,10 +47,9 @@ impl ProjectedSweep {
                         Vertex {
                             point,
                             range_m: vec3::distance(point, centre),
-                            screen: projector.project_rectified(point).map(|q| ScreenVertex {
-                                pixel: q.pixel,
-                                depth_m: q.depth_m,
-                            }),
+                            screen: projector
+                                .project_rectified(point)
+                                .map(|q| ScreenVertex::new(q.pixel, q.depth_m)),
                         }
                     });
                 }

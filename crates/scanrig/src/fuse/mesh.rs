@@ -25,7 +25,7 @@ use super::FuseError;
 use super::cells::{ProjectedSweep, Vertex};
 use super::depth_map::ZBuffer;
 use super::projector::Projector;
-use super::raster::{ScreenVertex, Triangle, rows_between};
+use super::raster::{ScreenVertex, Triangle};
 use super::round;
 use scanrig_core::geometry::{Vec3, vec3};
 use scanrig_sweep::OrganizedSweep;
@@ -92,9 +92,12 @@ impl PreparedRule {
             .into_iter()
             .fold(f64::INFINITY, f64::min);
         let (a, b, c) = (a.point, b.point, c.point);
-        let longest = vec3::distance(a, b)
-            .max(vec3::distance(b, c))
-            .max(vec3::distance(c, a));
+        // The square root of the longest squared edge: the root is monotonic and rounded
+        // correctly, so this is the longest of the three lengths to the bit, for one root.
+        let longest = squared_distance(a, b)
+            .max(squared_distance(b, c))
+            .max(squared_distance(c, a))
+            .sqrt();
         // Written so that NaN lengths (a degenerate input) are refused too.
         let short_enough = longest <= self.max_edge_fraction * nearest;
         if !short_enough {
@@ -136,10 +139,11 @@ const BAND_ROWS: usize = 32;
 /// image on every side (pixel (u, v) at (u + margin, v + margin)); +∞ where no triangle is.
 ///
 /// Two passes. The first (grid rows in parallel) decides which triangles of each cell are
-/// drawn — on the canvas and accepted by the rule — and the canvas rows each grid row
-/// reaches. The second draws bands of canvas rows in parallel, each band the triangles of
-/// the grid rows that reach it, clipped to it: no two threads write one cell, and each
-/// rule is tested once however many bands a triangle spans.
+/// drawn — on the canvas and accepted by the rule — and sets each up for drawing once,
+/// noting the canvas rows its grid row reaches. The second draws bands of canvas rows in
+/// parallel, each band the set-up triangles of the grid rows that reach it, clipped to it:
+/// no two threads write one cell, and neither the rule nor a triangle's set-up is repeated
+/// however many bands a triangle spans.
 pub(crate) fn dense_depth(
     sweep: &ProjectedSweep,
     projector: &Projector,
@@ -157,69 +161,58 @@ pub(crate) fn dense_depth(
             })
     };
     let mut buffer = ZBuffer::new(grown(projector.width())?, grown(projector.height())?)?;
-    let (canvas_w, canvas_h) = (buffer.width(), buffer.height());
+    let canvas = [buffer.width(), buffer.height()];
     let shift = f64::from(margin);
     let rule = rule.prepare(projector.centre_in_rig_m());
-    let cells_per_row = sweep.width.saturating_sub(1);
-    let mut shapes = vec![0u8; sweep.rows.saturating_sub(1) * cells_per_row];
-    let reach: Vec<Option<(usize, usize)>> = shapes
-        .par_chunks_mut(cells_per_row.max(1))
-        .enumerate()
-        .map(|(r, row)| accept_row(sweep, r, row, &rule, shift, [canvas_w, canvas_h]))
+    let rows: Vec<RowTriangles> = (0..sweep.rows.saturating_sub(1))
+        .into_par_iter()
+        .with_min_len(GRID_ROWS_PER_JOB)
+        .map(|r| accept_row(sweep, r, &rule, shift, canvas))
         .collect();
-    let shifted = |v: ScreenVertex| ScreenVertex {
-        pixel: [v.pixel[0] + shift, v.pixel[1] + shift],
-        ..v
-    };
+    let canvas_w = canvas[0];
     buffer.bands_mut(BAND_ROWS).for_each(|(first, band)| {
         let last = first + band.len() / canvas_w - 1;
-        let reaching = reach
-            .iter()
-            .enumerate()
-            .filter(|(_, span)| span.is_some_and(|(top, bottom)| top <= last && bottom >= first));
-        for (r, _) in reaching {
-            let row = &shapes[r * cells_per_row..(r + 1) * cells_per_row];
-            for (c, &drawn) in row.iter().enumerate() {
-                for (k, shape) in SHAPES.iter().enumerate() {
-                    if drawn & (1 << k) == 0 {
-                        continue;
-                    }
-                    let Some(vertices) = screen_corners(sweep, r, c, shape) else {
-                        continue;
-                    };
-                    let vertices = vertices.map(shifted);
-                    let v = |i: usize| vertices[i].pixel[1];
-                    let Some(rows) =
-                        rows_between(v(0).min(v(1)).min(v(2)), v(0).max(v(1)).max(v(2)), canvas_h)
-                    else {
-                        continue;
-                    };
-                    if *rows.start() > last || *rows.end() < first {
-                        continue;
-                    }
-                    if let Some(triangle) = Triangle::new(vertices, canvas_w, canvas_h) {
-                        triangle.draw(band, canvas_w, first);
-                    }
-                }
+        let reaching = rows.iter().filter(|row| {
+            row.reach
+                .is_some_and(|(top, bottom)| top <= last && bottom >= first)
+        });
+        for triangle in reaching.flat_map(|row| &row.triangles) {
+            if triangle.reaches(first, last) {
+                triangle.draw(band, canvas_w, first);
             }
         }
     });
     Ok(buffer)
 }
 
-/// Marks in `drawn` (one byte per cell of grid row `r`, bit k for [`SHAPES`]\[k\]) the
-/// triangles that lie on the canvas and pass the rule; returns the canvas rows they reach.
+/// Grid rows per rayon job when a pass works row by row: ~8 rows of ~680 cells outweigh a
+/// job's scheduling, and an 80-row sweep still makes ten jobs for two threads to share.
+pub(crate) const GRID_ROWS_PER_JOB: usize = 8;
+
+/// The triangles of one grid row that are drawn, set up for the canvas, and the canvas rows
+/// they reach (first, last).
+struct RowTriangles {
+    triangles: Vec<Triangle>,
+    reach: Option<(usize, usize)>,
+}
+
+/// Sets up for drawing the triangles of grid row `r` that lie on the canvas and pass the
+/// rule, on a canvas whose pixel (u, v) is the image's (u − shift, v − shift).
 fn accept_row(
     sweep: &ProjectedSweep,
     r: usize,
-    drawn: &mut [u8],
     rule: &PreparedRule,
     shift: f64,
     [canvas_w, canvas_h]: [usize; 2],
-) -> Option<(usize, usize)> {
-    let (canvas_w, canvas_h) = (canvas_w as f64, canvas_h as f64);
-    let mut v_span = [f64::INFINITY, f64::NEG_INFINITY];
-    for (c, mask) in drawn.iter_mut().enumerate() {
+) -> RowTriangles {
+    let (width_px, height_px) = (canvas_w as f64, canvas_h as f64);
+    let mut triangles = Vec::new();
+    let mut reach: Option<(usize, usize)> = None;
+    let shifted = |v: ScreenVertex| ScreenVertex {
+        pixel: [v.pixel[0] + shift, v.pixel[1] + shift],
+        ..v
+    };
+    for c in 0..sweep.width.saturating_sub(1) {
         let corners = corner_indices(sweep.width, r, c).map(|i| sweep.at(i));
         // Off-canvas cells are common (the URG sees 240°): skip them before the rule's
         // square roots. A triangle is on the canvas only if its cell's pixels are.
@@ -233,7 +226,7 @@ fn accept_row(
         }
         let cell_on_canvas =
             |axis: usize, size: f64| high[axis] + shift >= -0.5 && low[axis] + shift <= size - 0.5;
-        if !(cell_on_canvas(0, canvas_w) && cell_on_canvas(1, canvas_h)) {
+        if !(cell_on_canvas(0, width_px) && cell_on_canvas(1, height_px)) {
             continue;
         }
         for &k in cell_shapes(corners) {
@@ -249,15 +242,18 @@ fn accept_row(
                 let high = sa.pixel[axis].max(sb.pixel[axis]).max(sc.pixel[axis]) + shift;
                 high >= -0.5 && low <= size - 0.5
             };
-            if on_canvas(0, canvas_w) && on_canvas(1, canvas_h) && rule.accepts([va, vb, vc]) {
-                *mask |= 1 << k;
-                v_span[0] = v_span[0].min(sa.pixel[1].min(sb.pixel[1]).min(sc.pixel[1]) + shift);
-                v_span[1] = v_span[1].max(sa.pixel[1].max(sb.pixel[1]).max(sc.pixel[1]) + shift);
+            if !(on_canvas(0, width_px) && on_canvas(1, height_px) && rule.accepts([va, vb, vc])) {
+                continue;
+            }
+            let vertices = [sa, sb, sc].map(shifted);
+            if let Some(triangle) = Triangle::new(vertices, canvas_w, canvas_h) {
+                let (top, bottom) = triangle.canvas_rows();
+                reach = Some(reach.map_or((top, bottom), |(t, b)| (t.min(top), b.max(bottom))));
+                triangles.push(triangle);
             }
         }
     }
-    let rows = rows_between(v_span[0], v_span[1], canvas_h as usize)?;
-    Some((*rows.start(), *rows.end()))
+    RowTriangles { triangles, reach }
 }
 
 /// The sweep indices of grid cell (r, c)'s corners, in [`SHAPES`]' numbering.
@@ -270,25 +266,13 @@ fn corner_indices(width: usize, r: usize, c: usize) -> [usize; 4] {
     ]
 }
 
-/// The screen vertices of triangle `shape` of cell (r, c); `None` if a corner has none.
-fn screen_corners(
-    sweep: &ProjectedSweep,
-    r: usize,
-    c: usize,
-    shape: &[usize; 3],
-) -> Option<[ScreenVertex; 3]> {
-    let corners = corner_indices(sweep.width, r, c);
-    let screen = |i: usize| sweep.at(corners[shape[i]])?.screen;
-    Some([screen(0)?, screen(1)?, screen(2)?])
-}
-
 /// The (up to two) triangles of a cell with these corners, as indices into [`SHAPES`]: a
 /// full cell is split along its shorter 3D diagonal, a cell missing one return keeps the
 /// triangle of the other three.
 fn cell_shapes(corners: [Option<&Vertex>; 4]) -> &'static [usize] {
     match corners.map(|v| v.map(|v| v.point)) {
         [Some(p00), Some(p01), Some(p10), Some(p11)] => {
-            if vec3::distance(p00, p11) <= vec3::distance(p01, p10) {
+            if not_longer(squared_distance(p00, p11), squared_distance(p01, p10)) {
                 &[0, 1]
             } else {
                 &[2, 3]
@@ -300,6 +284,25 @@ fn cell_shapes(corners: [Option<&Vertex>; 4]) -> &'static [usize] {
         [Some(_), Some(_), Some(_), None] => &[2],
         _ => &[],
     }
+}
+
+/// |a − b|², summed as [`vec3::distance`] sums it before its root.
+fn squared_distance(a: Vec3, b: Vec3) -> f64 {
+    let d = vec3::sub(a, b);
+    vec3::dot(d, d)
+}
+
+/// `a.sqrt() <= b.sqrt()`, without the roots unless the squares are within a hair of each
+/// other, where rounding could make the roots equal.
+fn not_longer(a_squared: f64, b_squared: f64) -> bool {
+    if a_squared <= b_squared {
+        return true;
+    }
+    // Farther apart than this, the roots differ by far more than an ulp.
+    if a_squared > b_squared * (1.0 + 1e-9) {
+        return false;
+    }
+    a_squared.sqrt() <= b_squared.sqrt()
 }
 
 /// The sparse depth map: every return at its rounded pixel, nearest wins.

@@ -21,6 +21,18 @@ use super::round;
 pub(crate) struct ScreenVertex {
     pub pixel: [f64; 2],
     pub depth_m: f64,
+    /// 1 / `depth_m`, worked out once per return rather than once per triangle using it.
+    pub inverse_depth: f64,
+}
+
+impl ScreenVertex {
+    pub(crate) fn new(pixel: [f64; 2], depth_m: f64) -> Self {
+        ScreenVertex {
+            pixel,
+            depth_m,
+            inverse_depth: 1.0 / depth_m,
+        }
+    }
 }
 
 /// Twice the signed area below which a triangle counts as degenerate, px².
@@ -48,7 +60,7 @@ pub(crate) struct Triangle {
 /// The canvas rows (of `height`) that pixel centres between `v_min` and `v_max` fall on;
 /// `None` when there are none. Clipped in f64 before any cast, so far-off vertices cannot
 /// overflow an integer.
-pub(crate) fn rows_between(v_min: f64, v_max: f64, height: usize) -> Option<RangeInclusive<usize>> {
+fn rows_between(v_min: f64, v_max: f64, height: usize) -> Option<RangeInclusive<usize>> {
     let y0 = round::ceil(v_min).max(0.0);
     let y1 = round::floor(v_max).min(height as f64 - 1.0);
     (y0 <= y1).then_some(y0 as usize..=y1 as usize)
@@ -82,7 +94,7 @@ impl Triangle {
         let inverse_area = 1.0 / double_area;
         Some(Triangle {
             pixels: [a.pixel, b.pixel, c.pixel],
-            inverse_depth: vertices.map(|v| 1.0 / v.depth_m),
+            inverse_depth: vertices.map(|v| v.inverse_depth),
             inverse_area,
             // Barycentrics are affine in the pixel: each row starts at x0 and steps by these.
             slopes: [
@@ -93,6 +105,16 @@ impl Triangle {
             x1,
             rows: [*rows.start(), *rows.end()],
         })
+    }
+
+    /// The canvas rows it may cover, first and last.
+    pub(crate) fn canvas_rows(&self) -> (usize, usize) {
+        (self.rows[0], self.rows[1])
+    }
+
+    /// Whether it may cover a canvas row from `first` to `last`.
+    pub(crate) fn reaches(&self, first: usize, last: usize) -> bool {
+        self.rows[0] <= last && self.rows[1] >= first
     }
 
     /// Draws the triangle's rows that fall in `band` — whole canvas rows of `width` cells,
@@ -139,10 +161,7 @@ mod tests {
     use super::*;
 
     fn v(u: f64, v: f64, depth_m: f64) -> ScreenVertex {
-        ScreenVertex {
-            pixel: [u, v],
-            depth_m,
-        }
+        ScreenVertex::new([u, v], depth_m)
     }
 
     use super::super::depth_map::ZBuffer;
