@@ -7,6 +7,7 @@
 
 use rayon::prelude::*;
 
+use super::mesh::GRID_ROWS_PER_JOB;
 use super::projector::PreparedProjector;
 use super::raster::ScreenVertex;
 use scanrig_core::geometry::{Vec3, vec3};
@@ -40,6 +41,7 @@ impl ProjectedSweep {
         cells
             .par_chunks_mut(width.max(1))
             .zip(sweep.points_m.par_chunks(width.max(1)))
+            .with_min_len(GRID_ROWS_PER_JOB)
             .for_each(|(out, points)| {
                 for (cell, p) in out.iter_mut().zip(points) {
                     *cell = p.iter().all(|c| c.is_finite()).then(|| {

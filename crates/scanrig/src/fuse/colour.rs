@@ -6,6 +6,7 @@ use rayon::prelude::*;
 
 use super::cells::{ProjectedSweep, Vertex};
 use super::frames::FrameChoice;
+use super::mesh::GRID_ROWS_PER_JOB;
 use super::occlusion::{OcclusionTest, Sight};
 use super::projector::PreparedProjector;
 
@@ -49,6 +50,7 @@ pub(crate) fn colour_cells(
         .par_chunks_mut(width)
         .zip(sweep.cells.par_chunks(width))
         .enumerate()
+        .with_min_len(GRID_ROWS_PER_JOB)
         .map(|(row, (out, cells))| {
             let frame = choice
                 .per_row

@@ -24,6 +24,7 @@ use rayon::prelude::*;
 use super::FuseError;
 use super::cells::{ProjectedSweep, Vertex};
 use super::depth_map::ZBuffer;
+use super::lengths::{not_longer, squared_distance, within};
 use super::projector::Projector;
 use super::raster::{ScreenVertex, Triangle};
 use super::round;
@@ -92,14 +93,13 @@ impl PreparedRule {
             .into_iter()
             .fold(f64::INFINITY, f64::min);
         let (a, b, c) = (a.point, b.point, c.point);
-        // The square root of the longest squared edge: the root is monotonic and rounded
-        // correctly, so this is the longest of the three lengths to the bit, for one root.
-        let longest = squared_distance(a, b)
+        // The longest edge by its square: the root is monotonic, so the root of the longest
+        // square is the longest length to the bit.
+        let longest_squared = squared_distance(a, b)
             .max(squared_distance(b, c))
-            .max(squared_distance(c, a))
-            .sqrt();
-        // Written so that NaN lengths (a degenerate input) are refused too.
-        let short_enough = longest <= self.max_edge_fraction * nearest;
+            .max(squared_distance(c, a));
+        // NaN lengths (a degenerate input) are refused too.
+        let short_enough = within(longest_squared, self.max_edge_fraction * nearest);
         if !short_enough {
             return false;
         }
@@ -286,25 +286,6 @@ fn cell_shapes(corners: [Option<&Vertex>; 4]) -> &'static [usize] {
     }
 }
 
-/// |a − b|², summed as [`vec3::distance`] sums it before its root.
-fn squared_distance(a: Vec3, b: Vec3) -> f64 {
-    let d = vec3::sub(a, b);
-    vec3::dot(d, d)
-}
-
-/// `a.sqrt() <= b.sqrt()`, without the roots unless the squares are within a hair of each
-/// other, where rounding could make the roots equal.
-fn not_longer(a_squared: f64, b_squared: f64) -> bool {
-    if a_squared <= b_squared {
-        return true;
-    }
-    // Farther apart than this, the roots differ by far more than an ulp.
-    if a_squared > b_squared * (1.0 + 1e-9) {
-        return false;
-    }
-    a_squared.sqrt() <= b_squared.sqrt()
-}
-
 /// The sparse depth map: every return at its rounded pixel, nearest wins.
 pub(crate) fn sparse_depth(
     sweep: &ProjectedSweep,
@@ -341,6 +322,7 @@ pub(crate) fn guard_radius_px(
     let (rows, width) = (sweep.rows, sweep.width);
     let histogram = (0..rows)
         .into_par_iter()
+        .with_min_len(GRID_ROWS_PER_JOB)
         .map(|r| {
             let mut bins = [0usize; BINS];
             for c in 0..width {
@@ -396,8 +378,11 @@ fn neighbour_gap_ceiling_px(
         return None;
     }
     let near = a.range_m.min(b.range_m);
-    // Written so that a NaN length is refused too.
-    let one_surface = vec3::distance(a.point, b.point) <= rule.max_edge_fraction * near;
+    // A NaN length is refused too.
+    let one_surface = within(
+        squared_distance(a.point, b.point),
+        rule.max_edge_fraction * near,
+    );
     if !one_surface {
         return None;
     }

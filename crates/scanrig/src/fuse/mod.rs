@@ -32,6 +32,7 @@ mod depth_map;
 mod error;
 mod frames;
 mod fusion;
+mod lengths;
 mod mesh;
 mod occlusion;
 mod projector;

@@ -237,6 +237,7 @@ impl CameraConstants {
 
 impl PreparedProjector {
     /// See [`Projector::project_raw`].
+    #[inline]
     pub(crate) fn project_raw(&self, p_rig_m: Vec3) -> Option<Projection> {
         match &self.lens {
             Lens::Camera(camera) => {
@@ -251,6 +252,7 @@ impl PreparedProjector {
     }
 
     /// See [`Projector::project_rectified`].
+    #[inline]
     pub(crate) fn project_rectified(&self, p_rig_m: Vec3) -> Option<Projection> {
         match &self.lens {
             Lens::Camera(camera) => {
@@ -274,6 +276,7 @@ impl PreparedProjector {
     }
 }
 
+#[inline]
 fn paper_projection(model: &PaperModel, [x, y, z]: Vec3) -> Option<Projection> {
     if !x.is_finite() {
         return None;
