@@ -26,7 +26,7 @@ use scanrig_core::rig::{Calibration, ScannerMechanics};
 use scanrig_log::msg::scanrig_msgs::{ClockSample, ScipFrame, ServoState, SweepEvent};
 use scanrig_log::msg::sensor_msgs::{JointState, LaserScan};
 use scanrig_log::msg::tf2_msgs::TfMessage;
-use scanrig_log::{Filter, LogReader, LoggedMessage};
+use scanrig_log::{Filter, LogReader, MessageView};
 use scanrig_urg::scip::Parameters;
 
 use super::build::{BeamCounts, Inputs, RawSweep, Sweep};
@@ -126,7 +126,7 @@ impl Replay {
         options: &SweepOptions,
         span: &Filter,
         also_topics: &[String],
-        observe: &mut dyn FnMut(&LoggedMessage),
+        observe: &mut dyn FnMut(&MessageView),
     ) -> Result<Self, SweepError> {
         let keep = Keep::Headers;
         Self::prepare_keeping(
@@ -147,7 +147,7 @@ impl Replay {
         span: &Filter,
         keep: Keep,
         also_topics: &[String],
-        observe: &mut dyn FnMut(&LoggedMessage),
+        observe: &mut dyn FnMut(&MessageView),
     ) -> Result<Self, SweepError> {
         let files = Files(reader.paths());
         calibration
@@ -423,7 +423,7 @@ impl Recorded {
         span: &Filter,
         keep: Keep,
         also_topics: &[String],
-        observe: &mut dyn FnMut(&LoggedMessage),
+        observe: &mut dyn FnMut(&MessageView),
     ) -> Result<Self, SweepError> {
         let mut recorded = Recorded::default();
         let mut wanted = vec![topics::SWEEP.to_owned()];
@@ -451,7 +451,8 @@ impl Recorded {
             end_ns: span.end_ns,
             ..Filter::topics(wanted)
         };
-        for message in reader.messages(&filter) {
+        let mut cursor = reader.cursor(&filter);
+        while let Some(message) = cursor.next() {
             let message = message?;
             let topic = message.topic();
             if also_topics.iter().any(|t| t == topic) {

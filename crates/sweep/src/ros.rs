@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use scanrig_log::LoggedMessage;
+use scanrig_log::MessageView;
 use scanrig_log::msg::RosMessage;
 use scanrig_log::msg::sensor_msgs::{JointState, LaserScan};
 use scanrig_log::msg::tf2_msgs::TfMessage;
@@ -34,9 +34,9 @@ pub(crate) struct Logged<T> {
 }
 
 impl<T: RosMessage> Logged<T> {
-    pub fn decode(message: &LoggedMessage) -> Result<Self, scanrig_log::LogError> {
+    pub fn decode(message: &MessageView) -> Result<Self, scanrig_log::LogError> {
         Ok(Logged {
-            path: message.path.to_path_buf(),
+            path: message.path().to_path_buf(),
             log_time_ns: message.log_time_ns,
             message: message.decode()?,
         })

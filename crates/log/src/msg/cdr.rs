@@ -90,6 +90,26 @@ pub fn decode<T: RosMessage>(bytes: &[u8]) -> Result<T, CdrError> {
     }
 }
 
+/// Decodes the fields a CDR message begins with as `T`, ignoring what follows: a message
+/// whose type starts with a `std_msgs/Header` gives its header without its payload being
+/// read or copied (the stamp of a megabyte image, say).
+pub fn decode_leading<T: DeserializeOwned>(
+    bytes: &[u8],
+    type_name: &'static str,
+) -> Result<T, CdrError> {
+    let (header, body) = bytes
+        .split_first_chunk::<4>()
+        .ok_or(CdrError::TooShort { len: bytes.len() })?;
+    let decoded = match u16::from_be_bytes([header[0], header[1]]) {
+        0x0001 => cdr_encoding::from_bytes::<T, LittleEndian>(body),
+        0x0000 => cdr_encoding::from_bytes::<T, BigEndian>(body),
+        kind => return Err(CdrError::UnsupportedEncapsulation { kind }),
+    };
+    decoded
+        .map(|(value, _)| value)
+        .map_err(|source| CdrError::Decode { type_name, source })
+}
+
 fn decode_body<T: RosMessage + DeserializeOwned, B: byteorder::ByteOrder>(
     body: &[u8],
 ) -> Result<(T, usize), CdrError> {
@@ -159,6 +179,31 @@ mod tests {
         assert!(matches!(err, CdrError::TrailingBytes { .. }), "{err}");
         let err = decode::<Image>(&[0, 1, 0, 0, 5]).unwrap_err();
         assert!(err.to_string().contains("sensor_msgs/msg/Image"), "{err}");
+    }
+
+    #[test]
+    fn the_leading_header_of_an_image_decodes_alone() {
+        let header = Header {
+            stamp: Time {
+                sec: 12,
+                nanosec: 345,
+            },
+            frame_id: "camera".into(),
+        };
+        let image = encode(&CompressedImage {
+            header: header.clone(),
+            format: "png".into(),
+            data: vec![7; 1000],
+        })
+        .unwrap();
+        let leading: Header = decode_leading(&image, Header::TYPE_NAME).unwrap();
+        assert_eq!(leading, header);
+        let err = decode_leading::<Header>(&image[..10], Header::TYPE_NAME).unwrap_err();
+        assert!(err.to_string().contains("std_msgs/msg/Header"), "{err}");
+        assert!(matches!(
+            decode_leading::<Header>(&[0, 9, 0, 0], Header::TYPE_NAME),
+            Err(CdrError::UnsupportedEncapsulation { kind: 9 })
+        ));
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub mod std_msgs;
 pub mod tf2_msgs;
 pub mod transforms;
 
-pub use cdr::{CdrError, decode, encode};
+pub use cdr::{CdrError, decode, decode_leading, encode};
 pub use schema::{SchemaError, definition};
 
 use serde::{Serialize, de::DeserializeOwned};

@@ -114,6 +114,26 @@ impl<'a> MessageView<'a> {
         })
     }
 
+    /// Decodes the fields the message begins with as `T` (a `std_msgs/Header`, say),
+    /// whatever its type, reading nothing after them; checks only that it is CDR.
+    pub fn decode_leading<T: RosMessage>(&self) -> Result<T, LogError> {
+        if self.channel.message_encoding != MESSAGE_ENCODING {
+            return Err(LogError::SchemaMismatch {
+                path: self.path.to_path_buf(),
+                topic: self.topic().to_owned(),
+                log_time_ns: self.log_time_ns,
+                expected: T::TYPE_NAME,
+                found: format!("{} encoding", self.channel.message_encoding),
+            });
+        }
+        msg::decode_leading(self.data, T::TYPE_NAME).map_err(|source| LogError::Decode {
+            path: self.path.to_path_buf(),
+            topic: self.topic().to_owned(),
+            log_time_ns: self.log_time_ns,
+            source,
+        })
+    }
+
     /// The owned form (copies the payload).
     pub fn to_logged(&self) -> LoggedMessage {
         LoggedMessage {

@@ -9,7 +9,8 @@ use scanrig_core::contract::topics::{CAMERA_COMPRESSED, CAMERA_RAW};
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::msg::RosMessage;
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
-use scanrig_log::{Filter, LogError, LoggedMessage};
+use scanrig_log::msg::std_msgs::Header;
+use scanrig_log::{Filter, LogError, LoggedMessage, MessageView};
 
 /// Why a message is not an image.
 #[derive(Debug, thiserror::Error)]
@@ -53,12 +54,26 @@ pub fn recorded_image(message: &LoggedMessage) -> Result<RecordedImage, ImageTop
     Ok(match message.schema_name() {
         Some(CompressedImage::TYPE_NAME) => RecordedImage::Compressed(message.decode()?),
         Some(Image::TYPE_NAME) => RecordedImage::Raw(message.decode()?),
-        found => {
-            return Err(ImageTopicError::NotAnImage(Box::new(NotAnImage {
-                path: message.path.to_path_buf(),
-                topic: message.topic().into(),
-                found: found.unwrap_or("no schema").into(),
-            })));
-        }
+        _ => return Err(not_an_image(&message.view())),
     })
+}
+
+/// An image message's capture stamp (`header.stamp`, ns), read from its header alone: the
+/// pixels are neither decoded nor copied. Refused, as [`recorded_image`] refuses it, when
+/// the channel's schema is no image type.
+pub fn recorded_image_stamp_ns(message: &MessageView) -> Result<i64, ImageTopicError> {
+    match message.schema_name() {
+        Some(CompressedImage::TYPE_NAME | Image::TYPE_NAME) => {
+            Ok(message.decode_leading::<Header>()?.stamp.as_nanos())
+        }
+        _ => Err(not_an_image(message)),
+    }
+}
+
+fn not_an_image(message: &MessageView) -> ImageTopicError {
+    ImageTopicError::NotAnImage(Box::new(NotAnImage {
+        path: message.path().to_path_buf(),
+        topic: message.topic().into(),
+        found: message.schema_name().unwrap_or("no schema").into(),
+    }))
 }

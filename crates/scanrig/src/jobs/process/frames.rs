@@ -12,10 +12,10 @@
 
 use super::ProcessError;
 use crate::fuse::FramePolicy;
-use crate::jobs::images::recorded_image;
+use crate::jobs::images::recorded_image_stamp_ns;
 use scanrig_core::rig::CameraModel;
 use scanrig_devices::camera::rgb::RecordedImage;
-use scanrig_log::{LogReader, LoggedMessage};
+use scanrig_log::{LogReader, MessageView};
 use scanrig_sweep::SweepSpan;
 
 /// The frames read for one sweep, in recorded order, each with its host-base instant.
@@ -45,12 +45,12 @@ impl<'a> FrameIndex<'a> {
     }
 
     /// Notes the next image message.
-    pub fn observe(&mut self, message: &LoggedMessage) {
+    pub fn observe(&mut self, message: &MessageView) {
         if self.error.is_some() {
             return;
         }
-        match recorded_image(message) {
-            Ok(image) => self.at_ns.push(self.camera.host_ns(image.stamp_ns())),
+        match recorded_image_stamp_ns(message) {
+            Ok(stamp_ns) => self.at_ns.push(self.camera.host_ns(stamp_ns)),
             Err(e) => self.error = Some(e.into()),
         }
     }
