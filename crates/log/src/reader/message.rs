@@ -98,40 +98,43 @@ impl<'a> MessageView<'a> {
     pub fn decode<T: RosMessage>(&self) -> Result<T, LogError> {
         let found = self.schema_name().unwrap_or("");
         if found != T::TYPE_NAME || self.channel.message_encoding != MESSAGE_ENCODING {
-            return Err(LogError::SchemaMismatch {
-                path: self.path.to_path_buf(),
-                topic: self.topic().to_owned(),
-                log_time_ns: self.log_time_ns,
-                expected: T::TYPE_NAME,
-                found: format!("{found} ({})", self.channel.message_encoding),
-            });
+            return Err(self.mismatch(
+                T::TYPE_NAME,
+                format!("{found} ({})", self.channel.message_encoding),
+            ));
         }
-        msg::decode(self.data).map_err(|source| LogError::Decode {
-            path: self.path.to_path_buf(),
-            topic: self.topic().to_owned(),
-            log_time_ns: self.log_time_ns,
-            source,
-        })
+        msg::decode(self.data).map_err(|source| self.undecodable(source))
     }
 
     /// Decodes the fields the message begins with as `T` (a `std_msgs/Header`, say),
     /// whatever its type, reading nothing after them; checks only that it is CDR.
     pub fn decode_leading<T: RosMessage>(&self) -> Result<T, LogError> {
         if self.channel.message_encoding != MESSAGE_ENCODING {
-            return Err(LogError::SchemaMismatch {
-                path: self.path.to_path_buf(),
-                topic: self.topic().to_owned(),
-                log_time_ns: self.log_time_ns,
-                expected: T::TYPE_NAME,
-                found: format!("{} encoding", self.channel.message_encoding),
-            });
+            return Err(self.mismatch(
+                T::TYPE_NAME,
+                format!("{} encoding", self.channel.message_encoding),
+            ));
         }
-        msg::decode_leading(self.data, T::TYPE_NAME).map_err(|source| LogError::Decode {
+        msg::decode_leading(self.data, T::TYPE_NAME).map_err(|source| self.undecodable(source))
+    }
+
+    fn mismatch(&self, expected: &'static str, found: String) -> LogError {
+        LogError::SchemaMismatch {
+            path: self.path.to_path_buf(),
+            topic: self.topic().to_owned(),
+            log_time_ns: self.log_time_ns,
+            expected,
+            found,
+        }
+    }
+
+    fn undecodable(&self, source: msg::CdrError) -> LogError {
+        LogError::Decode {
             path: self.path.to_path_buf(),
             topic: self.topic().to_owned(),
             log_time_ns: self.log_time_ns,
             source,
-        })
+        }
     }
 
     /// The owned form (copies the payload).
