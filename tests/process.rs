@@ -781,13 +781,7 @@ fn the_streamed_outputs_are_those_of_the_recording_replayed_in_memory() {
             .iter()
             .map(|&k| (images[k].0, images[k].1.to_rgb().expect("decodes")))
             .collect();
-        let timed: Vec<TimedFrame> = decoded
-            .iter()
-            .map(|(stamp_ns, image)| TimedFrame {
-                stamp_ns: *stamp_ns,
-                image,
-            })
-            .collect();
+        let timed = TimedFrame::all(&decoded);
         let fusion = fuse_sweep(&sweep.cloud, &timed, &projector, &fuse_options).expect("fuses");
         let colours = stored_colours(&fusion.colours);
         let cloud = SweepCloud::new(&sweep.cloud, Some(&colours)).expect("a cloud");

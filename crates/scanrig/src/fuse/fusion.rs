@@ -27,6 +27,19 @@ pub struct TimedFrame<'a> {
     pub image: &'a RgbImage,
 }
 
+impl<'a> TimedFrame<'a> {
+    /// The frames of decoded `(stamp, image)` pairs, borrowing each image.
+    pub fn all(decoded: &'a [(i64, RgbImage)]) -> Vec<Self> {
+        decoded
+            .iter()
+            .map(|(stamp_ns, image)| TimedFrame {
+                stamp_ns: *stamp_ns,
+                image,
+            })
+            .collect()
+    }
+}
+
 /// How to fuse; the defaults suit the URG at 0.4–0.7° spacing and a camera ~0.1 m from it.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct FuseOptions {

@@ -573,13 +573,7 @@ impl Fusing<'_> {
             .iter()
             .map(|(at_ns, f)| Ok((*at_ns, decode(f)?)))
             .collect::<Result<_, ProcessError>>()?;
-        let timed: Vec<TimedFrame> = decoded
-            .iter()
-            .map(|(stamp_ns, image)| TimedFrame {
-                stamp_ns: *stamp_ns,
-                image,
-            })
-            .collect();
+        let timed = TimedFrame::all(&decoded);
         let fusion = fuse::fuse_sweep(&sweep.cloud, &timed, self.projector, self.options).map_err(
             |source| ProcessError::Fuse {
                 sweep: sweep.cloud.index,
