@@ -343,15 +343,52 @@ fn moderate_blur_is_found_within_0_3_px_and_heavy_blur_rejected_as_too_blurred()
     );
 }
 
+/// How far a blurred photo's corners may lie from the sharp photo's, px.
+#[derive(Clone, Copy)]
+struct CornerBound {
+    rms_px: f64,
+    max_px: f64,
+}
+
 /// The blurs every sample photo is put through, σ px, each with the bound on how far its
-/// found corners may lie from the sharp photo's, px RMS: up to σ 2 px the edges stay well
-/// within the detector's limit; at σ 3 px some reach the tenth of the squares it takes,
-/// which moves the corners by up to half a pixel.
-const BLURS: [(f32, f64); 4] = [(1.0, 0.15), (1.5, 0.15), (2.0, 0.15), (3.0, 0.5)];
+/// found corners may lie from the sharp photo's: up to σ 2 px the edges stay well within
+/// the detector's limit; at σ 3 px some reach the tenth of the squares it takes, which moves
+/// the corners by up to half a pixel RMS, and no corner may be a pixel off.
+const BLURS: [(f32, CornerBound); 4] = [
+    (
+        1.0,
+        CornerBound {
+            rms_px: 0.15,
+            max_px: 0.5,
+        },
+    ),
+    (
+        1.5,
+        CornerBound {
+            rms_px: 0.15,
+            max_px: 0.5,
+        },
+    ),
+    (
+        2.0,
+        CornerBound {
+            rms_px: 0.15,
+            max_px: 0.6,
+        },
+    ),
+    (
+        3.0,
+        CornerBound {
+            rms_px: 0.5,
+            max_px: 1.0,
+        },
+    ),
+];
 
 /// Every sample photo, left and right, blurred by each of [`BLURS`]: the board is found
-/// with its corners within the bound of the sharp photo's, or rejected as too blurred —
-/// never as cut by the border or for any other reason. The photos are shared out over the
+/// with its corners within the bound of the sharp photo's, or rejected as too blurred or
+/// for a corner off its row and column — never as cut by the border or for any other
+/// reason. The photos are shared out over the
 /// machine's cores; the outcomes per blur are printed (docs/validation.md, "Too blurred").
 #[test]
 fn every_photo_blurred_up_to_3_px_is_found_near_its_sharp_corners_or_rejected_as_too_blurred() {
@@ -379,15 +416,23 @@ fn every_photo_blurred_up_to_3_px_is_found_near_its_sharp_corners_or_rejected_as
         let of_sigma: Vec<&BlurOutcome> = outcomes.iter().filter(|o| o.sigma == sigma).collect();
         let mut moved: Vec<f64> = of_sigma
             .iter()
-            .filter_map(|o| o.corners.as_ref().ok().copied())
+            .filter_map(|o| o.corners.as_ref().ok().map(|&(rms, _)| rms))
             .collect();
         moved.sort_by(f64::total_cmp);
-        let too_blurred = of_sigma
+        let farthest = of_sigma
             .iter()
-            .filter(|o| matches!(o.corners, Err(Rejection::TooBlurred { .. })))
-            .count();
+            .filter_map(|o| o.corners.as_ref().ok().map(|&(_, max)| max))
+            .fold(0.0, f64::max);
+        let count = |reason: fn(&Rejection) -> bool| {
+            of_sigma
+                .iter()
+                .filter(|o| o.corners.as_ref().err().is_some_and(reason))
+                .count()
+        };
+        let too_blurred = count(|r| matches!(r, Rejection::TooBlurred { .. }));
+        let stray = count(|r| matches!(r, Rejection::StrayCorner { .. }));
         eprintln!(
-            "σ {sigma} px: {} of {} found, corners moved {:.3}–{:.3} px RMS (median {:.3}); {too_blurred} too blurred",
+            "σ {sigma} px: {} of {} found, corners moved {:.3}–{:.3} px RMS (median {:.3}), at most {farthest:.3} px; {too_blurred} too blurred, {stray} with a stray corner",
             moved.len(),
             of_sigma.len(),
             moved.first().unwrap_or(&f64::NAN),
@@ -396,11 +441,15 @@ fn every_photo_blurred_up_to_3_px_is_found_near_its_sharp_corners_or_rejected_as
         );
         for o in of_sigma {
             match o.corners {
-                Ok(rms) if rms >= bound => failures.push(format!(
-                    "{}, σ {sigma} px: corners {rms:.3} px RMS from the sharp ones",
-                    o.name
-                )),
-                Ok(_) | Err(Rejection::TooBlurred { .. }) => {}
+                Ok((rms, max)) if rms >= bound.rms_px || max >= bound.max_px => {
+                    failures.push(format!(
+                        "{}, σ {sigma} px: corners {rms:.3} px RMS, up to {max:.3} px, from the sharp ones",
+                        o.name
+                    ))
+                }
+                Ok(_)
+                | Err(Rejection::TooBlurred { .. })
+                | Err(Rejection::StrayCorner { .. }) => {}
                 Err(other) => failures.push(format!("{}, σ {sigma} px: {other}", o.name)),
             }
         }
@@ -413,7 +462,8 @@ fn every_photo_blurred_up_to_3_px_is_found_near_its_sharp_corners_or_rejected_as
 struct BlurOutcome {
     name: String,
     sigma: f32,
-    corners: Result<f64, Rejection>,
+    /// RMS and largest distance to the sharp photo's corners, px.
+    corners: Result<(f64, f64), Rejection>,
 }
 
 /// One photo under each of [`BLURS`].
@@ -430,7 +480,7 @@ fn blurred_outcomes(path: &Path) -> Vec<BlurOutcome> {
             sigma,
             corners: detect(&blurred(&image, sigma), BOARD)
                 .corners
-                .map(|corners| rms_to_nearest(&corners, &sharp).0),
+                .map(|corners| rms_to_nearest(&corners, &sharp)),
         })
         .collect()
 }

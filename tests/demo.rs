@@ -54,19 +54,41 @@ fn the_demo_records_calibrates_and_processes_the_virtual_rig() {
     assert_eq!(truth, true_rig.calibration());
 
     // The calibration the demo made and processed with: estimated from the recording,
-    // close to the truth (fx, fy within 0.2 %, cx, cy within 0.5 px, T_cam←rig within 0.2°
-    // and 5 mm).
+    // close to the truth. fx, fy within 0.2 %. The principal point known to 0.5 px (1σ) and
+    // within three of its σ of the truth: its σ from the demo's eight views is 0.3–0.4 px,
+    // so a fixed 0.5 px would be a bound of 1.5σ. T_cam←rig within 0.25° and 5 mm: 0.03–0.11°
+    // in a dozen runs, once 0.21° (docs/validation.md, "The demo").
     let calibrated = Calibration::load(&dir.join("calibration.toml")).unwrap();
-    assert!(calibrated.estimation.contains_key(&Section::Camera));
     assert!(calibrated.estimation.contains_key(&Section::CameraFromRig));
     let e = calibration_errors(&calibrated, &truth);
     eprintln!("demo calibration errors: {e:?}");
+    let context = || {
+        let extrinsics = &calibrated.estimation[&Section::CameraFromRig];
+        format!(
+            "{e:?}\n{text}\n{}: {:?}",
+            extrinsics.notes, extrinsics.std_dev
+        )
+    };
     assert!(
         e.fx_percent.abs() < 0.2 && e.fy_percent.abs() < 0.2,
-        "{e:?}"
+        "{}",
+        context()
     );
-    assert!(e.cx_px.abs() < 0.5 && e.cy_px.abs() < 0.5, "{e:?}");
-    assert!(e.rotation_deg < 0.2 && e.translation_mm < 5.0, "{e:?}");
+    let camera_std_dev = &calibrated.estimation[&Section::Camera].std_dev;
+    for (error_px, name) in [(e.cx_px, "cx"), (e.cy_px, "cy")] {
+        let sigma_px = camera_std_dev[name];
+        assert!(sigma_px < 0.5, "{name}: σ {sigma_px} px; {}", context());
+        assert!(
+            error_px.abs() < 3.0 * sigma_px,
+            "{name}: {error_px} px off, σ {sigma_px} px; {}",
+            context()
+        );
+    }
+    assert!(
+        e.rotation_deg < 0.25 && e.translation_mm < 5.0,
+        "{}",
+        context()
+    );
     // The camera's 12 ms of clock offset nobody told the recorder about, found from the
     // board carried to and fro within three of its σ (≈ 0.4 ms in release builds, up to the
     // 2 ms above which it is refused in loaded debug builds) — or, where the machine cannot

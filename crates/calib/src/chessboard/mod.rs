@@ -66,6 +66,7 @@ mod grid;
 mod noise;
 mod order;
 mod refine;
+mod stray;
 #[cfg(test)]
 mod tests;
 
@@ -143,6 +144,10 @@ pub enum Rejection {
     /// corners (motion blur, defocus).
     #[error("too blurred: edges spread over {edge_sigma_px:.1} px on {square_px:.0} px squares")]
     TooBlurred { edge_sigma_px: f64, square_px: f64 },
+    /// A refined corner lies off both its row's and its column's line, even refined again
+    /// from where they put it (its squares' edges lost in blur or glare there).
+    #[error("corner {index} (row by row) lies {off_px:.1} px off its row and column")]
+    StrayCorner { index: usize, off_px: f64 },
 }
 
 /// What [`detect`] saw in one image.
@@ -197,7 +202,10 @@ pub fn detect(image: &GrayImage, board: BoardSize) -> Detection {
         })?;
         let noise =
             noise::board_noise(&raw, &smooth, f64::from(RESPONSE_SIGMA_PX), &ordered, board);
-        Ok(refine::refine(&raw, &ordered, board, noise.unwrap_or(0.0)))
+        stray::check(
+            refine::refine(&raw, &ordered, board, noise.unwrap_or(0.0)),
+            board,
+        )
     });
     Detection {
         corners,
