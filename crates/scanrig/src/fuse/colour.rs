@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use super::cells::{ProjectedSweep, Vertex};
 use super::frames::FrameChoice;
 use super::mesh::GRID_ROWS_PER_JOB;
-use super::occlusion::{OcclusionTest, Sight};
+use super::occlusion::Sight;
 use super::projector::PreparedProjector;
 
 /// What happened to the returns of a sweep; `coloured + occluded + outside_image + no_frame
@@ -42,16 +42,17 @@ pub(crate) fn colour_cells(
     frames: &[&RgbImage],
     choice: &FrameChoice,
     projector: &PreparedProjector,
-    occlusion: &OcclusionTest,
+    sight: &[Sight],
 ) -> (Vec<Option<[u8; 3]>>, ColourCounts) {
     let width = sweep.width.max(1);
     let mut colours = vec![None; sweep.cells.len()];
     let counts = colours
         .par_chunks_mut(width)
         .zip(sweep.cells.par_chunks(width))
+        .zip(sight.par_chunks(width))
         .enumerate()
         .with_min_len(GRID_ROWS_PER_JOB)
-        .map(|(row, (out, cells))| {
+        .map(|(row, ((out, cells), sight))| {
             let frame = choice
                 .per_row
                 .get(row)
@@ -59,14 +60,14 @@ pub(crate) fn colour_cells(
                 .flatten()
                 .and_then(|i| frames.get(i));
             let mut counts = ColourCounts::default();
-            for (colour, cell) in out.iter_mut().zip(cells) {
+            for ((colour, cell), &sight) in out.iter_mut().zip(cells).zip(sight) {
                 let Some(vertex) = cell else { continue };
                 counts.points += 1;
                 let Some(image) = frame else {
                     counts.no_frame += 1;
                     continue;
                 };
-                *colour = colour_point(vertex, image, projector, occlusion, &mut counts);
+                *colour = colour_point(vertex, image, projector, sight, &mut counts);
             }
             counts
         })
@@ -81,17 +82,17 @@ fn colour_point(
     vertex: &Vertex,
     image: &RgbImage,
     projector: &PreparedProjector,
-    occlusion: &OcclusionTest,
+    sight: Sight,
     counts: &mut ColourCounts,
 ) -> Option<[u8; 3]> {
     let raw = projector
         .project_raw(vertex.point)
         .filter(|q| projector.projector().contains_pixel(q.pixel));
-    let (Some(raw), Some(rect)) = (raw, vertex.screen) else {
+    let (Some(raw), Some(_)) = (raw, vertex.screen) else {
         counts.outside_image += 1;
         return None;
     };
-    if occlusion.sight(rect.pixel, rect.depth_m) == Sight::Occluded {
+    if sight == Sight::Occluded {
         counts.occluded += 1;
         return None;
     }

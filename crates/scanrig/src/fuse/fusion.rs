@@ -11,12 +11,13 @@
 use image::RgbImage;
 
 use super::FuseError;
+use super::canvas::{self, Canvas};
 use super::cells::ProjectedSweep;
 use super::colour::{ColourCounts, colour_cells};
 use super::depth_map::{DepthMap, pixel_count};
 use super::frames::{FrameChoice, FramePolicy, choose_frames};
-use super::mesh::{self, MeshRule};
-use super::occlusion::{OcclusionRule, OcclusionTest};
+use super::mesh::{self, Mesh, MeshRule};
+use super::occlusion::{self, OcclusionRule};
 use super::projector::Projector;
 use scanrig_sweep::OrganizedSweep;
 
@@ -116,20 +117,34 @@ pub fn fuse_sweep(
     let prepared = projector.prepare();
     let cells = ProjectedSweep::new(sweep, &prepared);
     // Drawn with a margin so points the raw image sees beyond the rectified one are tested.
-    let margin = projector.raw_view_margin_px();
-    let (canvas, sparse) = rayon::join(
-        || mesh::dense_depth(&cells, projector, &options.mesh, margin),
-        || mesh::sparse_depth(&cells, projector),
-    );
-    let (canvas, sparse_depth) = (canvas?, sparse?.into_depth_map());
+    let canvas = Canvas::new(
+        projector.width(),
+        projector.height(),
+        projector.raw_view_margin_px(),
+    )?;
     let silhouette_radius_px = options
         .occlusion
         .silhouette_radius_px
         .unwrap_or_else(|| mesh::guard_radius_px(&cells, projector, &options.mesh));
+    let mesh = Mesh::new(&cells, projector, &options.mesh, &canvas);
+    let size = (projector.width(), projector.height());
+    let (seen, sparse_depth) = rayon::join(
+        || {
+            occlusion::look(
+                &cells,
+                &mesh,
+                &canvas,
+                &options.occlusion,
+                silhouette_radius_px,
+                size,
+            )
+        },
+        || mesh::sparse_depth(&cells, projector),
+    );
+    let sparse_depth = sparse_depth?;
     let images: Vec<&RgbImage> = frames.iter().map(|f| f.image).collect();
-    let occlusion = OcclusionTest::new(&canvas, margin, options.occlusion, silhouette_radius_px);
-    let (colours, counts) = colour_cells(&cells, &images, &choice, &prepared, &occlusion);
-    let depth = occlusion.cleaned_depth(projector.width(), projector.height());
+    let (colours, counts) = colour_cells(&cells, &images, &choice, &prepared, &seen.sight);
+    let depth = seen.depth;
     Ok(Fusion {
         colours,
         counts,
@@ -151,7 +166,9 @@ pub fn dense_depth_map(
     rule.validate()?;
     mesh::check_shape(sweep)?;
     let cells = ProjectedSweep::new(sweep, &projector.prepare());
-    Ok(mesh::dense_depth(&cells, projector, rule, 0)?.into_depth_map())
+    let canvas = Canvas::new(projector.width(), projector.height(), 0)?;
+    let mesh = Mesh::new(&cells, projector, rule, &canvas);
+    Ok(canvas::drawn_depth(&mesh, &canvas))
 }
 
 /// The sparse depth map of `sweep`: each return at its rounded pixel, nearest wins.
@@ -161,5 +178,5 @@ pub fn sparse_depth_map(
 ) -> Result<DepthMap, FuseError> {
     mesh::check_shape(sweep)?;
     let cells = ProjectedSweep::new(sweep, &projector.prepare());
-    Ok(mesh::sparse_depth(&cells, projector)?.into_depth_map())
+    mesh::sparse_depth(&cells, projector)
 }

@@ -22,8 +22,9 @@
 use rayon::prelude::*;
 
 use super::FuseError;
+use super::canvas::Canvas;
 use super::cells::{ProjectedSweep, Vertex};
-use super::depth_map::ZBuffer;
+use super::depth_map::{DepthMap, pixel_count};
 use super::lengths::{not_longer, squared_distance, within};
 use super::projector::Projector;
 use super::raster::{ScreenVertex, Triangle};
@@ -130,59 +131,46 @@ pub(crate) fn check_shape(sweep: &OrganizedSweep) -> Result<(), FuseError> {
 /// (r+1, c), 3: (r+1, c+1) — in drawing order.
 const SHAPES: [[usize; 3]; 4] = [[0, 1, 3], [0, 3, 2], [0, 1, 2], [1, 3, 2]];
 
-/// Canvas rows per band: a band of a 752-px-wide canvas (~100 KB of f32) stays in a
-/// core's L2 cache while its triangles are drawn, and a 480-row image makes ~17 bands, so
-/// two threads share the work evenly.
-const BAND_ROWS: usize = 32;
+/// The meshed sweep: the triangles that are drawn — on the canvas and accepted by the
+/// rule — each set up for drawing once, grouped by grid row with the canvas rows each row
+/// reaches, so a band of the canvas ([`super::canvas`]) finds its triangles without
+/// looking at the others, and neither the rule nor a triangle's set-up is repeated however
+/// many bands a triangle spans.
+pub(crate) struct Mesh {
+    rows: Vec<RowTriangles>,
+}
 
-/// The dense depth map: the meshed sweep rasterised on a canvas `margin` px larger than the
-/// image on every side (pixel (u, v) at (u + margin, v + margin)); +∞ where no triangle is.
-///
-/// Two passes. The first (grid rows in parallel) decides which triangles of each cell are
-/// drawn — on the canvas and accepted by the rule — and sets each up for drawing once,
-/// noting the canvas rows its grid row reaches. The second draws bands of canvas rows in
-/// parallel, each band the set-up triangles of the grid rows that reach it, clipped to it:
-/// no two threads write one cell, and neither the rule nor a triangle's set-up is repeated
-/// however many bands a triangle spans.
-pub(crate) fn dense_depth(
-    sweep: &ProjectedSweep,
-    projector: &Projector,
-    rule: &MeshRule,
-    margin: u32,
-) -> Result<ZBuffer, FuseError> {
-    let grown = |size: u32| {
-        margin
-            .checked_mul(2)
-            .and_then(|m| size.checked_add(m))
-            .ok_or(FuseError::ImageGeometry {
-                width: projector.width(),
-                height: projector.height(),
-                reason: "too large for the occlusion canvas",
+impl Mesh {
+    /// Meshes `sweep` for `canvas` (grid rows in parallel), whose pixel (u, v) is the
+    /// image's (u + margin, v + margin).
+    pub(crate) fn new(
+        sweep: &ProjectedSweep,
+        projector: &Projector,
+        rule: &MeshRule,
+        canvas: &Canvas,
+    ) -> Self {
+        let size = [canvas.width, canvas.height];
+        let shift = canvas.margin as f64;
+        let rule = rule.prepare(projector.centre_in_rig_m());
+        let rows = (0..sweep.rows.saturating_sub(1))
+            .into_par_iter()
+            .with_min_len(GRID_ROWS_PER_JOB)
+            .map(|r| accept_row(sweep, r, &rule, shift, size))
+            .collect();
+        Mesh { rows }
+    }
+
+    /// The triangles that may cover a canvas row from `first` to `last`, in drawing order.
+    pub(crate) fn reaching(&self, first: usize, last: usize) -> impl Iterator<Item = &Triangle> {
+        self.rows
+            .iter()
+            .filter(move |row| {
+                row.reach
+                    .is_some_and(|(top, bottom)| top <= last && bottom >= first)
             })
-    };
-    let mut buffer = ZBuffer::new(grown(projector.width())?, grown(projector.height())?)?;
-    let canvas = [buffer.width(), buffer.height()];
-    let shift = f64::from(margin);
-    let rule = rule.prepare(projector.centre_in_rig_m());
-    let rows: Vec<RowTriangles> = (0..sweep.rows.saturating_sub(1))
-        .into_par_iter()
-        .with_min_len(GRID_ROWS_PER_JOB)
-        .map(|r| accept_row(sweep, r, &rule, shift, canvas))
-        .collect();
-    let canvas_w = canvas[0];
-    buffer.bands_mut(BAND_ROWS).for_each(|(first, band)| {
-        let last = first + band.len() / canvas_w - 1;
-        let reaching = rows.iter().filter(|row| {
-            row.reach
-                .is_some_and(|(top, bottom)| top <= last && bottom >= first)
-        });
-        for triangle in reaching.flat_map(|row| &row.triangles) {
-            if triangle.reaches(first, last) {
-                triangle.draw(band, canvas_w, first);
-            }
-        }
-    });
-    Ok(buffer)
+            .flat_map(|row| &row.triangles)
+            .filter(move |triangle| triangle.reaches(first, last))
+    }
 }
 
 /// Grid rows per rayon job when a pass works row by row: ~8 rows of ~680 cells outweigh a
@@ -286,19 +274,30 @@ fn cell_shapes(corners: [Option<&Vertex>; 4]) -> &'static [usize] {
     }
 }
 
-/// The sparse depth map: every return at its rounded pixel, nearest wins.
+/// The sparse depth map: every return at its rounded pixel, nearest wins. Filled with NaN,
+/// which `f32::min` treats as missing, so the nearest depth needs no second pass.
 pub(crate) fn sparse_depth(
     sweep: &ProjectedSweep,
     projector: &Projector,
-) -> Result<ZBuffer, FuseError> {
-    let mut buffer = ZBuffer::new(projector.width(), projector.height())?;
+) -> Result<DepthMap, FuseError> {
+    let (width, height) = (projector.width(), projector.height());
+    let mut depth_m = vec![f32::NAN; pixel_count(width, height)?];
+    let w = width as usize;
     for v in sweep.cells.iter().flatten().filter_map(|v| v.screen) {
-        if projector.contains_pixel(v.pixel) {
-            let [u, w] = v.pixel.map(|p| round::round(p).max(0.0) as usize);
-            buffer.write_nearest(u, w, v.depth_m as f32);
+        let depth = v.depth_m as f32;
+        // Only positive finite depths are depths.
+        if projector.contains_pixel(v.pixel) && depth.is_finite() && depth > 0.0 {
+            let [u, row] = v.pixel.map(|p| round::round(p).max(0.0) as usize);
+            if let Some(cell) = depth_m.get_mut(row * w + u) {
+                *cell = cell.min(depth);
+            }
         }
     }
-    Ok(buffer)
+    Ok(DepthMap {
+        width,
+        height,
+        depth_m,
+    })
 }
 
 /// Largest silhouette guard radius [`guard_radius_px`] returns, px.

@@ -26,6 +26,7 @@
 //! dense one leaves NaN where the mesh spans a discontinuity and within the guard's radius
 //! of a nearer silhouette.
 
+mod canvas;
 mod cells;
 mod colour;
 mod depth_map;

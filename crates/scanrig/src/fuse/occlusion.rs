@@ -23,7 +23,10 @@
 use rayon::prelude::*;
 
 use super::FuseError;
-use super::depth_map::{DepthMap, ZBuffer, known_or_nan};
+use super::canvas::{Band, BandScratch, Canvas, split_lengths, with_scratch};
+use super::cells::ProjectedSweep;
+use super::depth_map::{DepthMap, known_or_nan};
+use super::mesh::Mesh;
 use super::round;
 
 /// The occlusion test's thresholds: see the module docs.
@@ -87,17 +90,6 @@ impl OcclusionRule {
     }
 }
 
-/// The dense depth map prepared for occlusion tests.
-#[derive(Debug, Clone)]
-pub(crate) struct OcclusionTest<'a> {
-    /// The dense depth map on a canvas `margin` px wider than the image on every side.
-    depth: &'a ZBuffer,
-    margin: u32,
-    /// The nearest depth within the guard's radius of each pixel (+∞ where none).
-    nearest_around: Vec<f32>,
-    rule: OcclusionRule,
-}
-
 /// Why a point is or is not seen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Sight {
@@ -105,125 +97,280 @@ pub(crate) enum Sight {
     Occluded,
 }
 
-impl<'a> OcclusionTest<'a> {
-    pub(crate) fn new(
-        depth: &'a ZBuffer,
-        margin: u32,
-        rule: OcclusionRule,
-        radius_px: u32,
-    ) -> Self {
-        OcclusionTest {
-            depth,
-            margin,
-            nearest_around: min_filter(depth, radius_px as usize),
-            rule,
-        }
-    }
+/// A return to test: the cell it came from, its canvas pixel (rounded), its depth.
+#[derive(Debug, Clone, Copy)]
+struct Probe {
+    cell: u32,
+    x: u32,
+    y: u32,
+    depth_m: f64,
+}
 
-    /// Whether a point at depth `depth_m` whose pixel (in the depth map's image) is
-    /// `pixel` is what the camera sees there. Off the canvas nothing can be tested and the
-    /// point counts as visible; for a point on the raw image that cannot happen, as the
-    /// canvas's margin covers the raw view.
-    pub(crate) fn sight(&self, pixel: [f64; 2], depth_m: f64) -> Sight {
-        let [x, y] = pixel.map(|p| round::round(p + f64::from(self.margin)));
-        let on_canvas =
-            x >= 0.0 && y >= 0.0 && x < self.depth.width() as f64 && y < self.depth.height() as f64;
-        if !on_canvas {
-            return Sight::Visible;
-        }
-        let (x, y) = (x as usize, y as usize);
-        let tolerance = self.rule.tolerance_m + self.rule.tolerance_fraction * depth_m;
-        // An empty cell holds +∞, which hides nothing.
-        if f64::from(self.depth.at(x, y)) < depth_m - tolerance {
+/// What the camera sees of a sweep: the cleaned dense depth map, and for each cell whether
+/// its return is seen.
+#[derive(Debug, Clone)]
+pub(crate) struct Seen {
+    /// The dense depth map of the image (the canvas's margin cropped), NaN where nothing was
+    /// drawn and within the guard's radius of a nearer surface (see
+    /// [`super::Fusion::depth`]).
+    pub depth: DepthMap,
+    /// Per cell of the sweep; [`Sight::Visible`] for cells with no return or none on the
+    /// canvas (nothing can be tested there; a point on the raw image is always on it, as
+    /// the canvas's margin covers the raw view).
+    pub sight: Vec<Sight>,
+}
+
+/// Draws `mesh` band by band ([`super::canvas`]), each band with the guard's radius of halo,
+/// and on each band while it is in cache: the minimum within the radius, the cleaned depth
+/// map's rows, and the test of the returns whose pixel falls in it. A return is hidden when
+/// its depth exceeds the z-buffer's at its pixel by more than the tolerance, or when a pixel
+/// within the radius holds a surface nearer by the jump fraction.
+pub(crate) fn look(
+    sweep: &ProjectedSweep,
+    mesh: &Mesh,
+    canvas: &Canvas,
+    rule: &OcclusionRule,
+    radius_px: u32,
+    (width, height): (u32, u32),
+) -> Seen {
+    let (probes, per_band) = probes_by_band(sweep, canvas);
+    let (w, h, m) = (width as usize, height as usize, canvas.margin);
+    let bands: Vec<Band> = canvas.bands().collect();
+    let image_rows = |b: &Band| {
+        let first = b.first.max(m);
+        let last = b.last.min(m + h - 1);
+        (first <= last).then_some((first, last))
+    };
+    let mut depth_m = vec![f32::NAN; w * h];
+    let mut sights = vec![Sight::Visible; probes.len()];
+    let depth_parts = split_lengths(
+        &mut depth_m,
+        bands
+            .iter()
+            .map(|b| image_rows(b).map_or(0, |(f, l)| (l + 1 - f) * w)),
+    );
+    let sight_parts = split_lengths(&mut sights, per_band.iter().copied());
+    let mut probe_parts = Vec::with_capacity(bands.len());
+    let mut rest = probes.as_slice();
+    for &n in &per_band {
+        let (head, tail) = rest.split_at(n.min(rest.len()));
+        probe_parts.push(head);
+        rest = tail;
+    }
+    let radius = radius_px as usize;
+    let jobs: Vec<_> = bands
+        .into_iter()
+        .zip(depth_parts)
+        .zip(sight_parts)
+        .zip(probe_parts)
+        .collect();
+    jobs.into_par_iter()
+        .for_each(|(((band, depth_out), sight_out), probes)| {
+            with_scratch(|scratch| {
+                let drawn = canvas.with_halo(band, radius);
+                canvas.draw(mesh, drawn, &mut scratch.drawn);
+                let BandScratch {
+                    drawn: cells,
+                    buffers,
+                } = scratch;
+                let nearest = nearest_within(cells, drawn, band, canvas.width, radius, buffers);
+                let at = |y: usize, x: usize| -> (f32, f32) {
+                    let d = cells[(y - drawn.first) * canvas.width + x];
+                    let near = nearest[(y - band.first) * canvas.width + x];
+                    (d, near)
+                };
+                let jump = 1.0 - rule.silhouette_jump_fraction as f32;
+                if let Some((first, last)) = image_rows(&band) {
+                    for (y, out) in (first..=last).zip(depth_out.chunks_exact_mut(w)) {
+                        let start = (y - drawn.first) * canvas.width + m;
+                        let near_start = (y - band.first) * canvas.width + m;
+                        let depth = &cells[start..start + w];
+                        let near = &nearest[near_start..near_start + w];
+                        for ((o, &d), &near) in out.iter_mut().zip(depth).zip(near) {
+                            *o = if near < d * jump {
+                                f32::NAN
+                            } else {
+                                known_or_nan(d)
+                            };
+                        }
+                    }
+                }
+                for (probe, sight) in probes.iter().zip(sight_out.iter_mut()) {
+                    let (d, near) = at(probe.y as usize, probe.x as usize);
+                    *sight = rule.sight(probe.depth_m, d, near);
+                }
+            });
+        });
+    let mut sight = vec![Sight::Visible; sweep.cells.len()];
+    for (probe, &s) in probes.iter().zip(&sights) {
+        sight[probe.cell as usize] = s;
+    }
+    Seen {
+        depth: DepthMap {
+            width,
+            height,
+            depth_m,
+        },
+        sight,
+    }
+}
+
+impl OcclusionRule {
+    /// Whether a return at `depth_m` is seen where the z-buffer holds `drawn` (+∞: empty,
+    /// which hides nothing) and the nearest depth within the guard's radius is `nearest`.
+    fn sight(&self, depth_m: f64, drawn: f32, nearest: f32) -> Sight {
+        let tolerance = self.tolerance_m + self.tolerance_fraction * depth_m;
+        if f64::from(drawn) < depth_m - tolerance {
             return Sight::Occluded;
         }
-        let index = y * self.depth.width() + x;
-        if let Some(&nearest) = self.nearest_around.get(index)
-            && f64::from(nearest) < depth_m * (1.0 - self.rule.silhouette_jump_fraction)
-        {
+        if f64::from(nearest) < depth_m * (1.0 - self.silhouette_jump_fraction) {
             return Sight::Occluded;
         }
         Sight::Visible
     }
-
-    /// The depth map with every pixel that has a nearer surface (by more than the jump
-    /// fraction) within the guard's radius set to NaN: there the mesh may show a surface
-    /// that lies hidden behind the unmeshed border of a nearer one. Cropped to the
-    /// `width` × `height` image inside the canvas's margin.
-    pub(crate) fn cleaned_depth(&self, width: u32, height: u32) -> DepthMap {
-        let jump = 1.0 - self.rule.silhouette_jump_fraction as f32;
-        let (m, w, canvas_w) = (self.margin as usize, width as usize, self.depth.width());
-        let mut depth_m = vec![f32::NAN; w * height as usize];
-        depth_m
-            .par_chunks_mut(w.max(1))
-            .enumerate()
-            .with_min_len(ROWS_PER_JOB)
-            .for_each(|(y, out)| {
-                let start = (y + m) * canvas_w + m;
-                let (Some(depth), Some(nearest)) = (
-                    self.depth.cells().get(start..start + w),
-                    self.nearest_around.get(start..start + w),
-                ) else {
-                    return;
-                };
-                for ((o, &d), &near) in out.iter_mut().zip(depth).zip(nearest) {
-                    *o = if near < d * jump {
-                        f32::NAN
-                    } else {
-                        known_or_nan(d)
-                    };
-                }
-            });
-        DepthMap {
-            width,
-            height,
-            depth_m,
-        }
-    }
 }
 
-/// Rows per rayon job in the per-row image passes (16 rows of 830 px ≈ 53 KB).
-const ROWS_PER_JOB: usize = 16;
-
-/// The minimum over the (2r+1)² square around each cell of the buffer (empty cells are +∞);
-/// separable (rows, then columns), bands of rows in parallel. Each pass takes the minimum
-/// of 2r + 1 shifted copies of whole rows, which the compiler vectorises.
-fn min_filter(buffer: &ZBuffer, radius: usize) -> Vec<f32> {
-    let (w, h) = (buffer.width(), buffer.height());
-    let cells = buffer.cells();
-    if radius == 0 || w == 0 {
-        return cells.to_vec();
-    }
-    let mut across = cells.to_vec();
-    across
-        .par_chunks_mut(w)
-        .zip(cells.par_chunks(w))
-        .with_min_len(ROWS_PER_JOB)
-        .for_each(|(out, row)| {
-            for shift in 1..=radius.min(w - 1) {
-                let (left, right) = (&row[..w - shift], &row[shift..]);
-                for (o, &d) in out[shift..].iter_mut().zip(left) {
-                    *o = o.min(d);
-                }
-                for (o, &d) in out[..w - shift].iter_mut().zip(right) {
-                    *o = o.min(d);
-                }
-            }
-        });
-    let mut result = vec![f32::INFINITY; w * h];
-    result
-        .par_chunks_mut(w)
+/// The returns whose rounded pixel lies on the canvas, ordered by band (a counting sort),
+/// and how many fall in each band.
+fn probes_by_band(sweep: &ProjectedSweep, canvas: &Canvas) -> (Vec<Probe>, Vec<usize>) {
+    let margin = canvas.margin as f64;
+    let (w, h) = (canvas.width as f64, canvas.height as f64);
+    let on_canvas: Vec<Probe> = sweep
+        .cells
+        .iter()
         .enumerate()
-        .with_min_len(ROWS_PER_JOB)
-        .for_each(|(y, out)| {
-            for ny in y.saturating_sub(radius)..(y + radius + 1).min(h) {
-                let row = &across[ny * w..(ny + 1) * w];
-                for (o, &d) in out.iter_mut().zip(row) {
-                    *o = o.min(d);
-                }
+        .filter_map(|(cell, v)| {
+            let screen = v.as_ref()?.screen?;
+            let [x, y] = screen.pixel.map(|p| round::round(p + margin));
+            // Written so that NaN pixels fall off the canvas.
+            let on = x >= 0.0 && y >= 0.0 && x < w && y < h;
+            on.then_some(Probe {
+                cell: cell as u32,
+                x: x as u32,
+                y: y as u32,
+                depth_m: screen.depth_m,
+            })
+        })
+        .collect();
+    let mut per_band = vec![0usize; canvas.bands().len()];
+    for p in &on_canvas {
+        per_band[Canvas::band_of_row(p.y as usize)] += 1;
+    }
+    let mut next: Vec<usize> = per_band
+        .iter()
+        .scan(0, |start, &n| {
+            let at = *start;
+            *start += n;
+            Some(at)
+        })
+        .collect();
+    let mut sorted = on_canvas.clone();
+    for p in on_canvas {
+        let slot = &mut next[Canvas::band_of_row(p.y as usize)];
+        sorted[*slot] = p;
+        *slot += 1;
+    }
+    (sorted, per_band)
+}
+
+/// The minimum over the (2r+1)² square around each cell of the band's rows (empty cells
+/// are +∞), from `cells`, the drawn rows `drawn` (the band with `radius` rows of halo, so
+/// every row the square reaches is there). Separable: rows, then columns, each by
+/// [`doubling`] windows, so a radius of 5 px costs four passes per direction rather than
+/// eleven; every pass is a minimum of two whole slices, which the compiler vectorises, and
+/// the minimum is exact, so the result is the square's to the bit. With radius 0 it is the
+/// band's own rows.
+fn nearest_within<'a>(
+    cells: &'a [f32],
+    drawn: Band,
+    band: Band,
+    width: usize,
+    radius: usize,
+    [across, columns, ping, pong]: &'a mut [Vec<f32>; 4],
+) -> &'a [f32] {
+    let own = (band.first - drawn.first) * width;
+    if radius == 0 || width == 0 {
+        return &cells[own..own + band.rows() * width];
+    }
+    let window = 2 * radius + 1;
+    // Rows: each row padded with +∞ by the radius on both ends (nothing beyond the canvas
+    // hides anything), its windows taken in two buffers in turn.
+    across.clear();
+    across.resize(cells.len(), f32::INFINITY);
+    for (out, row) in across
+        .chunks_exact_mut(width)
+        .zip(cells.chunks_exact(width))
+    {
+        ping.clear();
+        ping.resize(width + 2 * radius, f32::INFINITY);
+        ping[radius..radius + width].copy_from_slice(row);
+        let span = doubling(ping, pong, window, |dst, src, step| {
+            let n = src.len() - step;
+            dst.resize(src.len(), f32::INFINITY);
+            for ((d, &a), &b) in dst[..n].iter_mut().zip(&src[..n]).zip(&src[step..]) {
+                *d = a.min(b);
             }
         });
-    result
+        let (a, b) = (&ping[..width], &ping[window - span..window - span + width]);
+        for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
+            *o = a.min(b);
+        }
+    }
+    // Columns: whole rows are the units, the band's rows padded with +∞ rows by the radius
+    // where the drawn rows (clipped to the canvas) stop.
+    let padded_first = band.first as isize - radius as isize;
+    let padded_rows = band.rows() + 2 * radius;
+    columns.clear();
+    columns.resize(padded_rows * width, f32::INFINITY);
+    for (q, row) in columns.chunks_exact_mut(width).enumerate() {
+        let y = padded_first + q as isize;
+        if y >= drawn.first as isize && y <= drawn.last as isize {
+            let start = (y as usize - drawn.first) * width;
+            row.copy_from_slice(&across[start..start + width]);
+        }
+    }
+    let span = doubling(columns, pong, window, |dst, src, step| {
+        let n = src.len() - step * width;
+        dst.resize(src.len(), f32::INFINITY);
+        for ((d, &a), &b) in dst[..n].iter_mut().zip(&src[..n]).zip(&src[step * width..]) {
+            *d = a.min(b);
+        }
+    });
+    // Row j of the band: the minimum of the runs starting at padded rows j and
+    // j + window − span (a window is odd and a span even, so that is a later row), written
+    // over row j, which no later row reads.
+    let shift = window - span;
+    for j in 0..band.rows() {
+        let (head, tail) = columns.split_at_mut((j + shift) * width);
+        let out = &mut head[j * width..(j + 1) * width];
+        for (o, &b) in out.iter_mut().zip(&tail[..width]) {
+            *o = o.min(b);
+        }
+    }
+    columns.truncate(band.rows() * width);
+    columns
+}
+
+/// Turns `values` (in units the `pass` knows) into the minimum of each run of `span`
+/// consecutive units — `span` the largest power of two within `window` — by doubling: a
+/// pass `pass(dst, src, step)` writes `dst[j] = min(src[j], src[j + step])`, the runs of
+/// 2·step from those of `step`, and +∞ for the last `step` units, which only runs past the
+/// end would need. The minimum over a window is then that of the runs starting at its first unit and at
+/// `window − span` units on, which overlap and together cover it. Returns `span`.
+fn doubling(
+    values: &mut Vec<f32>,
+    spare: &mut Vec<f32>,
+    window: usize,
+    mut pass: impl FnMut(&mut Vec<f32>, &[f32], usize),
+) -> usize {
+    let mut span = 1;
+    while span * 2 <= window {
+        spare.clear();
+        pass(spare, values, span);
+        std::mem::swap(values, spare);
+        span *= 2;
+    }
+    span
 }
 
 #[cfg(test)]
@@ -231,14 +378,25 @@ mod tests {
     use super::*;
 
     /// The z-buffer a raster would have left for `map` (NaN: nothing drawn).
-    fn buffer(map: &DepthMap) -> ZBuffer {
-        ZBuffer::from_cells(
-            map.width,
-            map.height,
-            map.depth_m
-                .iter()
-                .map(|&d| if d.is_nan() { f32::INFINITY } else { d }),
-        )
+    fn cells(map: &DepthMap) -> Vec<f32> {
+        map.depth_m
+            .iter()
+            .map(|&d| if d.is_nan() { f32::INFINITY } else { d })
+            .collect()
+    }
+
+    /// Whether a point at `depth_m` on pixel (x, y) of `map` is seen, with the guard's
+    /// `radius`, the whole map drawn as one band.
+    fn sight(map: &DepthMap, radius: usize, [x, y]: [usize; 2], depth_m: f64) -> Sight {
+        let (w, h) = (map.width as usize, map.height as usize);
+        let whole = Band {
+            first: 0,
+            last: h - 1,
+        };
+        let drawn = cells(map);
+        let mut buffers = Default::default();
+        let near = nearest_within(&drawn, whole, whole, w, radius, &mut buffers);
+        OcclusionRule::default().sight(depth_m, drawn[y * w + x], near[y * w + x])
     }
 
     fn wall_with_panel() -> DepthMap {
@@ -255,33 +413,31 @@ mod tests {
 
     #[test]
     fn a_point_behind_the_surface_seen_is_occluded_within_range_scaled_tolerance() {
-        let map = buffer(&wall_with_panel());
-        let test = OcclusionTest::new(&map, 0, OcclusionRule::default(), 0);
-        assert_eq!(test.sight([2.0, 5.0], 3.0), Sight::Occluded);
-        assert_eq!(test.sight([2.0, 5.0], 1.2), Sight::Visible);
+        let map = wall_with_panel();
+        assert_eq!(sight(&map, 0, [2, 5], 3.0), Sight::Occluded);
+        assert_eq!(sight(&map, 0, [2, 5], 1.2), Sight::Visible);
         // 1.2 m + 2 cm + 3.6 cm: within tolerance.
-        assert_eq!(test.sight([2.0, 5.0], 1.25), Sight::Visible);
-        assert_eq!(test.sight([2.0, 5.0], 1.28), Sight::Occluded);
-        assert_eq!(test.sight([7.0, 5.0], 3.0), Sight::Visible);
-        assert_eq!(test.sight([70.0, 5.0], 3.0), Sight::Visible, "off the map");
+        assert_eq!(sight(&map, 0, [2, 5], 1.25), Sight::Visible);
+        assert_eq!(sight(&map, 0, [2, 5], 1.28), Sight::Occluded);
+        assert_eq!(sight(&map, 0, [7, 5], 3.0), Sight::Visible);
     }
 
     #[test]
     fn the_guard_occludes_points_beside_a_nearer_silhouette_only() {
-        let map = buffer(&wall_with_panel());
-        let guarded = OcclusionTest::new(&map, 0, OcclusionRule::default(), 2);
+        let map = wall_with_panel();
         assert_eq!(
-            guarded.sight([5.0, 5.0], 3.0),
+            sight(&map, 2, [5, 5], 3.0),
             Sight::Occluded,
             "2 px from the panel"
         );
-        assert_eq!(guarded.sight([6.0, 5.0], 3.0), Sight::Visible, "3 px away");
-        assert_eq!(guarded.sight([1.0, 5.0], 1.2), Sight::Visible);
+        assert_eq!(sight(&map, 2, [6, 5], 3.0), Sight::Visible, "3 px away");
+        assert_eq!(sight(&map, 2, [1, 5], 1.2), Sight::Visible);
     }
 
     #[test]
-    fn the_min_filter_is_the_minimum_over_the_square() {
-        let depth_m: Vec<f32> = (0..35u32)
+    fn the_minimum_is_over_the_square_whatever_the_band_and_radius() {
+        let (w, h) = (7usize, 9usize);
+        let depth_m: Vec<f32> = (0..(w * h) as u32)
             .map(|i| {
                 if i % 4 == 0 {
                     f32::NAN
@@ -291,36 +447,48 @@ mod tests {
             })
             .collect();
         let map = DepthMap {
-            width: 7,
-            height: 5,
+            width: w as u32,
+            height: h as u32,
             depth_m,
         };
-        let filtered = min_filter(&buffer(&map), 2);
-        for y in 0..5usize {
-            for x in 0..7usize {
-                let mut want = f32::INFINITY;
-                for ny in y.saturating_sub(2)..(y + 3).min(5) {
-                    for nx in x.saturating_sub(2)..(x + 3).min(7) {
-                        let d = map.depth_m[ny * 7 + nx];
-                        if !d.is_nan() {
-                            want = want.min(d);
+        let all = cells(&map);
+        let bands = [(0, 3), (4, 8), (3, 5), (0, 8)].map(|(first, last)| Band { first, last });
+        for r in [1, 2, 3, 5, 8] {
+            for band in bands {
+                let drawn = Band {
+                    first: band.first.saturating_sub(r),
+                    last: (band.last + r).min(h - 1),
+                };
+                let rows = &all[drawn.first * w..(drawn.last + 1) * w];
+                let mut buffers = Default::default();
+                let got = nearest_within(rows, drawn, band, w, r, &mut buffers);
+                for y in band.first..=band.last {
+                    for x in 0..w {
+                        let mut want = f32::INFINITY;
+                        for ny in y.saturating_sub(r)..(y + r + 1).min(h) {
+                            for nx in x.saturating_sub(r)..(x + r + 1).min(w) {
+                                let d = map.depth_m[ny * w + nx];
+                                if !d.is_nan() {
+                                    want = want.min(d);
+                                }
+                            }
                         }
+                        let at = (y - band.first) * w + x;
+                        assert_eq!(got[at], want, "({x}, {y}), radius {r}, {band:?}");
                     }
                 }
-                assert_eq!(filtered[y * 7 + x], want, "({x}, {y})");
             }
         }
     }
 
     #[test]
     fn nan_depths_hide_nothing() {
-        let map = buffer(&DepthMap {
+        let map = DepthMap {
             width: 3,
             height: 3,
             depth_m: vec![f32::NAN; 9],
-        });
-        let test = OcclusionTest::new(&map, 0, OcclusionRule::default(), 1);
-        assert_eq!(test.sight([1.0, 1.0], 2.0), Sight::Visible);
+        };
+        assert_eq!(sight(&map, 1, [1, 1], 2.0), Sight::Visible);
     }
 
     #[test]

@@ -164,42 +164,45 @@ mod tests {
         ScreenVertex::new([u, v], depth_m)
     }
 
-    use super::super::depth_map::ZBuffer;
-    use rayon::prelude::*;
+    use super::super::DepthMap;
+    use super::super::depth_map::known_or_nan;
 
-    /// Draws `triangle` whole into `buffer`; the pixels it covered.
-    fn draw_into(buffer: &mut ZBuffer, triangle: [ScreenVertex; 3]) -> usize {
-        let (w, h) = (buffer.width(), buffer.height());
-        let Some(t) = Triangle::new(triangle, w, h) else {
-            return 0;
-        };
-        buffer
-            .bands_mut(h)
-            .map(|(first, band)| t.draw(band, w, first))
-            .sum()
+    const W: usize = 8;
+    const H: usize = 6;
+
+    /// Draws `triangle` whole into `cells` (an 8×6 z-buffer); the pixels it covered.
+    fn draw_into(cells: &mut [f32], triangle: [ScreenVertex; 3]) -> usize {
+        Triangle::new(triangle, W, H).map_or(0, |t| t.draw(cells, W, 0))
     }
 
-    fn draw(triangle: [ScreenVertex; 3]) -> (usize, super::super::DepthMap) {
-        let mut buffer = ZBuffer::new(8, 6).expect("size");
-        let n = draw_into(&mut buffer, triangle);
-        (n, buffer.into_depth_map())
+    fn depth_map(cells: Vec<f32>) -> DepthMap {
+        DepthMap {
+            width: W as u32,
+            height: H as u32,
+            depth_m: cells.into_iter().map(known_or_nan).collect(),
+        }
+    }
+
+    fn draw(triangle: [ScreenVertex; 3]) -> (usize, DepthMap) {
+        let mut cells = vec![f32::INFINITY; W * H];
+        let n = draw_into(&mut cells, triangle);
+        (n, depth_map(cells))
     }
 
     #[test]
     fn drawing_in_bands_covers_what_drawing_whole_does() {
         let t = [v(0.3, 0.2, 2.0), v(7.6, 1.1, 3.0), v(2.2, 5.8, 4.0)];
         let (n, whole) = draw(t);
-        let mut banded = ZBuffer::new(8, 6).expect("size");
-        let triangle = Triangle::new(t, 8, 6).expect("draws");
+        let mut banded = vec![f32::INFINITY; W * H];
+        let triangle = Triangle::new(t, W, H).expect("draws");
         let m: usize = banded
-            .bands_mut(2)
-            .map(|(first, band)| triangle.draw(band, 8, first))
+            .chunks_mut(2 * W)
+            .enumerate()
+            .map(|(band, cells)| triangle.draw(cells, W, 2 * band))
             .sum();
         assert_eq!(m, n);
-        let bits = |map: super::super::DepthMap| {
-            map.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
-        };
-        assert_eq!(bits(banded.into_depth_map()), bits(whole));
+        let bits = |map: DepthMap| map.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(depth_map(banded)), bits(whole));
     }
 
     #[test]
@@ -224,7 +227,7 @@ mod tests {
 
     #[test]
     fn the_nearer_of_two_overlapping_triangles_wins() {
-        let mut buffer = ZBuffer::new(8, 6).expect("size");
+        let mut buffer = vec![f32::INFINITY; W * H];
         draw_into(
             &mut buffer,
             [v(0.0, 0.0, 3.0), v(6.0, 0.0, 3.0), v(0.0, 5.0, 3.0)],
@@ -237,7 +240,7 @@ mod tests {
             &mut buffer,
             [v(0.0, 0.0, 5.0), v(7.0, 0.0, 5.0), v(0.0, 5.0, 5.0)],
         );
-        let map = buffer.into_depth_map();
+        let map = depth_map(buffer);
         assert_eq!(map.get(1, 1), Some(1.0));
         assert_eq!(map.get(3, 1), Some(3.0));
         assert_eq!(map.get(7, 0), Some(5.0));
