@@ -557,7 +557,7 @@ fn cli_pinhole_with_intrinsics_writes_camera_from_rig_and_json() {
     assert_eq!(est.inputs[0].file, "pairs.csv");
     assert_eq!(
         est.inputs[0].sha256,
-        scanrig_core::rig::sha256_hex(&std::fs::read(&pairs).expect("read"))
+        scanrig_core::digest::sha256_hex(&std::fs::read(&pairs).expect("read"))
     );
     assert_eq!(est.residuals.unit, "px");
     assert!(

@@ -413,7 +413,10 @@ fn cli_calibrates_a_folder_of_rendered_pngs_and_updates_the_file() {
     assert!((est.residuals.rms - f("rms_px")).abs() < 1e-9);
     assert_eq!(est.inputs.len(), 20);
     let first = std::fs::read(&paths[0]).expect("image");
-    assert_eq!(est.inputs[0].sha256, scanrig_core::rig::sha256_hex(&first));
+    assert_eq!(
+        est.inputs[0].sha256,
+        scanrig_core::digest::sha256_hex(&first)
+    );
     assert!(est.std_dev["fx"] > 0.0);
     assert!(overlay.join("view_00_overlay.png").is_file());
 
@@ -605,6 +608,6 @@ fn cli_picks_one_frame_per_still_pose_from_a_recording_and_says_why_others_have_
     assert_eq!(est.inputs.len(), 1);
     assert_eq!(
         est.inputs[0].sha256,
-        scanrig_core::rig::sha256_hex(&std::fs::read(&mcap).expect("mcap"))
+        scanrig_core::digest::sha256_hex(&std::fs::read(&mcap).expect("mcap"))
     );
 }

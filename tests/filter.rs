@@ -169,7 +169,7 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
     let inputs: Vec<serde_json::Value> = serde_json::from_str(&record["inputs"]).unwrap();
     assert_eq!(inputs.len(), parts.len());
     for (input, part) in inputs.iter().zip(&parts) {
-        let (sha256, bytes) = scanrig_core::rig::sha256_file(part).unwrap();
+        let (sha256, bytes) = scanrig_core::digest::sha256_file(part).unwrap();
         assert_eq!(input["sha256"], sha256.as_str());
         assert_eq!(input["bytes"], bytes);
     }
@@ -296,7 +296,7 @@ fn bad_requests_fail_with_a_message_naming_what_was_wrong() {
     let recording = write_every_type(&dir.path().join("every.mcap"));
     let input = text(&recording.path);
     let out = dir.path().join("out.mcap");
-    let input_before = scanrig_core::rig::sha256_file(&recording.path).unwrap();
+    let input_before = scanrig_core::digest::sha256_file(&recording.path).unwrap();
     let not_mcap = dir.path().join("notes.txt");
     std::fs::write(&not_mcap, b"not a recording").unwrap();
     let cases: [(Vec<&str>, &str); 4] = [
@@ -322,7 +322,7 @@ fn bad_requests_fail_with_a_message_naming_what_was_wrong() {
     }
     assert!(!out.exists(), "nothing written by a refused request");
     assert_eq!(
-        scanrig_core::rig::sha256_file(&recording.path).unwrap(),
+        scanrig_core::digest::sha256_file(&recording.path).unwrap(),
         input_before,
         "the input is untouched"
     );

@@ -20,8 +20,8 @@ use scanrig::fuse::{
     DepthMap, FramePolicy, FuseOptions, Fusion, Projector, TimedFrame, dense_depth_map, fuse_sweep,
     sparse_depth_map,
 };
+use scanrig_core::digest::sha256_hex;
 use scanrig_core::geometry::RigCamera;
-use scanrig_core::rig::sha256_hex;
 use scanrig_sim::camera::{SimCamera, SimCameraConfig};
 use scanrig_sim::rig::TrueRig;
 use scanrig_sim::scene::Scene;

@@ -143,7 +143,7 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
     assert_eq!(inputs[0]["file"], raw_url.as_str());
     assert_eq!(
         inputs[0]["sha256"],
-        scanrig_core::rig::sha256_file(&raw).unwrap().0
+        scanrig_core::digest::sha256_file(&raw).unwrap().0
     );
 
     // A tenth of the recording, from its middle: well under half of the bytes (31 % on the

@@ -6,6 +6,7 @@
 
 pub mod clock;
 pub mod contract;
+pub mod digest;
 pub mod geometry;
 pub mod numerics;
 pub mod rig;

@@ -109,7 +109,7 @@ pub fn create(options: &CreateOptions) -> Result<Manifest, DatasetError> {
     written.push((CARD.to_owned(), Role::Card));
     for (entry, role) in written {
         let path = files::resolve(dir, &entry)?;
-        let (sha256, bytes) = scanrig_core::rig::sha256_file(&path).map_err(io(&path))?;
+        let (sha256, bytes) = scanrig_core::digest::sha256_file(&path).map_err(io(&path))?;
         manifest.files.push(FileEntry {
             media_type: files::media_type(&entry).into(),
             path: entry,
@@ -176,7 +176,8 @@ fn plan(options: &CreateOptions) -> Result<Vec<Placed>, DatasetError> {
     wanted
         .into_par_iter()
         .map(|(source, entry, role)| {
-            let (sha256, bytes) = scanrig_core::rig::sha256_file(&source).map_err(io(&source))?;
+            let (sha256, bytes) =
+                scanrig_core::digest::sha256_file(&source).map_err(io(&source))?;
             Ok(Placed {
                 source,
                 entry,

@@ -81,7 +81,7 @@ impl Publisher {
         };
         let last = files.remove(last);
         let hashed = |(name, path): &(String, PathBuf)| {
-            scanrig_core::rig::sha256_file(path)
+            scanrig_core::digest::sha256_file(path)
                 .map(|(sha256, _)| {
                     (
                         self.object(&format!("{under}/{name}")),

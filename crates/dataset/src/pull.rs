@@ -126,7 +126,7 @@ async fn pull_one(
 ) -> Result<(String, Pulled), DatasetError> {
     let in_place = match std::fs::metadata(target) {
         Ok(meta) if meta.len() == entry.bytes => {
-            let (sha256, _) = scanrig_core::rig::sha256_file(target).map_err(io(target))?;
+            let (sha256, _) = scanrig_core::digest::sha256_file(target).map_err(io(target))?;
             sha256 == entry.sha256
         }
         _ => false,

@@ -9,7 +9,7 @@ use futures::StreamExt;
 use object_store::buffered::BufWriter;
 use object_store::path::Path as ObjectPath;
 use object_store::{Attribute, Attributes, GetOptions, ObjectStoreExt};
-use sha2::{Digest, Sha256};
+use scanrig_core::digest::Sha256;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 use crate::error::{DatasetError, io};
@@ -105,7 +105,7 @@ async fn hash_object(store: &Store, object: &ObjectPath) -> Result<(u64, String)
         bytes += chunk.len() as u64;
         hasher.update(&chunk);
     }
-    Ok((bytes, hex(&hasher.finalize())))
+    Ok((bytes, hasher.finish_hex()))
 }
 
 /// Uploads `path` to `object` (multipart, parts in parallel, when large), hashing as it
@@ -151,7 +151,7 @@ pub async fn upload(
             .await
             .map_err(|e| store.error(Some(object.as_ref()), e))?;
     }
-    let found = hex(&hasher.finalize());
+    let found = hasher.finish_hex();
     if found != sha256 {
         let _ = writer.abort().await;
         return Err(DatasetError::Changed {
@@ -244,10 +244,5 @@ async fn fetch_into(
         file.write_all(&chunk).await.map_err(io(partial))?;
     }
     file.sync_all().await.map_err(io(partial))?;
-    Ok((received, hex(&hasher.finalize())))
-}
-
-/// Lowercase hex of a digest.
-pub fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+    Ok((received, hasher.finish_hex()))
 }

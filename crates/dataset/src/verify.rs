@@ -123,7 +123,7 @@ fn check(dir: &Path, entry: &FileEntry) -> Result<Checked, DatasetError> {
         return Ok(Checked::Missing);
     }
     let (hashed, damage) = rayon::join(
-        || scanrig_core::rig::sha256_file(&path).map_err(io(&path)),
+        || scanrig_core::digest::sha256_file(&path).map_err(io(&path)),
         || match entry.path.ends_with(".mcap") {
             true => mcap_damage(&path),
             false => Ok(Vec::new()),

@@ -131,7 +131,7 @@ pub fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, LogError> {
 /// its storage records ([`ByteSource::stored_sha256`]) when there is one, else hashed as read.
 pub fn sha256(path: &Path) -> Result<(String, u64), LogError> {
     if !is_url(path) {
-        return scanrig_core::rig::sha256_file(path).map_err(|source| LogError::Io {
+        return scanrig_core::digest::sha256_file(path).map_err(|source| LogError::Io {
             path: path.to_path_buf(),
             source,
         });
@@ -140,16 +140,15 @@ pub fn sha256(path: &Path) -> Result<(String, u64), LogError> {
     if let Some(stored) = object.stored_sha256() {
         return Ok((stored, object.len()));
     }
-    use sha2::Digest as _;
     const PIECE_BYTES: u64 = 8 << 20;
-    let mut hasher = sha2::Sha256::new();
+    let mut hasher = scanrig_core::digest::Sha256::new();
     let mut at = 0;
     while at < object.len() {
         let len = PIECE_BYTES.min(object.len() - at);
-        hasher.update(&*object.read(at, len)?);
+        hasher.update(&object.read(at, len)?);
         at += len;
     }
-    Ok((scanrig_core::rig::hex(&hasher.finalize()), object.len()))
+    Ok((hasher.finish_hex(), object.len()))
 }
 
 /// A local file, memory-mapped read-only ([`crate::map_file`]).

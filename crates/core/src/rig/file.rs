@@ -21,11 +21,12 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::error::line_at;
-use super::io::{parse_bytes, parse_file, read_bytes, sha256_hex, write_file_atomic};
+use super::io::{parse_bytes, parse_file, read_bytes, write_file_atomic};
 use super::{
     Calibration, CameraModel, Error, ErrorKind, Estimation, PaperModel, PartialCalibration,
     RigToCamera, ScannerMechanics, Section,
 };
+use crate::digest::sha256_hex;
 
 /// The calibration file version this build reads and writes.
 pub const FORMAT_VERSION: u32 = 1;

@@ -1,29 +1,13 @@
 //! File access for rig parameter files: reading with the path in every error, atomic
-//! replacement, and content hashes for provenance.
+//! replacement, and the input files an estimate names, with their hashes.
 
-use std::fmt::Write as _;
 use std::fs::{self, File};
-use std::io::{self, Read, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use sha2::{Digest, Sha256};
-
 use super::error::line_at;
 use super::{Error, ErrorKind, InputFile};
-
-/// SHA-256 of `bytes` as 64 lowercase hex digits (the form provenance records use).
-pub fn sha256_hex(bytes: &[u8]) -> String {
-    hex(&Sha256::digest(bytes))
-}
-
-/// A digest as lower-case hex.
-pub fn hex(digest: &[u8]) -> String {
-    digest.iter().fold(String::with_capacity(64), |mut s, b| {
-        let _ = write!(s, "{b:02x}"); // writing to a String cannot fail
-        s
-    })
-}
 
 fn io_error(path: &Path, e: io::Error) -> Error {
     Error::from(ErrorKind::Io(e)).in_file(path)
@@ -93,28 +77,10 @@ pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<(), Error> {
     Ok(())
 }
 
-/// SHA-256 of a file's bytes as 64 lowercase hex digits, and how many bytes it has —
-/// streaming, so recordings larger than memory work.
-pub fn sha256_file(path: &Path) -> io::Result<(String, u64)> {
-    let mut file = File::open(path)?;
-    let mut hasher = Sha256::new();
-    let mut buf = vec![0u8; 1 << 20];
-    let mut bytes = 0u64;
-    loop {
-        let n = file.read(&mut buf)?;
-        if n == 0 {
-            break;
-        }
-        hasher.update(&buf[..n]);
-        bytes += n as u64;
-    }
-    Ok((hex(&hasher.finalize()), bytes))
-}
-
 impl InputFile {
-    /// Hashes a file ([`sha256_file`]) and records its file name.
+    /// Hashes a file ([`sha256_file`](crate::digest::sha256_file)) and records its file name.
     pub fn from_path(path: &Path) -> Result<InputFile, Error> {
-        let (sha256, _) = sha256_file(path).map_err(|e| io_error(path, e))?;
+        let (sha256, _) = crate::digest::sha256_file(path).map_err(|e| io_error(path, e))?;
         let name = path.file_name().unwrap_or(path.as_os_str());
         Ok(InputFile {
             file: name.to_string_lossy().into_owned(),
@@ -126,14 +92,6 @@ impl InputFile {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn sha256_of_known_text() {
-        assert_eq!(
-            sha256_hex(b"abc"),
-            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
-        );
-    }
 
     #[test]
     fn atomic_write_replaces_and_leaves_no_temporary() {
@@ -162,6 +120,6 @@ mod tests {
         fs::write(&path, &bytes).expect("write");
         let input = InputFile::from_path(&path).expect("hash");
         assert_eq!(input.file, "raw.mcap");
-        assert_eq!(input.sha256, sha256_hex(&bytes));
+        assert_eq!(input.sha256, crate::digest::sha256_hex(&bytes));
     }
 }

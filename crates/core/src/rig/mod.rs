@@ -36,7 +36,7 @@ pub use camera::{CameraModel, DistortionModel, RadialFold};
 pub use error::{Error, ErrorKind};
 pub use estimation::{Estimation, InputFile, Residuals, Section, pose_std_dev, rfc3339_utc};
 pub use file::FORMAT_VERSION;
-pub use io::{hex, sha256_file, sha256_hex, write_file_atomic};
+pub use io::write_file_atomic;
 pub use paper::PaperModel;
 pub use scanner::{
     CENTRE_PULSE_US, MAX_PULSE_QUARTER_US, ScannerMechanics, play_us, quarter_us_to_us,
