@@ -76,8 +76,15 @@ fn process_json(raw: &Path, calibration: &Path, out_dir: &Path) -> Value {
             "first_scan_ns",
             "input_bytes",
             "elapsed_s",
+            "stages",
         ],
     );
+    let stages = ["hash", "first_pass", "read", "build", "fuse", "write"];
+    assert_keys(&json["stages"], &stages);
+    for stage in stages {
+        let busy_s = json["stages"][stage].as_f64().unwrap();
+        assert!(busy_s > 0.0, "{stage}: {busy_s} s");
+    }
     json
 }
 

@@ -97,6 +97,11 @@ pub fn summary(report: &ProcessReport) -> String {
         report.points_per_s() / 1e3,
         report.period_s * 1e3
     );
+    let s = &report.stages;
+    out += &format!(
+        "  busy time per stage: first pass {:.2} s (hash beside it {:.2} s), read {:.2} s, build {:.2} s, fuse {:.2} s, write {:.2} s\n",
+        s.first_pass, s.hash, s.read, s.build, s.fuse, s.write
+    );
     let colour = &report.colour;
     out += &format!(
         "  colour: {} returns coloured, {} hidden from the camera, {} outside its image, {} without a frame near in time\n",

@@ -21,6 +21,7 @@
 pub mod frames;
 pub mod outputs;
 pub mod provenance;
+pub mod stages;
 pub mod stream;
 pub mod window;
 
@@ -38,10 +39,12 @@ use scanrig_core::rig::{Calibration, PartialCalibration};
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::LogReader;
 use scanrig_sweep::{BeamCounts, ClockSource, Replay, Sweep, SweepOptions};
+use stages::{Stage, StageClocks};
 use stream::{Gatherer, SweepInput, SweepNeeds};
 
 pub use outputs::{OutputPaths, PROCESSED_FILE, ProcessedSweep};
 pub use provenance::{HashedFile, INTRINSICS_KEY, ProcessParameters, Provenance, TOOL_VERSION};
+pub use stages::StageSeconds;
 
 /// A sweep is coloured only from frames within this time of it: a still rig barely changes
 /// in a second, while a frame from minutes away (the camera stalled) could show anything.
@@ -136,6 +139,8 @@ pub struct ProcessReport {
     pub input_bytes: u64,
     /// Wall time of the whole job, s.
     pub elapsed_s: f64,
+    /// Where that time went, stage by stage.
+    pub stages: StageSeconds,
 }
 
 impl ProcessReport {
@@ -239,7 +244,8 @@ pub fn process(
             options.calibration.display()
         ));
     }
-    let (inputs, prepared) = read_inputs(options, &calibration)?;
+    let clocks = StageClocks::default();
+    let (inputs, prepared) = read_inputs(options, &calibration, &clocks)?;
     let (first_scan_ns, selected) = select_spans(&prepared, options)?;
     let Prepared {
         replay,
@@ -314,7 +320,7 @@ pub fn process(
             .collect(),
         span,
     };
-    let (outputs, totals) = writing.build_and_write(&reading, &replay, &fusing)?;
+    let (outputs, totals) = writing.build_and_write(&reading, &replay, &fusing, &clocks)?;
     let Totals {
         sweeps,
         points,
@@ -325,8 +331,10 @@ pub fn process(
     progress.finish();
     let tilts: Vec<(i64, f64)> = replay.tilt_samples().collect();
     let residuals: Vec<(i64, f64)> = replay.scan_clock_residuals().collect();
-    outputs.write_series(&tilts, &residuals)?;
-    let outputs = outputs.finish()?;
+    let outputs = clocks.time(Stage::Write, || {
+        outputs.write_series(&tilts, &residuals)?;
+        outputs.finish()
+    })?;
     Ok(ProcessReport {
         outputs,
         sweeps,
@@ -342,6 +350,7 @@ pub fn process(
         first_scan_ns,
         input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
         elapsed_s: started.elapsed().as_secs_f64(),
+        stages: clocks.seconds(),
     })
 }
 
@@ -368,18 +377,23 @@ struct Prepared {
 fn read_inputs(
     options: &ProcessOptions,
     calibration: &Calibration,
+    clocks: &StageClocks,
 ) -> Result<(Vec<HashedFile>, Prepared), ProcessError> {
     let (inputs, prepared) = std::thread::scope(|scope| {
         let hashing = scope.spawn(|| {
-            let mut hashed = Vec::new();
-            for input in &options.inputs {
-                hashed.extend(HashedFile::recording(input)?);
-            }
-            Ok::<_, ProcessError>(hashed)
+            clocks.time(Stage::Hash, || {
+                let mut hashed = Vec::new();
+                for input in &options.inputs {
+                    hashed.extend(HashedFile::recording(input)?);
+                }
+                Ok::<_, ProcessError>(hashed)
+            })
         });
-        let prepared = LogReader::open(&options.inputs)
-            .map_err(ProcessError::from)
-            .and_then(|reader| prepare(&reader, calibration, options));
+        let prepared = clocks.time(Stage::FirstPass, || {
+            LogReader::open(&options.inputs)
+                .map_err(ProcessError::from)
+                .and_then(|reader| prepare(&reader, calibration, options))
+        });
         (joined(hashing), prepared)
     });
     let prepared = prepared?;
@@ -398,11 +412,28 @@ struct Reading<'a> {
 
 impl Reading<'_> {
     /// Reads the recording again (opened anew: a reader belongs to one thread) and hands
-    /// each sweep's messages to `send`, in order.
-    fn run(&self, send: impl FnMut(SweepInput) -> bool) -> Result<(), ProcessError> {
+    /// each sweep's messages to `send`, in order; its time but `send`'s counts to
+    /// [`Stage::Read`].
+    fn run(
+        &self,
+        mut send: impl FnMut(SweepInput) -> bool,
+        clocks: &StageClocks,
+    ) -> Result<(), ProcessError> {
+        let started = Instant::now();
+        let mut waited = std::time::Duration::ZERO;
         let reader = LogReader::open(self.inputs)?;
-        Gatherer::new(self.needs, self.camera, self.image_topics.clone())
-            .run(&reader, &self.span, send)
+        let read = Gatherer::new(self.needs, self.camera, self.image_topics.clone()).run(
+            &reader,
+            &self.span,
+            |input| {
+                let sending = Instant::now();
+                let sent = send(input);
+                waited += sending.elapsed();
+                sent
+            },
+        );
+        clocks.add(Stage::Read, started.elapsed().saturating_sub(waited));
+        read
     }
 }
 
@@ -463,6 +494,7 @@ impl Writing<'_> {
         reading: &Reading,
         replay: &Replay,
         fusing: &Fusing,
+        clocks: &StageClocks,
     ) -> Result<(outputs::Outputs, Totals), ProcessError> {
         let batch = (2 * rayon::current_num_threads()).max(1);
         let (input_sender, input_receiver) = crossbeam_channel::bounded::<SweepInput>(batch);
@@ -474,19 +506,22 @@ impl Writing<'_> {
             progress,
         } = self;
         std::thread::scope(|scope| {
-            let reader = scope.spawn(move || reading.run(|input| input_sender.send(input).is_ok()));
+            let reader =
+                scope.spawn(move || reading.run(|input| input_sender.send(input).is_ok(), clocks));
             let writer = scope.spawn(move || -> Result<_, ProcessError> {
                 let mut totals = Totals::default();
                 for built in receiver {
                     for (processed, counts) in &built {
-                        outputs.write_sweep(processed, &camera_from_rig)?;
+                        clocks.time(Stage::Write, || {
+                            outputs.write_sweep(processed, &camera_from_rig)
+                        })?;
                         totals.add(processed, *counts);
                     }
                     progress.advance(built.len() as u64);
                 }
                 Ok((outputs, totals))
             });
-            let built = build_batches(&input_receiver, batch, replay, fusing, &sender);
+            let built = build_batches(&input_receiver, batch, replay, fusing, &sender, clocks);
             drop(input_receiver); // the reader stops at its next sweep
             drop(sender);
             let read = joined(reader);
@@ -506,6 +541,7 @@ fn build_batches(
     replay: &Replay,
     fusing: &Fusing,
     built: &crossbeam_channel::Sender<Vec<(ProcessedSweep, ColourCounts)>>,
+    clocks: &StageClocks,
 ) -> Result<(), ProcessError> {
     loop {
         let next: Vec<SweepInput> = inputs.iter().take(batch).collect();
@@ -514,9 +550,13 @@ fn build_batches(
         }
         let fused: Vec<(ProcessedSweep, ColourCounts)> = next
             .into_par_iter()
-            .filter_map(|input| match replay.build_from(input.span, &input.scip) {
-                Ok(sweep) => sweep.map(|sweep| fusing.fuse(sweep, &input.frames)),
-                Err(e) => Some(Err(e.into())),
+            .filter_map(|input| {
+                match clocks.time(Stage::Build, || replay.build_from(input.span, &input.scip)) {
+                    Ok(sweep) => sweep.map(|sweep| {
+                        clocks.time(Stage::Fuse, || fusing.fuse(sweep, &input.frames))
+                    }),
+                    Err(e) => Some(Err(e.into())),
+                }
             })
             .collect::<Result<_, ProcessError>>()?;
         if built.send(fused).is_err() {
