@@ -8,10 +8,10 @@
 //!    instant ([`frames`]), but no scan's values and no image; keep the spans inside
 //!    `--start`/`--end` and choose each sweep's frames.
 //! 3. Read the recording a second time ([`stream`]), three stages joined by bounded queues:
-//!    the reader gathers each sweep's `/urg/scip` frames and camera frames; the builder
-//!    rebuilds and fuses the sweeps in parallel batches (rayon); the writer writes them in
-//!    order into every output ([`outputs`]) and drops them. At most a few sweeps are in
-//!    memory at a time, however long the recording.
+//!    the reader gathers each sweep's `/urg/scip` frames and camera frames; each sweep is
+//!    rebuilt and fused as a task of its own on rayon's pool as soon as it is gathered; the
+//!    writer writes them in order into every output ([`outputs`]) and drops them. At most a
+//!    few sweeps are in memory at a time, however long the recording.
 //! 4. Finish the files and report what was made and how fast.
 //!
 //! `--start` and `--end` are seconds after the recording's first scan; a sweep is kept when
@@ -25,10 +25,11 @@ pub mod stages;
 pub mod stream;
 pub mod window;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use rayon::prelude::*;
+use rayon::iter::{ParallelBridge as _, ParallelIterator as _};
 
 use super::images::image_topics;
 use super::intrinsics::{IntrinsicsError, IntrinsicsSource};
@@ -483,12 +484,17 @@ struct Writing<'a> {
     progress: &'a dyn Progress,
 }
 
+/// One sweep rebuilt and fused, or `None` when its span held no sweep.
+type Built = Result<Option<(ProcessedSweep, ColourCounts)>, ProcessError>;
+
 impl Writing<'_> {
-    /// The three stages of the second pass, each on its own thread, joined by bounded
-    /// queues: `reading` gathers each sweep's messages; this thread rebuilds and fuses them
-    /// in parallel batches on rayon's pool (the caller's); the writer (MCAP chunks,
-    /// PLY/PCD/PNG files, rerun) writes them in order. One batch waits between stages at
-    /// most, so a handful of sweeps are in memory at any time.
+    /// The stages of the second pass, joined by bounded queues: `reading` gathers each
+    /// sweep's messages on a thread of its own; each of rayon's workers (the caller's pool)
+    /// takes the next sweep as soon as it is free and rebuilds and fuses it; the writer (MCAP
+    /// chunks, PLY/PCD/PNG files, rerun) takes them as they are done and writes them in
+    /// order. A sweep is taken only when one of `in_flight` places is free, and the writer
+    /// frees a place per sweep written, so at most that many sweeps are being built or wait to
+    /// be written, and as many wait to be built; no stage waits for a batch to fill.
     fn build_and_write(
         self,
         reading: &Reading,
@@ -496,10 +502,15 @@ impl Writing<'_> {
         fusing: &Fusing,
         clocks: &StageClocks,
     ) -> Result<(outputs::Outputs, Totals), ProcessError> {
-        let batch = (2 * rayon::current_num_threads()).max(1);
-        let (input_sender, input_receiver) = crossbeam_channel::bounded::<SweepInput>(batch);
-        let (sender, receiver) =
-            crossbeam_channel::bounded::<Vec<(ProcessedSweep, ColourCounts)>>(1);
+        // Every worker busy, and one more sweep done while the writer writes another.
+        let in_flight = 2 * rayon::current_num_threads().max(1) + 1;
+        let (input_sender, input_receiver) = crossbeam_channel::bounded::<SweepInput>(in_flight);
+        let (built_sender, built_receiver) =
+            crossbeam_channel::bounded::<(usize, Built)>(in_flight);
+        let (free_sender, free_receiver) = crossbeam_channel::bounded::<()>(in_flight);
+        for _ in 0..in_flight {
+            let _ = free_sender.send(()); // cannot fail: the queue has room and a receiver
+        }
         let Writing {
             mut outputs,
             camera_from_rig,
@@ -510,59 +521,51 @@ impl Writing<'_> {
                 scope.spawn(move || reading.run(|input| input_sender.send(input).is_ok(), clocks));
             let writer = scope.spawn(move || -> Result<_, ProcessError> {
                 let mut totals = Totals::default();
-                for built in receiver {
-                    for (processed, counts) in &built {
-                        clocks.time(Stage::Write, || {
-                            outputs.write_sweep(processed, &camera_from_rig)
-                        })?;
-                        totals.add(processed, *counts);
+                let mut done: BTreeMap<usize, Built> = BTreeMap::new();
+                let mut next = 0;
+                for (place, built) in built_receiver {
+                    done.insert(place, built);
+                    while let Some(built) = done.remove(&next) {
+                        next += 1;
+                        if let Some((processed, counts)) = built? {
+                            clocks.time(Stage::Write, || {
+                                outputs.write_sweep(&processed, &camera_from_rig)
+                            })?;
+                            totals.add(&processed, counts);
+                        }
+                        progress.advance(1);
+                        let _ = free_sender.send(()); // the builder may have stopped
                     }
-                    progress.advance(built.len() as u64);
                 }
                 Ok((outputs, totals))
             });
-            let built = build_batches(&input_receiver, batch, replay, fusing, &sender, clocks);
+            input_receiver
+                .iter()
+                .enumerate()
+                // A place frees when the writer writes a sweep; none comes once it stopped on
+                // an error, which its join returns.
+                .take_while(|_| free_receiver.recv().is_ok())
+                .par_bridge()
+                .for_each(|(place, input)| {
+                    let built = build_one(&input, replay, fusing, clocks);
+                    let _ = built_sender.send((place, built)); // the writer may have stopped
+                });
             drop(input_receiver); // the reader stops at its next sweep
-            drop(sender);
+            drop(built_sender);
             let read = joined(reader);
             let written = joined(writer);
             read?;
-            built?;
             written
         })
     }
 }
 
-/// Rebuilds and fuses the sweeps of `inputs` in parallel batches of `batch` and sends each
-/// batch on, in order, until `inputs` ends or the writer stops.
-fn build_batches(
-    inputs: &crossbeam_channel::Receiver<SweepInput>,
-    batch: usize,
-    replay: &Replay,
-    fusing: &Fusing,
-    built: &crossbeam_channel::Sender<Vec<(ProcessedSweep, ColourCounts)>>,
-    clocks: &StageClocks,
-) -> Result<(), ProcessError> {
-    loop {
-        let next: Vec<SweepInput> = inputs.iter().take(batch).collect();
-        if next.is_empty() {
-            return Ok(());
-        }
-        let fused: Vec<(ProcessedSweep, ColourCounts)> = next
-            .into_par_iter()
-            .filter_map(|input| {
-                match clocks.time(Stage::Build, || replay.build_from(input.span, &input.scip)) {
-                    Ok(sweep) => sweep.map(|sweep| {
-                        clocks.time(Stage::Fuse, || fusing.fuse(sweep, &input.frames))
-                    }),
-                    Err(e) => Some(Err(e.into())),
-                }
-            })
-            .collect::<Result<_, ProcessError>>()?;
-        if built.send(fused).is_err() {
-            return Ok(()); // the writer stopped on an error, which its join returns
-        }
-    }
+/// Rebuilds and fuses one sweep.
+fn build_one(input: &SweepInput, replay: &Replay, fusing: &Fusing, clocks: &StageClocks) -> Built {
+    let sweep = clocks.time(Stage::Build, || replay.build_from(input.span, &input.scip))?;
+    sweep
+        .map(|sweep| clocks.time(Stage::Fuse, || fusing.fuse(sweep, &input.frames)))
+        .transpose()
 }
 
 /// A scoped thread's result; its panic goes on up.
