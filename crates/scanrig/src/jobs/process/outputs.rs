@@ -16,9 +16,11 @@ use scanrig_sweep::Sweep;
 use super::ProcessError;
 use super::provenance::Provenance;
 
-/// The processed file's writer: zstd level 1, not the recorder's 3. Its clouds, images and
-/// depth maps are made again from the raw file at will, and level 3 spends most of the
-/// writer's time compressing them (level 1: a few per cent larger, about twice as fast).
+/// The processed file's writer: zstd level 1, not the recorder's 3, for every channel. Its
+/// clouds, images and depth maps are made again from the raw file at will, and level 3
+/// spends most of the writer's time compressing them (level 1: a few per cent larger, about
+/// four times as fast); LZ4, as fast here, leaves them a fifth to a third larger: floats and
+/// rendered pixels hold few repeats (measured per channel by `benches/process.rs`).
 fn processed_writer_options() -> WriterOptions {
     WriterOptions {
         compression: ChunkCompression::Zstd(1),
