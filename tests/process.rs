@@ -823,3 +823,31 @@ fn the_streamed_outputs_are_those_of_the_recording_replayed_in_memory() {
     assert_eq!(depth_at, depths.len(), "one depth map per coloured sweep");
     assert!(depth_at > points.len() / 2, "most sweeps have a frame");
 }
+
+#[test]
+fn one_worker_writes_what_the_demo_wrote_on_all_cores() {
+    // Sweeps are built as tasks of their own and written in order; a pool of one worker
+    // (the reader and writer on threads of their own) must make the same file, not stall.
+    let demo = demo();
+    let out = tempfile::tempdir().expect("temp dir");
+    let options = scanrig::jobs::process::ProcessOptions::new(
+        vec![demo.report.raw.clone()],
+        demo.report.calibration.clone(),
+        out.path().join("out"),
+    );
+    let one_worker = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a pool");
+    let report = one_worker
+        .install(|| scanrig::jobs::process::process(&options, &scanrig::jobs::Quiet))
+        .expect("processes");
+    assert_eq!(report.sweeps, demo.report.processing.sweeps);
+    for topic in [topics::POINTS, topics::DEPTH, topics::IMAGE_RECT] {
+        assert!(
+            payloads(&report.outputs.processed, topic)
+                == payloads(&demo.dir.join("processed.mcap"), topic),
+            "{topic}: one worker wrote other messages"
+        );
+    }
+}
