@@ -70,25 +70,30 @@ pub(super) fn worst_stray(corners: &[[f64; 2]], board: BoardSize) -> Option<Stra
 /// side (Lagrange weights ¼, 1½, −1, ¼: a corner's noise grows 1.8 times, against 8 times
 /// for a cubic extrapolated to the end itself); None at the line's ends.
 fn interpolate(i: usize, n: usize, point: impl Fn(usize) -> [f64; 2]) -> Option<[f64; 2]> {
-    let weighted = |terms: [(usize, f64); 4]| {
-        [0, 1].map(|axis| terms.iter().map(|&(k, w)| w * point(k)[axis]).sum())
+    /// (offset from `i`, weight): two on each side.
+    const CENTRED: [(isize, f64); 4] = [
+        (-2, -1.0 / 6.0),
+        (-1, 4.0 / 6.0),
+        (1, 4.0 / 6.0),
+        (2, -1.0 / 6.0),
+    ];
+    /// (offset from `i` away from the near end, weight): the end and the three beyond `i`.
+    const NEXT_TO_END: [(isize, f64); 4] = [(-1, 0.25), (1, 1.5), (2, -1.0), (3, 0.25)];
+    let (stencil, away) = if i >= 2 && i + 2 < n {
+        (CENTRED, 1)
+    } else if n >= 5 && i == 1 {
+        (NEXT_TO_END, 1)
+    } else if n >= 5 && i + 2 == n {
+        (NEXT_TO_END, -1)
+    } else {
+        return None;
     };
-    match i {
-        _ if i >= 2 && i + 2 < n => Some(weighted([
-            (i - 2, -1.0 / 6.0),
-            (i - 1, 4.0 / 6.0),
-            (i + 1, 4.0 / 6.0),
-            (i + 2, -1.0 / 6.0),
-        ])),
-        1 if n >= 5 => Some(weighted([(0, 0.25), (2, 1.5), (3, -1.0), (4, 0.25)])),
-        _ if n >= 5 && i + 2 == n => Some(weighted([
-            (n - 1, 0.25),
-            (n - 3, 1.5),
-            (n - 4, -1.0),
-            (n - 5, 0.25),
-        ])),
-        _ => None,
-    }
+    Some([0, 1].map(|axis| {
+        stencil
+            .iter()
+            .map(|&(offset, w)| w * point(i.wrapping_add_signed(away * offset))[axis])
+            .sum()
+    }))
 }
 
 #[cfg(test)]
