@@ -205,3 +205,27 @@ fn output_into_a_closed_pipe_is_not_a_panic() {
         "{stderr}"
     );
 }
+
+#[test]
+fn an_overlay_where_no_overlay_is_drawn_is_a_usage_error() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("rig.toml");
+    let out = out.to_str().expect("utf-8");
+    for (command_line, named) in [
+        ("calibrate scanner --mcap x.mcap --overlay o", "--overlay"),
+        (
+            "calibrate extrinsics --mcap x.mcap --board 8x6 --square 0.06 --overlay o",
+            "--board",
+        ),
+        ("calibrate extrinsics --pairs p.csv --overlay o", "--image"),
+    ] {
+        let args: Vec<&str> = command_line.split(' ').chain(["-o", out]).collect();
+        let (code, stderr) = stderr_of(&args);
+        assert_eq!(code, Some(2), "{command_line}: {stderr}");
+        assert!(stderr.contains(named), "{command_line}: {stderr}");
+    }
+    assert!(
+        !std::path::Path::new(out).exists(),
+        "a refused command line writes nothing"
+    );
+}

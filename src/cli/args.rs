@@ -89,14 +89,16 @@ pub enum SimDevice {
         /// Serve SCIP over TCP (as Ethernet URGs do) instead of a pseudo-terminal.
         #[arg(long, value_name = "HOST:PORT")]
         tcp: Option<String>,
-        #[arg(long, default_value = "ubg-04lx-f01")]
+        /// The sensor model to emulate: ubg-04lx-f01 (the rig's), urg-04lx or utm-30lx.
+        #[arg(long, default_value = "ubg-04lx-f01", value_name = "MODEL")]
         profile: String,
     },
     /// The servo controller emulator alone.
     Maestro,
     /// One rendered frame (PNG) and one sweep (PLY) of the scene.
     Snapshot {
-        #[arg(long, default_value = ".")]
+        /// Folder the PNG and the PLY are written into.
+        #[arg(long, default_value = ".", value_name = "DIR")]
         out: PathBuf,
     },
 }
@@ -285,7 +287,8 @@ pub enum UrgCommand {
     Scan {
         #[command(flatten)]
         device: UrgArgs,
-        #[arg(long, default_value_t = 1)]
+        /// How many scans to read and print.
+        #[arg(long, default_value_t = 1, value_name = "N")]
         scans: u32,
     },
 }
@@ -295,11 +298,13 @@ pub struct UrgArgs {
     /// Serial device (e.g. /dev/ttyACM0).
     #[arg(long, conflicts_with = "tcp", required_unless_present = "tcp")]
     pub port: Option<PathBuf>,
-    #[arg(long, default_value_t = 115_200)]
+    /// Serial speed, bit/s (USB URGs ignore it).
+    #[arg(long, default_value_t = 115_200, value_name = "N")]
     pub baud: u32,
     /// Ethernet URG address (HOST:PORT, usually port 10940).
     #[arg(long)]
     pub tcp: Option<String>,
+    /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
 }

@@ -42,11 +42,13 @@ pub struct CreateArgs {
     /// Default: the folder's name.
     #[arg(long)]
     pub title: Option<String>,
+    /// Who made the dataset, for its card and manifest.
     #[arg(long)]
     pub author: Option<String>,
     /// An SPDX licence expression (e.g. CC-BY-4.0).
     #[arg(long, value_name = "SPDX")]
     pub license: Option<String>,
+    /// A paragraph on what was recorded, where and why, for the card.
     #[arg(long, value_name = "TEXT")]
     pub description: Option<String>,
     /// Print the manifest as JSON.
@@ -56,6 +58,7 @@ pub struct CreateArgs {
 
 #[derive(Debug, Args)]
 pub struct VerifyArgs {
+    /// The dataset folder (holding dataset.json).
     pub dir: PathBuf,
     /// Print the report as JSON.
     #[arg(long)]
@@ -72,6 +75,7 @@ pub struct EndpointArgs {
 
 #[derive(Debug, Args)]
 pub struct PushArgs {
+    /// The dataset folder to upload (holding dataset.json).
     pub dir: PathBuf,
     /// s3://BUCKET/PREFIX or a folder.
     pub url: String,
@@ -86,6 +90,7 @@ pub struct PushArgs {
 pub struct PullArgs {
     /// s3://BUCKET/PREFIX or a folder.
     pub url: String,
+    /// The folder to copy it into.
     pub dir: PathBuf,
     #[command(flatten)]
     pub endpoint: EndpointArgs,

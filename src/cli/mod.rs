@@ -2,8 +2,9 @@
 //! library modules. It lives in the library so its output formatting is unit-testable; like a
 //! binary it reports errors through `anyhow`.
 //!
-//! Exit statuses: 0 success, 1 error, 2 usage error (clap), 3 completed with data lost
-//! (`recover`), or completed with some recordings failed (`batch process`).
+//! Exit statuses: 0 success, 1 error, 2 usage error (clap), 3 completed but data was lost or
+//! damaged (`info`, `recover`, `record`, `dataset verify`, `dataset pull`), or completed with
+//! some recordings failed (`batch process`).
 
 mod args;
 mod batch;

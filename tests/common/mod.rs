@@ -337,7 +337,6 @@ pub fn write_every_type(path: &Path) -> SampleRecording {
     }
 }
 
-/// Runs the `scanrig` binary.
 /// How far an estimated transform is from the true one: (rotation °, translation mm).
 pub fn transform_error(
     fit: &scanrig_core::rig::RigidTransform,
@@ -355,6 +354,7 @@ pub fn transform_error(
     (rotation_deg, translation_mm)
 }
 
+/// Runs the `scanrig` binary.
 pub fn scanrig(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_scanrig"))
         .args(args)

@@ -93,6 +93,10 @@ pub struct ExtrinsicsArgs {
     /// DLT model's [camera]).
     #[arg(long, value_name = "IMAGE")]
     pub image: Option<PathBuf>,
+    /// With --pairs or --corners: draw the picked and the reprojected pixels on --image
+    /// into this folder.
+    #[arg(long, value_name = "DIR", requires = "image", conflicts_with = "board")]
+    pub overlay: Option<PathBuf>,
     /// With --mcap: the laser and tilt sources the sweeps are rebuilt from.
     #[command(flatten)]
     pub sources: SourceArgs,
@@ -213,16 +217,12 @@ fn pairs_job(args: &ExtrinsicsArgs) -> anyhow::Result<PairsJob> {
             }
         }
     };
-    let overlay = match (&args.output.overlay, &args.image) {
-        (None, _) => None,
-        (Some(dir), Some(image)) => Some(ExtrinsicsOverlay {
-            image: image.clone(),
-            dir: dir.clone(),
-        }),
-        (Some(_), None) => {
-            bail!("--overlay needs --image (the camera frame the pixels were picked in)")
-        }
-    };
+    // clap makes --overlay require --image.
+    let overlay = args
+        .overlay
+        .clone()
+        .zip(args.image.clone())
+        .map(|(dir, image)| ExtrinsicsOverlay { image, dir });
     let mut sweep = SweepOptions::default();
     args.sources.apply(&mut sweep);
     Ok(PairsJob {

@@ -46,6 +46,9 @@ pub struct IntrinsicsArgs {
     /// a pose held still for a second still gets several looks).
     #[arg(long, default_value_t = 0.2)]
     pub frame_step_s: f64,
+    /// Write each view with its detected and reprojected corners into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub overlay: Option<PathBuf>,
     #[command(flatten)]
     pub output: CalibrationOutput,
 }
@@ -71,7 +74,7 @@ pub fn run(args: &IntrinsicsArgs) -> anyhow::Result<ExitCode> {
     let job = IntrinsicsJob {
         source,
         board: scanrig::jobs::calibrate::board(args.board, args.square)?,
-        overlay: args.output.overlay.clone(),
+        overlay: args.overlay.clone(),
     };
     let progress = StderrProgress::lines();
     let report = update_file(&args.output, |file| {

@@ -20,7 +20,7 @@ pub enum CalibrateCommand {
     Intrinsics(intrinsics::IntrinsicsArgs),
     /// Rig→camera extrinsics from correspondences or a target.
     Extrinsics(extrinsics::ExtrinsicsArgs),
-    /// Scanner mechanics (dx, dz, servo gain/zero/lag) from planar surfaces.
+    /// Scanner mechanics (dx, dz, servo gain/zero/lag/deadband) from planar surfaces.
     Scanner(scanner::ScannerArgs),
 }
 
@@ -33,9 +33,6 @@ pub struct CalibrationOutput {
     /// Print the result as one JSON object instead of the summary.
     #[arg(long)]
     pub json: bool,
-    /// Write reprojection overlays (detected vs reprojected points) into this folder.
-    #[arg(long)]
-    pub overlay: Option<PathBuf>,
 }
 
 pub fn run(command: CalibrateCommand) -> anyhow::Result<ExitCode> {
