@@ -339,7 +339,15 @@ fn catalog_lists_datasets_and_loose_recordings_with_their_processed_versions() {
     let mut altered = std::fs::read(demo().dir.join("raw.mcap")).unwrap();
     let middle = altered.len() / 2;
     altered[middle] ^= 0x01;
-    std::fs::write(root.join("loose/altered.mcap"), altered).unwrap();
+    std::fs::write(root.join("loose/altered.mcap"), &altered).unwrap();
+    // A recording cut short (no summary to describe it) and a file that is not MCAP at all:
+    // each still gets its row, the second with the reason.
+    std::fs::write(root.join("loose/torn.mcap"), &altered[..middle]).unwrap();
+    std::fs::write(
+        root.join("loose/notes.mcap"),
+        "field notes, not a recording\n",
+    )
+    .unwrap();
     let html = tmp.path().join("catalog.html");
     let out =
         run(scanrig_without_aws().args(["catalog", path(&root), "--csv", "--html", path(&html)]));
@@ -350,7 +358,7 @@ fn catalog_lists_datasets_and_loose_recordings_with_their_processed_versions() {
         lines[0],
         "kind,location,name,start,duration_s,sweeps,bytes,devices,note,calibrations,processed"
     );
-    assert_eq!(lines.len(), 4, "{csv}");
+    assert_eq!(lines.len(), 6, "{csv}");
     assert!(
         lines[1].starts_with("dataset,") && lines[1].contains(TITLE),
         "{csv}"
@@ -367,6 +375,19 @@ fn catalog_lists_datasets_and_loose_recordings_with_their_processed_versions() {
     // a copy of; none was made from the altered one.
     assert!(lines[3].ends_with(",1"), "{csv}");
     assert!(lines[2].ends_with(",0"), "{csv}");
+    assert!(
+        lines[4].starts_with("recording,")
+            && lines[4].contains("notes.mcap")
+            && lines[4].contains("no readable MCAP summary")
+            && lines[4].contains("not an MCAP file"),
+        "{csv}"
+    );
+    let torn: Vec<&str> = lines[5].split(',').collect();
+    assert_eq!(
+        (torn[2], torn[3], torn[5], torn[8]),
+        ("torn.mcap", "", "0", ""),
+        "a file cut short: nothing known but its size: {csv}"
+    );
     let field = lines[3];
     // The loose recording's row, from its summary alone, agrees with the manifest's
     // description of the same file.

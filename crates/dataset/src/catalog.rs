@@ -7,6 +7,7 @@ mod html;
 mod versions;
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
 
 use futures::TryStreamExt;
 use object_store::ObjectStoreExt;
@@ -14,11 +15,12 @@ use object_store::path::Path as ObjectPath;
 use serde::Serialize;
 
 use scanrig_core::contract::{metadata, topics};
+use scanrig_log::{FileInfo, LogError};
 
 use crate::error::DatasetError;
 use crate::manifest::{Manifest, Role};
 use crate::store::{Location, Store, StoreOptions};
-use crate::{MANIFEST, describe, summary, transfer};
+use crate::{MANIFEST, describe, remote, transfer};
 
 pub use html::html;
 use versions::ProcessedInputs;
@@ -61,13 +63,14 @@ pub fn catalog(
     options: &StoreOptions,
     with_previews: bool,
 ) -> Result<Catalog, DatasetError> {
-    let runtime = transfer::runtime()?;
+    let runtime = Arc::new(transfer::runtime()?);
     let mut catalog = Catalog::default();
     let mut found = Found::default();
     for root in roots {
         let store = Store::open(root, options, false)?;
         runtime.block_on(catalog_root(
             &store,
+            &runtime,
             with_previews,
             &mut catalog,
             &mut found,
@@ -121,6 +124,7 @@ fn location_of(store: &Store, object: &ObjectPath) -> String {
 
 async fn catalog_root(
     store: &Store,
+    runtime: &Arc<tokio::runtime::Runtime>,
     with_previews: bool,
     catalog: &mut Catalog,
     found: &mut Found,
@@ -161,12 +165,9 @@ async fn catalog_root(
             }
             rows.push(row);
         } else if object.location.extension() == Some("mcap") && !inside_dataset(&object.location) {
-            let summary = summary::read(store, &object.location, object.size).await?;
-            let row = recording_row(store, object, summary.as_ref());
-            if let Some(provenance) = summary
-                .as_ref()
-                .and_then(|s| s.entries(metadata::PROVENANCE))
-            {
+            let summary = read_summary(store, object, runtime).await?;
+            let row = recording_row(store, object, &summary);
+            if let Some(provenance) = summary.entries(metadata::PROVENANCE) {
                 let inputs = provenance.get("inputs").map(String::as_str);
                 found.processed.add_provenance(row.location.clone(), inputs);
             } else {
@@ -249,32 +250,89 @@ fn dataset_row(store: &Store, dir: &str, manifest: &Manifest) -> CatalogRow {
     }
 }
 
+/// What a loose recording's MCAP summary says, or why it says nothing.
+enum Summary {
+    /// Read; `has_summary` false for a file cut short or written without one.
+    Read(Box<FileInfo>),
+    /// The object's bytes hold no readable MCAP summary (not MCAP, a damaged summary).
+    Unreadable(String),
+}
+
+impl Summary {
+    /// The entries of the first metadata record named `name`.
+    fn entries(&self, name: &str) -> Option<&BTreeMap<String, String>> {
+        let Summary::Read(info) = self else {
+            return None;
+        };
+        info.metadata
+            .iter()
+            .find(|m| m.name == name)
+            .map(|m| &m.entries)
+    }
+
+    fn messages_on(&self, topic: &str) -> u64 {
+        let Summary::Read(info) = self else {
+            return 0;
+        };
+        info.topics
+            .iter()
+            .filter(|t| t.topic == topic)
+            .map(|t| t.count)
+            .sum()
+    }
+
+    fn span_ns(&self) -> Option<(u64, u64)> {
+        match self {
+            Summary::Read(info) => info.start_ns.zip(info.end_ns),
+            Summary::Unreadable(_) => None,
+        }
+    }
+}
+
+/// Reads `object`'s summary with ranged requests, through the log reader on a blocking task
+/// (its byte sources block on the runtime). Fails only when the store does; what the
+/// object's bytes are is the catalogue's to report, one row each.
+async fn read_summary(
+    store: &Store,
+    object: &object_store::ObjectMeta,
+    runtime: &Arc<tokio::runtime::Runtime>,
+) -> Result<Summary, DatasetError> {
+    let source = remote::object_source(
+        &location_of(store, &object.location),
+        store.clone(),
+        object.location.clone(),
+        object.size,
+        Arc::clone(runtime),
+    );
+    let read = tokio::task::spawn_blocking(move || scanrig_log::info_from_summary(&source))
+        .await
+        .unwrap_or_else(|e| std::panic::resume_unwind(e.into_panic()));
+    match read {
+        Ok(info) => Ok(Summary::Read(Box::new(info))),
+        Err(e @ LogError::Io { .. }) => Err(e.into()),
+        Err(e) => Ok(Summary::Unreadable(e.to_string())),
+    }
+}
+
 fn recording_row(
     store: &Store,
     object: &object_store::ObjectMeta,
-    summary: Option<&summary::RecordingSummary>,
+    summary: &Summary,
 ) -> CatalogRow {
-    let none = summary::RecordingSummary::default();
-    let summary = summary.unwrap_or(&none);
     let urg: BTreeMap<String, String> = summary.entries(metadata::URG).cloned().unwrap_or_default();
     let provenance = summary.entries(metadata::PROVENANCE);
-    let note = summary
-        .entries(metadata::RECORDING)
-        .and_then(|e| e.get("note"))
-        .filter(|n| !n.is_empty())
-        .cloned();
-    // Each sweep has a START and an END event on /rig/sweep.
-    let sweeps = summary
-        .topics
-        .get(topics::SWEEP)
-        .map_or(0, |n| n.div_ceil(2));
+    let note = match summary {
+        Summary::Unreadable(reason) => Some(format!("no readable MCAP summary: {reason}")),
+        Summary::Read(_) => summary
+            .entries(metadata::RECORDING)
+            .and_then(|e| e.get("note"))
+            .filter(|n| !n.is_empty())
+            .cloned(),
+    };
     let sweeps = match provenance {
-        Some(_) => summary
-            .topics
-            .get(scanrig_core::contract::processed_topics::POINTS)
-            .copied()
-            .unwrap_or(0),
-        None => sweeps,
+        Some(_) => summary.messages_on(scanrig_core::contract::processed_topics::POINTS),
+        // Each sweep has a START and an END event on /rig/sweep.
+        None => summary.messages_on(topics::SWEEP).div_ceil(2),
     };
     CatalogRow {
         kind: if provenance.is_some() {
@@ -284,11 +342,12 @@ fn recording_row(
         },
         location: location_of(store, &object.location),
         name: object.location.filename().unwrap_or("").to_owned(),
-        start: summary.start_ns.map(describe::rfc3339_ns),
-        duration_s: match (summary.start_ns, summary.end_ns) {
-            (Some(a), Some(b)) => b.saturating_sub(a) as f64 * 1e-9,
-            _ => 0.0,
-        },
+        start: summary
+            .span_ns()
+            .map(|(start, _)| describe::rfc3339_ns(start)),
+        duration_s: summary
+            .span_ns()
+            .map_or(0.0, |(start, end)| end.saturating_sub(start) as f64 * 1e-9),
         sweeps,
         bytes: object.size,
         devices: describe::laser(&urg)

@@ -10,7 +10,8 @@
 //! * [`Publisher`] copies result folders there, a marker file last (`scanrig batch`'s
 //!   `s3://` outputs);
 //! * [`catalog()`] lists every dataset and loose recording under some roots, reading only
-//!   manifests and MCAP summaries ([`summary`]).
+//!   manifests and MCAP summaries (through `scanrig_log::info_from_summary`, with ranged
+//!   requests).
 
 pub mod card;
 pub mod catalog;
@@ -25,7 +26,6 @@ mod pull;
 mod push;
 pub mod remote;
 pub mod store;
-pub mod summary;
 mod transfer;
 pub mod verify;
 

@@ -107,16 +107,24 @@ impl RemoteRecordings {
             ));
         };
         Ok(ObjectSource {
-            name: PathBuf::from(url),
-            store,
-            object,
-            size,
             sha256,
-            runtime: Arc::clone(&self.runtime),
             fetched: Arc::clone(&self.fetched),
-            cache: Mutex::new(Cache::default()),
+            ..ObjectSource::new(url, store, object, size, Arc::clone(&self.runtime))
         })
     }
+}
+
+/// `object` of `store`, `size` bytes long, as a byte source read through `runtime` (from
+/// outside its tasks: a plain thread, or one of its blocking tasks) and named `name` in
+/// errors.
+pub(crate) fn object_source(
+    name: &str,
+    store: Store,
+    object: ObjectPath,
+    size: u64,
+    runtime: Arc<tokio::runtime::Runtime>,
+) -> impl ByteSource + 'static {
+    ObjectSource::new(name, store, object, size, runtime)
 }
 
 impl RemoteOpener for RemoteRecordings {
@@ -249,6 +257,25 @@ impl Cache {
 }
 
 impl ObjectSource {
+    fn new(
+        name: &str,
+        store: Store,
+        object: ObjectPath,
+        size: u64,
+        runtime: Arc<tokio::runtime::Runtime>,
+    ) -> Self {
+        ObjectSource {
+            name: PathBuf::from(name),
+            store,
+            object,
+            size,
+            sha256: None,
+            runtime,
+            fetched: Arc::default(),
+            cache: Mutex::new(Cache::default()),
+        }
+    }
+
     fn fetch(&self, range: Range<u64>) -> Result<Bytes, LogError> {
         let bytes = self
             .runtime

@@ -99,7 +99,7 @@ struct TopicTally {
 /// what it holds.
 pub fn info(path: &Path) -> Result<FileInfo, LogError> {
     if crate::source::is_url(path) {
-        return summarized(crate::source::open(path)?.as_ref());
+        return info_from_summary(crate::source::open(path)?.as_ref());
     }
     let mut tally = Tally::new(path);
     match Bag::open_if_bag(path)? {
@@ -305,8 +305,11 @@ impl Tally {
     }
 }
 
-/// The report on `source` from its header record and summary, never its chunks.
-fn summarized(source: &dyn ByteSource) -> Result<FileInfo, LogError> {
+/// The report on the MCAP file `source` from its header record and summary alone, never its
+/// chunks: a few requests however large the file, for a file in object storage or a
+/// catalogue of many. A file without a summary (cut short, or written without one) is
+/// reported with `has_summary` false and nothing else known.
+pub fn info_from_summary(source: &dyn ByteSource) -> Result<FileInfo, LogError> {
     let path = source.name();
     summary::check_magic(source)?;
     let mut tally = Tally::new(path);

@@ -22,7 +22,7 @@ mod writer;
 
 use std::path::PathBuf;
 
-pub use info::{FileInfo, info};
+pub use info::{FileInfo, info, info_from_summary};
 pub use reader::{Filter, LogReader, LoggedMessage, MessageCursor, MessageView, Messages};
 pub use recover::{RecoveryReport, recover};
 pub use source::{ByteSource, MappedFile, RemoteOpener, set_remote_opener};
