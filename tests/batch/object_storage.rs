@@ -210,10 +210,32 @@ fn an_s3_plan_names_only_s3_inputs_and_outputs_and_its_tasks_run_from_anywhere()
         .map(|w| w.as_str().unwrap())
         .collect();
     let elsewhere = tempfile::tempdir().unwrap();
+    // The temporary result of a run that was killed outright, left in the temporary
+    // directory: the next run clears it.
+    let temporary = tempfile::tempdir().unwrap();
+    let mut killed = std::process::Command::new("true").spawn().unwrap();
+    let gone = killed.id();
+    killed.wait().unwrap();
+    let abandoned = temporary
+        .path()
+        .join(format!("scanrig-process-{gone}-Xy12z/result"));
+    std::fs::create_dir_all(&abandoned).unwrap();
+    std::fs::write(abandoned.join("processed.mcap"), b"cut short").unwrap();
     let mut command = server.scanrig();
-    command.args(&words[1..]).current_dir(elsewhere.path());
+    command
+        .args(&words[1..])
+        .current_dir(elsewhere.path())
+        .env("TMPDIR", temporary.path());
     let ran = run(&mut command);
     assert!(ran.status.success(), "{ran:?}");
+    let left: Vec<_> = std::fs::read_dir(temporary.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert!(
+        left.is_empty(),
+        "neither the killed run's temporary result nor this one's is left: {left:?}"
+    );
     let report = json_of(&ran);
     let output = task["output"].as_str().unwrap();
     assert_eq!(
