@@ -104,8 +104,13 @@ impl PartialCalibration {
     /// [`Self::load`], also returning the SHA-256 of the exact bytes parsed, for provenance.
     pub fn load_with_sha256(path: &Path) -> Result<(Self, String), Error> {
         let bytes = read_bytes(path)?;
-        let calibration = parse_bytes(path, &bytes, PartialCalibration::from_toml_str)?;
-        Ok((calibration, sha256_hex(&bytes)))
+        Ok((Self::from_file_bytes(path, &bytes)?, sha256_hex(&bytes)))
+    }
+
+    /// Parses and validates `bytes` read from `path` (errors carry the path): for a caller
+    /// that keeps the bytes too — to hash and embed exactly what was parsed.
+    pub fn from_file_bytes(path: &Path, bytes: &[u8]) -> Result<Self, Error> {
+        parse_bytes(path, bytes, PartialCalibration::from_toml_str)
     }
 
     /// Writes the file atomically (a reader never sees a half-written calibration).
@@ -476,6 +481,18 @@ mod tests {
         let (back, sha) = Calibration::load_with_sha256(&path).expect("load");
         assert_eq!(back, c);
         assert_eq!(sha, sha256_hex(&std::fs::read(&path).expect("read")));
+    }
+
+    #[test]
+    fn bytes_read_once_parse_as_the_file_loads_and_errors_name_the_file() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("calibration.toml");
+        documented_calibration().save(&path).expect("save");
+        let bytes = std::fs::read(&path).expect("read");
+        let parsed = PartialCalibration::from_file_bytes(&path, &bytes).expect("parses");
+        assert_eq!(parsed, PartialCalibration::load(&path).expect("loads"));
+        let e = PartialCalibration::from_file_bytes(&path, b"version = \"x\"").expect_err("bad");
+        assert_eq!(e.path(), Some(path.as_path()));
     }
 
     #[test]

@@ -36,6 +36,7 @@ use super::intrinsics::{IntrinsicsError, IntrinsicsSource};
 use super::progress::Progress;
 use crate::export::stored_colours;
 use crate::fuse::{self, ColourCounts, FuseOptions, Projector, Rectifier, TimedFrame};
+use scanrig_core::digest::sha256_hex;
 use scanrig_core::rig::{Calibration, PartialCalibration};
 use scanrig_devices::camera::rgb::RecordedImage;
 use scanrig_log::LogReader;
@@ -229,10 +230,12 @@ pub fn process(
     let started = Instant::now();
     let paths = OutputPaths::new(&options.output_dir, options.pcd, options.depth_png);
     refuse_inputs_as_outputs(&options.inputs, &paths)?;
+    // Read once: what is parsed is what is hashed and embedded in the output.
     let calibration_bytes =
         std::fs::read(&options.calibration).map_err(io(&options.calibration))?;
-    let (file_calibration, calibration_sha256) =
-        PartialCalibration::load_with_sha256(&options.calibration)?;
+    let file_calibration =
+        PartialCalibration::from_file_bytes(&options.calibration, &calibration_bytes)?;
+    let calibration_sha256 = sha256_hex(&calibration_bytes);
     let (calibration, intrinsics) = super::intrinsics::resolve(
         file_calibration,
         &options.calibration,
