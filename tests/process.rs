@@ -8,7 +8,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use common::{assert_keys, json_of, python, run_python_tool, scanrig};
+use common::{assert_keys, json_of, python, run_python_tool, scanrig, shared_fixture_dir};
 use scanrig_core::contract::processed_topics as topics;
 use scanrig_core::rig::{Calibration, Section};
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
@@ -24,7 +24,7 @@ struct Demo {
 fn demo() -> &'static Demo {
     static DEMO: OnceLock<Demo> = OnceLock::new();
     DEMO.get_or_init(|| {
-        let tmp = tempfile::tempdir().expect("temp dir");
+        let tmp = shared_fixture_dir();
         let dir = tmp.path().join("demo");
         let report = scanrig_cli::demo::run(&dir).expect("the demo runs");
         Demo {

@@ -61,7 +61,7 @@ pub fn archive() -> &'static Archive {
 }
 
 fn make() -> Archive {
-    let tmp = tempfile::tempdir().expect("temp dir");
+    let tmp = crate::common::shared_fixture_dir();
     let dir = tmp.path().join("archive");
     let truth = tmp.path().join("truth");
     let runtime = tmp.path().join("runtime");

@@ -354,6 +354,13 @@ pub fn transform_error(
     (rotation_deg, translation_mm)
 }
 
+/// A folder for what a test binary makes once and keeps in a `static` for all its tests
+/// (statics are never dropped, so it outlives the run): named after this process, it is
+/// removed by the next test run that makes one (`scanrig_core::scratch`).
+pub fn shared_fixture_dir() -> tempfile::TempDir {
+    scanrig_core::scratch::scratch_dir(&std::env::temp_dir(), "scanrig-test-").expect("temp dir")
+}
+
 /// Runs the `scanrig` binary.
 pub fn scanrig(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_scanrig"))

@@ -40,7 +40,7 @@ pub fn demo() -> &'static Demo {
 /// run of this build, uses that (to iterate on these tests without recording again); the
 /// tests only read it.
 fn make_demo() -> Result<Demo, String> {
-    let tmp = tempfile::tempdir().map_err(|e| e.to_string())?;
+    let tmp = common::shared_fixture_dir();
     let dir = match std::env::var_os("SCANRIG_DEMO_DIR") {
         Some(existing) => PathBuf::from(existing),
         None => {

@@ -8,13 +8,14 @@
 //! The temporary folder is named after the process that made it
 //! (`scanrig-process-<pid>-…`) and removed when the job ends, however it ends — unless the
 //! process is killed outright (SIGKILL, a lost node): then the next job on the machine
-//! removes every such folder whose process is gone ([`clear_abandoned`]), so killed jobs
-//! never pile results up in the temporary directory.
+//! removes every such folder whose process is gone (`scanrig_core::scratch`), so killed
+//! jobs never pile results up in the temporary directory.
 
 use std::path::{Path, PathBuf};
 
 use scanrig::jobs::Progress;
 use scanrig::jobs::process::{OutputPaths, PROCESSED_FILE, ProcessOptions, ProcessReport, process};
+use scanrig_core::scratch::scratch_dir;
 use scanrig_dataset::{Location, Publisher, StoreOptions};
 
 use crate::error::{BatchError, io};
@@ -35,11 +36,7 @@ pub fn process_to_store(
         });
     }
     let temporary = std::env::temp_dir();
-    clear_abandoned(&temporary);
-    let scratch = tempfile::Builder::new()
-        .prefix(&format!("{SCRATCH_PREFIX}{}-", std::process::id()))
-        .tempdir_in(&temporary)
-        .map_err(io(&temporary))?;
+    let scratch = scratch_dir(&temporary, "scanrig-process-").map_err(io(&temporary))?;
     let made = scratch.path().join("result");
     let mut options = options.clone();
     options.output_dir = made.clone();
@@ -47,44 +44,6 @@ pub fn process_to_store(
     publisher.publish(&made, "", PROCESSED_FILE)?;
     report.outputs = relocated(&report.outputs, &made, target);
     Ok(report)
-}
-
-/// How the temporary folders of [`process_to_store`] begin, before their process id.
-const SCRATCH_PREFIX: &str = "scanrig-process-";
-
-/// Removes the folders under `temporary` that [`process_to_store`] made in processes that
-/// no longer run. Best effort: a folder that cannot be read or removed is left, and a
-/// process id the system has given to another process since keeps its folder until that
-/// one ends. Only where running processes can be looked up (`/proc`).
-fn clear_abandoned(temporary: &Path) {
-    let Ok(entries) = std::fs::read_dir(temporary) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let name = entry.file_name();
-        let Some(pid) = name
-            .to_str()
-            .and_then(|n| n.strip_prefix(SCRATCH_PREFIX))
-            .and_then(|rest| rest.split_once('-'))
-            .and_then(|(pid, _)| pid.parse::<u32>().ok())
-        else {
-            continue;
-        };
-        if process_is_gone(pid) {
-            match std::fs::remove_dir_all(entry.path()) {
-                Ok(()) => {
-                    tracing::info!(folder = %entry.path().display(), pid, "removed the temporary result of a process that is gone")
-                }
-                Err(e) => tracing::debug!(folder = %entry.path().display(), "left: {e}"),
-            }
-        }
-    }
-}
-
-/// Whether no process `pid` runs; false where that cannot be told.
-fn process_is_gone(pid: u32) -> bool {
-    let proc = Path::new("/proc");
-    proc.join("self").exists() && !proc.join(pid.to_string()).exists()
 }
 
 /// `paths` under `from` as they are under `to`.
@@ -105,30 +64,6 @@ fn relocated(paths: &OutputPaths, from: &Path, to: &Path) -> OutputPaths {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    #[cfg(target_os = "linux")]
-    fn the_folders_of_processes_that_are_gone_are_cleared_and_no_other() {
-        let temporary = tempfile::tempdir().expect("tempdir");
-        let mut child = std::process::Command::new("true")
-            .spawn()
-            .expect("true runs");
-        let gone = child.id();
-        child.wait().expect("true ends");
-        let folder = |name: String| {
-            let dir = temporary.path().join(name);
-            std::fs::create_dir_all(dir.join("result/ply")).expect("folder");
-            std::fs::write(dir.join("result/processed.mcap"), b"partial").expect("file");
-            dir
-        };
-        let abandoned = folder(format!("{SCRATCH_PREFIX}{gone}-a1B2c3"));
-        let running = folder(format!("{SCRATCH_PREFIX}{}-d4E5f6", std::process::id()));
-        let unrelated = folder(format!("{SCRATCH_PREFIX}notapid-x"));
-        let other = folder(format!("other-{gone}-x"));
-        clear_abandoned(temporary.path());
-        assert!(!abandoned.exists(), "its process is gone");
-        assert!(running.exists() && unrelated.exists() && other.exists());
-    }
 
     #[test]
     fn outputs_are_named_where_they_were_published() {
