@@ -15,6 +15,7 @@ use std::sync::Arc;
 
 use mcap::records::{ChunkHeader, ChunkIndex, Record, op};
 
+use super::prefetch::Prefetch;
 use super::{Filter, MessageView};
 use crate::LogError;
 use crate::chunk;
@@ -49,7 +50,7 @@ struct Queued {
 
 pub(super) struct IndexedCursor<'a> {
     path: &'a Arc<Path>,
-    source: &'a dyn ByteSource,
+    source: &'a Arc<dyn ByteSource>,
     filter: Filter,
     channels: HashMap<u16, Known>,
     schemas: HashMap<u16, Arc<mcap::Schema<'static>>>,
@@ -66,14 +67,21 @@ pub(super) struct IndexedCursor<'a> {
     /// The slot of the message handed out last, released at the next step if it is spent.
     handed_out: Option<usize>,
     failed: bool,
+    /// Threads decompressing the chunks after the first ([`Prefetch`]), started when the
+    /// second is needed (a cursor that reads one chunk, or a part that is only peeked at,
+    /// starts none).
+    prefetch: Option<Prefetch>,
+    /// How many threads [`Self::prefetch`] starts; 0: none, the cursor decompresses alone.
+    prefetch_threads: usize,
 }
 
 impl<'a> IndexedCursor<'a> {
     pub(super) fn new(
         path: &'a Arc<Path>,
-        source: &'a dyn ByteSource,
+        source: &'a Arc<dyn ByteSource>,
         summary: &'a mcap::Summary,
         filter: &Filter,
+        prefetch_threads: usize,
     ) -> Self {
         let channels: HashMap<u16, Known> = summary
             .channels
@@ -122,6 +130,8 @@ impl<'a> IndexedCursor<'a> {
             loaded: 0,
             handed_out: None,
             failed: false,
+            prefetch: None,
+            prefetch_threads,
         }
     }
 
@@ -176,12 +186,35 @@ impl<'a> IndexedCursor<'a> {
     }
 
     fn recycle(&mut self, index: usize, bytes: Cow<'a, [u8]>) {
-        if let Cow::Owned(buffer) = bytes
-            && self.spare.len() < 2
-        {
-            self.spare.push(buffer);
+        if let Cow::Owned(buffer) = bytes {
+            match &self.prefetch {
+                Some(prefetch) => prefetch.recycle(buffer),
+                None if self.spare.len() < 2 => self.spare.push(buffer),
+                None => {}
+            }
         }
         self.free_slots.push(index);
+    }
+
+    /// `index`'s records: from the workers once the cursor is past its first chunk, starting
+    /// them then, else decompressed here.
+    fn chunk(&mut self, index: &ChunkIndex) -> Result<Cow<'a, [u8]>, LoadError> {
+        let past_first = self.next_chunk > 1;
+        if past_first && self.prefetch.is_none() && self.prefetch_threads > 0 {
+            let rest = self.chunks[self.next_chunk - 1..]
+                .iter()
+                .map(|c| ChunkPlace::of(c))
+                .collect();
+            self.prefetch = Prefetch::start(self.source, rest, self.prefetch_threads);
+        }
+        match self.prefetch.as_mut().and_then(Prefetch::take) {
+            Some(fetched) => fetched.map(Cow::Owned),
+            None => {
+                let source: &'a dyn ByteSource = self.source.as_ref();
+                let buffer = self.spare.pop().unwrap_or_default();
+                chunk_bytes(source, &ChunkPlace::of(index), buffer)
+            }
+        }
     }
 
     fn load(&mut self, index: &ChunkIndex) -> Result<(), LogError> {
@@ -194,31 +227,10 @@ impl<'a> IndexedCursor<'a> {
                 reason,
             },
         };
-        let source = self.source;
-        if index
-            .chunk_start_offset
-            .checked_add(index.chunk_length)
-            .is_none_or(|end| end > source.len())
-        {
-            return Err(damaged("the chunk is cut short".into()));
-        }
-        let record = source.read(index.chunk_start_offset, index.chunk_length)?;
-        let buffer = self.spare.pop().unwrap_or_default();
-        // A chunk stored uncompressed stays borrowed from a memory-mapped file; one fetched
-        // into memory is decompressed into (or copied to) a buffer of the cursor's.
-        let bytes = match record {
-            Cow::Borrowed(file) => {
-                let (header, data) = chunk_record(file).map_err(damaged)?;
-                chunk::uncompressed(&header, data, buffer).map_err(damaged)?
-            }
-            Cow::Owned(fetched) => {
-                let (header, data) = chunk_record(&fetched).map_err(damaged)?;
-                Cow::Owned(
-                    chunk::uncompressed(&header, data, buffer)
-                        .map_err(damaged)?
-                        .into_owned(),
-                )
-            }
+        let bytes = match self.chunk(index) {
+            Ok(bytes) => bytes,
+            Err(LoadError::Source(e)) => return Err(e),
+            Err(LoadError::Damaged(reason)) => return Err(damaged(reason)),
         };
         let slot = self.free_slots.pop().unwrap_or(self.slots.len());
         self.loading.clear();
@@ -306,6 +318,63 @@ impl<'a> IndexedCursor<'a> {
                 self.channels.insert(c.id, known);
             }
             _ => {}
+        }
+    }
+}
+
+/// Where a chunk record lies in its file, as its chunk index says.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ChunkPlace {
+    offset: u64,
+    length: u64,
+}
+
+impl ChunkPlace {
+    fn of(index: &ChunkIndex) -> Self {
+        ChunkPlace {
+            offset: index.chunk_start_offset,
+            length: index.chunk_length,
+        }
+    }
+}
+
+/// Why a chunk's records could not be had.
+#[derive(Debug)]
+pub(super) enum LoadError {
+    /// The source could not read its bytes.
+    Source(LogError),
+    /// Its bytes are not a sound chunk: the reason.
+    Damaged(String),
+}
+
+/// The records of the chunk at `place`, decompressed (into `buffer`, its allocation reused)
+/// and CRC-checked. A chunk stored uncompressed stays borrowed from a memory-mapped file; one
+/// fetched into memory is decompressed into (or copied to) `buffer`.
+pub(super) fn chunk_bytes<'s>(
+    source: &'s dyn ByteSource,
+    place: &ChunkPlace,
+    buffer: Vec<u8>,
+) -> Result<Cow<'s, [u8]>, LoadError> {
+    if place
+        .offset
+        .checked_add(place.length)
+        .is_none_or(|end| end > source.len())
+    {
+        return Err(LoadError::Damaged("the chunk is cut short".into()));
+    }
+    let record = source
+        .read(place.offset, place.length)
+        .map_err(LoadError::Source)?;
+    match record {
+        Cow::Borrowed(file) => {
+            let (header, data) = chunk_record(file).map_err(LoadError::Damaged)?;
+            chunk::uncompressed(&header, data, buffer).map_err(LoadError::Damaged)
+        }
+        Cow::Owned(fetched) => {
+            let (header, data) = chunk_record(&fetched).map_err(LoadError::Damaged)?;
+            chunk::uncompressed(&header, data, buffer)
+                .map(|bytes| Cow::Owned(bytes.into_owned()))
+                .map_err(LoadError::Damaged)
         }
     }
 }

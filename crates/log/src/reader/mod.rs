@@ -12,6 +12,7 @@ mod indexed;
 mod linear;
 mod merge;
 mod message;
+mod prefetch;
 mod side;
 pub(crate) mod summary;
 
@@ -27,6 +28,11 @@ use indexed::IndexedCursor;
 pub use merge::{MessageCursor, Messages};
 use merge::{OwnedSource, PartSource};
 pub use message::{LoggedMessage, MessageView};
+
+/// Threads a cursor decompresses chunks on unless told otherwise
+/// ([`LogReader::with_decompress_threads`]): one, so that decompressing overlaps with the
+/// reading thread's own work without taking more than one more core.
+pub const DEFAULT_DECOMPRESS_THREADS: usize = 1;
 
 /// Which messages to read. The default reads everything.
 #[derive(Debug, Clone, Default)]
@@ -67,7 +73,7 @@ enum Part {
 
 struct McapPart {
     path: Arc<Path>,
-    source: Box<dyn ByteSource>,
+    source: Arc<dyn ByteSource>,
     summary: Option<mcap::Summary>,
 }
 
@@ -78,6 +84,8 @@ pub struct LogReader {
     parts: Vec<Part>,
     /// The rosbag2 folders' `custom_data`, as metadata records.
     bag_metadata: Vec<mcap::records::Metadata>,
+    /// Threads each cursor decompresses an indexed file's chunks on, ahead of its reading.
+    decompress_threads: usize,
 }
 
 impl LogReader {
@@ -113,7 +121,16 @@ impl LogReader {
             inputs: paths,
             parts,
             bag_metadata,
+            decompress_threads: DEFAULT_DECOMPRESS_THREADS,
         })
+    }
+
+    /// Decompresses the chunks of each indexed file on `threads` threads of their own, ahead
+    /// of the cursor reading them (0: on the reading thread, as it reads). A cursor then
+    /// holds up to `2 × threads` chunks more.
+    pub fn with_decompress_threads(mut self, threads: usize) -> Self {
+        self.decompress_threads = threads;
+        self
     }
 
     /// The paths as opened (MCAP files, rosbag2 folders), in the order given: each one is
@@ -146,9 +163,10 @@ impl LogReader {
                 Part::Mcap(m) => match &m.summary {
                     Some(summary) => PartSource::Indexed(Box::new(IndexedCursor::new(
                         &m.path,
-                        m.source.as_ref(),
+                        &m.source,
                         summary,
                         filter,
+                        self.decompress_threads,
                     ))),
                     None => PartSource::Owned(OwnedSource::new(
                         match m.source.read(0, m.source.len()) {
@@ -247,7 +265,7 @@ fn open_mcap(source: Box<dyn ByteSource>) -> Result<McapPart, LogError> {
     };
     Ok(McapPart {
         path: Arc::from(source.name()),
-        source,
+        source: Arc::from(source),
         summary: usable,
     })
 }
