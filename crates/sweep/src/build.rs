@@ -12,9 +12,9 @@ use scanrig_core::rig::{RigidTransform, ScannerMechanics};
 use super::cloud::OrganizedSweep;
 use super::filter::Beam;
 use super::pose::Poses;
-use super::scans::Scans;
+use super::scans::{RowBeam, Scans};
 use super::split::SweepSpan;
-use super::tilt::NoTilt;
+use super::tilt::{Near, NoTilt};
 use super::voxel;
 
 /// How the cells of a sweep (or a recording) came out.
@@ -139,11 +139,13 @@ impl Inputs<'_> {
         let mut counts = BeamCounts::default();
         let mut scan_tilts_rad = Vec::with_capacity(rows.len());
         let mut scan_poses = Vec::with_capacity(rows.len());
+        // Rows and their beams come in time order: each lookup starts where the last ended.
+        let mut near = Near::default();
         for row in rows.clone() {
             let beams = self.scans.row(row);
             let stamp_ns = beams.first().map_or(sweep_start_ns, |b| b.time_ns);
             cloud.scan_stamps_ns.push(stamp_ns);
-            let pose = self.poses.at(stamp_ns, self.mechanics).ok();
+            let pose = self.poses.at(stamp_ns, self.mechanics, &mut near).ok();
             scan_tilts_rad.push(pose.and_then(|p| p.pose.tilt_rad()));
             scan_poses.push(pose.map(|p| p.pose.rig_from_laser()));
             // Rows of another width than the first (a LaserScan driver that changed its
@@ -160,7 +162,7 @@ impl Inputs<'_> {
                 cloud
                     .time_s
                     .push(((b.time_ns - sweep_start_ns) as f64 * 1e-9) as f32);
-                let point = self.point(b.beam, b.angle_rad, b.time_ns, &mut counts);
+                let point = self.point(b, &mut near, &mut counts);
                 cloud.points_m.push(point.unwrap_or([f32::NAN; 3]));
                 if let Some(out) = &mut cloud.intensity {
                     out.push(b.intensity.unwrap_or(f32::NAN));
@@ -208,14 +210,8 @@ impl Inputs<'_> {
     }
 
     /// The rig-frame point of one beam, or why there is none.
-    fn point(
-        &self,
-        beam: Beam,
-        angle_rad: f64,
-        t_ns: i64,
-        counts: &mut BeamCounts,
-    ) -> Option<[f32; 3]> {
-        let range_m = match beam {
+    fn point(&self, beam: &RowBeam, near: &mut Near, counts: &mut BeamCounts) -> Option<[f32; 3]> {
+        let range_m = match beam.beam {
             Beam::Range(r) => r,
             Beam::ErrorCode(_) | Beam::NoReturn => {
                 counts.error_codes += 1;
@@ -230,7 +226,7 @@ impl Inputs<'_> {
                 return None;
             }
         };
-        let pose = match self.poses.at(t_ns, self.mechanics) {
+        let pose = match self.poses.at(beam.time_ns, self.mechanics, near) {
             Ok(pose) => pose,
             Err(NoTilt::OutsideRecord) => {
                 counts.outside_servo_record += 1;
@@ -249,7 +245,7 @@ impl Inputs<'_> {
             return None;
         }
         counts.points += 1;
-        let p = pose.pose.point_m(range_m, angle_rad);
+        let p = pose.pose.point_m(range_m, beam.angle_rad);
         Some(p.map(|c| c as f32))
     }
 }

@@ -15,6 +15,8 @@
 
 use scanrig_devices::servo::maestro::UPDATE_PERIOD;
 
+use super::search::partition_point_near;
+
 /// The averaging window of a servo with `lag_s`: the lag itself, at most one controller
 /// update, 0 for none.
 pub fn smoothing_window_s(lag_s: f64) -> f64 {
@@ -73,7 +75,11 @@ impl CommandTrack {
     /// The piece of the record `t` falls in (its first poll's index), if the pulse is defined
     /// there.
     fn piece(&self, t: f64) -> Option<usize> {
-        let after = self.t_s.partition_point(|&s| s <= t);
+        self.piece_before(self.t_s.partition_point(|&s| s <= t))
+    }
+
+    /// [`Self::piece`] of a time whose first poll after it is `after`.
+    fn piece_before(&self, after: usize) -> Option<usize> {
         let i = after.checked_sub(1)?;
         let t1 = *self.t_s.get(after)?;
         let ok = t1 - self.t_s[i] <= self.max_gap_s
@@ -90,7 +96,17 @@ impl CommandTrack {
 
     /// [`Self::pulse`] with the index of the poll at or before `t` it interpolates from.
     pub fn interpolate(&self, t: f64) -> Option<(usize, f64)> {
-        let i = self.piece(t)?;
+        self.interpolate_piece(t, self.piece(t)?)
+    }
+
+    /// [`Self::interpolate`] for a time near the last one asked: `near` holds where the
+    /// search for that one ended, and is moved to where this one ends.
+    pub fn interpolate_near(&self, t: f64, near: &mut usize) -> Option<(usize, f64)> {
+        *near = partition_point_near(&self.t_s, *near, |&s| s <= t);
+        self.interpolate_piece(t, self.piece_before(*near)?)
+    }
+
+    fn interpolate_piece(&self, t: f64, i: usize) -> Option<(usize, f64)> {
         let (t0, t1) = (self.t_s[i], self.t_s[i + 1]);
         let (p0, p1) = (self.pulse_us[i], self.pulse_us[i + 1]);
         Some((i, p0 + (t - t0) / (t1 - t0) * (p1 - p0)))

@@ -41,6 +41,7 @@ mod raw;
 mod replay;
 mod ros;
 mod scans;
+mod search;
 pub mod source;
 mod split;
 mod suggest;

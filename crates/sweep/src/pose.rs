@@ -11,7 +11,7 @@ use scanrig_core::rig::{RigidTransform, ScannerMechanics};
 
 use super::split::NodSignal;
 use super::tf_buffer::{TfError, TransformBuffer};
-use super::tilt::{NoTilt, TiltRecord};
+use super::tilt::{Near, NoTilt, TiltRecord};
 
 /// Where each beam's pose comes from.
 pub(crate) enum Poses {
@@ -63,10 +63,16 @@ impl Pose {
 }
 
 impl Poses {
-    /// The pose at host-base `t_ns`, or why the record has none.
-    pub fn at(&self, t_ns: i64, mechanics: &ScannerMechanics) -> Result<BeamPose, NoTilt> {
+    /// The pose at host-base `t_ns`, or why the record has none; `near` as for
+    /// [`TiltRecord::at`] (a sweep's beams asked in order keep one).
+    pub fn at(
+        &self,
+        t_ns: i64,
+        mechanics: &ScannerMechanics,
+        near: &mut Near,
+    ) -> Result<BeamPose, NoTilt> {
         match self {
-            Poses::Tilt(record) => record.at(t_ns).map(|tilt| BeamPose {
+            Poses::Tilt(record) => record.at(t_ns, near).map(|tilt| BeamPose {
                 pose: Pose::Tilt(LaserPose::new(mechanics, tilt.tilt_rad)),
                 uncertainty_rad: tilt.uncertainty_rad,
             }),

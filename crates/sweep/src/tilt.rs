@@ -46,6 +46,7 @@ use scanrig_devices::servo::maestro::UPDATE_PERIOD;
 
 use super::command::{CommandTrack, smoothing_window_s};
 use super::options::SweepOptions;
+use super::search::partition_point_near;
 use super::split::NodSignal;
 
 /// One poll as replay uses it.
@@ -83,6 +84,15 @@ pub enum NoTilt {
     OutsideRecord,
     /// The shaft was still moving after a jump of the command.
     Unsettled,
+}
+
+/// Where the last lookup's searches of a [`TiltRecord`] ended, for the next one near it
+/// ([`TiltRecord::at`]); any value gives the same answers, a near one faster.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Near {
+    command: usize,
+    reply: usize,
+    request: usize,
 }
 
 /// The servo record, ready for lookups.
@@ -223,12 +233,14 @@ impl TiltRecord {
         }
     }
 
-    /// Tilt of the scan plane when the beam at host-base `beam_ns` was fired.
-    pub fn at(&self, beam_ns: i64) -> Result<Tilt, NoTilt> {
+    /// Tilt of the scan plane when the beam at host-base `beam_ns` was fired. `near` holds
+    /// where the searches of the record for the last beam asked ended, and moves to where
+    /// this one's do: a sweep's beams, asked in order, each cost a step or two.
+    pub fn at(&self, beam_ns: i64, near: &mut Near) -> Result<Tilt, NoTilt> {
         let command_ns = beam_ns - self.lag_ns;
         let (i, pulse_us) = self
             .command
-            .interpolate(self.command.seconds(command_ns))
+            .interpolate_near(self.command.seconds(command_ns), &mut near.command)
             .ok_or(NoTilt::OutsideRecord)?;
         if self.is_unsettled(beam_ns) {
             return Err(NoTilt::Unsettled);
@@ -238,23 +250,25 @@ impl TiltRecord {
         let aim_us = self.mechanics.aim_us(self.aim_us[i], pulse_us);
         Ok(Tilt {
             tilt_rad: self.mechanics.tilt_rad(aim_us),
-            uncertainty_rad: self.uncertainty_rad(command_ns)?,
+            uncertainty_rad: self.uncertainty_rad(command_ns, near)?,
         })
     }
 
     /// The spread of the polled pulses from the last poll whose reply came before
     /// `command_ns − margin` to the first whose request went after `command_ns + margin`, as
     /// tilt: between two polls the command can have changed only where they differ.
-    fn uncertainty_rad(&self, command_ns: i64) -> Result<f64, NoTilt> {
-        let lo = self
-            .replies_ns
-            .partition_point(|&r| r <= command_ns - self.margin_ns)
-            .checked_sub(1)
+    fn uncertainty_rad(&self, command_ns: i64, near: &mut Near) -> Result<f64, NoTilt> {
+        near.reply = partition_point_near(&self.replies_ns, near.reply, |&r| {
+            r <= command_ns - self.margin_ns
+        });
+        near.request = partition_point_near(&self.requests_ns, near.request, |&r| {
+            r < command_ns + self.margin_ns
+        });
+        let lo = near.reply.checked_sub(1).ok_or(NoTilt::OutsideRecord)?;
+        let window = self
+            .pulse_us
+            .get(lo..=near.request)
             .ok_or(NoTilt::OutsideRecord)?;
-        let hi = self
-            .requests_ns
-            .partition_point(|&r| r < command_ns + self.margin_ns);
-        let window = self.pulse_us.get(lo..=hi).ok_or(NoTilt::OutsideRecord)?;
         let (min, max) = window
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &p| {
@@ -385,11 +399,17 @@ mod tests {
             &SweepOptions::default(),
         );
         // Beam at 10 ms reads the command at 5 ms: halfway from 1500 to 1510 µs.
-        let tilt = record.at(10 * MS).expect("inside");
+        let tilt = record.at(10 * MS, &mut Near::default()).expect("inside");
         assert!((tilt.tilt_rad - m.tilt_rad(1505.0)).abs() < 1e-12);
         assert!((tilt.uncertainty_rad - 10.0 * m.servo_gain_rad_per_us).abs() < 1e-12);
-        assert_eq!(record.at(4 * MS), Err(NoTilt::OutsideRecord));
-        assert_eq!(record.at(25 * MS), Err(NoTilt::OutsideRecord));
+        assert_eq!(
+            record.at(4 * MS, &mut Near::default()),
+            Err(NoTilt::OutsideRecord)
+        );
+        assert_eq!(
+            record.at(25 * MS, &mut Near::default()),
+            Err(NoTilt::OutsideRecord)
+        );
     }
 
     #[test]
@@ -407,7 +427,10 @@ mod tests {
             .collect();
         let record = TiltRecord::from_joint(samples, m, &SweepOptions::default());
         // The beam at 54 ms reads the joint at 50 ms (0.205 rad), plus the zero.
-        let tilt = record.at(54 * MS).expect("inside").tilt_rad;
+        let tilt = record
+            .at(54 * MS, &mut Near::default())
+            .expect("inside")
+            .tilt_rad;
         assert!((tilt - 0.215).abs() < 1e-12, "{tilt}");
     }
 
@@ -424,7 +447,9 @@ mod tests {
             .collect();
         let record = TiltRecord::new(polls(&samples), m, &SweepOptions::default());
         let aim = |t_ms: f64| {
-            let tilt = record.at((t_ms * 1e6) as i64).expect("inside");
+            let tilt = record
+                .at((t_ms * 1e6) as i64, &mut Near::default())
+                .expect("inside");
             m.pulse_us(tilt.tilt_rad)
         };
         let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
@@ -439,7 +464,10 @@ mod tests {
         assert!(close(aim(50.0), 1503.0));
         // Without the deadband the same record is the pulse itself.
         let plain = TiltRecord::new(polls(&samples), mechanics(0.0), &SweepOptions::default());
-        let tilt = plain.at(30 * MS).expect("inside").tilt_rad;
+        let tilt = plain
+            .at(30 * MS, &mut Near::default())
+            .expect("inside")
+            .tilt_rad;
         assert!((tilt - m.tilt_rad(1510.0)).abs() < 1e-12);
     }
 
@@ -448,9 +476,16 @@ mod tests {
         let samples: Vec<(i64, u16)> = (0..30).map(|k| (k, 6000 + 4 * (k as u16 / 10))).collect();
         let record = TiltRecord::new(polls(&samples), mechanics(0.0), &SweepOptions::default());
         // 5 ms is between equal polls, farther than the margin from a change.
-        assert_eq!(record.at(5 * MS).map(|t| t.uncertainty_rad), Ok(0.0));
+        assert_eq!(
+            record
+                .at(5 * MS, &mut Near::default())
+                .map(|t| t.uncertainty_rad),
+            Ok(0.0)
+        );
         // 9.7 ms is within the margin of the change between 9 and 10 ms.
-        let near = record.at(9 * MS + 700_000).expect("inside");
+        let near = record
+            .at(9 * MS + 700_000, &mut Near::default())
+            .expect("inside");
         assert!(near.uncertainty_rad > 0.0);
     }
 
@@ -461,9 +496,15 @@ mod tests {
             mechanics(0.0),
             &SweepOptions::default(),
         );
-        assert!(record.at(5 * MS).is_ok());
-        assert_eq!(record.at(500 * MS), Err(NoTilt::OutsideRecord));
-        assert_eq!(record.at(1015 * MS), Err(NoTilt::OutsideRecord));
+        assert!(record.at(5 * MS, &mut Near::default()).is_ok());
+        assert_eq!(
+            record.at(500 * MS, &mut Near::default()),
+            Err(NoTilt::OutsideRecord)
+        );
+        assert_eq!(
+            record.at(1015 * MS, &mut Near::default()),
+            Err(NoTilt::OutsideRecord)
+        );
     }
 
     #[test]
@@ -477,13 +518,21 @@ mod tests {
         let record = TiltRecord::new(polls(&samples), m, &options);
         let travel_ms =
             (300.0 * m.servo_gain_rad_per_us / options.max_servo_rate_rad_per_s * 1e3) as i64;
-        assert_eq!(record.at(95 * MS), Err(NoTilt::Unsettled));
         assert_eq!(
-            record.at((100 + travel_ms + 95) * MS),
+            record.at(95 * MS, &mut Near::default()),
             Err(NoTilt::Unsettled)
         );
-        let settled = record.at((100 + travel_ms + 105) * MS).expect("settled");
+        assert_eq!(
+            record.at((100 + travel_ms + 95) * MS, &mut Near::default()),
+            Err(NoTilt::Unsettled)
+        );
+        let settled = record
+            .at((100 + travel_ms + 105) * MS, &mut Near::default())
+            .expect("settled");
         assert!((settled.tilt_rad - m.tilt_rad(1800.0)).abs() < 1e-12);
-        assert!(record.at(70 * MS).is_ok(), "before the jump");
+        assert!(
+            record.at(70 * MS, &mut Near::default()).is_ok(),
+            "before the jump"
+        );
     }
 }
