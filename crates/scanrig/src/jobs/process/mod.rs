@@ -44,7 +44,7 @@ use scanrig_sweep::{BeamCounts, ClockSource, Replay, Sweep, SweepOptions};
 use stages::{Stage, StageClocks};
 use stream::{Gatherer, SweepInput, SweepNeeds};
 
-pub use outputs::{OutputPaths, PROCESSED_FILE, ProcessedSweep};
+pub use outputs::{EncodedSweep, OutputPaths, PROCESSED_FILE, ProcessedSweep, SweepEncoder};
 pub use provenance::{HashedFile, INTRINSICS_KEY, ProcessParameters, Provenance, TOOL_VERSION};
 pub use stages::StageSeconds;
 
@@ -206,6 +206,11 @@ pub enum ProcessError {
         sweep: u32,
         source: crate::fuse::FuseError,
     },
+    #[error("{topic}: cannot encode a message: {source}")]
+    Encode {
+        topic: &'static str,
+        source: scanrig_log::msg::CdrError,
+    },
     #[error("the calibration's camera: {0}")]
     Camera(crate::fuse::FuseError),
     #[error(
@@ -306,6 +311,7 @@ pub fn process(
         projector: &projector,
         rectifier: rectifier.as_ref(),
         options: &options.fuse,
+        encoder: outputs.encoder(),
     };
 
     progress.start(selected.len() as u64);
@@ -487,8 +493,8 @@ struct Writing<'a> {
     progress: &'a dyn Progress,
 }
 
-/// One sweep rebuilt and fused, or `None` when its span held no sweep.
-type Built = Result<Option<(ProcessedSweep, ColourCounts)>, ProcessError>;
+/// One sweep rebuilt, fused and encoded, or `None` when its span held no sweep.
+type Built = Result<Option<(ProcessedSweep, EncodedSweep, ColourCounts)>, ProcessError>;
 
 impl Writing<'_> {
     /// The stages of the second pass, joined by bounded queues: `reading` gathers each
@@ -530,9 +536,9 @@ impl Writing<'_> {
                     done.insert(place, built);
                     while let Some(built) = done.remove(&next) {
                         next += 1;
-                        if let Some((processed, counts)) = built? {
+                        if let Some((processed, encoded, counts)) = built? {
                             clocks.time(Stage::Write, || {
-                                outputs.write_sweep(&processed, &camera_from_rig)
+                                outputs.write_sweep(&processed, &encoded, &camera_from_rig)
                             })?;
                             totals.add(&processed, counts);
                         }
@@ -563,12 +569,15 @@ impl Writing<'_> {
     }
 }
 
-/// Rebuilds and fuses one sweep.
+/// Rebuilds, fuses and encodes one sweep.
 fn build_one(input: &SweepInput, replay: &Replay, fusing: &Fusing, clocks: &StageClocks) -> Built {
     let sweep = clocks.time(Stage::Build, || replay.build_from(input.span, &input.scip))?;
-    sweep
-        .map(|sweep| clocks.time(Stage::Fuse, || fusing.fuse(sweep, &input.frames)))
-        .transpose()
+    let Some(sweep) = sweep else {
+        return Ok(None);
+    };
+    let (processed, counts) = clocks.time(Stage::Fuse, || fusing.fuse(sweep, &input.frames))?;
+    let encoded = clocks.time(Stage::Write, || fusing.encoder.encode(&processed))?;
+    Ok(Some((processed, encoded, counts)))
 }
 
 /// A scoped thread's result; its panic goes on up.
@@ -598,12 +607,13 @@ impl Totals {
     }
 }
 
-/// What every sweep is fused with.
+/// What every sweep is fused and encoded with.
 struct Fusing<'a> {
     projector: &'a Projector,
     /// `None` under the paper model, which has no distortion-free camera to rectify to.
     rectifier: Option<&'a Rectifier>,
     options: &'a FuseOptions,
+    encoder: outputs::SweepEncoder,
 }
 
 impl Fusing<'_> {

@@ -160,71 +160,69 @@ impl Outputs {
         })
     }
 
-    /// Writes one sweep into every output.
+    /// What the workers encode each sweep with: where its files go and the images' camera.
+    pub fn encoder(&self) -> SweepEncoder {
+        SweepEncoder {
+            paths: self.paths.clone(),
+            image_camera: self.image_camera.clone(),
+        }
+    }
+
+    /// Writes one sweep's messages, `encoded` from `processed` by [`SweepEncoder::encode`],
+    /// into `processed.mcap` (and the rerun targets); the first sweep also writes the rig →
+    /// camera transform, stamped at its start.
     pub fn write_sweep(
         &mut self,
-        processed: &ProcessedSweep,
+        #[cfg_attr(not(feature = "rerun"), allow(unused_variables))] processed: &ProcessedSweep,
+        encoded: &EncodedSweep,
         camera_from_rig: &scanrig_core::rig::RigToCamera,
     ) -> Result<(), ProcessError> {
-        let sweep = &processed.sweep;
-        let cloud = SweepCloud::new(&sweep.cloud, processed.colours.as_deref())?;
-        let start_ns = sweep.cloud.start_ns().unwrap_or_default();
         if !self.tf_static_written {
             let msg = TfMessage {
                 transforms: vec![scanrig_log::msg::transforms::rig_to_camera(
                     camera_from_rig,
-                    start_ns,
+                    encoded.start_ns,
                 )],
             };
-            self.writer.write(self.tf_static, times(start_ns), &msg)?;
+            self.writer
+                .write(self.tf_static, times(encoded.start_ns), &msg)?;
             self.tf_static_written = true;
         }
-        for (&stamp_ns, pose) in sweep.cloud.scan_stamps_ns.iter().zip(&sweep.scan_poses) {
-            if let Some(rig_from_laser) = pose {
-                let msg = TfMessage {
-                    transforms: vec![scanrig_log::msg::transforms::transform_stamped(
-                        rig_from_laser,
-                        stamp_ns,
-                        frames::RIG,
-                        frames::LASER,
-                    )],
-                };
-                self.writer.write(self.tf, times(stamp_ns), &msg)?;
-            }
+        for message in &encoded.messages {
+            let channel = match message.topic {
+                Topic::Tf => self.tf.id(),
+                Topic::Points => self.points.id(),
+                Topic::CameraInfo => self.camera_info.id(),
+                Topic::Image => self.image.id(),
+                Topic::Depth => self.depth.id(),
+            };
+            self.writer
+                .write_raw(channel, None, message.times, &message.data)?;
         }
-        let points = export::pointcloud2::to_point_cloud2(&cloud)?;
-        self.writer.write(self.points, times(start_ns), &points)?;
-        let name = format!("sweep_{:04}", sweep.cloud.index);
-        export::write_ply(&self.paths.ply.join(format!("{name}.ply")), &cloud)?;
-        if let Some(dir) = &self.paths.pcd {
-            export::write_pcd(&dir.join(format!("{name}.pcd")), &cloud)?;
+        #[cfg(feature = "rerun")]
+        self.log_rerun(processed)?;
+        Ok(())
+    }
+
+    /// Shows one sweep, its image and depth map in the rerun targets.
+    #[cfg(feature = "rerun")]
+    fn log_rerun(&self, processed: &ProcessedSweep) -> Result<(), ProcessError> {
+        if self.rerun.is_empty() {
+            return Ok(());
         }
+        let cloud = SweepCloud::new(&processed.sweep.cloud, processed.colours.as_deref())?;
         if let Some((stamp_ns, rgb)) = &processed.image {
-            if let Some(camera) = &self.image_camera {
-                let info = export::camera_info(camera, *stamp_ns);
-                self.writer
-                    .write(self.camera_info, times(*stamp_ns), &info)?;
-            }
             let image = rgb_message(*stamp_ns, rgb);
-            self.writer.write(self.image, times(*stamp_ns), &image)?;
-            #[cfg(feature = "rerun")]
             for rerun in &self.rerun {
                 rerun.log_image(&image)?;
             }
             if let Some(depth) = &processed.depth {
                 let view = DepthView::new(depth.width, depth.height, &depth.depth_m)?;
-                self.writer
-                    .write(self.depth, times(*stamp_ns), &view.to_image_msg(*stamp_ns))?;
-                if let Some(dir) = &self.paths.depth {
-                    export::write_depth_png(&dir.join(format!("{name}.png")), &view)?;
-                }
-                #[cfg(feature = "rerun")]
                 for rerun in &self.rerun {
                     rerun.log_depth(*stamp_ns, &view)?;
                 }
             }
         }
-        #[cfg(feature = "rerun")]
         for rerun in &self.rerun {
             rerun.log_sweep(&cloud)?;
         }
@@ -259,6 +257,110 @@ impl Outputs {
         }
         Ok(self.paths)
     }
+}
+
+/// What a sweep's outputs are encoded with; each worker encodes the sweeps it built, so the
+/// writer thread is left only the writing.
+#[derive(Debug, Clone)]
+pub struct SweepEncoder {
+    paths: OutputPaths,
+    /// As [`Outputs`] holds it.
+    image_camera: Option<CameraModel>,
+}
+
+/// The `processed.mcap` channels a sweep writes to.
+#[derive(Debug, Clone, Copy)]
+enum Topic {
+    Tf,
+    Points,
+    CameraInfo,
+    Image,
+    Depth,
+}
+
+/// One message, encoded.
+#[derive(Debug)]
+struct EncodedMessage {
+    topic: Topic,
+    times: MessageTimes,
+    data: Vec<u8>,
+}
+
+/// One sweep's `processed.mcap` messages, encoded, in the order they are written.
+#[derive(Debug)]
+pub struct EncodedSweep {
+    /// The sweep's first ray (host-base ns).
+    start_ns: i64,
+    messages: Vec<EncodedMessage>,
+}
+
+impl SweepEncoder {
+    /// Encodes `processed`'s messages — `/tf` at each row, the cloud, and with a frame its
+    /// camera info, rectified image and depth map — and writes the sweep's own files (PLY,
+    /// and with their flags PCD and the depth PNG), which no other sweep's order concerns.
+    pub fn encode(&self, processed: &ProcessedSweep) -> Result<EncodedSweep, ProcessError> {
+        let sweep = &processed.sweep;
+        let cloud = SweepCloud::new(&sweep.cloud, processed.colours.as_deref())?;
+        let start_ns = sweep.cloud.start_ns().unwrap_or_default();
+        let mut messages = Vec::with_capacity(sweep.scan_poses.len() + 4);
+        let mut add = |topic: Topic, stamp_ns: i64, data: Vec<u8>| {
+            messages.push(EncodedMessage {
+                topic,
+                times: times(stamp_ns),
+                data,
+            });
+        };
+        for (&stamp_ns, pose) in sweep.cloud.scan_stamps_ns.iter().zip(&sweep.scan_poses) {
+            if let Some(rig_from_laser) = pose {
+                let msg = TfMessage {
+                    transforms: vec![scanrig_log::msg::transforms::transform_stamped(
+                        rig_from_laser,
+                        stamp_ns,
+                        frames::RIG,
+                        frames::LASER,
+                    )],
+                };
+                add(Topic::Tf, stamp_ns, encoded(topics::TF, &msg)?);
+            }
+        }
+        let points = export::pointcloud2::to_point_cloud2(&cloud)?;
+        add(Topic::Points, start_ns, encoded(topics::POINTS, &points)?);
+        let name = format!("sweep_{:04}", sweep.cloud.index);
+        export::write_ply(&self.paths.ply.join(format!("{name}.ply")), &cloud)?;
+        if let Some(dir) = &self.paths.pcd {
+            export::write_pcd(&dir.join(format!("{name}.pcd")), &cloud)?;
+        }
+        if let Some((stamp_ns, rgb)) = &processed.image {
+            let stamp_ns = *stamp_ns;
+            if let Some(camera) = &self.image_camera {
+                let info = export::camera_info(camera, stamp_ns);
+                add(
+                    Topic::CameraInfo,
+                    stamp_ns,
+                    encoded(topics::CAMERA_INFO, &info)?,
+                );
+            }
+            let image = rgb_message(stamp_ns, rgb);
+            add(Topic::Image, stamp_ns, encoded(topics::IMAGE_RECT, &image)?);
+            if let Some(depth) = &processed.depth {
+                let view = DepthView::new(depth.width, depth.height, &depth.depth_m)?;
+                let msg = view.to_image_msg(stamp_ns);
+                add(Topic::Depth, stamp_ns, encoded(topics::DEPTH, &msg)?);
+                if let Some(dir) = &self.paths.depth {
+                    export::write_depth_png(&dir.join(format!("{name}.png")), &view)?;
+                }
+            }
+        }
+        Ok(EncodedSweep { start_ns, messages })
+    }
+}
+
+/// `msg` as CDR, or what could not be encoded on which topic.
+fn encoded<T: scanrig_log::msg::RosMessage>(
+    topic: &'static str,
+    msg: &T,
+) -> Result<Vec<u8>, ProcessError> {
+    scanrig_log::msg::encode(msg).map_err(|source| ProcessError::Encode { topic, source })
 }
 
 fn times(stamp_ns: i64) -> MessageTimes {
