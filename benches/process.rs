@@ -6,7 +6,9 @@
 //! written; with it, the rerun encoder adds its own cost). `SCANRIG_DEMO_DIR=DIR` takes the
 //! recording and calibration of a demo run before (`DIR/raw.mcap`, `DIR/calibration.toml`)
 //! instead of running the demo, so two builds can be timed on the same bytes. The last lines
-//! print the ratios and each stage's busy time ([`StageSeconds`]) against the read.
+//! print the ratios, the CPU time of both (summed over all threads: the work done, which a
+//! loaded machine hardly changes) and each stage's busy time ([`StageSeconds`]) against the
+//! read.
 //!
 //! Before it, a table of what each chunk compression costs and saves on each channel of
 //! `processed.mcap` (every channel's messages written again alone, with none, lz4, zstd 1 and
@@ -142,6 +144,16 @@ fn bench(c: &mut Criterion) {
         ratio(one_time),
         report.points as f64 / rayon_time.as_secs_f64() / 1e6,
     );
+    let cpu_read = least_cpu_seconds(|| {
+        std::hint::black_box(read_all(&raw));
+    });
+    let cpu_process = least_cpu_seconds(|| drop(process_once(&raw, &calibration)));
+    println!(
+        "process CPU time (all threads, least of three): read {:.1} ms, process {:.1} ms = {:.2}x read's",
+        cpu_read * 1e3,
+        cpu_process * 1e3,
+        cpu_process / cpu_read,
+    );
     let stages = stage_seconds(&raw, &calibration, dir.path());
     let share = |s: f64| format!("{:.2}x", s / read.as_secs_f64());
     println!(
@@ -154,6 +166,25 @@ fn bench(c: &mut Criterion) {
         share(stages.fuse),
         share(stages.write),
     );
+}
+
+/// The CPU time (user + system, every thread of the bench) of the least of three runs of `f`:
+/// unlike wall time, hardly moved by other programs on the machine, so two builds' work can
+/// be compared under load.
+fn least_cpu_seconds(mut f: impl FnMut()) -> f64 {
+    let cpu = || {
+        let usage = nix::sys::resource::getrusage(nix::sys::resource::UsageWho::RUSAGE_SELF)
+            .expect("getrusage");
+        let seconds = |t: nix::sys::time::TimeVal| t.tv_sec() as f64 + t.tv_usec() as f64 * 1e-6;
+        seconds(usage.user_time()) + seconds(usage.system_time())
+    };
+    (0..3)
+        .map(|_| {
+            let before = cpu();
+            f();
+            cpu() - before
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The stages' busy times of a few runs, each the least seen (the run least disturbed).

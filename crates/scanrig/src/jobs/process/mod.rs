@@ -8,10 +8,12 @@
 //!    instant ([`frames`]), but no scan's values and no image; keep the spans inside
 //!    `--start`/`--end` and choose each sweep's frames.
 //! 3. Read the recording a second time ([`stream`]), three stages joined by bounded queues:
-//!    the reader gathers each sweep's `/urg/scip` frames and camera frames; each sweep is
-//!    rebuilt and fused as a task of its own on rayon's pool as soon as it is gathered; the
-//!    writer writes them in order into every output ([`outputs`]) and drops them. At most a
-//!    few sweeps are in memory at a time, however long the recording.
+//!    the reader gathers each sweep's `/urg/scip` frames and camera frames (its chunks
+//!    decompressed ahead of it on a thread of the reader's); each sweep is rebuilt, fused and
+//!    encoded as a task of its own on rayon's pool as soon as it is gathered, the task also
+//!    writing the sweep's own files (PLY, PCD, depth PNG); the writer writes the encoded
+//!    messages into `processed.mcap` in order ([`outputs`]) and drops them. At most a few
+//!    sweeps are in memory at a time, however long the recording.
 //! 4. Finish the files and report what was made and how fast.
 //!
 //! `--start` and `--end` are seconds after the recording's first scan; a sweep is kept when
@@ -499,9 +501,9 @@ type Built = Result<Option<(ProcessedSweep, EncodedSweep, ColourCounts)>, Proces
 impl Writing<'_> {
     /// The stages of the second pass, joined by bounded queues: `reading` gathers each
     /// sweep's messages on a thread of its own; each of rayon's workers (the caller's pool)
-    /// takes the next sweep as soon as it is free and rebuilds and fuses it; the writer (MCAP
-    /// chunks, PLY/PCD/PNG files, rerun) takes them as they are done and writes them in
-    /// order. A sweep is taken only when one of `in_flight` places is free, and the writer
+    /// takes the next sweep as soon as it is free, rebuilds, fuses and encodes it and writes
+    /// its own files; the writer (MCAP chunks, rerun) takes them as they are done and writes
+    /// them in order. A sweep is taken only when one of `in_flight` places is free, and the writer
     /// frees a place per sweep written, so at most that many sweeps are being built or wait to
     /// be written, and as many wait to be built; no stage waits for a batch to fill.
     fn build_and_write(

@@ -5,7 +5,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 /// Busy seconds of each stage. The stages overlap, so they add up to more than the job's wall
-/// time; the largest bounds it. `build` and `fuse` are summed over rayon's workers; a stage's
+/// time; the largest bounds it. `build`, `fuse` and `write` are summed over their threads; a stage's
 /// waits on its neighbours' queues are not counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct StageSeconds {
@@ -19,7 +19,8 @@ pub struct StageSeconds {
     pub build: f64,
     /// Camera frames decoded, sweeps coloured, depth maps made, frames rectified.
     pub fuse: f64,
-    /// Every output encoded, compressed and written.
+    /// Every output encoded (summed over the workers, which encode the sweeps they built and
+    /// write their PLY/PCD/PNG files), compressed and written (the writer thread).
     pub write: f64,
 }
 
