@@ -164,7 +164,7 @@ impl Outputs {
     pub fn encoder(&self) -> SweepEncoder {
         SweepEncoder {
             paths: self.paths.clone(),
-            image_camera: self.image_camera.clone(),
+            image_camera: self.image_camera,
         }
     }
 
