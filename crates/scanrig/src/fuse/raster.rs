@@ -2,14 +2,17 @@
 //! depth.
 //!
 //! A pixel is covered when its centre (integer coordinates) lies inside the triangle or on
-//! its edges; shared edges are drawn twice, which "nearest wins" makes harmless. Under a
-//! pinhole, 1/z of a plane is affine in (u, v), so 1/z is interpolated with screen-space
-//! barycentrics and inverted per pixel: exact for a planar triangle, where interpolating z
-//! itself would bow towards the far vertex.
+//! its edges; shared edges are drawn twice, which "nearest wins" makes harmless. Each row's
+//! covered pixels are found at once: every edge bounds the row's x from one side (a pixel
+//! centre is covered when it is on the inner side of all three), so a row is one span, and
+//! only the pixels in it are visited — most mesh triangles cover a few pixels of a bounding
+//! box twice their size. Under a pinhole, 1/z of a plane is affine in (u, v), so 1/z is
+//! interpolated across the span and inverted per pixel: exact for a planar triangle, where
+//! interpolating z itself would bow towards the far vertex.
 //!
 //! Refused without drawing: degenerate triangles (zero screen area: nothing to cover, and
-//! barycentrics would divide by zero), vertices at or behind the camera (depth ≤ 0 or not
-//! finite: the triangle's projection would wrap around), and anything off the image (the
+//! the interpolation would divide by zero), vertices at or behind the camera (depth ≤ 0 or
+//! not finite: the triangle's projection would wrap around), and anything off the image (the
 //! bounding box is clipped first, so a huge triangle costs only the pixels it covers).
 
 use std::ops::RangeInclusive;
@@ -37,22 +40,27 @@ impl ScreenVertex {
 
 /// Twice the signed area below which a triangle counts as degenerate, px².
 const MIN_DOUBLE_AREA_PX2: f64 = 1e-9;
-/// Barycentric slack so pixel centres exactly on an edge are covered despite rounding.
+/// Slack, as a fraction of the triangle's area, so pixel centres exactly on an edge are
+/// covered despite rounding (a centre on an edge two triangles share is then drawn by both,
+/// never by neither).
 const EDGE_SLACK: f64 = 1e-9;
 
-/// A triangle set up for drawing on a canvas: its bounding box clipped to the canvas and
-/// what each covered row needs. It can be drawn a band of rows at a time ([`Self::draw`]),
-/// each row computed exactly as when the whole triangle is drawn at once.
+/// A triangle set up for drawing on a canvas: its bounding box clipped to the canvas, its
+/// edges, and 1/z as an affine function of the pixel. It can be drawn a band of rows at a
+/// time ([`Self::draw`]), each row computed exactly as when the whole triangle is drawn at
+/// once.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Triangle {
+    /// The vertices, ordered so the signed area is positive: the inside is left of each edge
+    /// a→b, b→c, c→a.
     pixels: [[f64; 2]; 3],
-    inverse_depth: [f64; 3],
-    inverse_area: f64,
-    /// How the barycentrics of a and b change per pixel to the right.
-    slopes: [f64; 2],
-    /// Columns drawn, as f64 (each row starts its barycentrics at `x0`).
-    x0: f64,
-    x1: f64,
+    /// 1/z at the first vertex, and its change per pixel right and down.
+    inverse_depth: f64,
+    gradient: [f64; 2],
+    /// How far (twice an area, px²) a covered centre may lie outside an edge.
+    slack: f64,
+    /// Columns drawn at most, first and last.
+    columns: [usize; 2],
     /// Canvas rows it may cover, first and last.
     rows: [usize; 2],
 }
@@ -70,11 +78,10 @@ impl Triangle {
     /// Sets (a, b, c) up for a `width` × `height` canvas; `None` when it would draw nothing:
     /// see the module docs.
     pub(crate) fn new([a, b, c]: [ScreenVertex; 3], width: usize, height: usize) -> Option<Self> {
-        let vertices = [a, b, c];
         let usable = |v: &ScreenVertex| {
             v.depth_m.is_finite() && v.depth_m > 0.0 && v.pixel.iter().all(|p| p.is_finite())
         };
-        if !vertices.iter().all(usable) {
+        if ![a, b, c].iter().all(usable) {
             return None;
         }
         let double_area = edge(a.pixel, b.pixel, c.pixel);
@@ -91,18 +98,29 @@ impl Triangle {
         if x0 > x1 {
             return None;
         }
-        let inverse_area = 1.0 / double_area;
+        let [a, b, c] = if double_area > 0.0 {
+            [a, b, c]
+        } else {
+            [a, c, b]
+        };
+        let double_area = double_area.abs();
+        // 1/z = 1/z_a + (1/z_b − 1/z_a)·w_b + (1/z_c − 1/z_a)·w_c, the barycentrics w_b and
+        // w_c affine in the pixel.
+        let (db, dc) = (
+            b.inverse_depth - a.inverse_depth,
+            c.inverse_depth - a.inverse_depth,
+        );
+        let [ab, ac] = [b, c].map(|v| [v.pixel[0] - a.pixel[0], v.pixel[1] - a.pixel[1]]);
+        let gradient = [
+            (db * ac[1] - dc * ab[1]) / double_area,
+            (dc * ab[0] - db * ac[0]) / double_area,
+        ];
         Some(Triangle {
             pixels: [a.pixel, b.pixel, c.pixel],
-            inverse_depth: vertices.map(|v| v.inverse_depth),
-            inverse_area,
-            // Barycentrics are affine in the pixel: each row starts at x0 and steps by these.
-            slopes: [
-                (b.pixel[1] - c.pixel[1]) * inverse_area,
-                (c.pixel[1] - a.pixel[1]) * inverse_area,
-            ],
-            x0,
-            x1,
+            inverse_depth: a.inverse_depth,
+            gradient,
+            slack: EDGE_SLACK * double_area,
+            columns: [x0 as usize, x1 as usize],
             rows: [*rows.start(), *rows.end()],
         })
     }
@@ -117,6 +135,29 @@ impl Triangle {
         self.rows[0] <= last && self.rows[1] >= first
     }
 
+    /// The columns of canvas row `y` whose centres it covers, if any: each edge p→q keeps
+    /// the centres left of it, `(q − p) × (centre − p) ≥ −slack`, which bounds x from
+    /// above when the edge runs down the canvas, from below when it runs up, and keeps the
+    /// whole row or none when it is level.
+    fn span(&self, y: f64) -> Option<RangeInclusive<usize>> {
+        let [first, last] = self.columns.map(|x| x as f64);
+        let (mut low, mut high) = (first, last);
+        for k in 0..3 {
+            let (p, q) = (self.pixels[k], self.pixels[(k + 1) % 3]);
+            let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+            let reach = dx * (y - p[1]) + self.slack;
+            if dy > 0.0 {
+                high = high.min(p[0] + reach / dy);
+            } else if dy < 0.0 {
+                low = low.max(p[0] + reach / dy);
+            } else if reach < 0.0 {
+                return None;
+            }
+        }
+        let (low, high) = (round::ceil(low), round::floor(high));
+        (low <= high).then_some(low as usize..=high as usize)
+    }
+
     /// Draws the triangle's rows that fall in `band` — whole canvas rows of `width` cells,
     /// the first being canvas row `first_row` — keeping the nearest depth per cell. Returns
     /// the pixels covered (before the depth test).
@@ -124,27 +165,23 @@ impl Triangle {
         let band_rows = band.len() / width.max(1);
         let top = self.rows[0].max(first_row);
         let bottom = self.rows[1].min((first_row + band_rows).saturating_sub(1));
-        let [a, b, c] = self.pixels;
-        let [slope_a, slope_b] = self.slopes;
-        let [ia, ib, ic] = self.inverse_depth;
-        let columns = self.x0 as usize..=self.x1 as usize;
+        let [ax, ay] = self.pixels[0];
+        let [gx, gy] = self.gradient;
         let mut written = 0;
         for y in top..=bottom {
-            let start = [self.x0, y as f64];
-            let mut wa = edge(b, c, start) * self.inverse_area;
-            let mut wb = edge(c, a, start) * self.inverse_area;
+            let Some(columns) = self.span(y as f64) else {
+                continue;
+            };
+            let start = *columns.start();
+            let at_start = self.inverse_depth + gx * (start as f64 - ax) + gy * (y as f64 - ay);
             let row = (y - first_row) * width;
-            for cell in &mut band[row + columns.start()..=row + columns.end()] {
-                let wc = 1.0 - wa - wb;
-                if wa >= -EDGE_SLACK && wb >= -EDGE_SLACK && wc >= -EDGE_SLACK {
-                    let depth = (1.0 / (wa * ia + wb * ib + wc * ic)) as f32;
-                    if depth.is_finite() && depth > 0.0 {
-                        *cell = cell.min(depth);
-                    }
-                    written += 1;
+            let cells = &mut band[row + start..=row + columns.end()];
+            written += cells.len();
+            for (k, cell) in cells.iter_mut().enumerate() {
+                let depth = (1.0 / (at_start + gx * k as f64)) as f32;
+                if depth.is_finite() && depth > 0.0 {
+                    *cell = cell.min(depth);
                 }
-                wa += slope_a;
-                wb += slope_b;
             }
         }
         written
