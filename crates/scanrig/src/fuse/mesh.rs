@@ -71,7 +71,7 @@ impl MeshRule {
     fn prepare(&self, centre: Vec3) -> PreparedRule {
         PreparedRule {
             max_edge_fraction: self.max_edge_fraction,
-            min_cos: self.max_incidence_deg.to_radians().cos(),
+            min_cos_squared: self.max_incidence_deg.to_radians().cos().powi(2),
             centre,
         }
     }
@@ -81,8 +81,8 @@ impl MeshRule {
 #[derive(Debug, Clone, Copy)]
 struct PreparedRule {
     max_edge_fraction: f64,
-    /// cos(max_incidence_deg).
-    min_cos: f64,
+    /// cos²(max_incidence_deg), positive as the angle is at most 90°.
+    min_cos_squared: f64,
     centre: Vec3,
 }
 
@@ -107,8 +107,11 @@ impl PreparedRule {
         let normal = vec3::cross(vec3::sub(b, a), vec3::sub(c, a));
         let centroid = vec3::scale(vec3::add(vec3::add(a, b), c), 1.0 / 3.0);
         let sight = vec3::sub(centroid, self.centre);
-        let cos = vec3::dot(normal, sight).abs() / (vec3::norm(normal) * vec3::norm(sight));
-        cos >= self.min_cos
+        // |cos| ≥ min_cos by squares (min_cos > 0): no roots, no division. A zero normal
+        // (collinear corners) has no bound to pass, and NaN passes nothing.
+        let dot = vec3::dot(normal, sight);
+        let bound = self.min_cos_squared * vec3::dot(normal, normal) * vec3::dot(sight, sight);
+        bound > 0.0 && dot * dot >= bound
     }
 }
 
