@@ -18,6 +18,7 @@ use rayon::prelude::*;
 use super::FuseError;
 use super::depth_map::{DepthMap, known_or_nan, pixel_count};
 use super::mesh::Mesh;
+use super::reuse::with_reused;
 
 /// Canvas rows per band: a band of a 830-px-wide canvas with a few rows of halo is ~120 KB
 /// of f32, three such buffers stay in a core's L2 cache, and a 550-row canvas makes ~18
@@ -137,12 +138,7 @@ thread_local! {
 
 /// Runs `f` with this thread's band buffers.
 pub(crate) fn with_scratch<R>(f: impl FnOnce(&mut BandScratch) -> R) -> R {
-    SCRATCH.with(|scratch| match scratch.try_borrow_mut() {
-        Ok(mut scratch) => f(&mut scratch),
-        // Only a band job nested inside another on one thread could get here; it gets
-        // buffers of its own rather than fail.
-        Err(_) => f(&mut BandScratch::default()),
-    })
+    with_reused(&SCRATCH, f)
 }
 
 /// Splits `items` into consecutive slices of `lengths` (which must not sum beyond it).

@@ -25,7 +25,7 @@ pub(crate) struct Vertex {
 }
 
 /// The sweep's grid of [`Vertex`], row-major; `None` where a cell holds no return.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub(crate) struct ProjectedSweep {
     pub rows: usize,
     pub width: usize,
@@ -33,12 +33,14 @@ pub(crate) struct ProjectedSweep {
 }
 
 impl ProjectedSweep {
-    /// Projects every return of `sweep` (whose shape was checked: points fill its grid).
-    pub(crate) fn new(sweep: &OrganizedSweep, projector: &PreparedProjector) -> Self {
+    /// Projects every return of `sweep` (whose shape was checked: points fill its grid)
+    /// into these cells, reusing their buffer.
+    pub(crate) fn fill(&mut self, sweep: &OrganizedSweep, projector: &PreparedProjector) {
         let centre = projector.projector().centre_in_rig_m();
         let width = sweep.width;
-        let mut cells = vec![None; sweep.points_m.len()];
-        cells
+        self.cells.clear();
+        self.cells.resize(sweep.points_m.len(), None);
+        self.cells
             .par_chunks_mut(width.max(1))
             .zip(sweep.points_m.par_chunks(width.max(1)))
             .with_min_len(GRID_ROWS_PER_JOB)
@@ -56,11 +58,8 @@ impl ProjectedSweep {
                     });
                 }
             });
-        ProjectedSweep {
-            rows: sweep.rows(),
-            width,
-            cells,
-        }
+        self.rows = sweep.rows();
+        self.width = width;
     }
 
     /// The cell at `i`, if it holds a return.

@@ -8,6 +8,8 @@
 //! not made here: a frame may colour several sweeps, so the caller rectifies each used frame
 //! once with a [`super::Rectifier`].
 
+use std::cell::RefCell;
+
 use image::RgbImage;
 
 use super::FuseError;
@@ -19,6 +21,7 @@ use super::frames::{FrameChoice, FramePolicy, choose_frames};
 use super::mesh::{self, Mesh, MeshRule};
 use super::occlusion::{self, OcclusionRule};
 use super::projector::Projector;
+use super::reuse::with_reused;
 use scanrig_sweep::OrganizedSweep;
 
 /// A camera frame: its capture stamp on the host base (ns) and its raw RGB image.
@@ -115,44 +118,56 @@ pub fn fuse_sweep(
     );
 
     let prepared = projector.prepare();
-    let cells = ProjectedSweep::new(sweep, &prepared);
     // Drawn with a margin so points the raw image sees beyond the rectified one are tested.
     let canvas = Canvas::new(
         projector.width(),
         projector.height(),
         projector.raw_view_margin_px(),
     )?;
-    let silhouette_radius_px = options
-        .occlusion
-        .silhouette_radius_px
-        .unwrap_or_else(|| mesh::guard_radius_px(&cells, projector, &options.mesh));
-    let mesh = Mesh::new(&cells, projector, &options.mesh, &canvas);
-    let size = (projector.width(), projector.height());
-    let (seen, sparse_depth) = rayon::join(
-        || {
-            occlusion::look(
-                &cells,
-                &mesh,
-                &canvas,
-                &options.occlusion,
-                silhouette_radius_px,
-                size,
-            )
-        },
-        || mesh::sparse_depth(&cells, projector),
-    );
-    let sparse_depth = sparse_depth?;
-    let images: Vec<&RgbImage> = frames.iter().map(|f| f.image).collect();
-    let (colours, counts) = colour_cells(&cells, &images, &choice, &prepared, &seen.sight);
-    let depth = seen.depth;
-    Ok(Fusion {
-        colours,
-        counts,
-        depth,
-        sparse_depth,
-        frames: choice,
-        silhouette_radius_px,
+    with_reused(&SWEEP, |SweepBuffers { cells, mesh }| {
+        cells.fill(sweep, &prepared);
+        let silhouette_radius_px = options
+            .occlusion
+            .silhouette_radius_px
+            .unwrap_or_else(|| mesh::guard_radius_px(cells, projector, &options.mesh));
+        mesh.fill(cells, projector, &options.mesh, &canvas);
+        let size = (projector.width(), projector.height());
+        let (seen, sparse_depth) = rayon::join(
+            || {
+                occlusion::look(
+                    cells,
+                    mesh,
+                    &canvas,
+                    &options.occlusion,
+                    silhouette_radius_px,
+                    size,
+                )
+            },
+            || mesh::sparse_depth(cells, projector),
+        );
+        let sparse_depth = sparse_depth?;
+        let images: Vec<&RgbImage> = frames.iter().map(|f| f.image).collect();
+        let (colours, counts) = colour_cells(cells, &images, &choice, &prepared, &seen.sight);
+        Ok(Fusion {
+            colours,
+            counts,
+            depth: seen.depth,
+            sparse_depth,
+            frames: choice,
+            silhouette_radius_px,
+        })
     })
+}
+
+/// What fusing a sweep needs between its steps, kept by each thread for the next sweep.
+#[derive(Default)]
+struct SweepBuffers {
+    cells: ProjectedSweep,
+    mesh: Mesh,
+}
+
+thread_local! {
+    static SWEEP: RefCell<SweepBuffers> = RefCell::default();
 }
 
 /// The dense depth map of `sweep` alone — the meshed returns, rasterised — without the
@@ -165,10 +180,12 @@ pub fn dense_depth_map(
 ) -> Result<DepthMap, FuseError> {
     rule.validate()?;
     mesh::check_shape(sweep)?;
-    let cells = ProjectedSweep::new(sweep, &projector.prepare());
     let canvas = Canvas::new(projector.width(), projector.height(), 0)?;
-    let mesh = Mesh::new(&cells, projector, rule, &canvas);
-    Ok(canvas::drawn_depth(&mesh, &canvas))
+    Ok(with_reused(&SWEEP, |SweepBuffers { cells, mesh }| {
+        cells.fill(sweep, &projector.prepare());
+        mesh.fill(cells, projector, rule, &canvas);
+        canvas::drawn_depth(mesh, &canvas)
+    }))
 }
 
 /// The sparse depth map of `sweep`: each return at its rounded pixel, nearest wins.
@@ -177,6 +194,8 @@ pub fn sparse_depth_map(
     projector: &Projector,
 ) -> Result<DepthMap, FuseError> {
     mesh::check_shape(sweep)?;
-    let cells = ProjectedSweep::new(sweep, &projector.prepare());
-    mesh::sparse_depth(&cells, projector)
+    with_reused(&SWEEP, |SweepBuffers { cells, .. }| {
+        cells.fill(sweep, &projector.prepare());
+        mesh::sparse_depth(cells, projector)
+    })
 }

@@ -139,28 +139,31 @@ const SHAPES: [[usize; 3]; 4] = [[0, 1, 3], [0, 3, 2], [0, 1, 2], [1, 3, 2]];
 /// reaches, so a band of the canvas ([`super::canvas`]) finds its triangles without
 /// looking at the others, and neither the rule nor a triangle's set-up is repeated however
 /// many bands a triangle spans.
+#[derive(Default)]
 pub(crate) struct Mesh {
     rows: Vec<RowTriangles>,
 }
 
 impl Mesh {
     /// Meshes `sweep` for `canvas` (grid rows in parallel), whose pixel (u, v) is the
-    /// image's (u + margin, v + margin).
-    pub(crate) fn new(
+    /// image's (u + margin, v + margin), reusing this mesh's buffers.
+    pub(crate) fn fill(
+        &mut self,
         sweep: &ProjectedSweep,
         projector: &Projector,
         rule: &MeshRule,
         canvas: &Canvas,
-    ) -> Self {
+    ) {
         let size = [canvas.width, canvas.height];
         let shift = canvas.margin as f64;
         let rule = rule.prepare(projector.centre_in_rig_m());
-        let rows = (0..sweep.rows.saturating_sub(1))
-            .into_par_iter()
+        self.rows
+            .resize_with(sweep.rows.saturating_sub(1), RowTriangles::default);
+        self.rows
+            .par_iter_mut()
+            .enumerate()
             .with_min_len(GRID_ROWS_PER_JOB)
-            .map(|r| accept_row(sweep, r, &rule, shift, size))
-            .collect();
-        Mesh { rows }
+            .for_each(|(r, row)| accept_row(sweep, r, &rule, shift, size, row));
     }
 
     /// The triangles that may cover a canvas row from `first` to `last`, in drawing order.
@@ -182,23 +185,26 @@ pub(crate) const GRID_ROWS_PER_JOB: usize = 8;
 
 /// The triangles of one grid row that are drawn, set up for the canvas, and the canvas rows
 /// they reach (first, last).
+#[derive(Default)]
 struct RowTriangles {
     triangles: Vec<Triangle>,
     reach: Option<(usize, usize)>,
 }
 
-/// Sets up for drawing the triangles of grid row `r` that lie on the canvas and pass the
-/// rule, on a canvas whose pixel (u, v) is the image's (u − shift, v − shift).
+/// Sets up for drawing, into `row`, the triangles of grid row `r` that lie on the canvas
+/// and pass the rule, on a canvas whose pixel (u, v) is the image's (u − shift, v − shift).
 fn accept_row(
     sweep: &ProjectedSweep,
     r: usize,
     rule: &PreparedRule,
     shift: f64,
     [canvas_w, canvas_h]: [usize; 2],
-) -> RowTriangles {
+    row: &mut RowTriangles,
+) {
     let (width_px, height_px) = (canvas_w as f64, canvas_h as f64);
-    let mut triangles = Vec::new();
-    let mut reach: Option<(usize, usize)> = None;
+    let RowTriangles { triangles, reach } = row;
+    triangles.clear();
+    *reach = None;
     let shifted = |v: ScreenVertex| ScreenVertex {
         pixel: [v.pixel[0] + shift, v.pixel[1] + shift],
         ..v
@@ -239,12 +245,11 @@ fn accept_row(
             let vertices = [sa, sb, sc].map(shifted);
             if let Some(triangle) = Triangle::new(vertices, canvas_w, canvas_h) {
                 let (top, bottom) = triangle.canvas_rows();
-                reach = Some(reach.map_or((top, bottom), |(t, b)| (t.min(top), b.max(bottom))));
+                *reach = Some(reach.map_or((top, bottom), |(t, b)| (t.min(top), b.max(bottom))));
                 triangles.push(triangle);
             }
         }
     }
-    RowTriangles { triangles, reach }
 }
 
 /// The sweep indices of grid cell (r, c)'s corners, in [`SHAPES`]' numbering.

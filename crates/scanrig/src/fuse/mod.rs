@@ -39,6 +39,7 @@ mod occlusion;
 mod projector;
 mod raster;
 mod rectify;
+mod reuse;
 mod round;
 mod sample;
 
