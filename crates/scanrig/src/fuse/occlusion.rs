@@ -98,7 +98,7 @@ pub(crate) enum Sight {
 }
 
 /// A return to test: the cell it came from, its canvas pixel (rounded), its depth.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Probe {
     cell: u32,
     x: u32,
@@ -264,7 +264,7 @@ fn probes_by_band(sweep: &ProjectedSweep, canvas: &Canvas) -> (Vec<Probe>, Vec<u
             Some(at)
         })
         .collect();
-    let mut sorted = on_canvas.clone();
+    let mut sorted = vec![Probe::default(); on_canvas.len()];
     for p in on_canvas {
         let slot = &mut next[Canvas::band_of_row(p.y as usize)];
         sorted[*slot] = p;
