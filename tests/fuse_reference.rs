@@ -491,15 +491,10 @@ fn the_saved_outputs_read_back_as_written() {
 #[ignore = "a development helper"]
 fn write_the_saved_outputs() {
     let mut saved = SavedOutputs::default();
-    let cases: [(&str, fn() -> Outputs); 4] = [
-        ("calibration_area", calibration_area),
-        ("true_rig_occluder", true_rig_occluder),
-        ("per_scan_guard_2", per_scan_guard_2),
-        ("paper_model", paper_model),
-    ];
-    for (case, run) in cases {
-        save(case, &run(), &mut saved);
-    }
+    save("calibration_area", &calibration_area(), &mut saved);
+    save("true_rig_occluder", &true_rig_occluder(), &mut saved);
+    save("per_scan_guard_2", &per_scan_guard_2(), &mut saved);
+    save("paper_model", &paper_model(), &mut saved);
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(SAVED);
     let bytes = saved.encode();
     std::fs::write(&path, &bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
