@@ -12,10 +12,13 @@
 //!
 //! `cargo bench --no-default-features --bench fuse`; the last lines print the figures and
 //! ratios (each pair timed alternately, see `support/interleave.rs`; the script against
-//! scanrig as the fastest of 5 runs of each).
+//! scanrig as the fastest of 5 runs of each), and the one-thread fusion's CPU time, which
+//! leaves out the time other programs hold the core (`support/cpu_time.rs`).
 
 #[path = "support/best_of.rs"]
 mod best_of;
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
 #[path = "../tests/fuse_support/mod.rs"]
 mod fuse_support;
 #[path = "support/interleave.rs"]
@@ -26,6 +29,7 @@ mod python_tool;
 use std::time::Duration;
 
 use best_of::best_of;
+use cpu_time::least_cpu_seconds;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use interleave::interleaved;
 use rayon::ThreadPool;
@@ -115,6 +119,13 @@ fn fuse(c: &mut Criterion) {
         ms(fuse_one.saturating_sub(dense)),
         ms(rectify_one),
         ms(rectify_two),
+    );
+    let cpu = least_cpu_seconds(9, || one.install(run_fuse));
+    println!(
+        "fuse_sweep CPU time on one thread (least of 9): {:.2} ms = {:.1} M returns per \
+         CPU-second",
+        cpu * 1e3,
+        points as f64 / cpu / 1e6,
     );
     let scanrig_best = best_of(5, || one.install(run_fuse));
     match numpy_reference(&sweep, &image, camera) {

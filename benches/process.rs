@@ -19,9 +19,12 @@
 mod best_of;
 #[path = "support/compression.rs"]
 mod compression;
+#[path = "support/cpu_time.rs"]
+mod cpu_time;
 #[path = "support/interleave.rs"]
 mod interleave;
 
+use cpu_time::least_cpu_seconds;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use interleave::interleaved;
 use scanrig::jobs::process::{ProcessOptions, ProcessReport, StageSeconds, process};
@@ -144,10 +147,10 @@ fn bench(c: &mut Criterion) {
         ratio(one_time),
         report.points as f64 / rayon_time.as_secs_f64() / 1e6,
     );
-    let cpu_read = least_cpu_seconds(|| {
+    let cpu_read = least_cpu_seconds(3, || {
         std::hint::black_box(read_all(&raw));
     });
-    let cpu_process = least_cpu_seconds(|| drop(process_once(&raw, &calibration)));
+    let cpu_process = least_cpu_seconds(3, || drop(process_once(&raw, &calibration)));
     println!(
         "process CPU time (all threads, least of three): read {:.1} ms, process {:.1} ms = {:.2}x read's",
         cpu_read * 1e3,
@@ -166,25 +169,6 @@ fn bench(c: &mut Criterion) {
         share(stages.fuse),
         share(stages.write),
     );
-}
-
-/// The CPU time (user + system, every thread of the bench) of the least of three runs of `f`:
-/// unlike wall time, hardly moved by other programs on the machine, so two builds' work can
-/// be compared under load.
-fn least_cpu_seconds(mut f: impl FnMut()) -> f64 {
-    let cpu = || {
-        let usage = nix::sys::resource::getrusage(nix::sys::resource::UsageWho::RUSAGE_SELF)
-            .expect("getrusage");
-        let seconds = |t: nix::sys::time::TimeVal| t.tv_sec() as f64 + t.tv_usec() as f64 * 1e-6;
-        seconds(usage.user_time()) + seconds(usage.system_time())
-    };
-    (0..3)
-        .map(|_| {
-            let before = cpu();
-            f();
-            cpu() - before
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 /// The stages' busy times of a few runs, each the least seen (the run least disturbed).
