@@ -278,12 +278,44 @@ enum Topic {
     Depth,
 }
 
+impl Topic {
+    /// Its name in `processed.mcap`.
+    fn name(self) -> &'static str {
+        match self {
+            Topic::Tf => topics::TF,
+            Topic::Points => topics::POINTS,
+            Topic::CameraInfo => topics::CAMERA_INFO,
+            Topic::Image => topics::IMAGE_RECT,
+            Topic::Depth => topics::DEPTH,
+        }
+    }
+}
+
 /// One message, encoded.
 #[derive(Debug)]
 struct EncodedMessage {
     topic: Topic,
     times: MessageTimes,
     data: Vec<u8>,
+}
+
+impl EncodedMessage {
+    /// `msg` on `topic` at `stamp_ns` as CDR, or what could not be encoded on which topic.
+    fn new<T: scanrig_log::msg::RosMessage>(
+        topic: Topic,
+        stamp_ns: i64,
+        msg: &T,
+    ) -> Result<Self, ProcessError> {
+        let data = scanrig_log::msg::encode(msg).map_err(|source| ProcessError::Encode {
+            topic: topic.name(),
+            source,
+        })?;
+        Ok(EncodedMessage {
+            topic,
+            times: times(stamp_ns),
+            data,
+        })
+    }
 }
 
 /// One sweep's `processed.mcap` messages, encoded, in the order they are written.
@@ -303,13 +335,6 @@ impl SweepEncoder {
         let cloud = SweepCloud::new(&sweep.cloud, processed.colours.as_deref())?;
         let start_ns = sweep.cloud.start_ns().unwrap_or_default();
         let mut messages = Vec::with_capacity(sweep.scan_poses.len() + 4);
-        let mut add = |topic: Topic, stamp_ns: i64, data: Vec<u8>| {
-            messages.push(EncodedMessage {
-                topic,
-                times: times(stamp_ns),
-                data,
-            });
-        };
         for (&stamp_ns, pose) in sweep.cloud.scan_stamps_ns.iter().zip(&sweep.scan_poses) {
             if let Some(rig_from_laser) = pose {
                 let msg = TfMessage {
@@ -320,11 +345,11 @@ impl SweepEncoder {
                         frames::LASER,
                     )],
                 };
-                add(Topic::Tf, stamp_ns, encoded(topics::TF, &msg)?);
+                messages.push(EncodedMessage::new(Topic::Tf, stamp_ns, &msg)?);
             }
         }
         let points = export::pointcloud2::to_point_cloud2(&cloud)?;
-        add(Topic::Points, start_ns, encoded(topics::POINTS, &points)?);
+        messages.push(EncodedMessage::new(Topic::Points, start_ns, &points)?);
         let name = format!("sweep_{:04}", sweep.cloud.index);
         export::write_ply(&self.paths.ply.join(format!("{name}.ply")), &cloud)?;
         if let Some(dir) = &self.paths.pcd {
@@ -334,18 +359,14 @@ impl SweepEncoder {
             let stamp_ns = *stamp_ns;
             if let Some(camera) = &self.image_camera {
                 let info = export::camera_info(camera, stamp_ns);
-                add(
-                    Topic::CameraInfo,
-                    stamp_ns,
-                    encoded(topics::CAMERA_INFO, &info)?,
-                );
+                messages.push(EncodedMessage::new(Topic::CameraInfo, stamp_ns, &info)?);
             }
             let image = rgb_message(stamp_ns, rgb);
-            add(Topic::Image, stamp_ns, encoded(topics::IMAGE_RECT, &image)?);
+            messages.push(EncodedMessage::new(Topic::Image, stamp_ns, &image)?);
             if let Some(depth) = &processed.depth {
                 let view = DepthView::new(depth.width, depth.height, &depth.depth_m)?;
                 let msg = view.to_image_msg(stamp_ns);
-                add(Topic::Depth, stamp_ns, encoded(topics::DEPTH, &msg)?);
+                messages.push(EncodedMessage::new(Topic::Depth, stamp_ns, &msg)?);
                 if let Some(dir) = &self.paths.depth {
                     export::write_depth_png(&dir.join(format!("{name}.png")), &view)?;
                 }
@@ -353,14 +374,6 @@ impl SweepEncoder {
         }
         Ok(EncodedSweep { start_ns, messages })
     }
-}
-
-/// `msg` as CDR, or what could not be encoded on which topic.
-fn encoded<T: scanrig_log::msg::RosMessage>(
-    topic: &'static str,
-    msg: &T,
-) -> Result<Vec<u8>, ProcessError> {
-    scanrig_log::msg::encode(msg).map_err(|source| ProcessError::Encode { topic, source })
 }
 
 fn times(stamp_ns: i64) -> MessageTimes {
