@@ -18,6 +18,7 @@ use rayon::prelude::*;
 use super::FuseError;
 use super::depth_map::{DepthMap, known_or_nan, pixel_count};
 use super::mesh::Mesh;
+use super::raster::{BandCells, inverse_depths_to_depths};
 use super::reuse::with_reused;
 
 /// Canvas rows per band: a band of a 830-px-wide canvas with a few rows of halo is ~120 KB
@@ -93,13 +94,15 @@ impl Canvas {
     }
 
     /// Draws the mesh's triangles on the rows of `drawn`, into `cells` (resized to those
-    /// rows, +∞ where no triangle is).
+    /// rows): depth, +∞ where no triangle is.
     pub(crate) fn draw(&self, mesh: &Mesh, drawn: Band, cells: &mut Vec<f32>) {
         cells.clear();
-        cells.resize(drawn.rows() * self.width, f32::INFINITY);
+        cells.resize(drawn.rows() * self.width, 0.0);
+        let mut band = BandCells::new(cells, self.width, drawn.first);
         for triangle in mesh.reaching(drawn.first, drawn.last) {
-            triangle.draw(cells, self.width, drawn.first);
+            triangle.draw(&mut band);
         }
+        inverse_depths_to_depths(cells);
     }
 }
 

@@ -26,6 +26,7 @@ use super::canvas::Canvas;
 use super::cells::{ProjectedSweep, Vertex};
 use super::depth_map::{DepthMap, pixel_count};
 use super::lengths::{not_longer, squared_distance, within};
+use super::order::{greater, lesser};
 use super::projector::Projector;
 use super::raster::{ScreenVertex, Triangle};
 use super::round;
@@ -89,17 +90,16 @@ struct PreparedRule {
 impl PreparedRule {
     /// Whether the triangle (a, b, c) lies on one surface as seen from the centre.
     fn accepts(&self, [a, b, c]: [&Vertex; 3]) -> bool {
-        let nearest = [a, b, c]
-            .map(|v| v.range_m)
-            .into_iter()
-            .fold(f64::INFINITY, f64::min);
+        // The cells hold finite points only, so their ranges and squared lengths are numbers
+        // that plain comparisons order.
+        let nearest = lesser(lesser(a.range_m, b.range_m), c.range_m);
         let (a, b, c) = (a.point, b.point, c.point);
         // The longest edge by its square: the root is monotonic, so the root of the longest
         // square is the longest length to the bit.
-        let longest_squared = squared_distance(a, b)
-            .max(squared_distance(b, c))
-            .max(squared_distance(c, a));
-        // NaN lengths (a degenerate input) are refused too.
+        let longest_squared = greater(
+            greater(squared_distance(a, b), squared_distance(b, c)),
+            squared_distance(c, a),
+        );
         let short_enough = within(longest_squared, self.max_edge_fraction * nearest);
         if !short_enough {
             return false;
@@ -212,13 +212,15 @@ fn accept_row(
     for c in 0..sweep.width.saturating_sub(1) {
         let corners = corner_indices(sweep.width, r, c).map(|i| sweep.at(i));
         // Off-canvas cells are common (the URG sees 240°): skip them before the rule's
-        // square roots. A triangle is on the canvas only if its cell's pixels are.
+        // square roots. A triangle is on the canvas only if its cell's pixels are. Screen
+        // pixels are never NaN (finite points ahead of the camera), so plain comparisons
+        // order them.
         let mut low = [f64::INFINITY; 2];
         let mut high = [f64::NEG_INFINITY; 2];
         for screen in corners.iter().flatten().filter_map(|v| v.screen) {
             for axis in 0..2 {
-                low[axis] = low[axis].min(screen.pixel[axis]);
-                high[axis] = high[axis].max(screen.pixel[axis]);
+                low[axis] = lesser(low[axis], screen.pixel[axis]);
+                high[axis] = greater(high[axis], screen.pixel[axis]);
             }
         }
         let cell_on_canvas =
@@ -234,20 +236,18 @@ fn accept_row(
             let (Some(sa), Some(sb), Some(sc)) = (va.screen, vb.screen, vc.screen) else {
                 continue;
             };
-            let on_canvas = |axis: usize, size: f64| {
-                let low = sa.pixel[axis].min(sb.pixel[axis]).min(sc.pixel[axis]) + shift;
-                let high = sa.pixel[axis].max(sb.pixel[axis]).max(sc.pixel[axis]) + shift;
-                high >= -0.5 && low <= size - 0.5
+            // Set up first: that refuses a triangle covering no pixel centre of the canvas,
+            // so the rule is only asked of triangles that would be drawn.
+            let Some(triangle) = Triangle::new([sa, sb, sc].map(shifted), canvas_w, canvas_h)
+            else {
+                continue;
             };
-            if !(on_canvas(0, width_px) && on_canvas(1, height_px) && rule.accepts([va, vb, vc])) {
+            if !rule.accepts([va, vb, vc]) {
                 continue;
             }
-            let vertices = [sa, sb, sc].map(shifted);
-            if let Some(triangle) = Triangle::new(vertices, canvas_w, canvas_h) {
-                let (top, bottom) = triangle.canvas_rows();
-                *reach = Some(reach.map_or((top, bottom), |(t, b)| (t.min(top), b.max(bottom))));
-                triangles.push(triangle);
-            }
+            let (top, bottom) = triangle.canvas_rows();
+            *reach = Some(reach.map_or((top, bottom), |(t, b)| (t.min(top), b.max(bottom))));
+            triangles.push(triangle);
         }
     }
 }
@@ -332,12 +332,16 @@ pub(crate) fn guard_radius_px(
         .with_min_len(GRID_ROWS_PER_JOB)
         .map(|r| {
             let mut bins = [0usize; BINS];
-            for c in 0..width {
-                let i = r * width + c;
-                let right = (c + 1 < width).then_some(i + 1);
-                let below = (r + 1 < rows).then_some(i + width);
-                for j in [right, below].into_iter().flatten() {
-                    if let Some(ceiling) = neighbour_gap_ceiling_px(sweep, projector, rule, i, j) {
+            let row = &sweep.cells[r * width..(r + 1) * width];
+            let below = sweep.cells.get((r + 1) * width..(r + 2) * width);
+            for (c, cell) in row.iter().enumerate() {
+                let Some(a) = on_image(cell, projector) else {
+                    continue;
+                };
+                let neighbours = [row.get(c + 1), below.and_then(|b| b.get(c))];
+                for b in neighbours.into_iter().flatten() {
+                    let ceiling = on_image(b, projector).and_then(|b| gap_ceiling_px(a, b, rule));
+                    if let Some(ceiling) = ceiling {
                         bins[ceiling.min(BINS - 1)] += 1;
                     }
                 }
@@ -367,23 +371,16 @@ pub(crate) fn guard_radius_px(
     (ceiling as u32).clamp(1, MAX_SPACING_PX)
 }
 
-/// The ceiling of the pixel distance between cells `i` and `j` (as f32, `hypot`'s) when
-/// both lie on the image and their 3D gap passes the edge rule.
+/// The ceiling of the pixel distance between two returns on the image (as f32, `hypot`'s)
+/// when their 3D gap passes the edge rule.
 ///
 /// `hypot` is a libm call; the plain square root differs from it by an ulp or two, which
 /// can change the ceiling only within a hair of an integer: there `hypot` decides.
-fn neighbour_gap_ceiling_px(
-    sweep: &ProjectedSweep,
-    projector: &Projector,
+fn gap_ceiling_px(
+    (a, va): (&Vertex, ScreenVertex),
+    (b, vb): (&Vertex, ScreenVertex),
     rule: &MeshRule,
-    i: usize,
-    j: usize,
 ) -> Option<usize> {
-    let (a, b) = (sweep.at(i)?, sweep.at(j)?);
-    let (va, vb) = (a.screen?, b.screen?);
-    if !(projector.contains_pixel(va.pixel) && projector.contains_pixel(vb.pixel)) {
-        return None;
-    }
     let near = a.range_m.min(b.range_m);
     // A NaN length is refused too.
     let one_surface = within(
@@ -403,6 +400,18 @@ fn neighbour_gap_ceiling_px(
         f64::from(du.hypot(dv) as f32)
     };
     Some(round::ceil(gap) as usize)
+}
+
+/// A cell's return and its pixel, when it has one on the image.
+fn on_image<'a>(
+    cell: &'a Option<Vertex>,
+    projector: &Projector,
+) -> Option<(&'a Vertex, ScreenVertex)> {
+    let vertex = cell.as_ref()?;
+    let screen = vertex.screen?;
+    projector
+        .contains_pixel(screen.pixel)
+        .then_some((vertex, screen))
 }
 
 #[cfg(test)]

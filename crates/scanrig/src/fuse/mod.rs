@@ -36,6 +36,7 @@ mod fusion;
 mod lengths;
 mod mesh;
 mod occlusion;
+mod order;
 mod projector;
 mod raster;
 mod rectify;

@@ -7,8 +7,12 @@
 //! centre is covered when it is on the inner side of all three), so a row is one span, and
 //! only the pixels in it are visited — most mesh triangles cover a few pixels of a bounding
 //! box twice their size. Under a pinhole, 1/z of a plane is affine in (u, v), so 1/z is
-//! interpolated across the span and inverted per pixel: exact for a planar triangle, where
-//! interpolating z itself would bow towards the far vertex.
+//! interpolated across the span: exact for a planar triangle, where interpolating z itself
+//! would bow towards the far vertex. The z-buffer holds 1/z in f32 and keeps the largest,
+//! which is the nearest surface; a band is turned into depth once, after all its triangles
+//! are drawn, so no pixel of a triangle pays a division, and the span loop is a
+//! multiply-add and a maximum the compiler vectorises. f32 keeps 1/z within ~1e-7 of its
+//! f64 value, far below the range noise of any laser.
 //!
 //! Refused without drawing: degenerate triangles (zero screen area: nothing to cover, and
 //! the interpolation would divide by zero), vertices at or behind the camera (depth ≤ 0 or
@@ -17,6 +21,7 @@
 
 use std::ops::RangeInclusive;
 
+use super::order::{greater, lesser};
 use super::round;
 
 /// A mesh vertex in the image: pixel (u, v) and depth along the optical axis.
@@ -46,23 +51,47 @@ const MIN_DOUBLE_AREA_PX2: f64 = 1e-9;
 const EDGE_SLACK: f64 = 1e-9;
 
 /// A triangle set up for drawing on a canvas: its bounding box clipped to the canvas, its
-/// edges, and 1/z as an affine function of the pixel. It can be drawn a band of rows at a
-/// time ([`Self::draw`]), each row computed exactly as when the whole triangle is drawn at
-/// once.
+/// edges as bounds on x per row, and 1/z as an affine function of the pixel. It can be drawn
+/// a band of rows at a time ([`Self::draw`]), each row computed exactly as when the whole
+/// triangle is drawn at once.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Triangle {
-    /// The vertices, ordered so the signed area is positive: the inside is left of each edge
-    /// a→b, b→c, c→a.
-    pixels: [[f64; 2]; 3],
-    /// 1/z at the first vertex, and its change per pixel right and down.
+    /// The edges that bound a row's x from below and from above. A triangle's edges that are
+    /// not level split two and one, or one and one, between the sides; a missing one is
+    /// [`Bound::NONE_BELOW`] or [`Bound::NONE_ABOVE`], so a row takes no branch.
+    lows: [Bound; 2],
+    highs: [Bound; 2],
+    /// A vertex, 1/z there, and 1/z's change per pixel right and down.
+    origin: [f64; 2],
     inverse_depth: f64,
     gradient: [f64; 2],
-    /// How far (twice an area, px²) a covered centre may lie outside an edge.
-    slack: f64,
     /// Columns drawn at most, first and last.
-    columns: [usize; 2],
+    columns: [u32; 2],
     /// Canvas rows it may cover, first and last.
-    rows: [usize; 2],
+    rows: [u32; 2],
+}
+
+/// An edge's bound on the x of a covered pixel centre in row y: `base + slope · y`.
+#[derive(Debug, Clone, Copy)]
+struct Bound {
+    base: f64,
+    slope: f64,
+}
+
+impl Bound {
+    const NONE_BELOW: Bound = Bound {
+        base: f64::NEG_INFINITY,
+        slope: 0.0,
+    };
+    const NONE_ABOVE: Bound = Bound {
+        base: f64::INFINITY,
+        slope: 0.0,
+    };
+
+    #[inline]
+    fn at(&self, y: f64) -> f64 {
+        self.base + self.slope * y
+    }
 }
 
 /// The canvas rows (of `height`) that pixel centres between `v_min` and `v_max` fall on;
@@ -90,8 +119,9 @@ impl Triangle {
         if !has_area {
             return None;
         }
-        let min = |i: usize| a.pixel[i].min(b.pixel[i]).min(c.pixel[i]);
-        let max = |i: usize| a.pixel[i].max(b.pixel[i]).max(c.pixel[i]);
+        // The pixels are finite (checked above): plain comparisons order them.
+        let min = |i: usize| lesser(lesser(a.pixel[i], b.pixel[i]), c.pixel[i]);
+        let max = |i: usize| greater(greater(a.pixel[i], b.pixel[i]), c.pixel[i]);
         let x0 = round::ceil(min(0)).max(0.0);
         let x1 = round::floor(max(0)).min(width as f64 - 1.0);
         let rows = rows_between(min(1), max(1), height)?;
@@ -115,76 +145,145 @@ impl Triangle {
             (db * ac[1] - dc * ab[1]) / double_area,
             (dc * ab[0] - db * ac[0]) / double_area,
         ];
+        // Each edge p→q keeps the centres left of it, (q − p) × (centre − p) ≥ −slack: x at
+        // most p_x + (dx·(y − p_y) + slack)/dy when the edge runs down the canvas (dy > 0),
+        // at least that when it runs up. A level edge keeps every row the bounding box
+        // does, which is the side of it the triangle is on.
+        let slack = EDGE_SLACK * double_area;
+        let (mut lows, mut highs) = ([Bound::NONE_BELOW; 2], [Bound::NONE_ABOVE; 2]);
+        let (mut n_low, mut n_high) = (0, 0);
+        let pixels = [a.pixel, b.pixel, c.pixel];
+        for k in 0..3 {
+            let (p, q) = (pixels[k], pixels[(k + 1) % 3]);
+            let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+            let bound = Bound {
+                base: p[0] + (slack - dx * p[1]) / dy,
+                slope: dx / dy,
+            };
+            if dy > 0.0 {
+                highs[n_high.min(1)] = bound;
+                n_high += 1;
+            } else if dy < 0.0 {
+                lows[n_low.min(1)] = bound;
+                n_low += 1;
+            }
+        }
         Some(Triangle {
-            pixels: [a.pixel, b.pixel, c.pixel],
+            lows,
+            highs,
+            origin: a.pixel,
             inverse_depth: a.inverse_depth,
             gradient,
-            slack: EDGE_SLACK * double_area,
-            columns: [x0 as usize, x1 as usize],
-            rows: [*rows.start(), *rows.end()],
+            columns: [x0 as u32, x1 as u32],
+            rows: [*rows.start() as u32, *rows.end() as u32],
         })
     }
 
     /// The canvas rows it may cover, first and last.
     pub(crate) fn canvas_rows(&self) -> (usize, usize) {
-        (self.rows[0], self.rows[1])
+        (self.rows[0] as usize, self.rows[1] as usize)
     }
 
     /// Whether it may cover a canvas row from `first` to `last`.
     pub(crate) fn reaches(&self, first: usize, last: usize) -> bool {
-        self.rows[0] <= last && self.rows[1] >= first
+        let (top, bottom) = self.canvas_rows();
+        top <= last && bottom >= first
     }
 
-    /// The columns of canvas row `y` whose centres it covers, if any: each edge p→q keeps
-    /// the centres left of it, `(q − p) × (centre − p) ≥ −slack`, which bounds x from
-    /// above when the edge runs down the canvas, from below when it runs up, and keeps the
-    /// whole row or none when it is level.
-    fn span(&self, y: f64) -> Option<RangeInclusive<usize>> {
-        let [first, last] = self.columns.map(|x| x as f64);
-        let (mut low, mut high) = (first, last);
-        for k in 0..3 {
-            let (p, q) = (self.pixels[k], self.pixels[(k + 1) % 3]);
-            let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
-            let reach = dx * (y - p[1]) + self.slack;
-            if dy > 0.0 {
-                high = high.min(p[0] + reach / dy);
-            } else if dy < 0.0 {
-                low = low.max(p[0] + reach / dy);
-            } else if reach < 0.0 {
-                return None;
-            }
+    /// The columns of canvas row `y` whose centres it covers, if any.
+    ///
+    /// The bounds are finite (the vertices are, and a bounding edge is not level), so plain
+    /// comparisons order them, and the span, clipped to the columns, is within the canvas
+    /// before it is converted: no NaN or overflow to handle, one instruction each.
+    #[inline]
+    fn span(&self, y: f64) -> Option<(usize, usize)> {
+        let [first, last] = self.columns.map(f64::from);
+        let low = greater(greater(first, self.lows[0].at(y)), self.lows[1].at(y));
+        let high = lesser(lesser(last, self.highs[0].at(y)), self.highs[1].at(y));
+        if low > high {
+            return None;
         }
-        let (low, high) = (round::ceil(low), round::floor(high));
-        (low <= high).then_some(low as usize..=high as usize)
+        // 0 ≤ first ≤ low ≤ high ≤ last < 2³²: truncation is the floor.
+        let (below, end) = (low as u32, high as u32);
+        let start = if f64::from(below) < low {
+            below + 1
+        } else {
+            below
+        };
+        (start <= end).then_some((start as usize, end as usize))
     }
 
     /// Draws the triangle's rows that fall in `band` — whole canvas rows of `width` cells,
-    /// the first being canvas row `first_row` — keeping the nearest depth per cell. Returns
-    /// the pixels covered (before the depth test).
-    pub(crate) fn draw(&self, band: &mut [f32], width: usize, first_row: usize) -> usize {
-        let band_rows = band.len() / width.max(1);
-        let top = self.rows[0].max(first_row);
-        let bottom = self.rows[1].min((first_row + band_rows).saturating_sub(1));
-        let [ax, ay] = self.pixels[0];
+    /// the first being canvas row `first_row` — keeping the largest 1/z (the nearest
+    /// surface) per cell. A cell no triangle covers keeps the 0 it starts with
+    /// ([`inverse_depths_to_depths`] turns the band into depths). Returns the pixels
+    /// covered (before the depth test).
+    pub(crate) fn draw(&self, band: &mut BandCells) -> usize {
+        let (width, first_row) = (band.width, band.first_row);
+        let (top, bottom) = self.canvas_rows();
+        let top = top.max(first_row);
+        let Some(last_row) = (first_row + band.rows).checked_sub(1) else {
+            return 0;
+        };
+        let bottom = bottom.min(last_row);
+        let [ax, ay] = self.origin;
         let [gx, gy] = self.gradient;
+        let step = gx as f32;
         let mut written = 0;
         for y in top..=bottom {
-            let Some(columns) = self.span(y as f64) else {
+            let Some((start, end)) = self.span(y as f64) else {
                 continue;
             };
-            let start = *columns.start();
-            let at_start = self.inverse_depth + gx * (start as f64 - ax) + gy * (y as f64 - ay);
+            let at_start =
+                (self.inverse_depth + gx * (start as f64 - ax) + gy * (y as f64 - ay)) as f32;
             let row = (y - first_row) * width;
-            let cells = &mut band[row + start..=row + columns.end()];
+            let cells = &mut band.cells[row + start..=row + end];
             written += cells.len();
-            for (k, cell) in cells.iter_mut().enumerate() {
-                let depth = (1.0 / (at_start + gx * k as f64)) as f32;
-                if depth.is_finite() && depth > 0.0 {
-                    *cell = cell.min(depth);
+            // Indexed by an i32 so the loop vectorises (its conversion to f32 is one
+            // instruction; a span is at most a canvas row wide). The cells hold no NaN, so
+            // a plain comparison keeps the larger.
+            for (k, cell) in (0i32..).zip(cells.iter_mut()) {
+                let inverse_depth = at_start + step * k as f32;
+                if inverse_depth > *cell {
+                    *cell = inverse_depth;
                 }
             }
         }
         written
+    }
+}
+
+/// `rows` rows of a canvas `width` cells wide from `first_row` on, row-major, for
+/// [`Triangle::draw`]: 1/z, 0 where nothing is drawn yet.
+pub(crate) struct BandCells<'a> {
+    cells: &'a mut [f32],
+    width: usize,
+    first_row: usize,
+    rows: usize,
+}
+
+impl<'a> BandCells<'a> {
+    /// The rows of `cells` (whole rows of `width`) as canvas rows from `first_row` on.
+    pub(crate) fn new(cells: &'a mut [f32], width: usize, first_row: usize) -> Self {
+        let rows = cells.len().checked_div(width).unwrap_or(0);
+        BandCells {
+            cells,
+            width,
+            first_row,
+            rows,
+        }
+    }
+}
+
+/// Turns a band drawn by [`Triangle::draw`] from 1/z into depth, metres; +∞ where nothing
+/// was drawn (or 1/z is not a positive number).
+pub(crate) fn inverse_depths_to_depths(cells: &mut [f32]) {
+    for cell in cells {
+        *cell = if *cell > 0.0 {
+            1.0 / *cell
+        } else {
+            f32::INFINITY
+        };
     }
 }
 
@@ -209,10 +308,11 @@ mod tests {
 
     /// Draws `triangle` whole into `cells` (an 8×6 z-buffer); the pixels it covered.
     fn draw_into(cells: &mut [f32], triangle: [ScreenVertex; 3]) -> usize {
-        Triangle::new(triangle, W, H).map_or(0, |t| t.draw(cells, W, 0))
+        Triangle::new(triangle, W, H).map_or(0, |t| t.draw(&mut BandCells::new(cells, W, 0)))
     }
 
-    fn depth_map(cells: Vec<f32>) -> DepthMap {
+    fn depth_map(mut cells: Vec<f32>) -> DepthMap {
+        inverse_depths_to_depths(&mut cells);
         DepthMap {
             width: W as u32,
             height: H as u32,
@@ -221,7 +321,7 @@ mod tests {
     }
 
     fn draw(triangle: [ScreenVertex; 3]) -> (usize, DepthMap) {
-        let mut cells = vec![f32::INFINITY; W * H];
+        let mut cells = vec![0.0; W * H];
         let n = draw_into(&mut cells, triangle);
         (n, depth_map(cells))
     }
@@ -230,12 +330,12 @@ mod tests {
     fn drawing_in_bands_covers_what_drawing_whole_does() {
         let t = [v(0.3, 0.2, 2.0), v(7.6, 1.1, 3.0), v(2.2, 5.8, 4.0)];
         let (n, whole) = draw(t);
-        let mut banded = vec![f32::INFINITY; W * H];
+        let mut banded = vec![0.0; W * H];
         let triangle = Triangle::new(t, W, H).expect("draws");
         let m: usize = banded
             .chunks_mut(2 * W)
             .enumerate()
-            .map(|(band, cells)| triangle.draw(cells, W, 2 * band))
+            .map(|(band, cells)| triangle.draw(&mut BandCells::new(cells, W, 2 * band)))
             .sum();
         assert_eq!(m, n);
         let bits = |map: DepthMap| map.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
@@ -264,7 +364,7 @@ mod tests {
 
     #[test]
     fn the_nearer_of_two_overlapping_triangles_wins() {
-        let mut buffer = vec![f32::INFINITY; W * H];
+        let mut buffer = vec![0.0; W * H];
         draw_into(
             &mut buffer,
             [v(0.0, 0.0, 3.0), v(6.0, 0.0, 3.0), v(0.0, 5.0, 3.0)],

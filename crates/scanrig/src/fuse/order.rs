@@ -1,0 +1,36 @@
+//! [`lesser`] and [`greater`]: the minimum and maximum of two numbers that are not NaN.
+//!
+//! `f64::min` and `f64::max` must return the other argument when one is NaN, which costs a
+//! comparison and a blend around the `minsd`/`maxsd` instruction. The rasteriser and the
+//! mesh rule take minima of pixels and lengths that are never NaN (they come from finite
+//! returns), many per triangle, so they compare plainly. With a NaN argument the result is
+//! one of the two, unspecified which.
+
+#[inline]
+pub(crate) fn lesser(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+#[inline]
+pub(crate) fn greater(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_ordered_as_by_min_and_max() {
+        for (a, b) in [
+            (1.0, 2.0),
+            (2.0, 1.0),
+            (-0.5, 0.25),
+            (3.0, 3.0),
+            (f64::INFINITY, 0.0),
+        ] {
+            assert_eq!(lesser(a, b), a.min(b));
+            assert_eq!(greater(a, b), a.max(b));
+        }
+    }
+}
