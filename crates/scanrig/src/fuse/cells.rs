@@ -20,7 +20,8 @@ pub(crate) struct Vertex {
     pub point: Vec3,
     /// Its distance from where the camera's sight lines start, metres.
     pub range_m: f64,
-    /// Its pixel and depth in the depth maps' image; `None` behind the camera.
+    /// Its pixel and depth in the depth maps' image; `None` behind the camera (see
+    /// [`ScreenVertex::new`]).
     pub screen: Option<ScreenVertex>,
 }
 
@@ -53,7 +54,7 @@ impl ProjectedSweep {
                             range_m: vec3::distance(point, centre),
                             screen: projector
                                 .project_rectified(point)
-                                .map(|q| ScreenVertex::new(q.pixel, q.depth_m)),
+                                .and_then(|q| ScreenVertex::new(q.pixel, q.depth_m)),
                         }
                     });
                 }

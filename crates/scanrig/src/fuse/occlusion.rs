@@ -27,6 +27,7 @@ use super::canvas::{Band, BandScratch, Canvas, split_lengths, with_scratch};
 use super::cells::ProjectedSweep;
 use super::depth_map::{DepthMap, known_or_nan};
 use super::mesh::Mesh;
+use super::order::lesser;
 use super::round;
 
 /// The occlusion test's thresholds: see the module docs.
@@ -308,12 +309,12 @@ fn nearest_within<'a>(
             let n = src.len() - step;
             dst.resize(src.len(), f32::INFINITY);
             for ((d, &a), &b) in dst[..n].iter_mut().zip(&src[..n]).zip(&src[step..]) {
-                *d = a.min(b);
+                *d = lesser(a, b);
             }
         });
         let (a, b) = (&ping[..width], &ping[window - span..window - span + width]);
         for ((o, &a), &b) in out.iter_mut().zip(a).zip(b) {
-            *o = a.min(b);
+            *o = lesser(a, b);
         }
     }
     // Columns: whole rows are the units, the band's rows padded with +∞ rows by the radius
@@ -333,7 +334,7 @@ fn nearest_within<'a>(
         let n = src.len() - step * width;
         dst.resize(src.len(), f32::INFINITY);
         for ((d, &a), &b) in dst[..n].iter_mut().zip(&src[..n]).zip(&src[step * width..]) {
-            *d = a.min(b);
+            *d = lesser(a, b);
         }
     });
     // Row j of the band: the minimum of the runs starting at padded rows j and
@@ -344,7 +345,7 @@ fn nearest_within<'a>(
         let (head, tail) = columns.split_at_mut((j + shift) * width);
         let out = &mut head[j * width..(j + 1) * width];
         for (o, &b) in out.iter_mut().zip(&tail[..width]) {
-            *o = o.min(b);
+            *o = lesser(*o, b);
         }
     }
     columns.truncate(band.rows() * width);

@@ -1,18 +1,19 @@
 //! [`lesser`] and [`greater`]: the minimum and maximum of two numbers that are not NaN.
 //!
-//! `f64::min` and `f64::max` must return the other argument when one is NaN, which costs a
-//! comparison and a blend around the `minsd`/`maxsd` instruction. The rasteriser and the
-//! mesh rule take minima of pixels and lengths that are never NaN (they come from finite
-//! returns), many per triangle, so they compare plainly. With a NaN argument the result is
-//! one of the two, unspecified which.
+//! `f64::min` and `f32::min` must return the other argument when one is NaN, which costs a
+//! comparison and a blend around each `minsd`/`minps` instruction. The rasteriser, the mesh
+//! rule and the silhouette guard's minimum filter take minima of pixels, lengths and depths
+//! that are never NaN (they come from finite returns; an empty z-buffer cell is +∞), many
+//! per triangle or per pixel, so they compare plainly. With a NaN argument the result is one
+//! of the two, unspecified which.
 
 #[inline]
-pub(crate) fn lesser(a: f64, b: f64) -> f64 {
+pub(crate) fn lesser<T: PartialOrd>(a: T, b: T) -> T {
     if a < b { a } else { b }
 }
 
 #[inline]
-pub(crate) fn greater(a: f64, b: f64) -> f64 {
+pub(crate) fn greater<T: PartialOrd>(a: T, b: T) -> T {
     if a > b { a } else { b }
 }
 
@@ -31,6 +32,8 @@ mod tests {
         ] {
             assert_eq!(lesser(a, b), a.min(b));
             assert_eq!(greater(a, b), a.max(b));
+            let (a, b) = (a as f32, b as f32);
+            assert_eq!(lesser(a, b), a.min(b));
         }
     }
 }

@@ -14,17 +14,20 @@
 //! multiply-add and a maximum the compiler vectorises. f32 keeps 1/z within ~1e-7 of its
 //! f64 value, far below the range noise of any laser.
 //!
-//! Refused without drawing: degenerate triangles (zero screen area: nothing to cover, and
-//! the interpolation would divide by zero), vertices at or behind the camera (depth ≤ 0 or
-//! not finite: the triangle's projection would wrap around), and anything off the image (the
-//! bounding box is clipped first, so a huge triangle costs only the pixels it covers).
+//! Refused without drawing: vertices at or behind the camera (depth ≤ 0 or not finite: the
+//! triangle's projection would wrap around), which are no [`ScreenVertex`] at all;
+//! degenerate triangles (zero screen area: nothing to cover, and the interpolation would
+//! divide by zero); and anything off the image (the bounding box is clipped first, so a
+//! huge triangle costs only the pixels it covers).
 
 use std::ops::RangeInclusive;
 
 use super::order::{greater, lesser};
 use super::round;
 
-/// A mesh vertex in the image: pixel (u, v) and depth along the optical axis.
+/// A mesh vertex in the image: pixel (u, v) and depth along the optical axis, both finite
+/// and the depth positive ([`Self::new`] makes no other), so a triangle of three can be set
+/// up without checking them again.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ScreenVertex {
     pub pixel: [f64; 2],
@@ -34,12 +37,16 @@ pub(crate) struct ScreenVertex {
 }
 
 impl ScreenVertex {
-    pub(crate) fn new(pixel: [f64; 2], depth_m: f64) -> Self {
-        ScreenVertex {
+    /// `None` at or behind the camera (depth ≤ 0 or not finite: a triangle's projection
+    /// would wrap around) or where the pixel is not finite.
+    pub(crate) fn new(pixel: [f64; 2], depth_m: f64) -> Option<Self> {
+        let usable =
+            depth_m.is_finite() && depth_m > 0.0 && pixel[0].is_finite() && pixel[1].is_finite();
+        usable.then(|| ScreenVertex {
             pixel,
             depth_m,
             inverse_depth: 1.0 / depth_m,
-        }
+        })
     }
 }
 
@@ -107,12 +114,6 @@ impl Triangle {
     /// Sets (a, b, c) up for a `width` × `height` canvas; `None` when it would draw nothing:
     /// see the module docs.
     pub(crate) fn new([a, b, c]: [ScreenVertex; 3], width: usize, height: usize) -> Option<Self> {
-        let usable = |v: &ScreenVertex| {
-            v.depth_m.is_finite() && v.depth_m > 0.0 && v.pixel.iter().all(|p| p.is_finite())
-        };
-        if ![a, b, c].iter().all(usable) {
-            return None;
-        }
         let double_area = edge(a.pixel, b.pixel, c.pixel);
         // Written so that a NaN area (from far-off vertices) is refused too.
         let has_area = double_area.abs() > MIN_DOUBLE_AREA_PX2;
@@ -297,7 +298,7 @@ mod tests {
     use super::*;
 
     fn v(u: f64, v: f64, depth_m: f64) -> ScreenVertex {
-        ScreenVertex::new([u, v], depth_m)
+        ScreenVertex::new([u, v], depth_m).expect("a usable vertex")
     }
 
     use super::super::DepthMap;
@@ -393,10 +394,8 @@ mod tests {
             draw([v(1.0, 1.0, 2.0), v(1.0, 1.0, 2.0), v(1.0, 1.0, 2.0)]).0,
             0
         );
-        assert_eq!(
-            draw([v(f64::NAN, 1.0, 2.0), v(3.0, 1.0, 2.0), v(1.0, 5.0, 2.0)]).0,
-            0
-        );
+        assert_eq!(ScreenVertex::new([f64::NAN, 1.0], 2.0), None);
+        assert_eq!(ScreenVertex::new([1.0, f64::INFINITY], 2.0), None);
     }
 
     #[test]
@@ -409,23 +408,9 @@ mod tests {
             draw([v(20.0, 0.0, 2.0), v(30.0, 0.0, 2.0), v(20.0, 5.0, 2.0)]).0,
             0
         );
-        assert_eq!(
-            draw([v(0.0, 0.0, -2.0), v(4.0, 0.0, 2.0), v(0.0, 4.0, 2.0)]).0,
-            0
-        );
-        assert_eq!(
-            draw([v(0.0, 0.0, 0.0), v(4.0, 0.0, 2.0), v(0.0, 4.0, 2.0)]).0,
-            0
-        );
-        assert_eq!(
-            draw([
-                v(0.0, 0.0, f64::INFINITY),
-                v(4.0, 0.0, 2.0),
-                v(0.0, 4.0, 2.0)
-            ])
-            .0,
-            0
-        );
+        for depth_m in [-2.0, 0.0, f64::INFINITY, f64::NAN] {
+            assert_eq!(ScreenVertex::new([0.0, 0.0], depth_m), None, "{depth_m}");
+        }
     }
 
     #[test]
