@@ -78,26 +78,30 @@ pub(crate) struct Triangle {
     rows: [u32; 2],
 }
 
-/// An edge's bound on the x of a covered pixel centre in row y: `base + slope · y`.
+/// An edge's bound on the x of a covered pixel centre in row y: `x + slope · (y − from_y)`,
+/// measured from the edge's start so that a steep slope loses no precision to cancellation.
 #[derive(Debug, Clone, Copy)]
 struct Bound {
-    base: f64,
+    x: f64,
+    from_y: f64,
     slope: f64,
 }
 
 impl Bound {
     const NONE_BELOW: Bound = Bound {
-        base: f64::NEG_INFINITY,
+        x: f64::NEG_INFINITY,
+        from_y: 0.0,
         slope: 0.0,
     };
     const NONE_ABOVE: Bound = Bound {
-        base: f64::INFINITY,
+        x: f64::INFINITY,
+        from_y: 0.0,
         slope: 0.0,
     };
 
     #[inline]
     fn at(&self, y: f64) -> f64 {
-        self.base + self.slope * y
+        self.x + self.slope * (y - self.from_y)
     }
 }
 
@@ -142,9 +146,10 @@ impl Triangle {
             c.inverse_depth - a.inverse_depth,
         );
         let [ab, ac] = [b, c].map(|v| [v.pixel[0] - a.pixel[0], v.pixel[1] - a.pixel[1]]);
+        let per_area = 1.0 / double_area;
         let gradient = [
-            (db * ac[1] - dc * ab[1]) / double_area,
-            (dc * ab[0] - db * ac[0]) / double_area,
+            (db * ac[1] - dc * ab[1]) * per_area,
+            (dc * ab[0] - db * ac[0]) * per_area,
         ];
         // Each edge p→q keeps the centres left of it, (q − p) × (centre − p) ≥ −slack: x at
         // most p_x + (dx·(y − p_y) + slack)/dy when the edge runs down the canvas (dy > 0),
@@ -157,9 +162,11 @@ impl Triangle {
         for k in 0..3 {
             let (p, q) = (pixels[k], pixels[(k + 1) % 3]);
             let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+            let per_dy = 1.0 / dy;
             let bound = Bound {
-                base: p[0] + (slack - dx * p[1]) / dy,
-                slope: dx / dy,
+                x: p[0] + slack * per_dy,
+                from_y: p[1],
+                slope: dx * per_dy,
             };
             if dy > 0.0 {
                 highs[n_high.min(1)] = bound;
