@@ -19,6 +19,8 @@
 mod best_of;
 #[path = "support/cpu_time.rs"]
 mod cpu_time;
+#[path = "support/fuse_case.rs"]
+mod fuse_case;
 #[path = "../tests/fuse_support/mod.rs"]
 mod fuse_support;
 #[path = "support/interleave.rs"]
@@ -31,6 +33,7 @@ use std::time::Duration;
 use best_of::best_of;
 use cpu_time::least_cpu_seconds;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use fuse_case::FuseCase;
 use interleave::interleaved;
 use rayon::ThreadPool;
 use scanrig::fuse::{
@@ -38,7 +41,6 @@ use scanrig::fuse::{
     sparse_depth_map,
 };
 use scanrig_core::geometry::RigCamera;
-use scanrig_sim::scene::Scene;
 use scanrig_sweep::OrganizedSweep;
 
 fn pool(threads: usize) -> ThreadPool {
@@ -49,12 +51,11 @@ fn pool(threads: usize) -> ThreadPool {
 }
 
 fn fuse(c: &mut Criterion) {
-    let (camera, mechanics) = fuse_support::nominal_rig();
-    let scene = Scene::calibration_area();
-    let compiled = scene.compile_at(0.0).expect("scene");
-    let image = fuse_support::render(&scene, camera);
-    let sweep =
-        fuse_support::laser_sweep(&compiled, &mechanics, [-0.35, 0.25], 80, Some(3), 0).sweep;
+    let FuseCase {
+        camera,
+        image,
+        sweep,
+    } = fuse_case::calibration_area();
     let projector = Projector::Camera(camera);
     let frames = [TimedFrame {
         stamp_ns: 1_000_000_000,
