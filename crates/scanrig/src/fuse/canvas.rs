@@ -26,6 +26,9 @@ use super::reuse::with_reused;
 /// bands for two threads to share.
 pub(crate) const BAND_ROWS: usize = 32;
 
+/// How far beyond the raw view's margin [`Canvas::may_see`] still answers yes, px.
+const VIEW_SLACK_PX: f64 = 2.0;
+
 /// The z-buffer's canvas: the image grown by `margin` px on every side, so the pixel (u, v)
 /// of the depth maps' image is the canvas's (u + margin, v + margin).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -72,6 +75,19 @@ impl Canvas {
     }
 
     /// The bands covering the canvas, top to bottom.
+    /// Whether a pixel of the rectified image's coordinates may lie in the raw image: a
+    /// canvas with the raw view's margin ([`super::Projector::raw_view_margin_px`], rounded
+    /// up from samples of the raw image's border 4 px apart) reaches as far as the raw image
+    /// sees, and [`VIEW_SLACK_PX`] more covers what the samples may miss between them. A
+    /// pixel outside needs no projection through the lens to be called outside the image.
+    pub(crate) fn may_see(&self, [u, v]: [f64; 2]) -> bool {
+        let margin = self.margin as f64;
+        let inside = |x: f64, size: usize| {
+            (-0.5 - VIEW_SLACK_PX..=size as f64 - 0.5 + VIEW_SLACK_PX).contains(&(x + margin))
+        };
+        inside(u, self.width) && inside(v, self.height)
+    }
+
     pub(crate) fn bands(&self) -> impl ExactSizeIterator<Item = Band> + Clone + use<> {
         let height = self.height;
         (0..height.div_ceil(BAND_ROWS)).map(move |b| Band {
@@ -187,6 +203,12 @@ mod tests {
         );
         assert_eq!(canvas.with_halo(bands[0], 3), Band { first: 0, last: 34 });
         assert!(Canvas::new(u32::MAX, 480, 1).is_err());
+        // The raw view reaches 37 px beyond the rectified image, and the slack 2 px more.
+        assert!(canvas.may_see([-39.4, 479.0 + 39.4]));
+        assert!(canvas.may_see([751.0 + 39.4, -39.4]));
+        assert!(!canvas.may_see([-39.6, 0.0]));
+        assert!(!canvas.may_see([0.0, 479.0 + 39.6]));
+        assert!(!canvas.may_see([f64::NAN, 0.0]));
     }
 
     #[test]

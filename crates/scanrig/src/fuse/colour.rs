@@ -4,6 +4,7 @@
 use image::RgbImage;
 use rayon::prelude::*;
 
+use super::canvas::Canvas;
 use super::cells::{ProjectedSweep, Vertex};
 use super::frames::FrameChoice;
 use super::mesh::GRID_ROWS_PER_JOB;
@@ -36,12 +37,14 @@ impl std::ops::AddAssign for ColourCounts {
     }
 }
 
-/// One colour per cell (`None`: no return, or see [`ColourCounts`]), rows in parallel.
+/// One colour per cell (`None`: no return, or see [`ColourCounts`]), rows in parallel;
+/// `canvas` is the occlusion test's, whose margin covers what the raw image sees.
 pub(crate) fn colour_cells(
     sweep: &ProjectedSweep,
     frames: &[&RgbImage],
     choice: &FrameChoice,
     projector: &PreparedProjector,
+    canvas: &Canvas,
     sight: &[Sight],
 ) -> (Vec<Option<[u8; 3]>>, ColourCounts) {
     let width = sweep.width.max(1);
@@ -67,7 +70,7 @@ pub(crate) fn colour_cells(
                     counts.no_frame += 1;
                     continue;
                 };
-                *colour = colour_point(vertex, image, projector, sight, &mut counts);
+                *colour = colour_point(vertex, image, projector, canvas, sight, &mut counts);
             }
             counts
         })
@@ -78,17 +81,22 @@ pub(crate) fn colour_cells(
     (colours, counts)
 }
 
+/// Most of a sweep lies outside the camera's view (the URG sees 240°); those returns are
+/// told from their rectified pixel before any projection through the lens.
 fn colour_point(
     vertex: &Vertex,
     image: &RgbImage,
     projector: &PreparedProjector,
+    canvas: &Canvas,
     sight: Sight,
     counts: &mut ColourCounts,
 ) -> Option<[u8; 3]> {
-    let raw = projector
-        .project_raw(vertex.point)
+    let in_view = vertex.screen.is_some_and(|s| canvas.may_see(s.pixel));
+    let raw = in_view
+        .then(|| projector.project_raw(vertex.point))
+        .flatten()
         .filter(|q| projector.projector().contains_pixel(q.pixel));
-    let (Some(raw), Some(_)) = (raw, vertex.screen) else {
+    let Some(raw) = raw else {
         counts.outside_image += 1;
         return None;
     };

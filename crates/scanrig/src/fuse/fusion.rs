@@ -147,7 +147,8 @@ pub fn fuse_sweep(
         );
         let sparse_depth = sparse_depth?;
         let images: Vec<&RgbImage> = frames.iter().map(|f| f.image).collect();
-        let (colours, counts) = colour_cells(cells, &images, &choice, &prepared, &seen.sight);
+        let (colours, counts) =
+            colour_cells(cells, &images, &choice, &prepared, &canvas, &seen.sight);
         Ok(Fusion {
             colours,
             counts,
