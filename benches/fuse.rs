@@ -51,26 +51,23 @@ fn pool(threads: usize) -> ThreadPool {
 }
 
 fn fuse(c: &mut Criterion) {
+    let case = fuse_case::calibration_area();
+    let (projector, frames) = (case.projector(), case.frames());
     let FuseCase {
         camera,
         image,
         sweep,
-    } = fuse_case::calibration_area();
-    let projector = Projector::Camera(camera);
-    let frames = [TimedFrame {
-        stamp_ns: 1_000_000_000,
-        image: &image,
-    }];
+    } = &case;
     let options = FuseOptions::default();
     let rule = MeshRule::default();
     let rectifier = Rectifier::new(&camera.model).expect("map");
     let points = sweep.valid_points();
     let (one, two) = (pool(1), pool(2));
 
-    let run_fuse = || drop(fuse_sweep(&sweep, &frames, &projector, &options));
-    let run_dense = || drop(dense_depth_map(&sweep, &projector, &rule));
-    let run_sparse = || drop(sparse_depth_map(&sweep, &projector));
-    let run_rectify = || drop(rectifier.rectify(&image));
+    let run_fuse = || drop(fuse_sweep(sweep, &frames, &projector, &options));
+    let run_dense = || drop(dense_depth_map(sweep, &projector, &rule));
+    let run_sparse = || drop(sparse_depth_map(sweep, &projector));
+    let run_rectify = || drop(rectifier.rectify(image));
 
     let mut group = c.benchmark_group("fuse");
     group.sample_size(10);
@@ -129,7 +126,7 @@ fn fuse(c: &mut Criterion) {
         points as f64 / cpu / 1e6,
     );
     let scanrig_best = best_of(5, || one.install(run_fuse));
-    match numpy_reference(&sweep, &image, camera) {
+    match numpy_reference(sweep, image, *camera) {
         Some(numpy) => println!(
             "fuse against NumPy + OpenCV (tools/numpy_fuse.py, one thread, fastest of 5): \
              scanrig {:.2} ms = {:.1} M returns/s, the script {:.2} ms = {:.1} M returns/s: \

@@ -19,8 +19,7 @@ mod fuse_support;
 use std::path::Path;
 use std::process::Command;
 
-use fuse_case::FuseCase;
-use scanrig::fuse::{FuseOptions, Projector, TimedFrame, fuse_sweep};
+use scanrig::fuse::{FuseOptions, fuse_sweep};
 
 /// Sweeps fused under callgrind; the first fills the per-thread buffers, so the count per
 /// sweep is an average over a first and later ones, as in `process`.
@@ -74,16 +73,8 @@ fn main() {
 
 /// Fuses the bench's sweep [`SWEEPS`] times on one thread and prints its returns.
 fn fuse_repeatedly() {
-    let FuseCase {
-        camera,
-        image,
-        sweep,
-    } = fuse_case::calibration_area();
-    let projector = Projector::Camera(camera);
-    let frames = [TimedFrame {
-        stamp_ns: 1_000_000_000,
-        image: &image,
-    }];
+    let case = fuse_case::calibration_area();
+    let (projector, frames) = (case.projector(), case.frames());
     let options = FuseOptions::default();
     let one = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
@@ -91,11 +82,11 @@ fn fuse_repeatedly() {
         .expect("pool");
     one.install(|| {
         for _ in 0..SWEEPS {
-            let fused = fuse_sweep(&sweep, &frames, &projector, &options).expect("fuses");
+            let fused = fuse_sweep(&case.sweep, &frames, &projector, &options).expect("fuses");
             drop(std::hint::black_box(fused));
         }
     });
-    println!("{}", sweep.valid_points());
+    println!("{}", case.sweep.valid_points());
 }
 
 /// The instruction count callgrind wrote on its `summary:` (or `totals:`) line.

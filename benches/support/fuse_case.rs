@@ -2,6 +2,7 @@
 //! nominal rig, 80 scans × 682 beams with URG range noise, and a 752×480 frame.
 
 use image::RgbImage;
+use scanrig::fuse::{Projector, TimedFrame};
 use scanrig_core::geometry::RigCamera;
 use scanrig_sim::scene::Scene;
 use scanrig_sweep::OrganizedSweep;
@@ -25,5 +26,19 @@ pub fn calibration_area() -> FuseCase {
         camera,
         image,
         sweep,
+    }
+}
+
+impl FuseCase {
+    pub fn projector(&self) -> Projector {
+        Projector::Camera(self.camera)
+    }
+
+    /// The frame, stamped in the middle of the sweep's second.
+    pub fn frames(&self) -> [TimedFrame<'_>; 1] {
+        [TimedFrame {
+            stamp_ns: 1_000_000_000,
+            image: &self.image,
+        }]
     }
 }
