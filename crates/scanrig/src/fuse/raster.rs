@@ -119,12 +119,13 @@ impl Triangle {
     /// see the module docs.
     pub(crate) fn new([a, b, c]: [ScreenVertex; 3], width: usize, height: usize) -> Option<Self> {
         let double_area = edge(a.pixel, b.pixel, c.pixel);
-        // Written so that a NaN area (from far-off vertices) is refused too.
-        let has_area = double_area.abs() > MIN_DOUBLE_AREA_PX2;
+        // Written so that a NaN or infinite area (from far-off vertices) is refused too:
+        // with a finite area every bound and gradient below is finite.
+        let has_area = double_area.abs() > MIN_DOUBLE_AREA_PX2 && double_area.is_finite();
         if !has_area {
             return None;
         }
-        // The pixels are finite (checked above): plain comparisons order them.
+        // The pixels are finite ([`ScreenVertex::new`]): plain comparisons order them.
         let min = |i: usize| lesser(lesser(a.pixel[i], b.pixel[i]), c.pixel[i]);
         let max = |i: usize| greater(greater(a.pixel[i], b.pixel[i]), c.pixel[i]);
         let x0 = round::ceil(min(0)).max(0.0);
@@ -221,8 +222,7 @@ impl Triangle {
         (start <= end).then_some((start as usize, end as usize))
     }
 
-    /// Draws the triangle's rows that fall in `band` — whole canvas rows of `width` cells,
-    /// the first being canvas row `first_row` — keeping the largest 1/z (the nearest
+    /// Draws the triangle's rows that fall in `band`, keeping the largest 1/z (the nearest
     /// surface) per cell. A cell no triangle covers keeps the 0 it starts with
     /// ([`inverse_depths_to_depths`] turns the band into depths). Returns the pixels
     /// covered (before the depth test).
@@ -418,6 +418,14 @@ mod tests {
         for depth_m in [-2.0, 0.0, f64::INFINITY, f64::NAN] {
             assert_eq!(ScreenVertex::new([0.0, 0.0], depth_m), None, "{depth_m}");
         }
+    }
+
+    #[test]
+    fn a_triangle_too_far_off_for_its_area_to_be_a_number_draws_nothing() {
+        assert_eq!(
+            draw([v(-1e200, 0.0, 2.0), v(1e200, 0.0, 2.0), v(0.0, 1e200, 2.0)]).0,
+            0
+        );
     }
 
     #[test]
