@@ -91,10 +91,10 @@ fn colour_point(
     sight: Sight,
     counts: &mut ColourCounts,
 ) -> Option<[u8; 3]> {
-    let in_view = vertex.screen.is_some_and(|s| canvas.may_see(s.pixel));
-    let raw = in_view
-        .then(|| projector.project_raw(vertex.point))
-        .flatten()
+    let raw = vertex
+        .screen
+        .filter(|s| canvas.may_see(s.pixel))
+        .and_then(|_| projector.project_raw(vertex.point))
         .filter(|q| projector.projector().contains_pixel(q.pixel));
     let Some(raw) = raw else {
         counts.outside_image += 1;
