@@ -21,10 +21,12 @@ use super::mesh::Mesh;
 use super::raster::{BandCells, inverse_depths_to_depths};
 use super::reuse::with_reused;
 
-/// Canvas rows per band: a band of a 830-px-wide canvas with a few rows of halo is ~120 KB
-/// of f32, three such buffers stay in a core's L2 cache, and a 550-row canvas makes ~18
-/// bands for two threads to share.
-pub(crate) const BAND_ROWS: usize = 32;
+/// Canvas rows per band: a band of a 830-px-wide canvas with a few rows of halo is ~240 KB
+/// of f32, and the three buffers drawing and filtering it use stay within a core's 1 MiB L2
+/// cache; a 550-row canvas makes 9 bands for two threads to share. Halves of that redraw
+/// the halo rows twice as often, which costs more than the cache saves (5 % more
+/// instructions a sweep, `cargo bench --bench fuse_instructions`).
+pub(crate) const BAND_ROWS: usize = 64;
 
 /// How far beyond the raw view's margin [`Canvas::may_see`] still answers yes, px.
 const VIEW_SLACK_PX: f64 = 2.0;
@@ -74,7 +76,6 @@ impl Canvas {
         })
     }
 
-    /// The bands covering the canvas, top to bottom.
     /// Whether a pixel of the rectified image's coordinates may lie in the raw image: a
     /// canvas with the raw view's margin ([`super::Projector::raw_view_margin_px`], rounded
     /// up from samples of the raw image's border 4 px apart) reaches as far as the raw image
@@ -88,6 +89,7 @@ impl Canvas {
         inside(u, self.width) && inside(v, self.height)
     }
 
+    /// The bands covering the canvas, top to bottom.
     pub(crate) fn bands(&self) -> impl ExactSizeIterator<Item = Band> + Clone + use<> {
         let height = self.height;
         (0..height.div_ceil(BAND_ROWS)).map(move |b| Band {
@@ -201,7 +203,13 @@ mod tests {
                 last: 553
             }
         );
-        assert_eq!(canvas.with_halo(bands[0], 3), Band { first: 0, last: 34 });
+        assert_eq!(
+            canvas.with_halo(bands[0], 3),
+            Band {
+                first: 0,
+                last: BAND_ROWS - 1 + 3
+            }
+        );
         assert!(Canvas::new(u32::MAX, 480, 1).is_err());
         // The raw view reaches 37 px beyond the rectified image, and the slack 2 px more.
         assert!(canvas.may_see([-39.4, 479.0 + 39.4]));

@@ -13,73 +13,16 @@ use rayon::prelude::*;
 
 use super::FuseError;
 use super::depth_map::pixel_count;
+use super::sample::Tap;
 use scanrig_core::rig::CameraModel;
 
 /// A precomputed rectification map for one camera model.
 #[derive(Debug, Clone)]
 pub struct Rectifier {
     model: CameraModel,
-    /// The bilinear taps of each rectified pixel, row-major.
+    /// The bilinear taps of each rectified pixel, row-major; [`Tap::NONE`] where its ray
+    /// misses the raw image.
     map: Vec<Tap>,
-}
-
-/// Where a rectified pixel reads the raw image: the byte offset of its top-left raw pixel,
-/// the byte steps to the right and lower neighbours (0 at the image's edge, which repeats
-/// the edge pixel), and the weights of those neighbours.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Tap {
-    offset: u32,
-    step_x: u32,
-    step_y: u32,
-    weight_x: f32,
-    weight_y: f32,
-}
-
-/// The tap of a pixel whose ray misses the raw image.
-const NO_TAP: Tap = Tap {
-    offset: u32::MAX,
-    step_x: 0,
-    step_y: 0,
-    weight_x: 0.0,
-    weight_y: 0.0,
-};
-
-impl Tap {
-    /// The taps for raw position (u, v), which lies within −0.5 … size − 0.5.
-    fn at([u, v]: [f64; 2], width: u32, height: u32) -> Tap {
-        let (x0, y0) = (u.floor(), v.floor());
-        let clamp = |i: f64, size: u32| i.clamp(0.0, f64::from(size - 1)) as u32;
-        let (xa, xb) = (clamp(x0, width), clamp(x0 + 1.0, width));
-        let (ya, yb) = (clamp(y0, height), clamp(y0 + 1.0, height));
-        Tap {
-            offset: 3 * (ya * width + xa),
-            step_x: 3 * (xb - xa),
-            step_y: 3 * width * (yb - ya),
-            weight_x: (u - x0) as f32,
-            weight_y: (v - y0) as f32,
-        }
-    }
-
-    /// The interpolated colour from `raw` (packed RGB rows); `None` for [`NO_TAP`] or an
-    /// offset outside `raw`.
-    fn sample(&self, raw: &[u8]) -> Option<[u8; 3]> {
-        let at = |offset: u32| -> Option<[f32; 3]> {
-            let i = offset as usize;
-            let p = raw.get(i..i + 3)?;
-            Some([f32::from(p[0]), f32::from(p[1]), f32::from(p[2])])
-        };
-        let p00 = at(self.offset)?;
-        let p10 = at(self.offset + self.step_x)?;
-        let p01 = at(self.offset + self.step_y)?;
-        let p11 = at(self.offset + self.step_y + self.step_x)?;
-        let (fx, fy) = (self.weight_x, self.weight_y);
-        Some(std::array::from_fn(|c| {
-            let top = p00[c] + (p10[c] - p00[c]) * fx;
-            let bottom = p01[c] + (p11[c] - p01[c]) * fx;
-            // Float-to-int casts saturate: this rounds and clips to 0..=255.
-            (top + (bottom - top) * fy + 0.5) as u8
-        }))
-    }
 }
 
 impl Rectifier {
@@ -97,15 +40,16 @@ impl Rectifier {
                 reason: "more than 4 GiB of RGB",
             });
         }
-        let mut map = vec![NO_TAP; n];
+        let mut map = vec![Tap::NONE; n];
         map.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
             for (u, cell) in row.iter_mut().enumerate() {
                 let x = (u as f64 - model.cx) / model.fx;
                 let y = (v as f64 - model.cy) / model.fy;
-                if let Some(raw) = model.project([x, y, 1.0])
-                    && inside(raw, model)
+                if let Some(tap) = model
+                    .project([x, y, 1.0])
+                    .and_then(|raw| Tap::at(raw, model.width, model.height))
                 {
-                    *cell = Tap::at(raw, model.width, model.height);
+                    *cell = tap;
                 }
             }
         });
@@ -149,11 +93,6 @@ impl Rectifier {
     }
 }
 
-fn inside([u, v]: [f64; 2], model: &CameraModel) -> bool {
-    let within = |x: f64, size: u32| (-0.5..f64::from(size) - 0.5).contains(&x);
-    within(u, model.width) && within(v, model.height)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -166,25 +105,6 @@ mod tests {
             image::Rgb([(x % 256) as u8, (y % 256) as u8, ((x * y) % 251) as u8])
         });
         assert_eq!(rectifier.rectify(&raw).expect("same size"), raw);
-    }
-
-    #[test]
-    fn taps_interpolate_like_the_bilinear_sampler() {
-        let raw = RgbImage::from_fn(7, 5, |x, y| image::Rgb([(x * 30) as u8, (y * 50) as u8, 7]));
-        for uv in [
-            [0.0, 0.0],
-            [2.25, 3.5],
-            [6.4, 4.4],
-            [-0.4, 1.7],
-            [5.99, -0.2],
-        ] {
-            let tap = Tap::at(uv, 7, 5);
-            assert_eq!(
-                tap.sample(raw.as_raw()),
-                super::super::sample::bilinear(&raw, uv)
-            );
-        }
-        assert_eq!(NO_TAP.sample(raw.as_raw()), None);
     }
 
     #[test]
