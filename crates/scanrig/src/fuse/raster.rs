@@ -224,20 +224,18 @@ impl Triangle {
 
     /// Draws the triangle's rows that fall in `band`, keeping the largest 1/z (the nearest
     /// surface) per cell. A cell no triangle covers keeps the 0 it starts with
-    /// ([`inverse_depths_to_depths`] turns the band into depths). Returns the pixels
-    /// covered (before the depth test).
-    pub(crate) fn draw(&self, band: &mut BandCells) -> usize {
+    /// ([`inverse_depths_to_depths`] turns the band into depths).
+    pub(crate) fn draw(&self, band: &mut BandCells) {
         let (width, first_row) = (band.width, band.first_row);
         let (top, bottom) = self.canvas_rows();
         let top = top.max(first_row);
         let Some(last_row) = (first_row + band.rows).checked_sub(1) else {
-            return 0;
+            return;
         };
         let bottom = bottom.min(last_row);
         let [ax, ay] = self.origin;
         let [gx, gy] = self.gradient;
         let step = gx as f32;
-        let mut written = 0;
         for y in top..=bottom {
             let Some((start, end)) = self.span(y as f64) else {
                 continue;
@@ -246,7 +244,6 @@ impl Triangle {
                 (self.inverse_depth + gx * (start as f64 - ax) + gy * (y as f64 - ay)) as f32;
             let row = (y - first_row) * width;
             let cells = &mut band.cells[row + start..=row + end];
-            written += cells.len();
             // Indexed by an i32 so the loop vectorises (its conversion to f32 is one
             // instruction; a span is at most a canvas row wide). The cells hold no NaN, so
             // a plain comparison keeps the larger.
@@ -257,7 +254,6 @@ impl Triangle {
                 }
             }
         }
-        written
     }
 }
 
@@ -314,9 +310,11 @@ mod tests {
     const W: usize = 8;
     const H: usize = 6;
 
-    /// Draws `triangle` whole into `cells` (an 8×6 z-buffer); the pixels it covered.
-    fn draw_into(cells: &mut [f32], triangle: [ScreenVertex; 3]) -> usize {
-        Triangle::new(triangle, W, H).map_or(0, |t| t.draw(&mut BandCells::new(cells, W, 0)))
+    /// Draws `triangle` whole into `cells` (an 8×6 z-buffer).
+    fn draw_into(cells: &mut [f32], triangle: [ScreenVertex; 3]) {
+        if let Some(t) = Triangle::new(triangle, W, H) {
+            t.draw(&mut BandCells::new(cells, W, 0));
+        }
     }
 
     fn depth_map(mut cells: Vec<f32>) -> DepthMap {
@@ -328,24 +326,23 @@ mod tests {
         }
     }
 
+    /// The pixels `triangle` covers on an empty 8×6 z-buffer, and the depth map it leaves.
     fn draw(triangle: [ScreenVertex; 3]) -> (usize, DepthMap) {
         let mut cells = vec![0.0; W * H];
-        let n = draw_into(&mut cells, triangle);
-        (n, depth_map(cells))
+        draw_into(&mut cells, triangle);
+        let map = depth_map(cells);
+        (map.known_pixels(), map)
     }
 
     #[test]
     fn drawing_in_bands_covers_what_drawing_whole_does() {
         let t = [v(0.3, 0.2, 2.0), v(7.6, 1.1, 3.0), v(2.2, 5.8, 4.0)];
-        let (n, whole) = draw(t);
+        let (_, whole) = draw(t);
         let mut banded = vec![0.0; W * H];
         let triangle = Triangle::new(t, W, H).expect("draws");
-        let m: usize = banded
-            .chunks_mut(2 * W)
-            .enumerate()
-            .map(|(band, cells)| triangle.draw(&mut BandCells::new(cells, W, 2 * band)))
-            .sum();
-        assert_eq!(m, n);
+        for (band, cells) in banded.chunks_mut(2 * W).enumerate() {
+            triangle.draw(&mut BandCells::new(cells, W, 2 * band));
+        }
         let bits = |map: DepthMap| map.depth_m.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(depth_map(banded)), bits(whole));
     }
@@ -428,10 +425,38 @@ mod tests {
         );
     }
 
+    proptest::proptest! {
+        /// Every pixel centre inside the triangle by more than rounding is covered, and none
+        /// outside it by more than rounding, whichever vertex is in the middle.
+        #[test]
+        fn covers_the_centres_inside_its_three_edges(
+            corners in proptest::array::uniform3((-2.0f64..10.0, -2.0f64..8.0)),
+        ) {
+            let t = corners.map(|(u, y)| v(u, y, 2.0));
+            let (_, map) = draw(t);
+            let pixels = t.map(|c| c.pixel);
+            let area = edge(pixels[0], pixels[1], pixels[2]);
+            proptest::prop_assume!(area.abs() > 1e-3);
+            for y in 0..H {
+                for x in 0..W {
+                    let centre = [x as f64, y as f64];
+                    let sides: Vec<f64> = (0..3)
+                        .map(|k| edge(pixels[k], pixels[(k + 1) % 3], centre) * area.signum())
+                        .collect();
+                    if sides.iter().any(|s| s.abs() < 1e-6) {
+                        continue;
+                    }
+                    let inside = sides.iter().all(|&s| s > 0.0);
+                    proptest::prop_assert_eq!(map.get(x as u32, y as u32).is_some(), inside, "({}, {})", x, y);
+                }
+            }
+        }
+    }
+
     #[test]
     fn a_huge_triangle_is_clipped_to_the_image() {
         let (n, map) = draw([v(-1e12, -1e12, 2.0), v(1e12, -1e12, 2.0), v(0.0, 1e12, 2.0)]);
         assert_eq!(n, 48);
-        assert_eq!(map.known_pixels(), 48);
+        assert_eq!(map.get(0, 0), Some(2.0));
     }
 }
