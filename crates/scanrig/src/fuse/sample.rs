@@ -41,14 +41,21 @@ impl Tap {
             return None;
         }
         let (x0, y0) = (round::floor(u), round::floor(v));
-        let clamp = |i: f64, size: u32| i.clamp(0.0, f64::from(size - 1)) as u32;
-        let (xa, xb) = (clamp(x0, width), clamp(x0 + 1.0, width));
-        let (ya, yb) = (clamp(y0, height), clamp(y0 + 1.0, height));
-        let bytes = |pixels: u32| pixels.checked_mul(3);
+        // Inside the image, the floors are −1 … size − 1: exact as integers.
+        let pair = |floor: f64, size: u32| {
+            let first = floor as i64;
+            (
+                first.max(0) as u64,
+                (first + 1).min(i64::from(size) - 1) as u64,
+            )
+        };
+        let ((xa, xb), (ya, yb)) = (pair(x0, width), pair(y0, height));
+        let width = u64::from(width);
+        let bytes = |pixels: u64| u32::try_from(3 * pixels).ok();
         Some(Tap {
-            offset: bytes(ya.checked_mul(width)?.checked_add(xa)?)?,
+            offset: bytes(ya * width + xa)?,
             step_x: bytes(xb - xa)?,
-            step_y: bytes(width.checked_mul(yb - ya)?)?,
+            step_y: bytes(width * (yb - ya))?,
             weight_x: (u - x0) as f32,
             weight_y: (v - y0) as f32,
         })
