@@ -447,7 +447,8 @@ mod tests {
                         continue;
                     }
                     let inside = sides.iter().all(|&s| s > 0.0);
-                    proptest::prop_assert_eq!(map.get(x as u32, y as u32).is_some(), inside, "({}, {})", x, y);
+                    let covered = map.get(x as u32, y as u32).is_some();
+                    proptest::prop_assert_eq!(covered, inside, "({}, {})", x, y);
                 }
             }
         }
