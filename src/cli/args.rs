@@ -159,7 +159,8 @@ pub struct ProcessArgs {
     pub inputs: Vec<PathBuf>,
     #[command(flatten)]
     pub endpoint: crate::cli::dataset::EndpointArgs,
-    /// Calibration file (TOML) the sweeps, colours and depth maps are computed with.
+    /// Calibration file (TOML) the sweeps, colours and depth maps are computed with: a path,
+    /// or an s3://BUCKET/KEY URL.
     #[arg(short, long)]
     pub calibration: PathBuf,
     /// Output folder: processed.mcap, scan.rrd, ply/ (and pcd/, depth/). Existing results in it

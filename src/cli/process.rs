@@ -1,5 +1,6 @@
-//! `scanrig process`: runs [`scanrig::jobs::process`] and prints its report; an `s3://`
-//! output folder is made here and published ([`scanrig_batch::process_to_store`]).
+//! `scanrig process`: runs [`scanrig::jobs::process`] and prints its report; `s3://`
+//! recordings and calibration are read through the remote opener, and an `s3://` output
+//! folder is made here and published ([`scanrig_batch::process_to_store`]).
 
 use std::process::ExitCode;
 
@@ -12,7 +13,10 @@ use super::progress::StderrProgress;
 const BAR: &str = "{spinner} processing [{bar:30}] {pos}/{len} sweeps, {per_sec}, {eta} left";
 
 pub fn run(args: &ProcessArgs) -> anyhow::Result<ExitCode> {
-    let remote = super::remote::open_urls(&args.inputs, &args.endpoint)?;
+    let remote = super::remote::open_urls(
+        args.inputs.iter().chain([&args.calibration]),
+        &args.endpoint,
+    )?;
     let mut options = ProcessOptions::new(
         args.inputs.clone(),
         args.calibration.clone(),

@@ -3,8 +3,9 @@
 //! local file, a window of a tenth of the recording fetches well under half of it (counted
 //! by the source's own request path) and `filter` cuts it as from the file, `calibrate …
 //! --mcap s3://…` fits what it fits on the local files, a prefix ending in `/` is the rotated
-//! parts under it processed as one recording, and a missing object or wrong credentials give
-//! one clear error and exit 1.
+//! parts under it processed as one recording, a calibration file may be an object too, and a
+//! missing object (recording or calibration) or wrong credentials give one clear error and
+//! exit 1.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -48,6 +49,11 @@ fn sweeps_and_depth(processed: &Path) -> (Vec<Vec<u8>>, Vec<Vec<u8>>) {
 
 /// The `inputs` of a processed file's `scanrig.provenance` record.
 fn provenance_inputs(processed: &Path) -> Value {
+    serde_json::from_str(&provenance_field(processed, "inputs")).unwrap()
+}
+
+/// A field of a processed file's `scanrig.provenance` record.
+fn provenance_field(processed: &Path, key: &str) -> String {
     let provenance = LogReader::open(&[processed])
         .unwrap()
         .metadata()
@@ -55,17 +61,28 @@ fn provenance_inputs(processed: &Path) -> Value {
         .into_iter()
         .find(|m| m.name == "scanrig.provenance")
         .unwrap();
-    serde_json::from_str(&provenance.metadata["inputs"]).unwrap()
+    provenance.metadata[key].clone()
 }
 
+/// `scanrig process` with the demo's calibration file.
 fn process(server: &SeaweedFs, input: &str, out: &Path, window: &[&str]) -> Value {
     let calibration = demo().dir.join("calibration.toml");
+    process_with(server, input, path(&calibration), out, window)
+}
+
+fn process_with(
+    server: &SeaweedFs,
+    input: &str,
+    calibration: &str,
+    out: &Path,
+    window: &[&str],
+) -> Value {
     let mut command = server.scanrig();
     command.args([
         "process",
         input,
         "-c",
-        path(&calibration),
+        calibration,
         "-o",
         path(out),
         "--json",
@@ -158,7 +175,15 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
         format!("{end:.3}"),
     ];
     let window: Vec<&str> = window.iter().map(String::as_str).collect();
-    let from_s3 = process(&server, &raw_url, &tmp.path().join("window-s3"), &window);
+    // The calibration from the pushed dataset too.
+    let calibration_url = format!("{url}/calibration/calibration.toml");
+    let from_s3 = process_with(
+        &server,
+        &raw_url,
+        &calibration_url,
+        &tmp.path().join("window-s3"),
+        &window,
+    );
     let fetched = from_s3["fetched_bytes"].as_u64().unwrap();
     println!(
         "process s3://… --start {start:.3} --end {end:.3}: fetched {fetched} of {size} bytes ({:.1} %)",
@@ -180,6 +205,14 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
     assert_eq!(
         sweeps_and_depth(&tmp.path().join("window-s3/processed.mcap")),
         sweeps_and_depth(&tmp.path().join("window-file/processed.mcap")),
+    );
+    let processed = tmp.path().join("window-s3/processed.mcap");
+    assert_eq!(provenance_field(&processed, "calibration"), calibration_url);
+    assert_eq!(
+        provenance_field(&processed, "calibration_sha256"),
+        scanrig_core::digest::sha256_file(&demo().dir.join("calibration.toml"))
+            .unwrap()
+            .0
     );
 
     // `filter` cuts the same window out of the object as out of the local file.
@@ -212,9 +245,19 @@ fn info_and_process_read_a_recording_in_object_storage_fetching_only_what_they_n
         .scanrig()
         .env("AWS_SECRET_ACCESS_KEY", "not-the-secret")
         .args(["info", &raw_url]));
+    let missing_calibration = format!("s3://{BUCKET}/site-a/absent.toml");
+    let no_calibration = run(server.scanrig().args([
+        "process",
+        path(&raw),
+        "-c",
+        &missing_calibration,
+        "-o",
+        path(&tmp.path().join("no-calibration")),
+    ]));
     for (out, says, names) in [
         (&no_object, "no such object", &missing),
         (&wrong_key, "refused the credentials", &raw_url),
+        (&no_calibration, "no such object", &missing_calibration),
     ] {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{stderr}");

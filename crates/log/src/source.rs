@@ -115,6 +115,19 @@ pub fn open(path: &Path) -> Result<Box<dyn ByteSource>, LogError> {
     Ok(Box::new(MappedFile::open(path)?))
 }
 
+/// The whole content of `path`, a local file or a URL (through the installed opener): for
+/// the small files a job reads before any recording, such as its calibration.
+pub fn read_all(path: &Path) -> Result<Vec<u8>, LogError> {
+    if !is_url(path) {
+        return std::fs::read(path).map_err(|source| LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        });
+    }
+    let source = open(path)?;
+    Ok(source.read(0, source.len())?.into_owned())
+}
+
 /// `paths` with every URL prefix expanded into its parts ([`RemoteOpener::expand`]).
 pub fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, LogError> {
     let mut expanded = Vec::with_capacity(paths.len());

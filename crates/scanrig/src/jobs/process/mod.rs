@@ -238,8 +238,7 @@ pub fn process(
     let paths = OutputPaths::new(&options.output_dir, options.pcd, options.depth_png);
     refuse_inputs_as_outputs(&options.inputs, &paths)?;
     // Read once: what is parsed is what is hashed and embedded in the output.
-    let calibration_bytes =
-        std::fs::read(&options.calibration).map_err(io(&options.calibration))?;
+    let calibration_bytes = scanrig_log::source::read_all(&options.calibration)?;
     let file_calibration =
         PartialCalibration::from_file_bytes(&options.calibration, &calibration_bytes)?;
     let calibration_sha256 = sha256_hex(&calibration_bytes);
