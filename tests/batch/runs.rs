@@ -1,5 +1,6 @@
 //! The local runner: idempotent, a second calibration beside the first, isolation of a
-//! damaged recording, resumption after SIGKILL, and `batch plan`.
+//! damaged recording, resumption after SIGKILL, `batch plan`, and a calibration in object
+//! storage refused.
 
 use std::time::{Duration, Instant};
 
@@ -219,4 +220,20 @@ fn a_batch_killed_mid_way_finishes_the_rest_and_equals_a_clean_run() {
     assert!(!partial_exists(), "no temporary folder is left");
     // Every result equals a clean run's.
     super::assert_same_results(&killed, &clean);
+}
+
+#[test]
+fn a_calibration_in_object_storage_is_refused_before_anything_is_read() {
+    let a = archive();
+    let url = "s3://team-scans/calibration/calibration.toml";
+    let out = a.scratch.join("remote-calibration");
+    let refused = scanrig(&["batch", "plan", path(&a.dir), "-c", url, "-o", path(&out)]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(url) && stderr.contains("must be a local file"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    assert!(!out.exists(), "nothing is made for a refused batch");
 }

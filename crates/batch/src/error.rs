@@ -28,6 +28,10 @@ pub enum BatchError {
         source: scanrig_core::rig::Error,
     },
     #[error(
+        "{url}: a batch's calibration must be a local file (its path goes to every task); fetch it first, e.g. with scanrig dataset pull"
+    )]
+    RemoteCalibration { url: PathBuf },
+    #[error(
         "{source_text}: not a folder, a dataset (its folder or dataset.json), a catalogue file (scanrig catalog --json) or an s3:// prefix"
     )]
     UnknownSource { source_text: String },

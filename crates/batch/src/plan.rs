@@ -95,6 +95,11 @@ pub fn plan(
     template: &ProcessOptions,
     store: &StoreOptions,
 ) -> Result<Plan, BatchError> {
+    if scanrig_log::source::is_url(calibration) {
+        return Err(BatchError::RemoteCalibration {
+            url: calibration.to_path_buf(),
+        });
+    }
     let calibration = std::fs::canonicalize(calibration).map_err(io(calibration))?;
     let (_, calibration_sha256) =
         Calibration::load_with_sha256(&calibration).map_err(|source| BatchError::Calibration {
