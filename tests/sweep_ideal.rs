@@ -109,9 +109,10 @@ fn ideal_points_lie_on_the_scene_within_1_mm() {
 }
 
 #[test]
-#[ignore = "flaky: one clean-clone CI run in three places a step's scans at the previous step \
-            (a point 15–76 mm off) — a servo poll/command timing race in real-time recording, \
-            not yet found; the nodding variant below holds the 1 mm target"]
+#[ignore = "flaky: under load about one run in forty puts a beam a few mm off (5.6 mm seen), \
+            a real-time timing race not yet found; a step across a stalled poll counts as a \
+            jump (tilt.rs tests it), without which one run in three was tens of mm off; the \
+            nodding variant below holds the 1 mm target"]
 fn ideal_step_and_scan_points_lie_on_the_scene_within_1_mm() {
     let session = step_session();
     let reader = LogReader::open(&[&session.path]).expect("readable");

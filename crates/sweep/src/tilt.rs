@@ -294,15 +294,24 @@ impl TiltRecord {
     /// two polls larger than the servo turns at `max_rate` in their interval (at least one
     /// controller update) leaves the shaft moving from the first poll until |jump| /
     /// `max_rate` plus `settle_s` after the second.
+    ///
+    /// A change across a longer interval than the record's usual one (the recorder stalled) is
+    /// judged over the usual interval: between two polls that far apart a jump and a move
+    /// look alike, and a jump taken for a move puts the beams in between at interpolated
+    /// tilts the shaft never had (a step-and-scan's 4° step across a 50 ms stall: tens of
+    /// millimetres at 3 m).
     fn settling_intervals(&self, max_rate_rad_per_s: f64, settle_s: f64) -> Vec<(i64, i64)> {
         let gain = self.mechanics.servo_gain_rad_per_us.abs();
+        let usual_s = usual_interval_s(&self.stamps_ns);
         let mut intervals: Vec<(i64, i64)> = Vec::new();
         for i in 1..self.stamps_ns.len() {
             let (t0, t1) = (self.stamps_ns[i - 1], self.stamps_ns[i]);
             let jump_rad = (self.pulse_us[i] - self.pulse_us[i - 1]).abs() * gain;
             // The controller changes its output in steps, once per update: a step is a jump
             // only if the servo could not make it within an update.
-            let over_s = ((t1 - t0) as f64 * 1e-9).max(UPDATE_PERIOD.as_secs_f64());
+            let over_s = ((t1 - t0) as f64 * 1e-9)
+                .min(usual_s)
+                .max(UPDATE_PERIOD.as_secs_f64());
             // NaN (pulses off on either side) is no jump.
             if jump_rad.partial_cmp(&(max_rate_rad_per_s * over_s)) != Some(Ordering::Greater) {
                 continue;
@@ -315,6 +324,17 @@ impl TiltRecord {
         }
         intervals
     }
+}
+
+/// The median interval between consecutive `stamps_ns` (sorted), s; +∞ for fewer than two.
+fn usual_interval_s(stamps_ns: &[i64]) -> f64 {
+    let mut intervals: Vec<i64> = stamps_ns.windows(2).map(|w| w[1] - w[0]).collect();
+    if intervals.is_empty() {
+        return f64::INFINITY;
+    }
+    let middle = intervals.len() / 2;
+    let (_, median, _) = intervals.select_nth_unstable(middle);
+    *median as f64 * 1e-9
 }
 
 /// The pulse `mechanics`' gain turns into `angle_rad` (before the zero): a joint's angle in
@@ -505,6 +525,46 @@ mod tests {
             record.at(1015 * MS, &mut Near::default()),
             Err(NoTilt::OutsideRecord)
         );
+    }
+
+    #[test]
+    fn a_step_across_a_stalled_poll_is_a_jump_and_a_move_across_one_is_not() {
+        let options = SweepOptions::default();
+        let m = mechanics(0.0);
+        // Polls every 10 ms, none from 100 to 150 ms: a 4° step (≈ 115 µs) inside the stall,
+        // which the servo could turn in 50 ms but not in the usual 10.
+        let step_us = 4_f64.to_radians() / m.servo_gain_rad_per_us.abs();
+        let stamps = (0..10).chain(15..30).map(|k| 10 * k);
+        let samples: Vec<(i64, u16)> = stamps
+            .clone()
+            .map(|t| {
+                (
+                    t,
+                    if t < 150 {
+                        6000
+                    } else {
+                        6000 + (4.0 * step_us) as u16
+                    },
+                )
+            })
+            .collect();
+        let record = TiltRecord::new(polls(&samples), m, &options);
+        for t in [95, 120, 150] {
+            assert_eq!(
+                record.at(t * MS, &mut Near::default()),
+                Err(NoTilt::Unsettled),
+                "{t} ms"
+            );
+        }
+        assert!(record.at(85 * MS, &mut Near::default()).is_ok());
+        assert!(record.at(200 * MS, &mut Near::default()).is_ok());
+        // Nodding at 30°/s through the same stall: a move, interpolated.
+        let per_10_ms_us = 30_f64.to_radians() * 0.01 / m.servo_gain_rad_per_us.abs();
+        let ramp: Vec<(i64, u16)> = stamps
+            .map(|t| (t, 6000 + (4.0 * per_10_ms_us * (t / 10) as f64) as u16))
+            .collect();
+        let record = TiltRecord::new(polls(&ramp), m, &options);
+        assert!(record.at(120 * MS, &mut Near::default()).is_ok());
     }
 
     #[test]
