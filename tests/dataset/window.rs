@@ -133,15 +133,20 @@ fn a_filtered_window_processes_to_the_whole_recordings_sweeps_of_that_window() {
         .unwrap()
         .unwrap()
         .log_time_ns as i64;
-    // Three sweeps from the middle of the recording whose boundaries are clear of the scans;
-    // the window's edges lie half a sweep before the first and after the last one's start.
+    // Three sweeps whose boundaries are clear of the scans, the nearest such to the
+    // recording's middle (the scans' phase against the sweeps drifts, so clear runs come and
+    // go along a recording); the window's edges lie half a sweep before the first and after
+    // the last one's start.
     let clear = boundaries_with_room(&raw);
     assert_eq!(
         clear.len(),
         all.len(),
         "sweeps of raw.mcap and processed.mcap"
     );
-    let k = (all.len() / 3..all.len() - 3)
+    let mut candidates: Vec<usize> = (1..all.len() - 3).collect();
+    candidates.sort_by_key(|&k| k.abs_diff(all.len() / 2));
+    let k = candidates
+        .into_iter()
         .find(|&k| clear[k..k + 3].iter().all(|&c| c))
         .unwrap_or_else(|| panic!("no three sweeps in a row with clear boundaries: {clear:?}"));
     let half_period = (starts[k + 1] - starts[k]) / 2;
