@@ -531,8 +531,8 @@ mod tests {
     fn a_step_across_a_stalled_poll_is_a_jump_and_a_move_across_one_is_not() {
         let options = SweepOptions::default();
         let m = mechanics(0.0);
-        // Polls every 10 ms, none from 100 to 150 ms: a 4° step (≈ 115 µs) inside the stall,
-        // which the servo could turn in 50 ms but not in the usual 10.
+        // Polls every 10 ms but none between 90 and 150 ms: a 4° step (40 µs) inside the
+        // stall, which the servo could turn in 60 ms but not in the usual 10.
         let step_us = 4_f64.to_radians() / m.servo_gain_rad_per_us.abs();
         let stamps = (0..10).chain(15..30).map(|k| 10 * k);
         let samples: Vec<(i64, u16)> = stamps
