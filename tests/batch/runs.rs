@@ -223,7 +223,7 @@ fn a_batch_killed_mid_way_finishes_the_rest_and_equals_a_clean_run() {
 }
 
 #[test]
-fn a_calibration_in_object_storage_is_refused_before_anything_is_read() {
+fn a_calibration_in_object_storage_is_refused_in_one_line_naming_it() {
     let a = archive();
     let url = "s3://team-scans/calibration/calibration.toml";
     let out = a.scratch.join("remote-calibration");

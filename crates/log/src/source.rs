@@ -116,7 +116,9 @@ pub fn open(path: &Path) -> Result<Box<dyn ByteSource>, LogError> {
 }
 
 /// The whole content of `path`, a local file or a URL (through the installed opener): for
-/// the small files a job reads before any recording, such as its calibration.
+/// the small files a job reads before any recording, such as its calibration. A local file
+/// is read, not mapped like a recording: it is a few kilobytes a user may rewrite in an
+/// editor while the job runs, and a copy is what gets parsed and hashed.
 pub fn read_all(path: &Path) -> Result<Vec<u8>, LogError> {
     if !is_url(path) {
         return std::fs::read(path).map_err(|source| LogError::Io {
