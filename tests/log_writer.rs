@@ -1,12 +1,15 @@
 //! The log writer's promises: rotation loses and duplicates nothing, the flush timer makes
-//! data durable without new messages arriving, and writing stops cleanly after an error.
+//! data durable without new messages arriving, writing stops cleanly after an error, and
+//! camera images get chunks of their own, which a reader picking a few of them skips.
 
 mod common;
 
+use std::collections::BTreeSet;
 use std::time::Duration;
 
 use common::*;
 use scanrig_log::msg::scanrig_msgs::ScipFrame;
+use scanrig_log::msg::sensor_msgs::CompressedImage;
 use scanrig_log::msg::std_msgs::Header;
 use scanrig_log::{
     Filter, LogError, LogReader, LogWriter, MessageTimes, Rotation, WriterOptions, walk,
@@ -178,4 +181,126 @@ fn messages_written_out_of_order_are_read_in_log_time_order() {
     let reader = LogReader::open(&[&path]).unwrap();
     assert!(reader.all_indexed());
     assert_eq!(sequences(&reader), (0..1500).collect::<Vec<_>>());
+}
+
+/// Bytes that do not compress, as a PNG's: a linear congruential sequence from `seed`.
+fn noise(seed: u64, len: usize) -> Vec<u8> {
+    let mut state = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+    (0..len)
+        .map(|_| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 56) as u8
+        })
+        .collect()
+}
+
+/// A recording of `frames` camera images at 10 Hz among `/urg/scip` frames at 40 Hz; the
+/// images' log times.
+fn record_with_images(path: &std::path::Path, frames: u64) -> Vec<u64> {
+    let writer = LogWriter::create(path, WriterOptions::default()).unwrap();
+    let scip = writer.add_channel::<ScipFrame>("/urg/scip").unwrap();
+    let camera = writer
+        .add_channel::<CompressedImage>("/camera/image_raw/compressed")
+        .unwrap();
+    let mut image_times = Vec::new();
+    for i in 0..frames * 4 {
+        writer.write(scip, times(i), &frame(i, 300)).unwrap();
+        if i % 4 == 1 {
+            let image = CompressedImage {
+                header: Header::new(times(i).log_time_ns as i64, "camera"),
+                format: "png".into(),
+                data: noise(i, 50_000),
+            };
+            writer.write(camera, times(i), &image).unwrap();
+            image_times.push(times(i).log_time_ns);
+        }
+    }
+    writer.finish().unwrap();
+    image_times
+}
+
+fn camera_channel(summary: &mcap::Summary) -> u16 {
+    summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/camera/image_raw/compressed")
+        .unwrap()
+        .id
+}
+
+#[test]
+fn camera_images_are_written_in_chunks_of_their_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rec.mcap");
+    record_with_images(&path, 12);
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let camera = camera_channel(&summary);
+    let mut image_chunks = 0;
+    for chunk in &summary.chunk_indexes {
+        let channels: Vec<u16> = chunk.message_index_offsets.keys().copied().collect();
+        assert!(
+            !channels.contains(&camera) || channels == [camera],
+            "a chunk at {} holds images and other channels: {channels:?}",
+            chunk.chunk_start_offset
+        );
+        image_chunks += usize::from(channels == [camera]);
+    }
+    assert_eq!(image_chunks, 12, "one chunk per image between scans");
+    let reader = LogReader::open(&[&path]).unwrap();
+    assert_eq!(sequences(&reader), (0..48).collect::<Vec<_>>());
+}
+
+#[test]
+fn picked_images_are_read_without_the_chunks_of_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rec.mcap");
+    let image_times = record_with_images(&path, 12);
+    // Damage the middle of every image chunk but those of the 3rd and 9th image: only a
+    // reader that decompresses the others meets a bad chunk.
+    let mut bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let camera = camera_channel(&summary);
+    let picked = BTreeSet::from([image_times[2], image_times[8]]);
+    let damaged: Vec<_> = summary
+        .chunk_indexes
+        .iter()
+        .filter(|c| c.message_index_offsets.contains_key(&camera))
+        .filter(|c| !picked.contains(&c.message_start_time))
+        .map(|c| c.chunk_start_offset + c.chunk_length / 2)
+        .collect();
+    assert_eq!(damaged.len(), 10);
+    for at in damaged {
+        for b in &mut bytes[at as usize..at as usize + 64] {
+            *b ^= 0x5a;
+        }
+    }
+    let damaged_path = dir.path().join("damaged.mcap");
+    std::fs::write(&damaged_path, &bytes).unwrap();
+    let reader = LogReader::open(&[&damaged_path]).unwrap();
+
+    let picks = Filter {
+        picks: [("/camera/image_raw/compressed".to_owned(), picked.clone())].into(),
+        ..Filter::default()
+    };
+    let read: Vec<(String, u64)> = reader
+        .messages(&picks)
+        .map(|m| m.map(|m| (m.topic().to_owned(), m.log_time_ns)))
+        .collect::<Result<_, _>>()
+        .expect("the picked images' chunks and the scans' are intact");
+    let images: Vec<u64> = read
+        .iter()
+        .filter(|(topic, _)| topic.starts_with("/camera"))
+        .map(|(_, t)| *t)
+        .collect();
+    assert_eq!(images, picked.iter().copied().collect::<Vec<_>>());
+    assert_eq!(read.len() - images.len(), 48, "every scan");
+    // Without the picks the damage is met: the skipped chunks were really skipped.
+    let all: Result<Vec<_>, _> = reader.messages(&Filter::default()).collect();
+    assert!(
+        all.is_err(),
+        "the damaged chunks were read without complaint"
+    );
 }

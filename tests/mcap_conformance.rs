@@ -15,7 +15,7 @@
 
 mod common;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use common::{json_of, python, run_python_tool, scanrig};
@@ -137,6 +137,26 @@ fn check_file(python: &Path, path: &Path, expected: &Expected, dir: &Path) {
         .collect();
     assert!(!wanted.is_empty());
     assert_eq!(scanrig_rows(&[path], &filter), wanted, "{name} filtered");
+
+    // Picks: of /conformance/b only a few of its log times, all of the other topics.
+    let picked: BTreeSet<u64> = rows
+        .iter()
+        .filter(|r| r.topic == "/conformance/b")
+        .map(|r| r.log_time)
+        .step_by(7)
+        .take(3)
+        .collect();
+    assert!(!picked.is_empty());
+    let filter = Filter {
+        picks: [("/conformance/b".to_owned(), picked.clone())].into(),
+        ..Filter::default()
+    };
+    let wanted: Vec<Row> = rows
+        .iter()
+        .filter(|r| r.topic != "/conformance/b" || picked.contains(&r.log_time))
+        .cloned()
+        .collect();
+    assert_eq!(scanrig_rows(&[path], &filter), wanted, "{name} picked");
 
     // Metadata and attachments through the reader.
     let reader = LogReader::open(&[path]).unwrap();

@@ -7,6 +7,7 @@
 mod common;
 mod sweep_support;
 
+use std::collections::BTreeSet;
 use std::path::Path;
 
 use common::{json_of, python, run_python_tool, scanrig};
@@ -16,9 +17,14 @@ use sweep_support::{SessionConfig, record_session};
 
 /// (topic, log time, CDR bytes) of every message, in log-time order.
 fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    messages_with(path, &Filter::default())
+}
+
+/// (topic, log time, CDR bytes) of the messages `filter` selects, in log-time order.
+fn messages_with(path: &Path, filter: &Filter) -> Vec<(String, u64, Vec<u8>)> {
     LogReader::open(&[path])
         .expect("opens")
-        .messages(&Filter::default())
+        .messages(filter)
         .map(|m| {
             let m = m.expect("readable");
             (m.topic().to_owned(), m.log_time_ns, m.data)
@@ -94,6 +100,41 @@ fn bags_of_both_storages_read_and_process_like_the_mcap_they_came_from() {
         assert!(
             read == original,
             "{storage}: the bag's messages differ from the MCAP's"
+        );
+        // Picks: of /urg/scip only every 50th log time.
+        let scip_times: BTreeSet<u64> = original
+            .iter()
+            .filter(|(topic, ..)| topic == "/urg/scip")
+            .map(|(_, t, _)| *t)
+            .step_by(50)
+            .collect();
+        let picks = Filter {
+            picks: [("/urg/scip".to_owned(), scip_times.clone())].into(),
+            ..Filter::default()
+        };
+        let picked: Vec<_> = original
+            .iter()
+            .filter(|(topic, t, _)| topic != "/urg/scip" || scip_times.contains(t))
+            .cloned()
+            .collect();
+        assert!(scip_times.len() >= 2 && picked.len() < original.len());
+        assert!(
+            messages_with(&bag, &picks) == picked,
+            "{storage}: the bag's picked messages differ from the MCAP's"
+        );
+        // Only the last frame: the pages before it hold no picked row, yet reading goes on.
+        let last = original
+            .iter()
+            .rfind(|(topic, ..)| topic == "/urg/scip")
+            .unwrap();
+        let only_last = Filter {
+            picks: [("/urg/scip".to_owned(), BTreeSet::from([last.1]))].into(),
+            ..Filter::topics(["/urg/scip"])
+        };
+        assert_eq!(
+            messages_with(&bag, &only_last),
+            vec![last.clone()],
+            "{storage}"
         );
 
         // `scanrig info` on the folder.

@@ -7,6 +7,12 @@
 //! [`WriterOptions::flush_interval`] whether or not messages keep arriving, so a killed
 //! recorder loses at most about one interval of data.
 //!
+//! Camera images (`sensor_msgs/msg/Image` and `CompressedImage`) are written in chunks that
+//! hold no other channel's messages: a message of the other kind closes the open chunk. They
+//! are nearly all of a recording's bytes and most readers want few of them (`process` one
+//! frame a sweep) or none (the first pass), and the indexed reader decompresses only the
+//! chunks that can hold a wanted message.
+//!
 //! With [`Rotation`], the recording is split into `OUT_0001.mcap`, `OUT_0002.mcap`, … . The
 //! check runs before each message is written, so every message lands in exactly one part, and
 //! every part is self-describing: it repeats the channels, metadata and attachments.
@@ -21,6 +27,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use super::{LogError, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
+use crate::msg::sensor_msgs::{CompressedImage, Image};
 use crate::msg::{self, RosMessage};
 
 /// How a [`LogWriter`] chunks, flushes and rotates.
@@ -157,6 +164,15 @@ struct ChannelSpec {
     metadata: BTreeMap<String, String>,
 }
 
+impl ChannelSpec {
+    /// Whether the channel carries camera images, which get chunks of their own.
+    fn carries_images(&self) -> bool {
+        self.schema.as_ref().is_some_and(|s| {
+            [Image::TYPE_NAME, CompressedImage::TYPE_NAME].contains(&s.name.as_str())
+        })
+    }
+}
+
 #[derive(Debug, Clone)]
 struct SchemaSpec {
     name: String,
@@ -221,6 +237,8 @@ struct Part {
     bytes_on_disk: u64,
     bytes_since_flush: u64,
     dirty: bool,
+    /// Whether the open chunk holds camera images (`None`: no chunk open, or not known).
+    open_chunk_images: Option<bool>,
 }
 
 impl LogWriter {
@@ -515,7 +533,15 @@ impl State {
             })?;
         let sequence = sequence.unwrap_or(*counter);
         *counter = counter.wrapping_add(1);
+        let images = self.channels[channel.0].carries_images();
         let part = self.writable()?;
+        if part.open_chunk_images.is_some_and(|open| open != images)
+            && let Err(e) = part.writer.flush()
+        {
+            return Err(self.poison(e));
+        }
+        let part = self.writable()?;
+        part.open_chunk_images = Some(images);
         let header = mcap::records::MessageHeader {
             channel_id: part.channel_ids[channel.0],
             sequence,
@@ -574,6 +600,7 @@ impl State {
                 part.bytes_on_disk = len;
                 part.bytes_since_flush = 0;
                 part.dirty = false;
+                part.open_chunk_images = None;
                 Ok(())
             }
             Err(e) => Err(self.poison(e)),
@@ -642,6 +669,7 @@ impl State {
             bytes_on_disk: 0,
             bytes_since_flush: 0,
             dirty: true,
+            open_chunk_images: None,
         });
         Ok(())
     }

@@ -110,9 +110,9 @@ fn sweep_picture(processed_mcap: &Path) -> Result<Option<RgbImage>, DatasetError
     };
     let end_ns = sweep_times.get(sweep_times.len() / 2 + 1).copied();
     let window = |topic: &str| Filter {
-        topics: Some([topic.to_owned()].into()),
         start_ns: Some(start_ns),
         end_ns,
+        ..Filter::topics([topic])
     };
     let bad = |reason: String| DatasetError::Preview {
         path: processed_mcap.to_path_buf(),

@@ -103,9 +103,11 @@ impl<'a> IndexedCursor<'a> {
                 // Chunks written without message indexes may hold any channel, and a channel
                 // declared only inside chunks is not known yet.
                 c.message_index_offsets.is_empty()
-                    || c.message_index_offsets
-                        .keys()
-                        .any(|id| channels.get(id).is_none_or(|k| k.wanted))
+                    || c.message_index_offsets.keys().any(|id| {
+                        channels
+                            .get(id)
+                            .is_none_or(|k| k.wanted && may_hold_pick(filter, k, c))
+                    })
             })
             .collect();
         chunks.sort_by_key(|c| (c.message_start_time, c.chunk_start_offset));
@@ -264,10 +266,9 @@ impl<'a> IndexedCursor<'a> {
                     let (header, _) = chunk::message(framed.body).ok_or_else(|| {
                         format!("message record {i} inside it is shorter than its fixed fields")
                     })?;
-                    let wanted = self
-                        .channels
-                        .get(&header.channel_id)
-                        .is_some_and(|k| k.wanted);
+                    let wanted = self.channels.get(&header.channel_id).is_some_and(|k| {
+                        k.wanted && self.filter.picked(&k.channel.topic, header.log_time)
+                    });
                     if !wanted || !self.filter.wants_time(header.log_time) {
                         continue;
                     }
@@ -320,6 +321,17 @@ impl<'a> IndexedCursor<'a> {
             _ => {}
         }
     }
+}
+
+/// Whether `chunk`'s time range can hold a message of `known`'s channel that the filter's
+/// picks let through (any, for a channel without picks).
+fn may_hold_pick(filter: &Filter, known: &Known, chunk: &ChunkIndex) -> bool {
+    filter.picks.get(&known.channel.topic).is_none_or(|times| {
+        times
+            .range(chunk.message_start_time..=chunk.message_end_time)
+            .next()
+            .is_some()
+    })
 }
 
 /// Where a chunk record lies in its file, as its chunk index says.

@@ -63,7 +63,7 @@ pub(super) fn messages(
                 let Some(channel) = channels.get(&header.channel_id) else {
                     continue;
                 };
-                if filter.wants_topic(&channel.topic) && filter.wants_time(header.log_time) {
+                if filter.wants(&channel.topic, header.log_time) {
                     messages.push(LoggedMessage {
                         channel: Arc::clone(channel),
                         sequence: header.sequence,

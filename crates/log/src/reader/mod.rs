@@ -16,7 +16,7 @@ mod prefetch;
 mod side;
 pub(crate) mod summary;
 
-use std::collections::{BTreeSet, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -43,6 +43,10 @@ pub struct Filter {
     pub start_ns: Option<u64>,
     /// Log time before this (ns, host base).
     pub end_ns: Option<u64>,
+    /// Of these topics, only the messages logged at these times (ns, host base): a few camera
+    /// frames out of thousands. An indexed file's chunks that hold none of them (and nothing
+    /// else wanted) are not read.
+    pub picks: BTreeMap<String, BTreeSet<u64>>,
 }
 
 impl Filter {
@@ -61,6 +65,18 @@ impl Filter {
     pub(crate) fn wants_time(&self, log_time_ns: u64) -> bool {
         self.start_ns.is_none_or(|s| log_time_ns >= s)
             && self.end_ns.is_none_or(|e| log_time_ns < e)
+    }
+
+    /// Whether `picks` lets a message of `topic` logged at `log_time_ns` through.
+    pub(crate) fn picked(&self, topic: &str, log_time_ns: u64) -> bool {
+        self.picks
+            .get(topic)
+            .is_none_or(|times| times.contains(&log_time_ns))
+    }
+
+    /// Whether a message of `topic` logged at `log_time_ns` is wanted.
+    pub(crate) fn wants(&self, topic: &str, log_time_ns: u64) -> bool {
+        self.wants_topic(topic) && self.wants_time(log_time_ns) && self.picked(topic, log_time_ns)
     }
 }
 

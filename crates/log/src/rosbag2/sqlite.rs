@@ -109,6 +109,7 @@ impl Db3 {
             end: filter.end_ns.map_or(i64::MAX, to_i64),
             after: (i64::MIN, i64::MIN),
             done: topic_ids.is_empty(),
+            filter: filter.clone(),
         }
     }
 }
@@ -140,24 +141,34 @@ pub(crate) struct Pages<'a> {
     /// `(timestamp, id)` of the last row read.
     after: (i64, i64),
     done: bool,
+    /// The query's filter, for its picks (which the SQL leaves to the rows read).
+    filter: Filter,
 }
 
 impl Pages<'_> {
     /// The next page (empty at the end); an error ends the pages.
     pub(crate) fn next_page(&mut self) -> Vec<Result<LoggedMessage, LogError>> {
-        if self.done {
-            return Vec::new();
-        }
-        match self.read_page() {
-            Ok(page) => {
-                self.done = page.len() < PAGE_ROWS;
-                page.into_iter().map(Ok).collect()
+        while !self.done {
+            match self.read_page() {
+                Ok(page) => {
+                    self.done = page.len() < PAGE_ROWS;
+                    let picked: Vec<_> = page
+                        .into_iter()
+                        .filter(|m| self.filter.picked(&m.channel.topic, m.log_time_ns))
+                        .map(Ok)
+                        .collect();
+                    // An empty page would end the reading.
+                    if !picked.is_empty() {
+                        return picked;
+                    }
+                }
+                Err(e) => {
+                    self.done = true;
+                    return vec![Err(e)];
+                }
             }
-            Err(e) => {
-                self.done = true;
-                vec![Err(e)]
-            }
         }
+        Vec::new()
     }
 
     fn read_page(&mut self) -> Result<Vec<LoggedMessage>, LogError> {

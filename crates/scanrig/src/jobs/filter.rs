@@ -170,9 +170,9 @@ pub fn filter(
             .map(|(s, t0)| t0 + (s * 1e9).round() as u64)
     };
     let requested = Filter {
-        topics: None,
         start_ns: seconds_after_zero(options.start_s),
         end_ns: seconds_after_zero(options.end_s),
+        ..Filter::default()
     };
     let (window, dropped_sweep_events) = whole_sweeps(&reader, requested)?;
 

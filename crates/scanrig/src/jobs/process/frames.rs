@@ -1,11 +1,12 @@
 //! The camera frames each sweep is coloured from, chosen before any is decoded.
 //!
 //! Frames are large and a recording holds thousands, so none is kept while the recording is
-//! first read: [`FrameIndex`] notes each image message's capture instant as the replay's pass
-//! streams by, [`FrameIndex::select`] then picks each selected sweep's frames by their place
-//! among the image messages — under [`FramePolicy::SweepMiddle`] the one nearest its middle,
+//! first read: [`FrameIndex`] notes each image message's capture instant and [`FrameKey`] as
+//! the replay's pass streams by, [`select`] then picks each selected sweep's frames among
+//! them — under [`FramePolicy::SweepMiddle`] the one nearest its middle,
 //! under [`FramePolicy::PerScan`] every frame within its time span (widened by the allowed
-//! gap) — and the second pass ([`super::stream`]) reads just those, when their sweep is built.
+//! gap) — and the second pass ([`super::stream`]) reads just those, by their keys, when
+//! their sweep is built; the chunks holding no chosen frame are not even decompressed.
 //!
 //! The frames come from scanrig's two image topics, or from the one topic `--camera` names
 //! ([`crate::jobs::images`]). Under `--start` / `--end`, from the stretch the replay reads.
@@ -24,11 +25,42 @@ pub struct SweepFrames {
     pub frames: Vec<(i64, RecordedImage)>,
 }
 
-/// The capture instant of every image message, in log-time order: a message's place in
-/// `at_ns` is its place among the image topics' messages, where the second pass finds it.
+/// Where an image message lies in the recording, found again without reading the others:
+/// its log time, and its place among the image messages logged at that same time (0 for
+/// all but duplicates).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct FrameKey {
+    pub log_ns: u64,
+    pub nth: u32,
+}
+
+impl FrameKey {
+    /// The key of an image message logged at `log_ns` that follows the one keyed `previous`
+    /// (in log-time order).
+    pub fn after(previous: Option<FrameKey>, log_ns: u64) -> Self {
+        match previous {
+            Some(last) if last.log_ns == log_ns => FrameKey {
+                log_ns,
+                nth: last.nth.saturating_add(1),
+            },
+            _ => FrameKey { log_ns, nth: 0 },
+        }
+    }
+}
+
+/// The capture instant of every image message and where it lies, in log-time order.
+#[derive(Debug, Clone, Default)]
+pub struct FrameInstants {
+    /// Host-base instants, the frames' stamps through the camera's time offset.
+    pub at_ns: Vec<i64>,
+    /// Each frame's [`FrameKey`], in the same order.
+    pub keys: Vec<FrameKey>,
+}
+
+/// Notes every image message's capture instant and key as the replay's pass streams by.
 pub struct FrameIndex<'a> {
     camera: &'a CameraModel,
-    at_ns: Vec<i64>,
+    instants: FrameInstants,
     /// The first message that was not an image; the index is refused with it.
     error: Option<ProcessError>,
 }
@@ -39,7 +71,7 @@ impl<'a> FrameIndex<'a> {
     pub fn new(camera: &'a CameraModel) -> Self {
         FrameIndex {
             camera,
-            at_ns: Vec::new(),
+            instants: FrameInstants::default(),
             error: None,
         }
     }
@@ -50,24 +82,32 @@ impl<'a> FrameIndex<'a> {
             return;
         }
         match recorded_image_stamp_ns(message) {
-            Ok(stamp_ns) => self.at_ns.push(self.camera.host_ns(stamp_ns)),
+            Ok(stamp_ns) => {
+                let key = FrameKey::after(self.instants.keys.last().copied(), message.log_time_ns);
+                self.instants.at_ns.push(self.camera.host_ns(stamp_ns));
+                self.instants.keys.push(key);
+            }
             Err(e) => self.error = Some(e.into()),
         }
     }
 
     /// The instants noted; refused if a message was not an image, or if the topic `--camera`
     /// named held none.
-    pub fn finish(self, reader: &LogReader, topic: Option<&str>) -> Result<Vec<i64>, ProcessError> {
+    pub fn finish(
+        self,
+        reader: &LogReader,
+        topic: Option<&str>,
+    ) -> Result<FrameInstants, ProcessError> {
         if let Some(e) = self.error {
             return Err(e);
         }
-        if let (Some(topic), true) = (topic, self.at_ns.is_empty()) {
+        if let (Some(topic), true) = (topic, self.instants.at_ns.is_empty()) {
             return Err(ProcessError::NoCameraFrames {
                 files: reader.paths(),
                 topic: topic.into(),
             });
         }
-        Ok(self.at_ns)
+        Ok(self.instants)
     }
 }
 

@@ -259,7 +259,7 @@ pub fn process(
     let (first_scan_ns, selected) = select_spans(&prepared, options)?;
     let Prepared {
         replay,
-        frame_at_ns,
+        instants,
         span,
         ..
     } = prepared;
@@ -293,7 +293,7 @@ pub fn process(
 
     let spans: Vec<_> = selected.iter().map(|&i| replay.spans()[i]).collect();
     let chosen = frames::select(
-        &frame_at_ns,
+        &instants.at_ns,
         &spans,
         options.fuse.frame_policy,
         options.fuse.max_frame_gap_ns,
@@ -304,10 +304,13 @@ pub fn process(
         .map(|(&span, images)| SweepNeeds {
             span,
             scip: replay.frames_to_read(span),
-            images: images.into_iter().map(|i| (i, frame_at_ns[i])).collect(),
+            images: images
+                .into_iter()
+                .map(|i| (instants.keys[i], instants.at_ns[i]))
+                .collect(),
         })
         .collect();
-    drop(frame_at_ns);
+    drop(instants);
     let fusing = Fusing {
         projector: &projector,
         rectifier: rectifier.as_ref(),
@@ -377,7 +380,7 @@ struct Prepared {
     replay: Replay,
     /// Host-base ns of the first scan: time 0 of `--start` / `--end`.
     first_scan_ns: Option<i64>,
-    frame_at_ns: Vec<i64>,
+    instants: frames::FrameInstants,
     /// The log times read ([`window`]); the second pass reads the same.
     span: scanrig_log::Filter,
 }
@@ -471,7 +474,7 @@ fn prepare(
         &image_topics,
         &mut |message| index.observe(message),
     )?;
-    let frame_at_ns = index.finish(reader, topic)?;
+    let instants = index.finish(reader, topic)?;
     let first_stamp = replay.scan_clock_residuals().next().map(|(t, _)| t);
     let first_scan_ns = match window {
         None => first_stamp,
@@ -482,7 +485,7 @@ fn prepare(
     Ok(Prepared {
         replay,
         first_scan_ns,
-        frame_at_ns,
+        instants,
         span,
     })
 }

@@ -3,15 +3,16 @@
 //! them all, so memory holds the sweeps between the reader and the writer, not the
 //! recording.
 //!
-//! Messages are found by their place in their stream (the n-th `/urg/scip` message, the n-th
-//! image message, in log-time order), which the first pass noted; the replay checks every
-//! frame is the scan it was ([`scanrig_sweep::Replay::build_from`]) and [`Gatherer`] that
-//! every image has the instant it had.
+//! `/urg/scip` frames are found by their place in their stream (the n-th message, in
+//! log-time order), images by their [`FrameKey`], both noted by the first pass; the replay
+//! checks every frame is the scan it was ([`scanrig_sweep::Replay::build_from`]) and
+//! [`Gatherer`] that every image has the instant it had. Only the chosen images' log times
+//! are asked of the reader ([`Filter::picks`]), so the chunks of the others are skipped.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use super::ProcessError;
-use super::frames::SweepFrames;
+use super::frames::{FrameKey, SweepFrames};
 use crate::jobs::images::recorded_image;
 use scanrig_core::contract::topics::SCIP;
 use scanrig_core::rig::CameraModel;
@@ -26,9 +27,8 @@ pub struct SweepNeeds {
     pub span: usize,
     /// Places in `/urg/scip` of its rows' frames, in row order.
     pub scip: Vec<usize>,
-    /// Places among the image messages of its frames, in recorded order, with the instant
-    /// each had in the first pass.
-    pub images: Vec<(usize, i64)>,
+    /// Its frames' keys, in recorded order, with the instant each had in the first pass.
+    pub images: Vec<(FrameKey, i64)>,
 }
 
 /// One sweep's messages, read.
@@ -56,12 +56,12 @@ impl Partial {
     }
 }
 
-/// Who wants the n-th message of a stream: (place, sweep, slot), sorted by place.
-fn wanted(
+/// Who wants the message at a place of a stream: (place, sweep, slot), sorted by place.
+fn wanted<P: Ord + Copy>(
     needs: &[SweepNeeds],
-    places: impl Fn(&SweepNeeds) -> Vec<usize>,
-) -> Vec<(usize, usize, usize)> {
-    let mut wanted: Vec<(usize, usize, usize)> = needs
+    places: impl Fn(&SweepNeeds) -> Vec<P>,
+) -> Vec<(P, usize, usize)> {
+    let mut wanted: Vec<(P, usize, usize)> = needs
         .iter()
         .enumerate()
         .flat_map(|(sweep, n)| {
@@ -77,7 +77,11 @@ fn wanted(
 
 /// The (sweep, slot) pairs that want the message at `place`, moving `at` past them (and past
 /// any wanted place the stream skipped, which the checks downstream then refuse).
-fn takers(wanted: &[(usize, usize, usize)], at: &mut usize, place: usize) -> Vec<(usize, usize)> {
+fn takers<P: Ord + Copy>(
+    wanted: &[(P, usize, usize)],
+    at: &mut usize,
+    place: P,
+) -> Vec<(usize, usize)> {
     let mut takers = Vec::new();
     while let Some(&(p, sweep, slot)) = wanted.get(*at) {
         if p > place {
@@ -95,7 +99,7 @@ pub struct Gatherer<'a> {
     camera: &'a CameraModel,
     image_topics: Vec<String>,
     scip_wanted: Vec<(usize, usize, usize)>,
-    image_wanted: Vec<(usize, usize, usize)>,
+    image_wanted: Vec<(FrameKey, usize, usize)>,
     partial: BTreeMap<usize, Partial>,
     next_out: usize,
 }
@@ -108,7 +112,7 @@ impl<'a> Gatherer<'a> {
     ) -> Self {
         Gatherer {
             scip_wanted: wanted(needs, |n| n.scip.clone()),
-            image_wanted: wanted(needs, |n| n.images.iter().map(|&(p, _)| p).collect()),
+            image_wanted: wanted(needs, |n| n.images.iter().map(|&(key, _)| key).collect()),
             needs,
             camera,
             image_topics,
@@ -130,14 +134,21 @@ impl<'a> Gatherer<'a> {
         if !self.scip_wanted.is_empty() {
             topics.push(SCIP.to_owned());
         }
-        let (mut scip_seen, mut images_seen) = (0usize, 0usize);
+        let mut scip_seen = 0usize;
+        let (mut last_image, mut images_seen): (Option<FrameKey>, usize) = (None, 0);
         let (mut scip_at, mut image_at) = (0usize, 0usize);
         if !self.flush(&mut send) {
             return Ok(());
         }
+        let chosen: BTreeSet<u64> = self.image_wanted.iter().map(|(k, ..)| k.log_ns).collect();
         let filter = Filter {
             start_ns: span.start_ns,
             end_ns: span.end_ns,
+            picks: self
+                .image_topics
+                .iter()
+                .map(|topic| (topic.clone(), chosen.clone()))
+                .collect(),
             ..Filter::topics(topics)
         };
         for message in reader.messages(&filter) {
@@ -155,9 +166,10 @@ impl<'a> Gatherer<'a> {
                     });
                 }
             } else if self.image_topics.iter().any(|t| t == message.topic()) {
-                let place = images_seen;
-                let takers = takers(&self.image_wanted, &mut image_at, place);
+                let key = FrameKey::after(last_image, message.log_time_ns);
+                last_image = Some(key);
                 images_seen += 1;
+                let takers = takers(&self.image_wanted, &mut image_at, key);
                 if let Some(&(sweep, slot)) = takers.first() {
                     let image = recorded_image(&message)?;
                     let at_ns = self.camera.host_ns(image.stamp_ns());
@@ -166,7 +178,8 @@ impl<'a> Gatherer<'a> {
                         return Err(ProcessError::RecordingChanged {
                             files: reader.paths(),
                             what: format!(
-                                "image message {place} is stamped {at_ns} ns, not {expected_ns} ns as when first read"
+                                "image message {} logged at {} ns is stamped {at_ns} ns, not {expected_ns} ns as when first read",
+                                key.nth, key.log_ns
                             ),
                         });
                     }
@@ -184,8 +197,8 @@ impl<'a> Gatherer<'a> {
             Some(n) => Err(ProcessError::RecordingChanged {
                 files: reader.paths(),
                 what: format!(
-                    "sweep {}'s messages are no longer all there ({SCIP} frames read: {scip_seen}, image messages: {images_seen})",
-                    n.span
+                    "sweep {}'s messages are no longer all there ({SCIP} frames read: {scip_seen}, chosen image messages: {})",
+                    n.span, images_seen
                 ),
             }),
         }

@@ -49,9 +49,9 @@ pub fn window(
             .map(|sweep_end| sweep_end.max(at(end)).saturating_add(SWEEP_TAIL_NS)),
     };
     let filter = Filter {
-        topics: None,
         start_ns,
         end_ns,
+        ..Filter::default()
     };
     let scans_inside = Filter {
         topics: Filter::topics([topics::SCIP]).topics,
