@@ -209,7 +209,8 @@ fn record_with_images(path: &std::path::Path, frames: u64) -> Vec<u64> {
         writer.write(scip, times(i), &frame(i, 300)).unwrap();
         if i % 4 == 1 {
             let image = CompressedImage {
-                header: Header::new(times(i).log_time_ns as i64, "camera"),
+                // Captured 5 ms before it was logged.
+                header: Header::new(times(i).log_time_ns as i64 - 5_000_000, "camera"),
                 format: "png".into(),
                 data: noise(i, 50_000),
             };
@@ -302,5 +303,81 @@ fn picked_images_are_read_without_the_chunks_of_the_others() {
     assert!(
         all.is_err(),
         "the damaged chunks were read without complaint"
+    );
+}
+
+#[test]
+fn the_image_stamps_record_is_trusted_only_where_it_agrees_with_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("rec.mcap");
+    let image_times = record_with_images(&path, 12);
+    let topics = ["/camera/image_raw/compressed".to_owned()];
+    let stamps = |times: &[u64]| -> Vec<(u64, i64)> {
+        times.iter().map(|&t| (t, t as i64 - 5_000_000)).collect()
+    };
+    let reader = LogReader::open(&[&path]).unwrap();
+    assert_eq!(
+        reader.image_stamps(&topics, &Filter::default()).unwrap(),
+        Some(stamps(&image_times))
+    );
+    let window = Filter {
+        start_ns: Some(image_times[3]),
+        end_ns: Some(image_times[7]),
+        ..Filter::default()
+    };
+    assert_eq!(
+        reader.image_stamps(&topics, &window).unwrap(),
+        Some(stamps(&image_times[3..7]))
+    );
+
+    // The same images with a record whose log times are not theirs (written by the `mcap`
+    // crate, as a tool copying the record from another file would), and with none.
+    let bytes = std::fs::read(&path).unwrap();
+    for shift in [Some(1), None] {
+        let copy = dir.path().join(format!("copy_{shift:?}.mcap"));
+        let mut writer = mcap::Writer::new(std::io::BufWriter::new(
+            std::fs::File::create(&copy).unwrap(),
+        ))
+        .unwrap();
+        for message in mcap::MessageStream::new(&bytes).unwrap() {
+            writer.write(&message.unwrap()).unwrap();
+        }
+        if let Some(shift) = shift {
+            let moved: Vec<u64> = image_times.iter().map(|t| t + shift).collect();
+            let entries = [(topics[0].clone(), stamps(&moved))].into();
+            writer
+                .write_metadata(&mcap::records::Metadata {
+                    name: scanrig_log::image_stamps::RECORD.into(),
+                    metadata: scanrig_log::image_stamps::encode(&entries),
+                })
+                .unwrap();
+        }
+        writer.finish().unwrap();
+        drop(writer);
+        let copied = LogReader::open(&[&copy]).unwrap();
+        assert_eq!(
+            copied.image_stamps(&topics, &Filter::default()).unwrap(),
+            None
+        );
+    }
+
+    // A writer given another file's record keeps only its own.
+    let copy = dir.path().join("copied.mcap");
+    let writer = LogWriter::create(&copy, WriterOptions::default()).unwrap();
+    let records = reader.metadata().unwrap();
+    for record in &records {
+        writer
+            .write_metadata(&record.name, record.metadata.clone())
+            .unwrap();
+    }
+    writer.finish().unwrap();
+    assert!(
+        LogReader::open(&[&copy])
+            .unwrap()
+            .metadata()
+            .unwrap()
+            .iter()
+            .all(|m| m.name != scanrig_log::image_stamps::RECORD),
+        "the copied image-stamps record was dropped (a file without images has none of its own)"
     );
 }

@@ -10,6 +10,7 @@ use std::sync::OnceLock;
 
 use common::{assert_keys, json_of, python, run_python_tool, scanrig, shared_fixture_dir};
 use scanrig_core::contract::processed_topics as topics;
+use scanrig_core::contract::topics as topics_raw;
 use scanrig_core::rig::{Calibration, Section};
 use scanrig_log::msg::sensor_msgs::{CompressedImage, Image};
 use serde_json::Value;
@@ -848,6 +849,76 @@ fn one_worker_writes_what_the_demo_wrote_on_all_cores() {
             payloads(&report.outputs.processed, topic)
                 == payloads(&demo.dir.join("processed.mcap"), topic),
             "{topic}: one worker wrote other messages"
+        );
+    }
+}
+
+#[test]
+fn a_recording_without_its_image_stamps_record_processes_the_same() {
+    // The first pass takes the frames' stamps from the recorder's image-stamps record and
+    // reads no image; a copy without the record (written by the `mcap` crate, images and
+    // scans mixed in its chunks) makes it read every image's header instead.
+    let demo = demo();
+    let bytes = std::fs::read(&demo.report.raw).expect("readable");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let copy = dir.path().join("without_stamps.mcap");
+    let file = std::io::BufWriter::new(std::fs::File::create(&copy).expect("creatable"));
+    let mut writer = mcap::Writer::new(file).expect("a writer");
+    for message in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        writer.write(&message.expect("intact")).expect("writes");
+    }
+    let reader = scanrig_log::LogReader::open(&[&demo.report.raw]).expect("readable");
+    for record in reader.metadata().expect("metadata") {
+        if record.name != scanrig_log::image_stamps::RECORD {
+            writer.write_metadata(&record).expect("writes");
+        }
+    }
+    writer.finish().expect("finishes");
+    drop(writer);
+
+    let image_topics = [
+        topics_raw::CAMERA_RAW.to_owned(),
+        topics_raw::CAMERA_COMPRESSED.to_owned(),
+    ];
+    let everything = scanrig_log::Filter::default();
+    let stamps = reader
+        .image_stamps(&image_topics, &everything)
+        .expect("readable");
+    let from_images: Vec<(u64, i64)> = reader
+        .messages(&scanrig::jobs::images::image_filter(None))
+        .map(|m| {
+            let m = m.expect("intact");
+            let stamp = scanrig::jobs::images::recorded_image_stamp_ns(&m.view());
+            (m.log_time_ns, stamp.expect("an image"))
+        })
+        .collect();
+    assert!(from_images.len() > 100);
+    assert_eq!(
+        stamps,
+        Some(from_images),
+        "the record holds every image's stamp"
+    );
+    let copied = scanrig_log::LogReader::open(&[&copy]).expect("readable");
+    assert_eq!(
+        copied
+            .image_stamps(&image_topics, &everything)
+            .expect("readable"),
+        None
+    );
+
+    let options = scanrig::jobs::process::ProcessOptions::new(
+        vec![copy],
+        demo.report.calibration.clone(),
+        dir.path().join("out"),
+    );
+    let report =
+        scanrig::jobs::process::process(&options, &scanrig::jobs::Quiet).expect("processes");
+    assert_eq!(report.sweeps, demo.report.processing.sweeps);
+    for topic in [topics::POINTS, topics::DEPTH, topics::IMAGE_RECT] {
+        assert!(
+            payloads(&report.outputs.processed, topic)
+                == payloads(&demo.dir.join("processed.mcap"), topic),
+            "{topic}: the copy without the record gave other messages"
         );
     }
 }

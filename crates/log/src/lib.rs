@@ -11,6 +11,7 @@
 //! fallback for files without a summary; `chunk` the chunk codec they share.
 
 mod chunk;
+pub mod image_stamps;
 pub mod info;
 pub mod msg;
 mod reader;

@@ -11,7 +11,9 @@
 //! hold no other channel's messages: a message of the other kind closes the open chunk. They
 //! are nearly all of a recording's bytes and most readers want few of them (`process` one
 //! frame a sweep) or none (the first pass), and the indexed reader decompresses only the
-//! chunks that can hold a wanted message.
+//! chunks that can hold a wanted message. Closing a file writes the images' log times and
+//! stamps into its [`image_stamps`](crate::image_stamps) record, so that choosing frames by
+//! time needs none of those chunks either.
 //!
 //! With [`Rotation`], the recording is split into `OUT_0001.mcap`, `OUT_0002.mcap`, … . The
 //! check runs before each message is written, so every message lands in exactly one part, and
@@ -27,6 +29,8 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use super::{LogError, MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
+use crate::image_stamps;
+use crate::msg::builtin_interfaces::Time;
 use crate::msg::sensor_msgs::{CompressedImage, Image};
 use crate::msg::{self, RosMessage};
 
@@ -239,6 +243,10 @@ struct Part {
     dirty: bool,
     /// Whether the open chunk holds camera images (`None`: no chunk open, or not known).
     open_chunk_images: Option<bool>,
+    /// Each image topic's `(log time, stamp)`s so far, for the part's
+    /// [`image_stamps`](crate::image_stamps) record; `None` once an image's stamp could not be
+    /// read (bytes copied from elsewhere), which leaves the record out.
+    image_stamps: Option<BTreeMap<String, image_stamps::Stamps>>,
 }
 
 impl LogWriter {
@@ -364,12 +372,16 @@ impl LogWriter {
             .write_message(channel, sequence, times, data)
     }
 
-    /// Writes a metadata record (into every part).
+    /// Writes a metadata record (into every part). An [`image_stamps`] record copied from
+    /// another file is dropped: each file gets its own when it is closed.
     pub fn write_metadata(
         &self,
         name: &str,
         entries: BTreeMap<String, String>,
     ) -> Result<(), LogError> {
+        if name == image_stamps::RECORD {
+            return Ok(());
+        }
         let record = mcap::records::Metadata {
             name: name.to_owned(),
             metadata: entries,
@@ -540,8 +552,12 @@ impl State {
         {
             return Err(self.poison(e));
         }
+        let topic = images.then(|| self.channels[channel.0].topic.clone());
         let part = self.writable()?;
         part.open_chunk_images = Some(images);
+        if let Some(topic) = topic {
+            part.note_image(topic, times.log_time_ns, data);
+        }
         let header = mcap::records::MessageHeader {
             channel_id: part.channel_ids[channel.0],
             sequence,
@@ -670,6 +686,7 @@ impl State {
             bytes_since_flush: 0,
             dirty: true,
             open_chunk_images: None,
+            image_stamps: Some(BTreeMap::new()),
         });
         Ok(())
     }
@@ -679,10 +696,16 @@ impl State {
         let Some(mut part) = self.part.take() else {
             return Ok(());
         };
-        let closed = part
-            .writer
-            .finish()
-            .map(|_| ())
+        let stamps = match part.image_stamps.take() {
+            Some(topics) if !topics.is_empty() => Some(mcap::records::Metadata {
+                name: image_stamps::RECORD.to_owned(),
+                metadata: image_stamps::encode(&topics),
+            }),
+            _ => None,
+        };
+        let closed = stamps
+            .map_or(Ok(()), |record| part.writer.write_metadata(&record))
+            .and_then(|()| part.writer.finish().map(|_| ()))
             .map_err(|e| e.to_string())
             .and_then(|()| part.file.sync_all().map_err(|e| e.to_string()));
         self.bytes_flushed_before_part += part.file.metadata().map_or(0, |m| m.len());
@@ -698,6 +721,20 @@ impl State {
                     reason,
                 })
             }
+        }
+    }
+}
+
+impl Part {
+    /// Notes an image written on `topic` for the image-stamps record.
+    fn note_image(&mut self, topic: String, log_time_ns: u64, data: &[u8]) {
+        let stamp = msg::decode_leading::<Time>(data, Time::TYPE_NAME);
+        match (self.image_stamps.as_mut(), stamp) {
+            (Some(topics), Ok(stamp)) => topics
+                .entry(topic)
+                .or_default()
+                .push((log_time_ns, stamp.as_nanos())),
+            _ => self.image_stamps = None,
         }
     }
 }

@@ -14,6 +14,7 @@ mod merge;
 mod message;
 mod prefetch;
 mod side;
+mod stamps;
 pub(crate) mod summary;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
@@ -236,6 +237,33 @@ impl LogReader {
             }
         }
         Ok(attachments)
+    }
+
+    /// `(log time, header stamp)` of every image on `topics` that `filter`'s times select, in
+    /// the order [`Self::cursor`] hands them out, from each file's
+    /// [`image_stamps`](crate::image_stamps) record, without reading an image; `None` unless
+    /// every part is an indexed MCAP file with a record that agrees with its message indexes
+    /// (then the images themselves must be read for their stamps).
+    pub fn image_stamps(
+        &self,
+        topics: &[String],
+        filter: &Filter,
+    ) -> Result<Option<Vec<(u64, i64)>>, LogError> {
+        let topics: BTreeSet<&str> = topics.iter().map(String::as_str).collect();
+        let mut all = Vec::new();
+        for part in &self.parts {
+            let Part::Mcap(part) = part else {
+                return Ok(None);
+            };
+            match stamps::part_stamps(part, &topics, filter)? {
+                Some(stamps) => all.extend(stamps),
+                None => return Ok(None),
+            }
+        }
+        // Parts in order, each in its own order: the cursor's merge gives equal times to the
+        // first part first.
+        all.sort_by_key(|&(log_ns, _)| log_ns);
+        Ok(Some(all))
     }
 
     fn mcap_parts(&self) -> impl Iterator<Item = &McapPart> {

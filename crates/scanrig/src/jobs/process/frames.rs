@@ -82,13 +82,16 @@ impl<'a> FrameIndex<'a> {
             return;
         }
         match recorded_image_stamp_ns(message) {
-            Ok(stamp_ns) => {
-                let key = FrameKey::after(self.instants.keys.last().copied(), message.log_time_ns);
-                self.instants.at_ns.push(self.camera.host_ns(stamp_ns));
-                self.instants.keys.push(key);
-            }
+            Ok(stamp_ns) => self.note(message.log_time_ns, stamp_ns),
             Err(e) => self.error = Some(e.into()),
         }
+    }
+
+    /// Notes the next image, logged at `log_ns` and stamped `stamp_ns`.
+    pub fn note(&mut self, log_ns: u64, stamp_ns: i64) {
+        let key = FrameKey::after(self.instants.keys.last().copied(), log_ns);
+        self.instants.at_ns.push(self.camera.host_ns(stamp_ns));
+        self.instants.keys.push(key);
     }
 
     /// The instants noted; refused if a message was not an image, or if the topic `--camera`

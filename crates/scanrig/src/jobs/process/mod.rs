@@ -5,8 +5,9 @@
 //! 1. Hash the inputs and the calibration ([`provenance`]) — the processed file names both.
 //! 2. Prepare the replay ([`scanrig_sweep::Replay::prepare_streamed`]) in one pass: the
 //!    clock, the servo record, the sweep spans, each scan's header and each camera frame's
-//!    instant ([`frames`]), but no scan's values and no image; keep the spans inside
-//!    `--start`/`--end` and choose each sweep's frames.
+//!    instant ([`frames`]), but no scan's values and no image (the instants come from the
+//!    files' image-stamps records where they agree with the files, else from the images'
+//!    headers); keep the spans inside `--start`/`--end` and choose each sweep's frames.
 //! 3. Read the recording a second time ([`stream`]), three stages joined by bounded queues:
 //!    the reader gathers each sweep's `/urg/scip` frames and camera frames (its chunks
 //!    decompressed ahead of it on a thread of the reader's); each sweep is rebuilt, fused and
@@ -466,12 +467,24 @@ fn prepare(
     let topic = options.camera_topic.as_deref();
     let mut index = frames::FrameIndex::new(&calibration.camera);
     let image_topics: Vec<String> = image_topics(topic).into_iter().map(Into::into).collect();
+    // The images' stamps from the files' records where they have them: then this pass reads
+    // no image chunk at all.
+    let recorded_stamps = reader.image_stamps(&image_topics, &span)?;
+    let read_images: &[String] = match &recorded_stamps {
+        Some(stamps) => {
+            for &(log_ns, stamp_ns) in stamps {
+                index.note(log_ns, stamp_ns);
+            }
+            &[]
+        }
+        None => &image_topics,
+    };
     let replay = Replay::prepare_streamed(
         reader,
         calibration,
         &options.sweep,
         &span,
-        &image_topics,
+        read_images,
         &mut |message| index.observe(message),
     )?;
     let instants = index.finish(reader, topic)?;
