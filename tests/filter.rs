@@ -190,9 +190,9 @@ fn a_time_window_keeps_exactly_the_messages_logged_inside_it_and_every_clock_sam
     let expected = rows(
         &parts,
         &Filter {
-            topics: None,
             start_ns: Some(zero + 1_250 * MS),
             end_ns: Some(zero + 3_500 * MS),
+            ..Filter::default()
         },
     );
     assert!(!expected.is_empty());

@@ -97,15 +97,15 @@ pub struct Outputs {
 }
 
 impl Outputs {
-    /// Creates the folders and files, writes the provenance record, attaches the
-    /// calibration, and opens the rerun targets (`scan.rrd` plus `live`, when given).
+    /// Creates the folders and files, attaches the calibration, and opens the rerun targets
+    /// (`scan.rrd` plus `live`, when given). The provenance is written by
+    /// [`Outputs::finish`], once the inputs' hashes are known.
     pub fn create(
         paths: OutputPaths,
         // Only the rerun targets show the calibrated camera.
         #[cfg_attr(not(feature = "rerun"), allow(unused_variables))] calibration: &Calibration,
         calibration_bytes: &[u8],
         image_camera: Option<CameraModel>,
-        provenance: &Provenance,
         #[cfg(feature = "rerun")] live: Option<export::RerunTarget>,
     ) -> Result<Self, ProcessError> {
         if let Some(path) = paths.existing() {
@@ -123,7 +123,6 @@ impl Outputs {
             })?;
         }
         let writer = LogWriter::create(&paths.processed, processed_writer_options())?;
-        writer.write_metadata(metadata::PROVENANCE, provenance.entries())?;
         writer.attach("calibration.toml", "application/toml", 0, calibration_bytes)?;
         #[cfg(feature = "rerun")]
         let rerun = {
@@ -249,7 +248,9 @@ impl Outputs {
     }
 
     /// Finalises the MCAP (summary, index) and the rerun recordings.
-    pub fn finish(self) -> Result<OutputPaths, ProcessError> {
+    pub fn finish(self, provenance: &Provenance) -> Result<OutputPaths, ProcessError> {
+        self.writer
+            .write_metadata(metadata::PROVENANCE, provenance.entries())?;
         self.writer.finish()?;
         #[cfg(feature = "rerun")]
         for rerun in self.rerun {
