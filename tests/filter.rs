@@ -157,14 +157,24 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
     let info = scanrig_log::info(&out).unwrap();
     assert!(info.complete && info.has_summary);
     assert_eq!(info.topics.len(), 4);
-    // Metadata and the attachment once each (every part repeats them), plus scanrig.filter.
+    // Metadata and the attachment once each (every part repeats them), plus scanrig.filter
+    // and the merged file's own image stamps (the parts' records are not copied).
     let merged_file = LogReader::open(std::slice::from_ref(&out)).unwrap();
     let attachments = merged_file.attachments().unwrap();
     assert_eq!(attachments.len(), 1);
     assert_eq!(&attachments[0].data[..], b"[urg]\n");
     let metadata = merged_file.metadata().unwrap();
     let names: Vec<&str> = metadata.iter().map(|m| m.name.as_str()).collect();
-    assert_eq!(names, ["scanrig.recording", "scanrig.filter"]);
+    assert_eq!(
+        names,
+        ["scanrig.recording", "scanrig.filter", "scanrig.image_stamps"]
+    );
+    let camera = ["/camera/image_raw/compressed".to_owned()];
+    let stamps = merged_file
+        .image_stamps(&camera, &Filter::default())
+        .unwrap()
+        .expect("a record that agrees with the merged file");
+    assert_eq!(stamps.len(), report["topics"][&camera[0]]);
     let record = &metadata[1].metadata;
     let inputs: Vec<serde_json::Value> = serde_json::from_str(&record["inputs"]).unwrap();
     assert_eq!(inputs.len(), parts.len());
