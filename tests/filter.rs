@@ -167,7 +167,11 @@ fn merging_rotated_parts_loses_and_repeats_nothing() {
     let names: Vec<&str> = metadata.iter().map(|m| m.name.as_str()).collect();
     assert_eq!(
         names,
-        ["scanrig.recording", "scanrig.filter", "scanrig.image_stamps"]
+        [
+            "scanrig.recording",
+            "scanrig.filter",
+            "scanrig.image_stamps"
+        ]
     );
     let camera = ["/camera/image_raw/compressed".to_owned()];
     let stamps = merged_file

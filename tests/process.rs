@@ -825,6 +825,19 @@ fn the_streamed_outputs_are_those_of_the_recording_replayed_in_memory() {
     assert!(depth_at > points.len() / 2, "most sweeps have a frame");
 }
 
+/// `report`'s sweeps and processed messages are the demo's own `process`'s; `who` made them.
+fn assert_wrote_what_the_demo_wrote(report: &scanrig::jobs::process::ProcessReport, who: &str) {
+    let demo = demo();
+    assert_eq!(report.sweeps, demo.report.processing.sweeps, "{who}");
+    for topic in [topics::POINTS, topics::DEPTH, topics::IMAGE_RECT] {
+        assert!(
+            payloads(&report.outputs.processed, topic)
+                == payloads(&demo.dir.join("processed.mcap"), topic),
+            "{topic}: {who} wrote other messages"
+        );
+    }
+}
+
 #[test]
 fn one_worker_writes_what_the_demo_wrote_on_all_cores() {
     // Sweeps are built as tasks of their own and written in order; a pool of one worker
@@ -843,14 +856,7 @@ fn one_worker_writes_what_the_demo_wrote_on_all_cores() {
     let report = one_worker
         .install(|| scanrig::jobs::process::process(&options, &scanrig::jobs::Quiet))
         .expect("processes");
-    assert_eq!(report.sweeps, demo.report.processing.sweeps);
-    for topic in [topics::POINTS, topics::DEPTH, topics::IMAGE_RECT] {
-        assert!(
-            payloads(&report.outputs.processed, topic)
-                == payloads(&demo.dir.join("processed.mcap"), topic),
-            "{topic}: one worker wrote other messages"
-        );
-    }
+    assert_wrote_what_the_demo_wrote(&report, "one worker");
 }
 
 #[test]
@@ -913,12 +919,5 @@ fn a_recording_without_its_image_stamps_record_processes_the_same() {
     );
     let report =
         scanrig::jobs::process::process(&options, &scanrig::jobs::Quiet).expect("processes");
-    assert_eq!(report.sweeps, demo.report.processing.sweeps);
-    for topic in [topics::POINTS, topics::DEPTH, topics::IMAGE_RECT] {
-        assert!(
-            payloads(&report.outputs.processed, topic)
-                == payloads(&demo.dir.join("processed.mcap"), topic),
-            "{topic}: the copy without the record gave other messages"
-        );
-    }
+    assert_wrote_what_the_demo_wrote(&report, "the copy without the record");
 }
