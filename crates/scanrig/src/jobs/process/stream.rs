@@ -178,8 +178,9 @@ impl<'a> Gatherer<'a> {
                         return Err(ProcessError::RecordingChanged {
                             files: reader.paths(),
                             what: format!(
-                                "image message {} logged at {} ns is stamped {at_ns} ns, not {expected_ns} ns as when first read",
-                                key.nth, key.log_ns
+                                "the image logged at {} ns (number {} at that time) is stamped {at_ns} ns, not {expected_ns} ns as when first read",
+                                key.log_ns,
+                                key.nth + 1
                             ),
                         });
                     }
