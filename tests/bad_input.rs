@@ -67,11 +67,10 @@ fn a_corrupted_chunk_crc_is_an_error_naming_file_and_offset() {
     // The messages' chunk is the largest run of data; flip a byte in its middle. zstd frames
     // carry no checksum by default, so only the chunk CRC can catch this.
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    // Torn 5 bytes past the last chunk: every message is before the tear.
     let chunk = summary
         .chunk_indexes
         .iter()
-        .max_by_key(|c| c.chunk_start_offset)
+        .max_by_key(|c| c.compressed_size)
         .unwrap();
     let at = (chunk.chunk_start_offset + chunk.chunk_length / 2) as usize;
     bytes[at] ^= 0x01;
