@@ -159,10 +159,7 @@ pub fn filter(
     progress: &dyn Progress,
 ) -> Result<FilterReport, FilterError> {
     options.validate()?;
-    let mut inputs = Vec::new();
-    for input in &options.inputs {
-        inputs.extend(HashedFile::recording(input)?);
-    }
+    let inputs = HashedFile::recordings(&options.inputs)?;
     let reader = LogReader::open(&options.inputs)?;
     let time_zero_ns = first_scan_ns(&reader)?;
     let seconds_after_zero = |s: Option<f64>| {

@@ -30,7 +30,7 @@ pub mod window;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rayon::iter::{ParallelBridge as _, ParallelIterator as _};
 
@@ -256,172 +256,121 @@ pub fn process(
         ));
     }
     let clocks = StageClocks::default();
-    // The inputs are hashed on a thread of their own beside everything else (hashing 200 MB
-    // costs about as much as reading it); only the provenance, written last, waits for it.
-    std::thread::scope(|scope| {
-        let hashing = scope.spawn(|| clocks.time(Stage::Hash, || hash_inputs(&options.inputs)));
-        let prepared = clocks.time(Stage::FirstPass, || {
-            LogReader::open(&options.inputs)
-                .map_err(ProcessError::from)
-                .and_then(|reader| prepare(&reader, &calibration, options))
-        })?;
-        let run = Run {
-            options,
-            paths,
-            progress,
-            started,
-            calibration: &calibration,
-            calibration_bytes: &calibration_bytes,
-            calibration_sha256,
-            intrinsics,
-            clocks: &clocks,
-        };
-        run.process(prepared, || joined(hashing))
-    })
-}
+    let hashing = Hashing::start(&options.inputs);
+    let prepared = clocks.time(Stage::FirstPass, || {
+        LogReader::open(&options.inputs)
+            .map_err(ProcessError::from)
+            .and_then(|reader| prepare(&reader, &calibration, options))
+    })?;
+    let (first_scan_ns, selected) = select_spans(&prepared, options)?;
+    let Prepared {
+        replay,
+        instants,
+        span,
+        ..
+    } = prepared;
 
-/// One `process` job once its inputs are read, for [`process`].
-struct Run<'a> {
-    options: &'a ProcessOptions,
-    paths: OutputPaths,
-    progress: &'a dyn Progress,
-    started: Instant,
-    calibration: &'a Calibration,
-    calibration_bytes: &'a [u8],
-    calibration_sha256: String,
-    intrinsics: IntrinsicsSource,
-    clocks: &'a StageClocks,
-}
+    options.fuse.validate().map_err(ProcessError::Camera)?;
+    let projector = Projector::from_calibration(&calibration);
+    let rectifier = match &projector {
+        Projector::Camera(camera) => {
+            Some(Rectifier::new(&camera.model).map_err(ProcessError::Camera)?)
+        }
+        Projector::Paper { .. } => None,
+    };
+    let projection = projector.describe();
+    std::fs::create_dir_all(&options.output_dir).map_err(io(&options.output_dir))?;
+    let outputs = outputs::Outputs::create(
+        paths,
+        &calibration,
+        &calibration_bytes,
+        projector.rectified_model(),
+        #[cfg(feature = "rerun")]
+        options.live.clone(),
+    )?;
 
-impl Run<'_> {
-    /// The second pass over `prepared`'s recording and the outputs' completion;
-    /// `hashed` waits for the inputs' hashes, which only the provenance needs.
-    fn process(
-        self,
-        prepared: Prepared,
-        hashed: impl FnOnce() -> Result<Vec<HashedFile>, ProcessError>,
-    ) -> Result<ProcessReport, ProcessError> {
-        let Run {
-            options,
-            paths,
-            progress,
-            started,
-            calibration,
-            calibration_bytes,
-            calibration_sha256,
-            intrinsics,
-            clocks,
-        } = self;
-        let (first_scan_ns, selected) = select_spans(&prepared, options)?;
-        let Prepared {
-            replay,
-            instants,
+    let spans: Vec<_> = selected.iter().map(|&i| replay.spans()[i]).collect();
+    let chosen = frames::select(
+        &instants.at_ns,
+        &spans,
+        options.fuse.frame_policy,
+        options.fuse.max_frame_gap_ns,
+    );
+    let needs: Vec<SweepNeeds> = selected
+        .iter()
+        .zip(chosen)
+        .map(|(&span, images)| SweepNeeds {
             span,
-            ..
-        } = prepared;
-
-        options.fuse.validate().map_err(ProcessError::Camera)?;
-        let projector = Projector::from_calibration(calibration);
-        let rectifier = match &projector {
-            Projector::Camera(camera) => {
-                Some(Rectifier::new(&camera.model).map_err(ProcessError::Camera)?)
-            }
-            Projector::Paper { .. } => None,
-        };
-        let projection = projector.describe();
-        std::fs::create_dir_all(&options.output_dir).map_err(io(&options.output_dir))?;
-        let outputs = outputs::Outputs::create(
-            paths,
-            calibration,
-            calibration_bytes,
-            projector.rectified_model(),
-            #[cfg(feature = "rerun")]
-            options.live.clone(),
-        )?;
-
-        let spans: Vec<_> = selected.iter().map(|&i| replay.spans()[i]).collect();
-        let chosen = frames::select(
-            &instants.at_ns,
-            &spans,
-            options.fuse.frame_policy,
-            options.fuse.max_frame_gap_ns,
-        );
-        let needs: Vec<SweepNeeds> = selected
-            .iter()
-            .zip(chosen)
-            .map(|(&span, images)| SweepNeeds {
-                span,
-                scip: replay.frames_to_read(span),
-                images: images
-                    .into_iter()
-                    .map(|i| (instants.keys[i], instants.at_ns[i]))
-                    .collect(),
-            })
-            .collect();
-        drop(instants);
-        let fusing = Fusing {
-            projector: &projector,
-            rectifier: rectifier.as_ref(),
-            options: &options.fuse,
-            encoder: outputs.encoder(),
-        };
-
-        progress.start(selected.len() as u64);
-        let writing = Writing {
-            outputs,
-            camera_from_rig: calibration.camera_from_rig,
-            progress,
-        };
-        let reading = Reading {
-            inputs: &options.inputs,
-            needs: &needs,
-            camera: &calibration.camera,
-            image_topics: image_topics(options.camera_topic.as_deref())
+            scip: replay.frames_to_read(span),
+            images: images
                 .into_iter()
-                .map(Into::into)
+                .map(|i| (instants.keys[i], instants.at_ns[i]))
                 .collect(),
-            span,
-        };
-        let (outputs, totals) = writing.build_and_write(&reading, &replay, &fusing, clocks)?;
-        let Totals {
-            sweeps,
-            points,
-            colour,
-            counts: report_counts,
-            frames_used,
-        } = totals;
-        progress.finish();
-        let tilts: Vec<(i64, f64)> = replay.tilt_samples().collect();
-        let residuals: Vec<(i64, f64)> = replay.scan_clock_residuals().collect();
-        let provenance = Provenance {
-            inputs: hashed()?,
-            calibration: options.calibration.clone(),
-            calibration_sha256: calibration_sha256.clone(),
-            parameters: options.parameters().with_intrinsics(&intrinsics),
-            projection: projection.clone(),
-        };
-        let outputs = clocks.time(Stage::Write, || {
-            outputs.write_series(&tilts, &residuals)?;
-            outputs.finish(&provenance)
-        })?;
-        Ok(ProcessReport {
-            outputs,
-            sweeps,
-            points,
-            colour,
-            counts: report_counts,
-            frames_used,
-            period_s: replay.period_s(),
-            clock: replay.clock(),
-            projection,
-            intrinsics,
-            calibration_sha256,
-            first_scan_ns,
-            input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
-            elapsed_s: started.elapsed().as_secs_f64(),
-            stages: clocks.seconds(),
         })
-    }
+        .collect();
+    drop(instants);
+    let fusing = Fusing {
+        projector: &projector,
+        rectifier: rectifier.as_ref(),
+        options: &options.fuse,
+        encoder: outputs.encoder(),
+    };
+
+    progress.start(selected.len() as u64);
+    let writing = Writing {
+        outputs,
+        camera_from_rig: calibration.camera_from_rig,
+        progress,
+    };
+    let reading = Reading {
+        inputs: &options.inputs,
+        needs: &needs,
+        camera: &calibration.camera,
+        image_topics: image_topics(options.camera_topic.as_deref())
+            .into_iter()
+            .map(Into::into)
+            .collect(),
+        span,
+    };
+    let (outputs, totals) = writing.build_and_write(&reading, &replay, &fusing, &clocks)?;
+    let Totals {
+        sweeps,
+        points,
+        colour,
+        counts: report_counts,
+        frames_used,
+    } = totals;
+    progress.finish();
+    let tilts: Vec<(i64, f64)> = replay.tilt_samples().collect();
+    let residuals: Vec<(i64, f64)> = replay.scan_clock_residuals().collect();
+    let provenance = Provenance {
+        inputs: hashing.finish(&clocks)?,
+        calibration: options.calibration.clone(),
+        calibration_sha256: calibration_sha256.clone(),
+        parameters: options.parameters().with_intrinsics(&intrinsics),
+        projection: projection.clone(),
+    };
+    let outputs = clocks.time(Stage::Write, || {
+        outputs.write_series(&tilts, &residuals)?;
+        outputs.finish(&provenance)
+    })?;
+    Ok(ProcessReport {
+        outputs,
+        sweeps,
+        points,
+        colour,
+        counts: report_counts,
+        frames_used,
+        period_s: replay.period_s(),
+        clock: replay.clock(),
+        projection,
+        intrinsics,
+        calibration_sha256,
+        first_scan_ns,
+        input_bytes: provenance.inputs.iter().map(|f| f.bytes).sum(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+        stages: clocks.seconds(),
+    })
 }
 
 /// An I/O error on `path`, for `map_err`.
@@ -441,13 +390,29 @@ struct Prepared {
     span: scanrig_log::Filter,
 }
 
-/// The inputs hashed for the provenance.
-fn hash_inputs(inputs: &[PathBuf]) -> Result<Vec<HashedFile>, ProcessError> {
-    let mut hashed = Vec::new();
-    for input in inputs {
-        hashed.extend(HashedFile::recording(input)?);
+/// The inputs' SHA-256s, computed on a thread of their own beside the whole job (hashing
+/// 200 MB costs about as much as reading it); only the provenance, written last, waits for
+/// them. A job that fails earlier leaves the thread to finish on its own.
+struct Hashing(std::thread::JoinHandle<(Result<Vec<HashedFile>, scanrig_log::LogError>, Duration)>);
+
+impl Hashing {
+    fn start(inputs: &[PathBuf]) -> Self {
+        let inputs = inputs.to_vec();
+        Hashing(std::thread::spawn(move || {
+            let started = Instant::now();
+            (HashedFile::recordings(&inputs), started.elapsed())
+        }))
     }
-    Ok(hashed)
+
+    /// The hashes, their time counted to [`Stage::Hash`]; a panic there goes on up.
+    fn finish(self, clocks: &StageClocks) -> Result<Vec<HashedFile>, ProcessError> {
+        let (hashed, took) = self
+            .0
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        clocks.add(Stage::Hash, took);
+        Ok(hashed?)
+    }
 }
 
 /// Where the second pass reads from and what it gathers ([`stream`]).

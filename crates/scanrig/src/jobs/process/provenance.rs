@@ -41,6 +41,15 @@ impl HashedFile {
             .map(|file| Self::read(file))
             .collect()
     }
+
+    /// [`Self::recording`] of each of `inputs`, in order: the parts of one recording.
+    pub fn recordings(inputs: &[PathBuf]) -> Result<Vec<Self>, scanrig_log::LogError> {
+        let mut hashed = Vec::new();
+        for input in inputs {
+            hashed.extend(Self::recording(input)?);
+        }
+        Ok(hashed)
+    }
 }
 
 /// The version every provenance record names (`tool_version`).
